@@ -1,0 +1,130 @@
+//! `drape bench`: time a scene frame by frame.
+//!
+//! After `--warmup` untimed frames, each of `--frames` frames is timed (stepping, and logging when
+//! `--record` is given). Reports min / median / max milliseconds per frame, nanoseconds per spring update
+//! (median frame time / (springs x substeps)) and the process's peak resident memory (VmHWM).
+
+use super::output::Output;
+use super::run::apply_threads;
+use super::{spring_lines, BenchArgs, Failure};
+use crate::record::{self, Recorder, Sink};
+use crate::sim::Simulation;
+use serde_json::json;
+use std::time::Instant;
+
+/// Peak resident set size of this process, bytes (Linux; 0 elsewhere).
+pub fn peak_rss() -> u64 {
+    std::fs::read_to_string("/proc/self/status")
+        .ok()
+        .and_then(|s| {
+            s.lines()
+                .find(|l| l.starts_with("VmHWM:"))
+                .and_then(|l| l.split_whitespace().nth(1).and_then(|v| v.parse::<u64>().ok()))
+        })
+        .map_or(0, |kb| kb * 1024)
+}
+
+pub fn bench(args: BenchArgs) -> Result<(), Failure> {
+    let threads = args.scene_args.configure_threads()?;
+    let scene = args.scene_args.load(args.scene.as_ref())?;
+    let mut sim = Simulation::build(scene)?;
+    apply_threads(&mut sim, threads);
+    let mut recorder = None;
+    let mut output = None;
+    if args.record {
+        let lines = spring_lines(&args.springs, sim.cloth.springs.len(), args.json)?;
+        let path = args.save.clone().unwrap_or_else(|| std::env::temp_dir().join(format!("drape-bench-{}.rrd", std::process::id())));
+        let out = Output::prepare(&path)?;
+        let stream = record::open_stream(&Sink::File(out.temp_path.clone()), &sim.scene.name, record::blueprint::single())
+            .map_err(Failure::Other)?;
+        let mut r = Recorder::new(stream, "", lines);
+        r.log_static(&sim).map_err(Failure::Other)?;
+        r.log_frame(&sim).map_err(Failure::Other)?;
+        recorder = Some(r);
+        output = Some((out, args.save.is_none()));
+    }
+    let diverged = |d: crate::sim::Divergence| Failure::Diverged(format!("diverged at frame {} during the benchmark: {}", d.frame, d.reason));
+    for _ in 0..args.warmup {
+        sim.advance_frame().map_err(diverged)?;
+        if let Some(r) = recorder.as_mut() {
+            r.log_frame(&sim).map_err(Failure::Other)?;
+        }
+    }
+    let mut ms = Vec::with_capacity(args.frames as usize);
+    let total = Instant::now();
+    for _ in 0..args.frames {
+        let t = Instant::now();
+        sim.advance_frame().map_err(diverged)?;
+        if let Some(r) = recorder.as_mut() {
+            r.log_frame(&sim).map_err(Failure::Other)?;
+        }
+        ms.push(t.elapsed().as_secs_f64() * 1e3);
+    }
+    let mut flush_ms = 0.0;
+    if let Some(r) = recorder {
+        let t = Instant::now();
+        r.finish().map_err(Failure::Other)?;
+        flush_ms = t.elapsed().as_secs_f64() * 1e3;
+    }
+    let wall = total.elapsed().as_secs_f64();
+    let mut bytes = 0;
+    if let Some((out, temporary)) = output {
+        bytes = std::fs::metadata(&out.temp_path).map(|m| m.len()).unwrap_or(0);
+        if temporary { out.discard() } else { out.commit()? }
+    }
+    ms.sort_by(f64::total_cmp);
+    let median = if ms.is_empty() { 0.0 } else { ms[ms.len() / 2] };
+    let springs = sim.cloth.springs.len().max(1) as f64;
+    let ns_per_spring = median * 1e6 / (springs * sim.scene.substeps as f64);
+    let rss = peak_rss();
+    let iterations: Vec<u32> = sim.frame_iterations.clone();
+    let report = json!({
+        "scene": sim.scene.name,
+        "integrator": sim.scene.integrator.name(),
+        "nodes": sim.cloth.nodes(),
+        "springs": sim.cloth.springs.len(),
+        "substeps": sim.scene.substeps,
+        "threads": rayon::current_num_threads(),
+        "parallel": sim.par == crate::forces::Parallel::Yes,
+        "frames": args.frames,
+        "record": args.record,
+        "ms_per_frame": { "min": ms.first().copied().unwrap_or(0.0), "median": median, "max": ms.last().copied().unwrap_or(0.0) },
+        "frames_per_second": if median > 0.0 { 1e3 / median } else { 0.0 },
+        "ns_per_spring_update": ns_per_spring,
+        "wall_seconds": wall,
+        "flush_ms": flush_ms,
+        "recording_bytes": bytes,
+        "peak_rss_bytes": rss,
+        "solver_iterations_last_frame": iterations,
+    });
+    if args.json {
+        println!("{}", serde_json::to_string(&report).unwrap_or_default());
+    } else {
+        println!(
+            "{} ({}, {} nodes, {} springs, {} substeps, {} thread(s){}): {} frames",
+            sim.scene.name,
+            sim.scene.integrator,
+            sim.cloth.nodes(),
+            sim.cloth.springs.len(),
+            sim.scene.substeps,
+            if sim.par == crate::forces::Parallel::Yes { rayon::current_num_threads() } else { 1 },
+            if args.record { ", recording" } else { "" },
+            args.frames
+        );
+        println!(
+            "ms/frame     min {:.3}  median {:.3}  max {:.3}",
+            ms.first().copied().unwrap_or(0.0),
+            median,
+            ms.last().copied().unwrap_or(0.0)
+        );
+        println!("spring update {ns_per_spring:.2} ns (median frame / (springs x substeps))");
+        if !iterations.is_empty() {
+            println!("solver       {:?} iterations per step in the last frame", iterations);
+        }
+        println!("peak memory  {}", super::check::bytes(rss));
+        if args.record {
+            println!("recording    {} ({} flush ms)", super::check::bytes(bytes), flush_ms as u64);
+        }
+    }
+    Ok(())
+}

@@ -1,0 +1,84 @@
+//! `drape check`: load and validate a scene, print what it would build, without running it.
+
+use super::{spring_lines, CheckArgs, Failure};
+use crate::cloth::SpringKind;
+use crate::integrator::IntegratorKind;
+use crate::record::SpringLines;
+use crate::sim::Simulation;
+
+/// Bytes a recording of `sim` is expected to take: per frame, f32 positions and normals of every node, the
+/// pinned points, the drawn springs (two points and a colour each), and about 150 bytes of framing for each
+/// entity; measured recordings land within a factor of two of this.
+pub fn expected_recording_bytes(sim: &Simulation, lines: SpringLines) -> u64 {
+    let nodes = sim.cloth.nodes() as u64;
+    let drawn = match lines {
+        SpringLines::All => sim.cloth.springs.len(),
+        SpringLines::Structural => sim.cloth.springs.count(SpringKind::Structural),
+        SpringLines::None => 0,
+    } as u64;
+    let entities = 8 + sim.fixers.len() as u64 + 3;
+    let per_frame = 24 * nodes + 12 * sim.cloth.pinned_count() as u64 + 28 * drawn + 150 * entities;
+    let frames = sim.last_frame() + 1;
+    frames * per_frame + 12 * sim.cloth.triangles.len() as u64
+}
+
+/// Human-readable byte count.
+pub fn bytes(n: u64) -> String {
+    match n {
+        n if n >= 1 << 30 => format!("{:.1} GiB", n as f64 / (1u64 << 30) as f64),
+        n if n >= 1 << 20 => format!("{:.1} MiB", n as f64 / (1u64 << 20) as f64),
+        n if n >= 1 << 10 => format!("{:.1} KiB", n as f64 / 1024.0),
+        n => format!("{n} B"),
+    }
+}
+
+pub fn check(args: CheckArgs) -> Result<(), Failure> {
+    let scene = args.scene_args.load(args.scene.as_ref())?;
+    let sim = Simulation::build(scene)?;
+    let s = &sim.scene;
+    let c = &sim.cloth;
+    println!("scene        {} ({})", s.name, s.file);
+    println!("nodes        {} ({} pinned by {} fixer(s))", c.nodes(), c.pinned_count(), sim.fixers.len());
+    println!("triangles    {}", c.triangles.len());
+    let kinds: Vec<String> = SpringKind::ALL
+        .iter()
+        .filter(|k| c.springs.count(**k) > 0)
+        .map(|k| format!("{} {}", c.springs.count(*k), k.name()))
+        .collect();
+    println!("springs      {} ({})", c.springs.len(), kinds.join(", "));
+    println!("colliders    {}", sim.colliders.len());
+    println!(
+        "time         {} frames at {} fps, {} substeps: h = {:.4e} s, {} steps",
+        s.last_frame(),
+        s.frame_rate,
+        s.substeps,
+        sim.h,
+        s.last_frame() * s.substeps as u64
+    );
+    println!("integrator   {}", s.integrator);
+    let st = sim.stability();
+    println!(
+        "stability    stiffest node: w_max <= {:.1} rad/s (Gershgorin), damping rate <= {:.1} 1/s",
+        st.omega_max, st.damping_rate
+    );
+    for kind in IntegratorKind::ALL {
+        let limit = match st.limit(kind) {
+            None => "unconditionally stable".to_owned(),
+            Some(l) if l == 0.0 => "unstable at any step (gains energy without damping)".to_owned(),
+            Some(l) => {
+                let verdict = if sim.h <= l { "ok".to_owned() } else {
+                    format!("TOO LARGE: use substeps >= {}", (1.0 / (s.frame_rate * l * 0.9)).ceil())
+                };
+                format!("h < {l:.4e} s ({verdict})")
+            }
+        };
+        let mark = if kind == s.integrator { "*" } else { " " };
+        println!("  {mark} {:<11} {limit}", kind.name());
+    }
+    let lines = spring_lines(&None, c.springs.len(), true)?;
+    println!("recording    about {} (springs drawn: {:?})", bytes(expected_recording_bytes(&sim, lines)), lines);
+    for w in &sim.warnings {
+        println!("warning      {w}");
+    }
+    Ok(())
+}

@@ -1,0 +1,119 @@
+//! `drape compare`: the same scene once per integrator, in parallel, into one recording.
+//!
+//! Each run is logged under its integrator's name (`<integrator>/world/cloth`, `<integrator>/metrics/...`),
+//! and each `<integrator>/world` gets a static Transform3D that places the runs side by side along X, spaced
+//! by 1.4 times the cloth's extent, with a label above it. A run that diverges stops alone.
+
+use super::output::{write_json, Output};
+use super::run::{apply_threads, simulate, Outcome};
+use super::{spring_lines, CompareArgs, Failure};
+use crate::integrator::IntegratorKind;
+use crate::record::{self, Recorder, Sink};
+use crate::sim::Simulation;
+use serde_json::json;
+use std::path::PathBuf;
+
+pub fn compare(args: CompareArgs) -> Result<(), Failure> {
+    let threads = args.scene_args.configure_threads()?;
+    let mut kinds = Vec::new();
+    for name in &args.integrators {
+        let k = IntegratorKind::parse(name.trim()).map_err(|m| Failure::Input(format!("--integrators: {m}")))?;
+        if kinds.contains(&k) {
+            return Err(Failure::Input(format!("--integrators: {k} is listed twice")));
+        }
+        kinds.push(k);
+    }
+    if kinds.is_empty() {
+        return Err(Failure::Input("--integrators: give at least one integrator".into()));
+    }
+    let scene = args.scene_args.load(args.scene.as_ref())?;
+    let mut sims = Vec::new();
+    for &k in &kinds {
+        let mut sim = Simulation::build(scene.clone())?;
+        sim.set_integrator(k);
+        apply_threads(&mut sim, threads);
+        sims.push(sim);
+    }
+    let name = scene.name.clone();
+    let path = args.save.clone().unwrap_or_else(|| PathBuf::from(format!("{name}-compare.rrd")));
+    let output = Output::prepare(&path)?;
+    if let Some(s) = &args.summary {
+        super::output::check_writable(s)?;
+    }
+    let lines = spring_lines(&args.springs, sims[0].cloth.springs.len(), args.quiet)?;
+    let names: Vec<String> = kinds.iter().map(|k| k.name().to_owned()).collect();
+    let stream = record::open_stream(
+        &Sink::File(output.temp_path.clone()),
+        &format!("{name}-compare"),
+        record::blueprint::compare(&names),
+    )
+    .map_err(Failure::Other)?;
+    let spacing = 1.4 * record::extent(&sims[0]);
+    let (lo, hi) = record::bounds(&sims[0]);
+    let offset = 0.5 * spacing * (kinds.len() as f64 - 1.0);
+    let layout = || -> anyhow::Result<()> {
+        stream.log_static("/", &rerun::ViewCoordinates::RIGHT_HAND_Y_UP())?;
+        for (i, n) in names.iter().enumerate() {
+            let dx = i as f64 * spacing - offset;
+            stream.log_static(format!("{n}/world"), &rerun::Transform3D::from_translation([dx as f32, 0.0, 0.0]))?;
+            let top = [((lo.x + hi.x) / 2.0) as f32, (hi.y + 0.1 * spacing) as f32, ((lo.z + hi.z) / 2.0) as f32];
+            stream.log_static(
+                format!("{n}/world/label"),
+                &rerun::Points3D::new([top]).with_labels([n.clone()]).with_radii([0.0f32]).with_show_labels(true),
+            )?;
+        }
+        Ok(())
+    };
+    layout().map_err(Failure::Other)?;
+    let results: Vec<anyhow::Result<(Outcome, Simulation)>> = std::thread::scope(|scope| {
+        let handles: Vec<_> = sims
+            .into_iter()
+            .map(|mut sim| {
+                let stream = stream.clone();
+                scope.spawn(move || {
+                    let prefix = format!("{}/", sim.scene.integrator.name());
+                    let mut rec = Recorder::new(stream, &prefix, lines);
+                    let outcome = simulate(&mut sim, Some(&mut rec), None)?;
+                    Ok((outcome, sim))
+                })
+            })
+            .collect();
+        handles.into_iter().map(|h| h.join().unwrap_or_else(|_| Err(anyhow::anyhow!("a run panicked")))).collect()
+    });
+    record::close_stream(stream).map_err(Failure::Other)?;
+    let mut rows = Vec::new();
+    for r in results {
+        match r {
+            Ok(r) => rows.push(r),
+            Err(e) => {
+                output.discard();
+                return Err(Failure::Other(e));
+            }
+        }
+    }
+    output.commit()?;
+    println!(
+        "{:<11} {:>8} {:>12} {:>16} {:>10} {:>8}",
+        "integrator", "frames", "diverged at", "final energy J", "max strain", "wall s"
+    );
+    for (o, _) in &rows {
+        let div = o.diverged.as_ref().map_or("-".to_owned(), |d| d.frame.to_string());
+        println!(
+            "{:<11} {:>8} {:>12} {:>16.4} {:>10.4} {:>8.2}",
+            o.integrator,
+            o.frames,
+            div,
+            o.energy.total(),
+            o.max_strain,
+            o.wall
+        );
+    }
+    if !args.quiet {
+        eprintln!("{name}: compared {} integrators -> {}", rows.len(), output.final_path.display());
+    }
+    if let Some(s) = &args.summary {
+        let runs: Vec<_> = rows.iter().map(|(o, sim)| o.to_json(sim, Some(&output.final_path))).collect();
+        write_json(s, &json!({ "scene": name, "output": output.final_path.display().to_string(), "runs": runs }))?;
+    }
+    Ok(())
+}

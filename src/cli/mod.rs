@@ -1,0 +1,310 @@
+//! The command line: clap definitions, exit codes, and the subcommands that wire scene -> simulation ->
+//! recorder.
+//!
+//! | exit code | meaning                                                        |
+//! |-----------|----------------------------------------------------------------|
+//! | 0         | success                                                        |
+//! | 1         | any other failure (I/O, viewer not reachable, ...)             |
+//! | 2         | bad input: scene file, `--set`, arguments, output path         |
+//! | 3         | the simulation diverged (the recording is valid up to it)      |
+//! | 130       | interrupted by Ctrl-C or SIGTERM (the recording is valid)      |
+
+mod bench;
+mod check;
+mod compare;
+mod output;
+mod run;
+mod thumbnail;
+mod verify;
+
+use crate::integrator::IntegratorKind;
+use crate::record::SpringLines;
+use crate::scene::{Scene, SceneError};
+use clap::{Args, Parser, Subcommand};
+use std::ffi::OsString;
+use std::path::PathBuf;
+use std::sync::atomic::{AtomicBool, Ordering};
+
+/// Why a command failed; each kind has its exit code.
+#[derive(Debug)]
+pub enum Failure {
+    /// Bad input (exit 2).
+    Input(String),
+    /// The simulation diverged (exit 3).
+    Diverged(String),
+    /// Stopped by a signal (exit 130).
+    Interrupted(String),
+    /// Anything else (exit 1).
+    Other(anyhow::Error),
+}
+
+impl Failure {
+    /// The process exit code.
+    pub fn code(&self) -> i32 {
+        match self {
+            Failure::Input(_) => 2,
+            Failure::Diverged(_) => 3,
+            Failure::Interrupted(_) => 130,
+            Failure::Other(_) => 1,
+        }
+    }
+}
+
+impl From<anyhow::Error> for Failure {
+    fn from(e: anyhow::Error) -> Self {
+        Failure::Other(e)
+    }
+}
+
+impl From<SceneError> for Failure {
+    fn from(e: SceneError) -> Self {
+        Failure::Input(e.to_string())
+    }
+}
+
+/// drape: mass-spring cloth simulation, recorded to Rerun.
+#[derive(Parser, Debug)]
+#[command(name = "drape", version, about, long_about = None)]
+struct Cli {
+    #[command(subcommand)]
+    command: Option<Command>,
+}
+
+#[derive(Subcommand, Debug)]
+enum Command {
+    /// Simulate a scene and write a recording (the default command).
+    Run(RunArgs),
+    /// Load and check a scene without running it; print what it would build.
+    Check(CheckArgs),
+    /// Run one scene with several integrators into one recording, side by side.
+    Compare(CompareArgs),
+    /// Time a scene: milliseconds per frame, nanoseconds per spring update, peak memory.
+    Bench(BenchArgs),
+    /// Read recordings back and check they are complete and valid.
+    Verify(VerifyArgs),
+    /// Render a PNG of each recording with the Rerun viewer (headless), if it is installed.
+    Thumbnail(ThumbnailArgs),
+}
+
+/// Options shared by commands that load a scene.
+#[derive(Args, Debug, Clone, Default)]
+struct SceneArgs {
+    /// Use this integrator instead of the scene's (explicit, symplectic, verlet, rk4, implicit, xpbd).
+    #[arg(long)]
+    integrator: Option<String>,
+    /// Simulated duration in seconds, instead of the scene's.
+    #[arg(long)]
+    duration: Option<f64>,
+    /// Override a scene key with a TOML value, e.g. --set cloth.stiffness=800 (repeatable).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    set: Vec<String>,
+    /// Worker threads for large meshes (1: single-threaded; default: chosen by size).
+    #[arg(long)]
+    threads: Option<usize>,
+}
+
+impl SceneArgs {
+    /// The `--set` list with `--integrator` and `--duration` folded in.
+    fn overrides(&self) -> Result<Vec<String>, Failure> {
+        let mut out = self.set.clone();
+        if let Some(i) = &self.integrator {
+            IntegratorKind::parse(i).map_err(|m| Failure::Input(format!("--integrator: {m}")))?;
+            out.push(format!("simulation.integrator=\"{i}\""));
+        }
+        if let Some(d) = self.duration {
+            if !(d.is_finite() && d > 0.0) {
+                return Err(Failure::Input(format!("--duration: must be a positive number of seconds, got {d}")));
+            }
+            out.push(format!("simulation.duration={d:?}"));
+        }
+        Ok(out)
+    }
+
+    /// Loads the scene at `path` (or the built-in default).
+    fn load(&self, path: Option<&PathBuf>) -> Result<Scene, Failure> {
+        let overrides = self.overrides()?;
+        Ok(match path {
+            Some(p) => Scene::load(p, &overrides)?,
+            None => Scene::default_scene(&overrides)?,
+        })
+    }
+
+    /// Configures rayon's pool; returns the threads asked for.
+    fn configure_threads(&self) -> Result<Option<usize>, Failure> {
+        if let Some(n) = self.threads {
+            if n == 0 {
+                return Err(Failure::Input("--threads: must be at least 1".into()));
+            }
+            let _ = rayon::ThreadPoolBuilder::new().num_threads(n).build_global();
+        }
+        Ok(self.threads)
+    }
+}
+
+#[derive(Args, Debug, Default)]
+struct RunArgs {
+    /// Scene file (TOML). Default: the built-in hanging scene.
+    scene: Option<PathBuf>,
+    /// Where to write the recording (default: `<scene name>.rrd` in the current folder).
+    #[arg(long)]
+    save: Option<PathBuf>,
+    /// Stream to a newly spawned Rerun viewer instead of a file.
+    #[arg(long, conflicts_with_all = ["save", "connect"])]
+    spawn: bool,
+    /// Stream to a running Rerun viewer (default URL: the local viewer).
+    #[arg(long, num_args = 0..=1, value_name = "URL", conflicts_with = "save")]
+    connect: Option<Option<String>>,
+    /// Write a JSON summary of the run here.
+    #[arg(long)]
+    summary: Option<PathBuf>,
+    /// Run every scene (*.toml) in this folder, one recording and summary each (needs --out-dir).
+    #[arg(long, value_name = "DIR", conflicts_with_all = ["scene", "save", "spawn", "connect", "summary"])]
+    all: Option<PathBuf>,
+    /// Folder for --all's recordings and summaries.
+    #[arg(long, value_name = "DIR", requires = "all")]
+    out_dir: Option<PathBuf>,
+    /// Springs drawn as lines: all, structural or none (default: all below 20,000 springs, none above).
+    #[arg(long)]
+    springs: Option<String>,
+    /// No progress bar or summary line.
+    #[arg(long, short)]
+    quiet: bool,
+    #[command(flatten)]
+    scene_args: SceneArgs,
+}
+
+#[derive(Args, Debug)]
+struct CheckArgs {
+    /// Scene file (TOML). Default: the built-in hanging scene.
+    scene: Option<PathBuf>,
+    #[command(flatten)]
+    scene_args: SceneArgs,
+}
+
+#[derive(Args, Debug)]
+struct CompareArgs {
+    /// Scene file (TOML). Default: the built-in hanging scene.
+    scene: Option<PathBuf>,
+    /// Comma-separated integrators to compare.
+    #[arg(long, value_delimiter = ',', default_value = "explicit,symplectic,implicit")]
+    integrators: Vec<String>,
+    /// Where to write the recording (default: `<scene name>-compare.rrd`).
+    #[arg(long)]
+    save: Option<PathBuf>,
+    /// Write the result table as JSON here.
+    #[arg(long)]
+    summary: Option<PathBuf>,
+    /// Springs drawn as lines: all, structural or none.
+    #[arg(long)]
+    springs: Option<String>,
+    /// No progress output.
+    #[arg(long, short)]
+    quiet: bool,
+    #[command(flatten)]
+    scene_args: SceneArgs,
+}
+
+#[derive(Args, Debug)]
+struct BenchArgs {
+    /// Scene file (TOML). Default: the built-in hanging scene.
+    scene: Option<PathBuf>,
+    /// Frames to time after the warm-up.
+    #[arg(long, default_value_t = 60)]
+    frames: u64,
+    /// Warm-up frames, not timed.
+    #[arg(long, default_value_t = 5)]
+    warmup: u64,
+    /// Record while timing (to a temporary file, or --save).
+    #[arg(long)]
+    record: bool,
+    /// Where to write the recording when --record is given.
+    #[arg(long, requires = "record")]
+    save: Option<PathBuf>,
+    /// Springs drawn as lines when recording: all, structural or none.
+    #[arg(long)]
+    springs: Option<String>,
+    /// Print JSON instead of text.
+    #[arg(long)]
+    json: bool,
+    #[command(flatten)]
+    scene_args: SceneArgs,
+}
+
+#[derive(Args, Debug)]
+struct VerifyArgs {
+    /// Recordings to check.
+    #[arg(required = true)]
+    files: Vec<PathBuf>,
+}
+
+#[derive(Args, Debug)]
+struct ThumbnailArgs {
+    /// Recordings to render.
+    #[arg(required = true)]
+    files: Vec<PathBuf>,
+    /// Folder for the PNGs (default: next to each recording).
+    #[arg(long)]
+    out_dir: Option<PathBuf>,
+}
+
+/// Set by Ctrl-C or SIGTERM; long loops stop at the end of the current frame.
+pub static STOP: AtomicBool = AtomicBool::new(false);
+
+/// True once a stop was requested.
+pub fn stop_requested() -> bool {
+    STOP.load(Ordering::Relaxed)
+}
+
+fn spring_lines(arg: &Option<String>, springs: usize, quiet: bool) -> Result<SpringLines, Failure> {
+    match arg {
+        Some(s) => SpringLines::parse(s).map_err(|m| Failure::Input(format!("--springs: {m}"))),
+        None if springs > SpringLines::AUTO_LIMIT => {
+            if !quiet {
+                eprintln!(
+                    "note: {springs} springs: not drawing them as lines (over {}); use --springs all to draw them",
+                    SpringLines::AUTO_LIMIT
+                );
+            }
+            Ok(SpringLines::None)
+        }
+        None => Ok(SpringLines::All),
+    }
+}
+
+/// Runs drape with these arguments; returns the exit code.
+pub fn main(args: impl IntoIterator<Item = OsString>) -> i32 {
+    let cli = match Cli::try_parse_from(args) {
+        Ok(c) => c,
+        Err(e) => {
+            let code = if e.use_stderr() { 2 } else { 0 };
+            let _ = e.print();
+            return code;
+        }
+    };
+    let _ = ctrlc::set_handler(|| {
+        if STOP.swap(true, Ordering::SeqCst) {
+            // A second signal: the user really wants out.
+            std::process::exit(130);
+        }
+    });
+    let result = match cli.command {
+        None => run::run(RunArgs::default()),
+        Some(Command::Run(a)) => run::run(a),
+        Some(Command::Check(a)) => check::check(a),
+        Some(Command::Compare(a)) => compare::compare(a),
+        Some(Command::Bench(a)) => bench::bench(a),
+        Some(Command::Verify(a)) => verify::verify(a),
+        Some(Command::Thumbnail(a)) => thumbnail::thumbnail(a),
+    };
+    match result {
+        Ok(()) => 0,
+        Err(f) => {
+            match &f {
+                Failure::Input(m) => eprintln!("error: {m}"),
+                Failure::Diverged(m) | Failure::Interrupted(m) => eprintln!("{m}"),
+                Failure::Other(e) => eprintln!("error: {e:#}"),
+            }
+            f.code()
+        }
+    }
+}

@@ -1,0 +1,334 @@
+//! `drape run`: one scene into one recording, or every scene of a folder (`--all`), with summaries.
+
+use super::output::{write_json, Output};
+use super::{spring_lines, stop_requested, Failure, RunArgs};
+use crate::forces::{Energy, Parallel};
+use crate::record::{self, Recorder, Sink};
+use crate::sim::{Divergence, Event, Level, Simulation};
+use indicatif::{ProgressBar, ProgressStyle};
+use serde_json::json;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+/// How a run ended.
+#[derive(Clone, Debug)]
+pub struct Outcome {
+    /// Integrator name.
+    pub integrator: String,
+    /// The last frame whose state was recorded.
+    pub frames: u64,
+    /// Steps taken.
+    pub steps: u64,
+    /// Wall-clock seconds for simulating and recording.
+    pub wall: f64,
+    /// Set when the run diverged.
+    pub diverged: Option<Divergence>,
+    /// Set when a signal stopped the run.
+    pub interrupted: bool,
+    /// Energies of the last recorded state, J.
+    pub energy: Energy,
+    /// Largest strain over all recorded frames.
+    pub max_strain: f64,
+}
+
+impl Outcome {
+    /// The summary as JSON (the `--summary` format).
+    pub fn to_json(&self, sim: &Simulation, output: Option<&Path>) -> serde_json::Value {
+        json!({
+            "scene": sim.scene.name,
+            "scene_file": sim.scene.file,
+            "integrator": self.integrator,
+            "frames": self.frames,
+            "last_frame": sim.last_frame(),
+            "steps": self.steps,
+            "step_seconds": sim.h,
+            "wall_seconds": self.wall,
+            "steps_per_second": if self.wall > 0.0 { self.steps as f64 / self.wall } else { 0.0 },
+            "diverged": self.diverged.as_ref().map(|d| json!({"frame": d.frame, "time": d.time, "reason": d.reason})),
+            "interrupted": self.interrupted,
+            "final_energy": {
+                "kinetic": self.energy.kinetic,
+                "gravitational": self.energy.gravitational,
+                "elastic": self.energy.elastic,
+                "total": self.energy.total(),
+            },
+            "max_strain": self.max_strain,
+            "output": output.map(|p| p.display().to_string()),
+        })
+    }
+
+    /// The one-line message for a divergence.
+    pub fn divergence_message(&self) -> Option<String> {
+        self.diverged.as_ref().map(|d| {
+            format!("diverged at frame {} (t = {:.4} s) with {}: {}", d.frame, d.time, self.integrator, d.reason)
+        })
+    }
+}
+
+/// Simulates every frame of `sim`, logging to `rec` when given. Stops early on divergence or a signal; the
+/// recording then holds every frame up to that point and the events say why.
+pub fn simulate(sim: &mut Simulation, mut rec: Option<&mut Recorder>, bar: Option<&ProgressBar>) -> anyhow::Result<Outcome> {
+    let start = Instant::now();
+    let last = sim.last_frame();
+    let mut max_strain = sim.max_strain();
+    if let Some(r) = rec.as_deref_mut() {
+        r.log_static(sim)?;
+        r.log_frame(sim)?;
+        let mut events: Vec<Event> =
+            sim.warnings.iter().map(|w| Event { time: 0.0, text: format!("warning: {w}"), level: Level::Warn }).collect();
+        events.extend(sim.take_events(0.0));
+        r.log_events(0, 0.0, &events)?;
+    }
+    let mut diverged = None;
+    let mut interrupted = false;
+    while sim.frame < last {
+        if stop_requested() {
+            interrupted = true;
+            break;
+        }
+        match sim.advance_frame() {
+            Ok(()) => {
+                max_strain = max_strain.max(sim.max_strain());
+                let events = sim.take_events(sim.time());
+                if let Some(r) = rec.as_deref_mut() {
+                    r.log_frame(sim)?;
+                    r.log_events(sim.frame, sim.time(), &events)?;
+                }
+            }
+            Err(d) => {
+                if let Some(r) = rec.as_deref_mut() {
+                    let text = format!("diverged at frame {} (t = {:.4} s): {}", d.frame, d.time, d.reason);
+                    r.log_events(d.frame, d.time, &[Event { time: d.time, text, level: Level::Error }])?;
+                }
+                diverged = Some(d);
+                break;
+            }
+        }
+        if let Some(b) = bar {
+            b.set_position(sim.frame);
+        }
+    }
+    let recorded = if diverged.is_some() { sim.frame - 1 } else { sim.frame };
+    if let Some(r) = rec.as_deref_mut() {
+        let text = if interrupted {
+            format!("run interrupted at frame {recorded}")
+        } else if diverged.is_some() {
+            String::new()
+        } else {
+            format!("run finished: {} frames, {} steps", recorded, sim.steps)
+        };
+        if !text.is_empty() {
+            r.log_events(recorded, recorded as f64 / sim.scene.frame_rate, &[Event { time: 0.0, text, level: Level::Info }])?;
+        }
+    }
+    let energy = if diverged.is_some() { Energy { kinetic: f64::NAN, gravitational: f64::NAN, elastic: f64::NAN } } else { sim.energy() };
+    Ok(Outcome {
+        integrator: sim.scene.integrator.name().to_owned(),
+        frames: recorded,
+        steps: sim.steps,
+        wall: start.elapsed().as_secs_f64(),
+        diverged,
+        interrupted,
+        energy,
+        max_strain,
+    })
+}
+
+/// A progress bar on stderr (hidden when stderr is not a terminal).
+pub fn progress(frames: u64, label: &str, quiet: bool) -> ProgressBar {
+    if quiet {
+        return ProgressBar::hidden();
+    }
+    let bar = ProgressBar::new(frames);
+    bar.set_style(
+        ProgressStyle::with_template("{prefix} [{bar:30}] frame {pos}/{len} {elapsed} (eta {eta})")
+            .unwrap_or_else(|_| ProgressStyle::default_bar())
+            .progress_chars("=> "),
+    );
+    bar.set_prefix(label.to_owned());
+    bar
+}
+
+pub(super) fn apply_threads(sim: &mut Simulation, threads: Option<usize>) {
+    if let Some(n) = threads {
+        sim.par = if n > 1 { Parallel::Yes } else { Parallel::No };
+    }
+}
+
+/// Runs one loaded simulation into `sink`; returns the outcome and the output path for files.
+fn run_one(
+    mut sim: Simulation,
+    sink: Sink,
+    args_springs: &Option<String>,
+    quiet: bool,
+    summary: Option<&Path>,
+) -> Result<Outcome, Failure> {
+    let lines = spring_lines(args_springs, sim.cloth.springs.len(), quiet)?;
+    let output = match &sink {
+        Sink::File(p) => Some(Output::prepare(p)?),
+        _ => None,
+    };
+    if let Some(s) = summary {
+        super::output::check_writable(s)?;
+    }
+    for w in &sim.warnings {
+        eprintln!("warning: {}: {w}", sim.scene.file);
+    }
+    let stream_sink = match &output {
+        Some(o) => Sink::File(o.temp_path.clone()),
+        None => sink.clone(),
+    };
+    let stream = record::open_stream(&stream_sink, &sim.scene.name, record::blueprint::single()).map_err(|e| {
+        if let Some(o) = &output {
+            o.discard();
+        }
+        Failure::Other(e)
+    })?;
+    let mut recorder = Recorder::new(stream, "", lines);
+    let bar = progress(sim.last_frame(), &sim.scene.name, quiet);
+    let result = simulate(&mut sim, Some(&mut recorder), Some(&bar));
+    bar.finish_and_clear();
+    let closed = recorder.finish();
+    let outcome = match (result, closed) {
+        (Ok(o), Ok(())) => o,
+        (Err(e), _) | (_, Err(e)) => {
+            if let Some(o) = &output {
+                o.discard();
+            }
+            return Err(Failure::Other(e));
+        }
+    };
+    if let Some(o) = &output {
+        o.commit()?;
+    }
+    let out_path = output.as_ref().map(|o| o.final_path.clone());
+    if let Some(s) = summary {
+        write_json(s, &outcome.to_json(&sim, out_path.as_deref()))?;
+    }
+    if !quiet {
+        let dest = match (&out_path, &sink) {
+            (Some(p), _) => p.display().to_string(),
+            (None, Sink::Spawn) => "spawned viewer".into(),
+            (None, _) => "viewer".into(),
+        };
+        eprintln!(
+            "{}: {} frames, {} steps with {} in {:.2} s ({:.0} steps/s) -> {dest}",
+            sim.scene.name,
+            outcome.frames,
+            outcome.steps,
+            outcome.integrator,
+            outcome.wall,
+            outcome.steps as f64 / outcome.wall.max(1e-9),
+        );
+    }
+    Ok(outcome)
+}
+
+fn finish(outcome: &Outcome, sim_rate: f64) -> Result<(), Failure> {
+    if let Some(m) = outcome.divergence_message() {
+        return Err(Failure::Diverged(m));
+    }
+    if outcome.interrupted {
+        return Err(Failure::Interrupted(format!(
+            "interrupted at frame {} (t = {:.4} s); the recording holds frames 0 to {}",
+            outcome.frames,
+            outcome.frames as f64 / sim_rate,
+            outcome.frames
+        )));
+    }
+    Ok(())
+}
+
+/// `drape run`.
+pub fn run(args: RunArgs) -> Result<(), Failure> {
+    if let Some(dir) = &args.all {
+        return run_all(&args, dir);
+    }
+    let threads = args.scene_args.configure_threads()?;
+    let scene = args.scene_args.load(args.scene.as_ref())?;
+    let mut sim = Simulation::build(scene)?;
+    apply_threads(&mut sim, threads);
+    let sink = if args.spawn {
+        Sink::Spawn
+    } else if let Some(url) = &args.connect {
+        Sink::Connect(url.clone())
+    } else {
+        Sink::File(args.save.clone().unwrap_or_else(|| PathBuf::from(format!("{}.rrd", sim.scene.name))))
+    };
+    let rate = sim.scene.frame_rate;
+    let outcome = run_one(sim, sink, &args.springs, args.quiet, args.summary.as_deref())?;
+    finish(&outcome, rate)
+}
+
+/// `drape run --all DIR --out-dir OUT`.
+fn run_all(args: &RunArgs, dir: &Path) -> Result<(), Failure> {
+    let out_dir = args
+        .out_dir
+        .clone()
+        .ok_or_else(|| Failure::Input("--all needs --out-dir DIR for the recordings and summaries".into()))?;
+    let threads = args.scene_args.configure_threads()?;
+    std::fs::create_dir_all(&out_dir)
+        .map_err(|e| Failure::Input(format!("--out-dir {}: cannot create it: {e}", out_dir.display())))?;
+    let mut scenes: Vec<PathBuf> = std::fs::read_dir(dir)
+        .map_err(|e| Failure::Input(format!("--all {}: cannot read the folder: {e}", dir.display())))?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.extension().is_some_and(|x| x == "toml") && p.is_file())
+        .collect();
+    scenes.sort();
+    if scenes.is_empty() {
+        return Err(Failure::Input(format!("--all {}: no *.toml scene files in it", dir.display())));
+    }
+    let mut rows: Vec<(String, String, String, String, String)> = Vec::new();
+    let mut worst = 0;
+    for path in &scenes {
+        let label = path.file_name().unwrap_or_default().to_string_lossy().into_owned();
+        let built = args.scene_args.load(Some(path)).and_then(|s| Simulation::build(s).map_err(Failure::from));
+        let mut sim = match built {
+            Ok(s) => s,
+            Err(f) => {
+                eprintln!("{label}: {}", match &f { Failure::Input(m) => m.clone(), other => format!("{other:?}") });
+                rows.push((label, "-".into(), "-".into(), "invalid".into(), "-".into()));
+                worst = worst.max(f.code());
+                continue;
+            }
+        };
+        apply_threads(&mut sim, threads);
+        let name = sim.scene.name.clone();
+        let rec = out_dir.join(format!("{name}.rrd"));
+        let summary = out_dir.join(format!("{name}.summary.json"));
+        let integrator = sim.scene.integrator.name().to_owned();
+        match run_one(sim, Sink::File(rec.clone()), &args.springs, args.quiet, Some(&summary)) {
+            Ok(o) => {
+                let status = if let Some(d) = &o.diverged {
+                    worst = worst.max(3);
+                    format!("diverged at frame {}", d.frame)
+                } else if o.interrupted {
+                    worst = worst.max(130);
+                    "interrupted".into()
+                } else {
+                    "ok".into()
+                };
+                rows.push((label, integrator, o.frames.to_string(), status, format!("{:.2}", o.wall)));
+                if o.interrupted {
+                    break;
+                }
+            }
+            Err(f) => {
+                eprintln!("{label}: {}", match &f { Failure::Input(m) => m.clone(), Failure::Other(e) => format!("{e:#}"), Failure::Diverged(m) | Failure::Interrupted(m) => m.clone() });
+                worst = worst.max(f.code());
+                rows.push((label, integrator, "-".into(), "failed".into(), "-".into()));
+            }
+        }
+    }
+    println!("{:<28} {:<11} {:>7} {:<24} {:>8}", "scene", "integrator", "frames", "status", "wall s");
+    for (a, b, c, d, e) in &rows {
+        println!("{a:<28} {b:<11} {c:>7} {d:<24} {e:>8}");
+    }
+    match worst {
+        0 => Ok(()),
+        2 => Err(Failure::Input("some scenes are invalid (see above)".into())),
+        3 => Err(Failure::Diverged("some scenes diverged (see above)".into())),
+        130 => Err(Failure::Interrupted("interrupted".into())),
+        _ => Err(Failure::Other(anyhow::anyhow!("some scenes failed (see above)"))),
+    }
+}

@@ -1,0 +1,56 @@
+//! `drape thumbnail`: render a PNG of each recording with the real Rerun viewer, headless.
+//!
+//! Shells out to `rerun --headless ... --screenshot-to`, with Mesa's software Vulkan driver (lavapipe) when
+//! it is installed (`apt-get install mesa-vulkan-drivers`). The viewer comes from `pip install
+//! rerun-sdk==0.36.3`; without it this command says so and fails.
+
+use super::{Failure, ThumbnailArgs};
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+const LAVAPIPE: &str = "/usr/share/vulkan/icd.d/lvp_icd.x86_64.json";
+
+/// Renders `rrd` to `png`.
+pub fn render(rrd: &Path, png: &Path) -> Result<(), Failure> {
+    let mut cmd = Command::new("rerun");
+    cmd.arg("--headless")
+        .args(["--bind", "127.0.0.1", "--port", "auto"])
+        .arg(rrd)
+        .arg("--screenshot-to")
+        .arg(png)
+        .args(["--window-size", "1200x720"]);
+    if std::env::var_os("VK_ICD_FILENAMES").is_none() && Path::new(LAVAPIPE).exists() {
+        cmd.env("VK_ICD_FILENAMES", LAVAPIPE);
+    }
+    let out = cmd.output().map_err(|e| {
+        if e.kind() == std::io::ErrorKind::NotFound {
+            Failure::Other(anyhow::anyhow!(
+                "the Rerun viewer is not installed (no `rerun` on PATH): pip install rerun-sdk==0.36.3, and for \
+                 headless rendering apt-get install mesa-vulkan-drivers"
+            ))
+        } else {
+            Failure::Other(anyhow::anyhow!("cannot run the Rerun viewer: {e}"))
+        }
+    })?;
+    if !out.status.success() || !png.exists() {
+        return Err(Failure::Other(anyhow::anyhow!(
+            "the Rerun viewer failed to render {}: {}",
+            rrd.display(),
+            String::from_utf8_lossy(&out.stderr).lines().last().unwrap_or("")
+        )));
+    }
+    Ok(())
+}
+
+pub fn thumbnail(args: ThumbnailArgs) -> Result<(), Failure> {
+    for f in &args.files {
+        let name = f.with_extension("png");
+        let png = match &args.out_dir {
+            Some(d) => d.join(name.file_name().unwrap_or_default()),
+            None => PathBuf::from(&name),
+        };
+        render(f, &png)?;
+        println!("{} -> {}", f.display(), png.display());
+    }
+    Ok(())
+}

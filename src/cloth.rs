@@ -1,0 +1,347 @@
+//! The mass-spring cloth: nodes and springs built from a triangle mesh, and the state that changes each step.
+//!
+//! | quantity      | symbol | unit | where                         |
+//! |---------------|--------|------|-------------------------------|
+//! | position      | x_i    | m    | [`State::x`]                  |
+//! | velocity      | v_i    | m/s  | [`State::v`]                  |
+//! | mass          | m_i    | kg   | [`Cloth::mass`]               |
+//! | inverse mass  | w_i    | 1/kg | [`Cloth::inv_mass`], 0 pinned |
+//! | rest length   | l0_s   | m    | [`Springs::rest`]             |
+//! | stiffness     | k_s    | N/m  | [`Springs::stiffness`]        |
+//!
+//! What is fixed after build ([`Cloth`]: springs, rest lengths, masses, triangles, adjacency) is kept apart
+//! from what changes every step ([`State`]). Springs are stored as a structure of arrays and sorted by their
+//! first node, so a pass over them walks memory forward. Every node also has the list of springs and
+//! triangles that touch it ([`Adjacency`]), so forces are *gathered* per node in a fixed order: the sum is the
+//! same bit for bit whether one thread or many compute it.
+
+use crate::mesh::{Mesh, Topology};
+use glam::DVec3;
+
+/// Which role a spring plays; each kind has its own stiffness.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash)]
+pub enum SpringKind {
+    /// Along a triangle edge, or to an axis neighbour in the grid stencil.
+    Structural,
+    /// Along both diagonals of a grid cell (stencil only).
+    Shear,
+    /// Across a shared edge between opposite vertices, or to the axis neighbour two nodes away (stencil).
+    Bending,
+}
+
+impl SpringKind {
+    /// Every kind, in recording order.
+    pub const ALL: [SpringKind; 3] = [SpringKind::Structural, SpringKind::Shear, SpringKind::Bending];
+
+    /// Lower-case name, used in entity paths and summaries.
+    pub fn name(self) -> &'static str {
+        match self {
+            SpringKind::Structural => "structural",
+            SpringKind::Shear => "shear",
+            SpringKind::Bending => "bending",
+        }
+    }
+}
+
+/// How springs are laid out on a grid mesh.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum Stencil {
+    /// The seed's layout: one spring per triangle edge, bending springs across shared edges.
+    #[default]
+    Triangles,
+    /// Provot 1995: axis neighbours (structural), both cell diagonals (shear), axis neighbours two apart (bending).
+    Grid,
+}
+
+/// Springs as a structure of arrays. Spring `s` joins nodes `a[s]` and `b[s]`.
+#[derive(Clone, Debug, Default)]
+pub struct Springs {
+    /// First node of each spring.
+    pub a: Vec<u32>,
+    /// Second node of each spring.
+    pub b: Vec<u32>,
+    /// Rest length, m, from the initial mesh.
+    pub rest: Vec<f64>,
+    /// Stiffness k, N/m.
+    pub stiffness: Vec<f64>,
+    /// Role of each spring.
+    pub kind: Vec<SpringKind>,
+}
+
+impl Springs {
+    /// Number of springs.
+    pub fn len(&self) -> usize {
+        self.a.len()
+    }
+
+    /// True when there are no springs.
+    pub fn is_empty(&self) -> bool {
+        self.a.is_empty()
+    }
+
+    /// Number of springs of one kind.
+    pub fn count(&self, kind: SpringKind) -> usize {
+        self.kind.iter().filter(|&&k| k == kind).count()
+    }
+}
+
+/// Compressed per-node lists: for node `i`, entries `start[i]..start[i + 1]` of `items`.
+#[derive(Clone, Debug, Default)]
+pub struct Csr {
+    /// Offsets, one more than the number of nodes.
+    pub start: Vec<u32>,
+    /// Item indices (spring or triangle), grouped by node, ascending within a node.
+    pub items: Vec<u32>,
+}
+
+impl Csr {
+    fn build(nodes: usize, pairs: impl Iterator<Item = (u32, u32)> + Clone) -> Csr {
+        let mut start = vec![0u32; nodes + 1];
+        for (node, _) in pairs.clone() {
+            start[node as usize + 1] += 1;
+        }
+        for i in 0..nodes {
+            start[i + 1] += start[i];
+        }
+        let mut fill = start.clone();
+        let mut items = vec![0u32; start[nodes] as usize];
+        for (node, item) in pairs {
+            items[fill[node as usize] as usize] = item;
+            fill[node as usize] += 1;
+        }
+        Csr { start, items }
+    }
+
+    /// The items of node `i`.
+    #[inline]
+    pub fn of(&self, i: usize) -> &[u32] {
+        &self.items[self.start[i] as usize..self.start[i + 1] as usize]
+    }
+}
+
+/// For every node, the springs and triangles touching it.
+#[derive(Clone, Debug, Default)]
+pub struct Adjacency {
+    /// Springs per node.
+    pub springs: Csr,
+    /// Triangles per node.
+    pub triangles: Csr,
+}
+
+/// Everything about the cloth that is fixed after build.
+#[derive(Clone, Debug, Default)]
+pub struct Cloth {
+    /// Mass per node, kg.
+    pub mass: Vec<f64>,
+    /// Inverse mass per node, 1/kg; 0 for pinned nodes.
+    pub inv_mass: Vec<f64>,
+    /// Which fixer pins each node, if any.
+    pub pinned_by: Vec<Option<u32>>,
+    /// The springs.
+    pub springs: Springs,
+    /// Triangles, for rendering, normals and wind.
+    pub triangles: Vec<[u32; 3]>,
+    /// Per-node spring and triangle lists for deterministic gathering.
+    pub adjacency: Adjacency,
+    /// Edges used by more than two triangles (they get no bending spring).
+    pub non_manifold_edges: usize,
+}
+
+/// What changes every step.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct State {
+    /// Node positions, m.
+    pub x: Vec<DVec3>,
+    /// Node velocities, m/s.
+    pub v: Vec<DVec3>,
+}
+
+/// Stiffness of each spring kind, N/m.
+#[derive(Clone, Copy, Debug)]
+pub struct Stiffness {
+    /// Structural springs.
+    pub structural: f64,
+    /// Shear springs (stencil).
+    pub shear: f64,
+    /// Bending springs.
+    pub bending: f64,
+}
+
+impl Cloth {
+    /// Builds nodes and springs from a mesh whose vertices are already placed in the world.
+    /// Rest lengths are the distances in `positions`.
+    pub fn build(mesh: &Mesh, positions: &[DVec3], node_mass: f64, k: Stiffness, stencil: Stencil) -> Cloth {
+        let n = positions.len();
+        let mut list: Vec<(u32, u32, SpringKind)> = Vec::new();
+        let mut non_manifold = 0;
+        match (stencil, mesh.grid) {
+            (Stencil::Grid, Some((nx, nz))) => list = grid_stencil(nx, nz),
+            _ => {
+                let Topology { edges, bending, non_manifold: nm } = mesh.topology();
+                non_manifold = nm.len();
+                list.extend(edges.into_iter().map(|(a, b)| (a, b, SpringKind::Structural)));
+                list.extend(bending.into_iter().map(|(a, b)| (a, b, SpringKind::Bending)));
+            }
+        }
+        let springs: Vec<(u32, u32, SpringKind, f64)> = list
+            .into_iter()
+            .map(|(a, b, kind)| {
+                let stiffness = match kind {
+                    SpringKind::Structural => k.structural,
+                    SpringKind::Shear => k.shear,
+                    SpringKind::Bending => k.bending,
+                };
+                (a, b, kind, stiffness)
+            })
+            .collect();
+        let mut cloth = Cloth::from_parts(vec![node_mass; n], springs, positions, mesh.triangles.clone());
+        cloth.non_manifold_edges = non_manifold;
+        cloth
+    }
+
+    /// A cloth from explicit parts: node masses (kg), springs `(a, b, kind, k)` and triangles; rest lengths
+    /// from `positions`. Springs are sorted by their nodes; duplicates are dropped.
+    pub fn from_parts(
+        mass: Vec<f64>,
+        mut list: Vec<(u32, u32, SpringKind, f64)>,
+        positions: &[DVec3],
+        triangles: Vec<[u32; 3]>,
+    ) -> Cloth {
+        let n = mass.len();
+        for s in &mut list {
+            if s.0 > s.1 {
+                *s = (s.1, s.0, s.2, s.3);
+            }
+        }
+        // Sort by first node so a pass over springs walks positions forward; the kind breaks ties so a
+        // bending and structural spring between the same two nodes (possible on tiny meshes) both stay.
+        list.sort_unstable_by(|x, y| (x.0, x.1, x.2).cmp(&(y.0, y.1, y.2)));
+        list.dedup_by(|x, y| (x.0, x.1, x.2) == (y.0, y.1, y.2));
+        let mut springs = Springs::default();
+        for (a, b, kind, k) in list {
+            springs.a.push(a);
+            springs.b.push(b);
+            springs.rest.push(positions[a as usize].distance(positions[b as usize]));
+            springs.stiffness.push(k);
+            springs.kind.push(kind);
+        }
+        let spring_pairs = springs.a.iter().zip(&springs.b).enumerate();
+        let spring_csr = Csr::build(n, spring_pairs.flat_map(|(s, (&a, &b))| [(a, s as u32), (b, s as u32)]));
+        let tri_csr = Csr::build(n, triangles.iter().enumerate().flat_map(|(t, tri)| tri.map(|i| (i, t as u32))));
+        Cloth {
+            inv_mass: mass.iter().map(|m| 1.0 / m).collect(),
+            mass,
+            pinned_by: vec![None; n],
+            springs,
+            triangles,
+            adjacency: Adjacency { springs: spring_csr, triangles: tri_csr },
+            non_manifold_edges: 0,
+        }
+    }
+
+    /// Number of nodes.
+    pub fn nodes(&self) -> usize {
+        self.mass.len()
+    }
+
+    /// Marks node `i` as held by fixer `f`: it is no longer integrated.
+    pub fn pin(&mut self, i: usize, f: u32) {
+        self.pinned_by[i] = Some(f);
+        self.inv_mass[i] = 0.0;
+    }
+
+    /// True when node `i` is held by a fixer.
+    #[inline]
+    pub fn is_pinned(&self, i: usize) -> bool {
+        self.inv_mass[i] == 0.0
+    }
+
+    /// Number of pinned nodes.
+    pub fn pinned_count(&self) -> usize {
+        self.pinned_by.iter().filter(|p| p.is_some()).count()
+    }
+}
+
+/// Provot's stencil on an `nx x nz` node grid (vertex `(i, j)` has index `j * nx + i`).
+fn grid_stencil(nx: usize, nz: usize) -> Vec<(u32, u32, SpringKind)> {
+    let id = |i: usize, j: usize| (j * nx + i) as u32;
+    let mut out = Vec::new();
+    for j in 0..nz {
+        for i in 0..nx {
+            if i + 1 < nx {
+                out.push((id(i, j), id(i + 1, j), SpringKind::Structural));
+            }
+            if j + 1 < nz {
+                out.push((id(i, j), id(i, j + 1), SpringKind::Structural));
+            }
+            if i + 1 < nx && j + 1 < nz {
+                out.push((id(i, j), id(i + 1, j + 1), SpringKind::Shear));
+                out.push((id(i + 1, j), id(i, j + 1), SpringKind::Shear));
+            }
+            if i + 2 < nx {
+                out.push((id(i, j), id(i + 2, j), SpringKind::Bending));
+            }
+            if j + 2 < nz {
+                out.push((id(i, j), id(i, j + 2), SpringKind::Bending));
+            }
+        }
+    }
+    for s in &mut out {
+        if s.0 > s.1 {
+            *s = (s.1, s.0, s.2);
+        }
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const K: Stiffness = Stiffness { structural: 100.0, shear: 50.0, bending: 10.0 };
+
+    #[test]
+    fn stencil_counts_match_provot_layout() {
+        for n in [3usize, 4, 7, 16] {
+            let mesh = Mesh::grid([1.0, 1.0], [n - 1, n - 1]);
+            let cloth = Cloth::build(&mesh, &mesh.vertices, 1.0, K, Stencil::Grid);
+            let s = &cloth.springs;
+            assert_eq!(s.count(SpringKind::Structural), 2 * n * (n - 1), "n = {n}");
+            assert_eq!(s.count(SpringKind::Shear), 2 * (n - 1) * (n - 1), "n = {n}");
+            assert_eq!(s.count(SpringKind::Bending), 2 * n * (n - 2), "n = {n}");
+        }
+    }
+
+    #[test]
+    fn springs_are_sorted_with_rest_lengths_and_stiffness_by_kind() {
+        let mesh = Mesh::grid([2.0, 2.0], [2, 2]);
+        let cloth = Cloth::build(&mesh, &mesh.vertices, 0.5, K, Stencil::Grid);
+        let s = &cloth.springs;
+        assert!(s.a.windows(2).all(|w| w[0] <= w[1]));
+        for i in 0..s.len() {
+            assert!(s.a[i] < s.b[i]);
+            let expected = match s.kind[i] {
+                SpringKind::Structural => 1.0,
+                SpringKind::Shear => 2f64.sqrt(),
+                SpringKind::Bending => 2.0,
+            };
+            assert!((s.rest[i] - expected).abs() < 1e-12);
+        }
+        assert_eq!(s.stiffness[s.kind.iter().position(|&k| k == SpringKind::Shear).unwrap()], 50.0);
+        assert_eq!(cloth.mass, vec![0.5; 9]);
+    }
+
+    #[test]
+    fn adjacency_lists_every_spring_twice_and_every_triangle_thrice() {
+        let mesh = Mesh::grid([1.0, 1.0], [3, 3]);
+        let cloth = Cloth::build(&mesh, &mesh.vertices, 1.0, K, Stencil::Triangles);
+        assert_eq!(cloth.adjacency.springs.items.len(), 2 * cloth.springs.len());
+        assert_eq!(cloth.adjacency.triangles.items.len(), 3 * cloth.triangles.len());
+        for i in 0..cloth.nodes() {
+            for &s in cloth.adjacency.springs.of(i) {
+                let s = s as usize;
+                assert!(cloth.springs.a[s] as usize == i || cloth.springs.b[s] as usize == i);
+            }
+        }
+    }
+}

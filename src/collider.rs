@@ -1,0 +1,161 @@
+//! Colliders: planes, spheres and boxes the cloth cannot enter, optionally moving along keyframes.
+//!
+//! After each step every free node is tested against every collider at the new time. With phi the signed
+//! distance to the surface (m), n the outward normal and `thickness` the collision margin:
+//!
+//! ```text
+//! if phi < thickness:
+//!     x   <- x + (thickness - phi) n                    projected to the surface
+//!     v_c  = velocity of the collider's surface at x    (finite difference of its pose over the step)
+//!     v_r  = v - v_c,  v_n = v_r . n,  v_t = v_r - v_n n
+//!     if v_n < 0:  v_n <- 0                              no approach through the surface
+//!                  |v_t| <- max(0, |v_t| - mu |v_n|)     Coulomb friction, mu = `friction`
+//!     v   <- v_c + v_n n + v_t
+//! ```
+//!
+//! The friction reduction uses the removed normal speed, so a node resting on a surface under gravity feels a
+//! tangential impulse of at most mu m g h per step: Coulomb friction mu m g.
+
+use crate::track::{Pose, Track};
+use glam::DVec3;
+
+/// The geometry of a collider in its own frame.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Shape {
+    /// The half-space below a plane through the pose's centre with this unit normal (rotated by the pose).
+    Plane { normal: DVec3 },
+    /// A ball of this radius, m, around the pose's centre.
+    Sphere { radius: f64 },
+    /// An oriented box with these half extents, m.
+    Box { half_extents: DVec3 },
+}
+
+impl Shape {
+    /// Lower-case name.
+    pub fn name(&self) -> &'static str {
+        match self {
+            Shape::Plane { .. } => "plane",
+            Shape::Sphere { .. } => "sphere",
+            Shape::Box { .. } => "box",
+        }
+    }
+}
+
+/// An obstacle.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Collider {
+    /// Its geometry.
+    pub shape: Shape,
+    /// Its pose over time.
+    pub track: Track,
+    /// Coulomb friction coefficient.
+    pub friction: f64,
+    /// Collision margin, m.
+    pub thickness: f64,
+}
+
+impl Collider {
+    /// Signed distance (m) and outward unit normal of world point `p` for the collider at `pose`.
+    pub fn distance(&self, pose: &Pose, p: DVec3) -> (f64, DVec3) {
+        match self.shape {
+            Shape::Plane { normal } => {
+                let n = pose.rotation * normal;
+                ((p - pose.center).dot(n), n)
+            }
+            Shape::Sphere { radius } => {
+                let d = p - pose.center;
+                let l = d.length();
+                let n = if l > 0.0 { d / l } else { DVec3::Y };
+                (l - radius, n)
+            }
+            Shape::Box { half_extents } => {
+                let local = pose.to_local(p);
+                let q = local.abs() - half_extents;
+                let (phi, n_local) = if q.max_element() > 0.0 {
+                    let outside = q.max(DVec3::ZERO);
+                    let n = outside * local.signum();
+                    (outside.length(), n.normalize_or(DVec3::Y))
+                } else {
+                    // Inside: leave through the nearest face.
+                    let axis = if q.x >= q.y && q.x >= q.z { 0 } else if q.y >= q.z { 1 } else { 2 };
+                    let mut n = DVec3::ZERO;
+                    n[axis] = if local[axis] >= 0.0 { 1.0 } else { -1.0 };
+                    (q[axis], n)
+                };
+                (phi, pose.rotation * n_local)
+            }
+        }
+    }
+
+    /// Pushes the free nodes out of the collider at time `t1` = `t0 + h` and corrects their velocities.
+    /// Returns how many nodes were in contact.
+    pub fn resolve(&self, t0: f64, h: f64, x: &mut [DVec3], v: &mut [DVec3], inv_mass: &[f64]) -> usize {
+        let p1 = self.track.pose_at(t0 + h);
+        let p0 = self.track.pose_at(t0);
+        let moving = p0 != p1;
+        let mut contacts = 0;
+        for i in 0..x.len() {
+            if inv_mass[i] == 0.0 {
+                continue;
+            }
+            let (phi, n) = self.distance(&p1, x[i]);
+            if phi >= self.thickness {
+                continue;
+            }
+            contacts += 1;
+            x[i] += (self.thickness - phi) * n;
+            let vc = if moving { (x[i] - p0.to_world(p1.to_local(x[i]))) / h } else { DVec3::ZERO };
+            let vr = v[i] - vc;
+            let vn = vr.dot(n);
+            let mut vt = vr - vn * n;
+            let mut vn_out = vn;
+            if vn < 0.0 {
+                vn_out = 0.0;
+                let speed = vt.length();
+                let cut = self.friction * -vn;
+                vt = if speed <= cut { DVec3::ZERO } else { vt * (1.0 - cut / speed) };
+            }
+            v[i] = vc + vn_out * n + vt;
+        }
+        contacts
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use glam::DQuat;
+
+    fn fixed(shape: Shape, center: DVec3) -> Collider {
+        Collider { shape, track: Track::fixed(Pose { center, rotation: DQuat::IDENTITY }), friction: 0.0, thickness: 0.0 }
+    }
+
+    #[test]
+    fn distances_to_each_shape() {
+        let pose = Pose { center: DVec3::ZERO, rotation: DQuat::IDENTITY };
+        let plane = fixed(Shape::Plane { normal: DVec3::Y }, DVec3::ZERO);
+        assert_eq!(plane.distance(&pose, DVec3::new(3.0, -0.5, 1.0)), (-0.5, DVec3::Y));
+        let sphere = fixed(Shape::Sphere { radius: 2.0 }, DVec3::ZERO);
+        assert_eq!(sphere.distance(&pose, DVec3::new(0.0, 0.0, 3.0)), (1.0, DVec3::Z));
+        let bx = fixed(Shape::Box { half_extents: DVec3::ONE }, DVec3::ZERO);
+        assert_eq!(bx.distance(&pose, DVec3::new(0.2, 0.9, 0.0)), (-0.09999999999999998, DVec3::Y));
+        let (d, n) = bx.distance(&pose, DVec3::new(2.0, 2.0, 0.0));
+        assert!((d - 2f64.sqrt()).abs() < 1e-12 && (n - DVec3::new(1.0, 1.0, 0.0).normalize()).length() < 1e-12);
+    }
+
+    #[test]
+    fn resolve_projects_and_removes_approach() {
+        let mut c = fixed(Shape::Plane { normal: DVec3::Y }, DVec3::ZERO);
+        c.thickness = 0.01;
+        let mut x = vec![DVec3::new(0.0, -0.2, 0.0)];
+        let mut v = vec![DVec3::new(1.0, -3.0, 0.0)];
+        c.resolve(0.0, 0.01, &mut x, &mut v, &[1.0]);
+        assert!((x[0].y - 0.01).abs() < 1e-15);
+        assert_eq!(v[0], DVec3::new(1.0, 0.0, 0.0), "frictionless: tangential speed kept");
+        c.friction = 1.0;
+        let mut x = vec![DVec3::new(0.0, -0.2, 0.0)];
+        let mut v = vec![DVec3::new(1.0, -3.0, 0.0)];
+        c.resolve(0.0, 0.01, &mut x, &mut v, &[1.0]);
+        assert_eq!(v[0], DVec3::ZERO, "mu |v_n| = 3 > |v_t| = 1: sticks");
+    }
+}

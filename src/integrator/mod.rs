@@ -1,0 +1,209 @@
+//! Time integration: one file per scheme, and [`Integrator`], the enum a scene picks one from.
+//!
+//! Every scheme advances `(x, v)` by one step `h` (s) of
+//!
+//! ```text
+//! dx/dt = v
+//! dv/dt = a(x, v) = W f(x, v)        W = diag(1/m_i), 0 for pinned nodes
+//! ```
+//!
+//! and sees the forces through one function, [`System::accelerations`]. Each scheme owns its scratch buffers,
+//! allocated once, so no step allocates. Pinned nodes get zero acceleration and are moved by the simulation
+//! with their fixer after the step; schemes never change their velocity.
+//!
+//! | scheme       | order | stability for an undamped spring of frequency w            |
+//! |--------------|-------|-------------------------------------------------------------|
+//! | `explicit`   | 1     | none: energy grows by (1 + h^2 w^2) per step                |
+//! | `symplectic` | 1     | h < 2 / w, energy bounded                                   |
+//! | `verlet`     | 2     | h < 2 / w, energy bounded                                   |
+//! | `rk4`        | 4     | h < 2 sqrt(2) / w, slight energy loss                       |
+//! | `implicit`   | 1     | unconditional, numerical damping                            |
+//! | `xpbd`       | 1     | unconditional (constraints, not forces)                     |
+
+mod explicit;
+mod implicit;
+mod rk4;
+mod symplectic;
+mod verlet;
+mod xpbd;
+
+pub use explicit::Explicit;
+pub use implicit::{Implicit, ImplicitSettings};
+pub use rk4::Rk4;
+pub use symplectic::Symplectic;
+pub use verlet::Verlet;
+pub use xpbd::{Xpbd, XpbdSettings};
+
+use crate::cloth::{Cloth, State};
+use crate::forces::{map_into, total_forces, ForceParams, ForceScratch, Parallel};
+use glam::DVec3;
+
+/// The names a scene or `--integrator` may use.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub enum IntegratorKind {
+    /// Forward (explicit) Euler.
+    Explicit,
+    /// Symplectic (semi-implicit) Euler.
+    Symplectic,
+    /// Position (Stormer) Verlet.
+    Verlet,
+    /// Classic fourth-order Runge-Kutta.
+    Rk4,
+    /// Linearised backward Euler (Baraff & Witkin 1998).
+    Implicit,
+    /// Extended position-based dynamics (Macklin, Mueller, Chentanez 2016).
+    Xpbd,
+}
+
+impl IntegratorKind {
+    /// Every scheme, in the order they are listed to users.
+    pub const ALL: [IntegratorKind; 6] = [
+        IntegratorKind::Explicit,
+        IntegratorKind::Symplectic,
+        IntegratorKind::Verlet,
+        IntegratorKind::Rk4,
+        IntegratorKind::Implicit,
+        IntegratorKind::Xpbd,
+    ];
+
+    /// The name used in scenes, on the command line and in entity paths.
+    pub fn name(self) -> &'static str {
+        match self {
+            IntegratorKind::Explicit => "explicit",
+            IntegratorKind::Symplectic => "symplectic",
+            IntegratorKind::Verlet => "verlet",
+            IntegratorKind::Rk4 => "rk4",
+            IntegratorKind::Implicit => "implicit",
+            IntegratorKind::Xpbd => "xpbd",
+        }
+    }
+
+    /// Parses a name; the error lists the valid ones.
+    pub fn parse(name: &str) -> Result<IntegratorKind, String> {
+        Self::ALL.into_iter().find(|k| k.name() == name).ok_or_else(|| {
+            let valid: Vec<_> = Self::ALL.iter().map(|k| format!("\"{}\"", k.name())).collect();
+            format!("unknown integrator \"{name}\": valid integrators are {}", valid.join(", "))
+        })
+    }
+
+    /// The largest stable step estimate, s, given the largest angular frequency `omega_max` (rad/s) and the
+    /// damping rate bound `zeta_max` (1/s); `None` when the scheme is unconditionally stable, `Some(0.0)` when
+    /// it is unstable at any step without damping.
+    pub fn step_limit(self, omega_max: f64, damping_rate: f64) -> Option<f64> {
+        let damping_limit = if damping_rate > 0.0 { 2.0 / damping_rate } else { f64::INFINITY };
+        match self {
+            IntegratorKind::Explicit => {
+                if damping_rate > 0.0 {
+                    // Forward Euler on a damped oscillator is stable while h < 2 zeta / w^2 (rate d/m).
+                    Some((damping_rate / (omega_max * omega_max)).min(damping_limit))
+                } else {
+                    Some(0.0)
+                }
+            }
+            IntegratorKind::Symplectic | IntegratorKind::Verlet => Some((2.0 / omega_max).min(damping_limit)),
+            IntegratorKind::Rk4 => Some((2.0 * 2f64.sqrt() / omega_max).min(2.78 / damping_rate.max(1e-300))),
+            IntegratorKind::Implicit | IntegratorKind::Xpbd => None,
+        }
+    }
+}
+
+impl std::fmt::Display for IntegratorKind {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+/// Solver settings of the schemes that have them.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct IntegratorSettings {
+    /// Conjugate-gradient settings for `implicit`.
+    pub implicit: ImplicitSettings,
+    /// Iterations for `xpbd`.
+    pub xpbd: XpbdSettings,
+}
+
+/// What a scheme sees of the simulation during one step: the cloth, the force parameters (held over the
+/// step) and whether to run passes in parallel.
+pub struct System<'a> {
+    /// Nodes and springs.
+    pub cloth: &'a Cloth,
+    /// Gravity, damping, drag and wind.
+    pub forces: ForceParams,
+    /// Thread use.
+    pub par: Parallel,
+}
+
+impl System<'_> {
+    /// Accelerations `a_i = f_i / m_i` (zero for pinned nodes) into `a`, m/s^2.
+    pub fn accelerations(&self, x: &[DVec3], v: &[DVec3], scratch: &mut ForceScratch, a: &mut [DVec3]) {
+        total_forces(self.cloth, &self.forces, x, v, scratch, a, self.par);
+        let w = &self.cloth.inv_mass;
+        map_into(self.par, a, |i, ai| *ai *= w[i]);
+    }
+}
+
+/// What a step reports besides the new state.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct StepReport {
+    /// Linear-solver iterations used (implicit) or constraint iterations (xpbd).
+    pub iterations: Option<u32>,
+}
+
+/// One integration scheme with its buffers.
+#[derive(Clone, Debug)]
+pub enum Integrator {
+    /// See [`Explicit`].
+    Explicit(Explicit),
+    /// See [`Symplectic`].
+    Symplectic(Symplectic),
+    /// See [`Verlet`].
+    Verlet(Verlet),
+    /// See [`Rk4`].
+    Rk4(Rk4),
+    /// See [`Implicit`].
+    Implicit(Implicit),
+    /// See [`Xpbd`].
+    Xpbd(Xpbd),
+}
+
+impl Integrator {
+    /// A scheme with buffers for `n` nodes.
+    pub fn new(kind: IntegratorKind, settings: IntegratorSettings, cloth: &Cloth) -> Integrator {
+        let n = cloth.nodes();
+        match kind {
+            IntegratorKind::Explicit => Integrator::Explicit(Explicit::new(n)),
+            IntegratorKind::Symplectic => Integrator::Symplectic(Symplectic::new(n)),
+            IntegratorKind::Verlet => Integrator::Verlet(Verlet::new(n)),
+            IntegratorKind::Rk4 => Integrator::Rk4(Rk4::new(n)),
+            IntegratorKind::Implicit => Integrator::Implicit(Implicit::new(cloth, settings.implicit)),
+            IntegratorKind::Xpbd => Integrator::Xpbd(Xpbd::new(cloth, settings.xpbd)),
+        }
+    }
+
+    /// Which scheme this is.
+    pub fn kind(&self) -> IntegratorKind {
+        match self {
+            Integrator::Explicit(_) => IntegratorKind::Explicit,
+            Integrator::Symplectic(_) => IntegratorKind::Symplectic,
+            Integrator::Verlet(_) => IntegratorKind::Verlet,
+            Integrator::Rk4(_) => IntegratorKind::Rk4,
+            Integrator::Implicit(_) => IntegratorKind::Implicit,
+            Integrator::Xpbd(_) => IntegratorKind::Xpbd,
+        }
+    }
+
+    /// Advances `state` by `h` seconds.
+    pub fn step(&mut self, sys: &System, state: &mut State, h: f64) -> StepReport {
+        match self {
+            Integrator::Explicit(s) => s.step(sys, state, h),
+            Integrator::Symplectic(s) => s.step(sys, state, h),
+            Integrator::Verlet(s) => s.step(sys, state, h),
+            Integrator::Rk4(s) => s.step(sys, state, h),
+            Integrator::Implicit(s) => s.step(sys, state, h),
+            Integrator::Xpbd(s) => s.step(sys, state, h),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests;

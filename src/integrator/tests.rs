@@ -1,0 +1,165 @@
+//! One suite run against every integrator: free fall against each scheme's exact discrete answer, the
+//! period of a spring-mass oscillator against the analytic one, undamped energy drift, pinned nodes.
+
+use super::*;
+use crate::cloth::{Cloth, SpringKind, State};
+use crate::forces::{ForceParams, Parallel, WindNow};
+
+const G: f64 = 9.81;
+
+fn params(gravity: f64, damping: f64) -> ForceParams {
+    ForceParams { gravity: DVec3::new(0.0, -gravity, 0.0), damping, air_drag: 0.0, wind: WindNow::default() }
+}
+
+/// One free node (and a pinned one so the cloth has a spring to skip over).
+fn free_fall(kind: IntegratorKind, steps: usize, h: f64) -> Vec<f64> {
+    let x = vec![DVec3::new(0.0, 10.0, 0.0)];
+    let cloth = Cloth::from_parts(vec![2.0], vec![], &x, vec![]);
+    let mut state = State { x, v: vec![DVec3::ZERO] };
+    let mut integ = Integrator::new(kind, IntegratorSettings::default(), &cloth);
+    let sys = System { cloth: &cloth, forces: params(G, 0.0), par: Parallel::No };
+    let mut ys = vec![state.x[0].y];
+    for _ in 0..steps {
+        integ.step(&sys, &mut state, h);
+        ys.push(state.x[0].y);
+    }
+    ys
+}
+
+#[test]
+fn free_fall_matches_each_schemes_exact_discrete_answer() {
+    let h = 0.01;
+    for kind in IntegratorKind::ALL {
+        let ys = free_fall(kind, 100, h);
+        for (n, y) in ys.iter().enumerate() {
+            let n = n as f64;
+            let expected = match kind {
+                IntegratorKind::Explicit => 10.0 - G * h * h * n * (n - 1.0) / 2.0,
+                // Backward Euler without springs and XPBD without constraints are symplectic Euler.
+                IntegratorKind::Symplectic | IntegratorKind::Implicit | IntegratorKind::Xpbd => {
+                    10.0 - G * h * h * n * (n + 1.0) / 2.0
+                }
+                // Stormer-Verlet with a Taylor start and RK4 are exact for constant acceleration.
+                IntegratorKind::Verlet | IntegratorKind::Rk4 => 10.0 - G * (n * h).powi(2) / 2.0,
+            };
+            assert!((y - expected).abs() < 1e-9, "{kind} step {n}: y = {y}, expected {expected}");
+        }
+    }
+}
+
+/// A node of mass m on a spring of stiffness k to a pinned node, displaced by `amp` along X, no gravity.
+fn oscillator(k: f64, m: f64, amp: f64, damping: f64) -> (Cloth, State) {
+    let x = vec![DVec3::ZERO, DVec3::new(1.0, 0.0, 0.0)];
+    let mut cloth = Cloth::from_parts(vec![1.0, m], vec![(0, 1, SpringKind::Structural, k)], &x, vec![]);
+    cloth.pin(0, 0);
+    let _ = damping;
+    let state = State { x: vec![DVec3::ZERO, DVec3::new(1.0 + amp, 0.0, 0.0)], v: vec![DVec3::ZERO; 2] };
+    (cloth, state)
+}
+
+fn energy(k: f64, m: f64, s: &State) -> f64 {
+    0.5 * m * s.v[1].length_squared() + 0.5 * k * (s.x[1].distance(s.x[0]) - 1.0).powi(2)
+}
+
+/// Times of upward zero crossings of the displacement, linearly interpolated.
+fn measured_period(kind: IntegratorKind, k: f64, m: f64, h: f64, periods: f64) -> f64 {
+    let (cloth, mut state) = oscillator(k, m, 0.01, 0.0);
+    let mut integ = Integrator::new(kind, IntegratorSettings::default(), &cloth);
+    let sys = System { cloth: &cloth, forces: params(0.0, 0.0), par: Parallel::No };
+    let t_end = periods * 2.0 * std::f64::consts::PI * (m / k).sqrt();
+    let steps = (t_end / h) as usize;
+    let mut crossings = Vec::new();
+    let mut prev = state.x[1].x - 1.0;
+    for n in 0..steps {
+        integ.step(&sys, &mut state, h);
+        let d = state.x[1].x - 1.0;
+        if prev < 0.0 && d >= 0.0 {
+            crossings.push(n as f64 * h + h * (-prev) / (d - prev));
+        }
+        prev = d;
+    }
+    assert!(crossings.len() >= 3, "{kind}: only {} crossings", crossings.len());
+    (crossings[crossings.len() - 1] - crossings[0]) / (crossings.len() - 1) as f64
+}
+
+#[test]
+fn oscillator_period_matches_the_analytic_period_for_small_steps() {
+    let (k, m) = (100.0, 0.5);
+    let period = 2.0 * std::f64::consts::PI * (m / k).sqrt(); // 0.444 s
+    let h = period / 400.0;
+    for kind in IntegratorKind::ALL {
+        let measured = measured_period(kind, k, m, h, 10.0);
+        let rel = (measured - period).abs() / period;
+        assert!(rel < 2e-3, "{kind}: period {measured:.6} s vs analytic {period:.6} s ({:.3} %)", rel * 100.0);
+    }
+}
+
+#[test]
+fn undamped_energy_drift_after_many_periods() {
+    let (k, m) = (100.0, 0.5);
+    let period = 2.0 * std::f64::consts::PI * (m / k).sqrt();
+    let h = period / 40.0;
+    let periods = 50.0;
+    for kind in IntegratorKind::ALL {
+        let (cloth, mut state) = oscillator(k, m, 0.1, 0.0);
+        let e0 = energy(k, m, &state);
+        let mut integ = Integrator::new(kind, IntegratorSettings::default(), &cloth);
+        let sys = System { cloth: &cloth, forces: params(0.0, 0.0), par: Parallel::No };
+        let (mut lo, mut hi) = (1.0f64, 1.0f64);
+        for _ in 0..(periods * period / h) as usize {
+            integ.step(&sys, &mut state, h);
+            let r = energy(k, m, &state) / e0;
+            lo = lo.min(r);
+            hi = hi.max(r);
+        }
+        let end = energy(k, m, &state) / e0;
+        match kind {
+            IntegratorKind::Explicit => assert!(end > 100.0, "explicit must gain energy: {end}"),
+            IntegratorKind::Symplectic | IntegratorKind::Verlet => {
+                assert!(lo > 0.8 && hi < 1.2, "{kind} bounded: E/E0 in [{lo}, {hi}]");
+                assert!((end - 1.0).abs() < 0.2, "{kind}: {end}");
+            }
+            IntegratorKind::Rk4 => assert!((end - 1.0).abs() < 5e-3, "rk4 nearly exact: {end}"),
+            IntegratorKind::Implicit | IntegratorKind::Xpbd => {
+                assert!(end < 0.5 && hi <= 1.0 + 1e-9, "{kind} must decay: end {end}, max {hi}")
+            }
+        }
+    }
+}
+
+#[test]
+fn pinned_nodes_never_move_under_any_scheme() {
+    for kind in IntegratorKind::ALL {
+        let (cloth, mut state) = oscillator(500.0, 0.1, 0.3, 1.0);
+        let mut integ = Integrator::new(kind, IntegratorSettings::default(), &cloth);
+        let sys = System { cloth: &cloth, forces: params(G, 1.0), par: Parallel::No };
+        for _ in 0..500 {
+            integ.step(&sys, &mut state, 1e-3);
+            assert_eq!(state.x[0], DVec3::ZERO, "{kind}");
+            assert_eq!(state.v[0], DVec3::ZERO, "{kind}");
+        }
+        assert!(state.x[1].is_finite() && state.x[1] != DVec3::new(1.3, 0.0, 0.0), "{kind}: the free node moves");
+    }
+}
+
+#[test]
+fn implicit_reports_cg_iterations_and_converges() {
+    let (cloth, mut state) = oscillator(1e5, 0.01, 0.2, 0.0);
+    let mut integ = Integrator::new(IntegratorKind::Implicit, IntegratorSettings::default(), &cloth);
+    let sys = System { cloth: &cloth, forces: params(G, 0.0), par: Parallel::No };
+    let report = integ.step(&sys, &mut state, 1.0 / 60.0);
+    let it = report.iterations.unwrap();
+    assert!((1..=10).contains(&it), "one free node: CG converges in a few iterations, took {it}");
+    assert!(state.x[1].is_finite());
+}
+
+#[test]
+fn names_round_trip_and_unknown_names_list_the_valid_ones() {
+    for kind in IntegratorKind::ALL {
+        assert_eq!(IntegratorKind::parse(kind.name()), Ok(kind));
+    }
+    let e = IntegratorKind::parse("leapfrog").unwrap_err();
+    for kind in IntegratorKind::ALL {
+        assert!(e.contains(kind.name()), "{e}");
+    }
+}

@@ -1,0 +1,336 @@
+//! Triangle meshes: the grid generator, OBJ loading, and the topology a mass-spring cloth is built from.
+//!
+//! A mesh is a list of vertices (metres, in the cloth's local frame) and counter-clockwise triangles whose
+//! normals `(b - a) x (c - a)` point to the cloth's front side. From it drape derives:
+//!
+//! ```text
+//! edges          every triangle edge once, as (i, j) with i < j, sorted          -> structural springs
+//! bending pairs  for every edge shared by exactly two triangles, the two vertices
+//!                opposite it (c, d)                                               -> bending springs
+//! ```
+//!
+//! Edges are found by sorting (never by hash-map order), so the result is the same on every run. An edge used
+//! by more than two triangles is non-manifold: it still gets one structural spring, but no bending spring,
+//! and is reported as a warning.
+
+use glam::DVec3;
+use std::path::Path;
+
+/// A triangle mesh in the cloth's local frame.
+#[derive(Clone, Debug, Default)]
+pub struct Mesh {
+    /// Vertex positions, m.
+    pub vertices: Vec<DVec3>,
+    /// Counter-clockwise triangles as vertex indices.
+    pub triangles: Vec<[u32; 3]>,
+    /// For generated grids: nodes per side `(nx + 1, nz + 1)`, so stencil springs can be laid out.
+    pub grid: Option<(usize, usize)>,
+    /// Problems found while building the mesh (degenerate triangles dropped, and so on).
+    pub warnings: Vec<String>,
+}
+
+/// The result of an edge analysis: structural edges, bending pairs and non-manifold edges.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Topology {
+    /// Unique edges `(i, j)`, `i < j`, sorted.
+    pub edges: Vec<(u32, u32)>,
+    /// Opposite-vertex pairs across every edge shared by exactly two triangles, in edge order.
+    pub bending: Vec<(u32, u32)>,
+    /// Edges shared by more than two triangles.
+    pub non_manifold: Vec<(u32, u32)>,
+}
+
+impl Mesh {
+    /// A flat grid in the local XZ plane, centred on the origin, like Unity's `Plane`:
+    /// `size = [sx, sz]` metres split into `cells = [nx, nz]` cells, two triangles per cell, normals +Y.
+    /// Vertex `(i, j)` (i along X, j along Z) has index `j * (nx + 1) + i`.
+    pub fn grid(size: [f64; 2], cells: [usize; 2]) -> Mesh {
+        let [nx, nz] = cells;
+        let (dx, dz) = (size[0] / nx as f64, size[1] / nz as f64);
+        let mut vertices = Vec::with_capacity((nx + 1) * (nz + 1));
+        for j in 0..=nz {
+            for i in 0..=nx {
+                vertices.push(DVec3::new(-0.5 * size[0] + i as f64 * dx, 0.0, -0.5 * size[1] + j as f64 * dz));
+            }
+        }
+        let id = |i: usize, j: usize| (j * (nx + 1) + i) as u32;
+        let mut triangles = Vec::with_capacity(2 * nx * nz);
+        for j in 0..nz {
+            for i in 0..nx {
+                // (i, j) -> (i, j+1) -> (i+1, j) has normal +Y; the cell's diagonal runs (i+1, j)-(i, j+1).
+                triangles.push([id(i, j), id(i, j + 1), id(i + 1, j)]);
+                triangles.push([id(i + 1, j), id(i, j + 1), id(i + 1, j + 1)]);
+            }
+        }
+        Mesh { vertices, triangles, grid: Some((nx + 1, nz + 1)), warnings: Vec::new() }
+    }
+
+    /// Loads a Wavefront OBJ file with `tobj`: polygons are triangulated, normals and texture coordinates
+    /// ignored, every object in the file becomes part of one cloth. With `weld`, vertices at the same position
+    /// (bit for bit) become one node. Degenerate (zero-area) triangles are dropped with a warning.
+    pub fn load_obj(path: &Path, weld: bool) -> Result<Mesh, String> {
+        let text = std::fs::read_to_string(path).map_err(|e| format!("cannot read OBJ file: {e}"))?;
+        Self::parse_obj(&text, weld)
+    }
+
+    /// Parses OBJ text; see [`Mesh::load_obj`]. Errors name the line where tobj's report allows.
+    pub fn parse_obj(text: &str, weld: bool) -> Result<Mesh, String> {
+        check_obj_indices(text)?;
+        let options = tobj::LoadOptions { triangulate: true, single_index: false, ..Default::default() };
+        let mut reader = std::io::BufReader::new(text.as_bytes());
+        let (models, _) = tobj::load_obj_buf(&mut reader, &options, |_| {
+            Err(tobj::LoadError::OpenFileFailed) // materials are not used; a missing .mtl is not an error
+        })
+        .map_err(|e| format!("not a valid OBJ file: {e}"))?;
+        let mut vertices = Vec::new();
+        let mut triangles = Vec::new();
+        for model in &models {
+            let base = vertices.len() as u32;
+            let m = &model.mesh;
+            for p in m.positions.chunks_exact(3) {
+                vertices.push(DVec3::new(p[0] as f64, p[1] as f64, p[2] as f64));
+            }
+            for t in m.indices.chunks_exact(3) {
+                triangles.push([base + t[0], base + t[1], base + t[2]]);
+            }
+        }
+        if vertices.iter().any(|v| !v.is_finite()) {
+            return Err("a vertex position is not a finite number".into());
+        }
+        let mut mesh = Mesh { vertices, triangles, grid: None, warnings: Vec::new() };
+        if weld {
+            mesh.weld();
+        }
+        mesh.drop_degenerate();
+        if mesh.triangles.is_empty() {
+            return Err("the OBJ file holds no (non-degenerate) triangles: a cloth needs at least one face".into());
+        }
+        mesh.drop_unused_vertices();
+        Ok(mesh)
+    }
+
+    /// Merges vertices with bit-identical positions into one, keeping the first index of each.
+    pub fn weld(&mut self) {
+        let mut order: Vec<u32> = (0..self.vertices.len() as u32).collect();
+        let key = |v: DVec3| (v.x.to_bits(), v.y.to_bits(), v.z.to_bits());
+        order.sort_by_key(|&i| (key(self.vertices[i as usize]), i));
+        let mut remap: Vec<u32> = (0..self.vertices.len() as u32).collect();
+        for w in order.windows(2) {
+            if key(self.vertices[w[0] as usize]) == key(self.vertices[w[1] as usize]) {
+                remap[w[1] as usize] = remap[w[0] as usize];
+            }
+        }
+        for t in &mut self.triangles {
+            for i in t.iter_mut() {
+                *i = remap[*i as usize];
+            }
+        }
+        self.drop_unused_vertices();
+    }
+
+    /// Drops triangles with repeated vertices or zero area, with one warning giving their number.
+    pub fn drop_degenerate(&mut self) {
+        let before = self.triangles.len();
+        let verts = &self.vertices;
+        self.triangles.retain(|t| {
+            let [a, b, c] = t.map(|i| verts[i as usize]);
+            t[0] != t[1] && t[1] != t[2] && t[0] != t[2] && (b - a).cross(c - a).length() > 1e-12
+        });
+        let dropped = before - self.triangles.len();
+        if dropped > 0 {
+            self.warnings.push(format!("dropped {dropped} degenerate (zero-area) triangle(s)"));
+        }
+    }
+
+    /// Removes vertices no triangle uses and renumbers the rest in their original order.
+    pub fn drop_unused_vertices(&mut self) {
+        let mut used = vec![false; self.vertices.len()];
+        for t in &self.triangles {
+            for &i in t {
+                used[i as usize] = true;
+            }
+        }
+        if used.iter().all(|&u| u) {
+            return;
+        }
+        let mut remap = vec![u32::MAX; self.vertices.len()];
+        let mut kept = Vec::new();
+        for (i, v) in self.vertices.iter().enumerate() {
+            if used[i] {
+                remap[i] = kept.len() as u32;
+                kept.push(*v);
+            }
+        }
+        self.vertices = kept;
+        for t in &mut self.triangles {
+            *t = t.map(|i| remap[i as usize]);
+        }
+        self.grid = None;
+    }
+
+    /// Structural edges, bending pairs and non-manifold edges, by sorting all half-edges.
+    pub fn topology(&self) -> Topology {
+        // (edge, opposite vertex) for the three edges of every triangle.
+        let mut half: Vec<((u32, u32), u32)> = Vec::with_capacity(3 * self.triangles.len());
+        for &[a, b, c] in &self.triangles {
+            for (p, q, o) in [(a, b, c), (b, c, a), (c, a, b)] {
+                half.push(((p.min(q), p.max(q)), o));
+            }
+        }
+        half.sort_unstable();
+        let mut topo = Topology::default();
+        let mut i = 0;
+        while i < half.len() {
+            let edge = half[i].0;
+            let mut j = i;
+            while j < half.len() && half[j].0 == edge {
+                j += 1;
+            }
+            topo.edges.push(edge);
+            match j - i {
+                1 => {}
+                2 => {
+                    let (c, d) = (half[i].1, half[i + 1].1);
+                    if c != d {
+                        topo.bending.push((c.min(d), c.max(d)));
+                    }
+                }
+                _ => topo.non_manifold.push(edge),
+            }
+            i = j;
+        }
+        topo
+    }
+}
+
+/// Area-weighted vertex normals of triangles over positions `x`, as unit f32 vectors into `out` (a vertex
+/// no triangle uses, or whose triangles cancel, gets +Y).
+pub fn vertex_normals(triangles: &[[u32; 3]], x: &[DVec3], out: &mut Vec<[f32; 3]>) {
+    let mut acc = vec![DVec3::ZERO; x.len()];
+    for &[a, b, c] in triangles {
+        let (pa, pb, pc) = (x[a as usize], x[b as usize], x[c as usize]);
+        let n = (pb - pa).cross(pc - pa); // |n| = twice the area: area weighting for free
+        acc[a as usize] += n;
+        acc[b as usize] += n;
+        acc[c as usize] += n;
+    }
+    out.clear();
+    out.extend(acc.iter().map(|n| n.try_normalize().unwrap_or(DVec3::Y).as_vec3().to_array()));
+}
+
+/// tobj panics or silently misreads some out-of-range face indices; check them first so the error can name
+/// the line. OBJ indices are 1-based, negative ones count back from the last vertex.
+fn check_obj_indices(text: &str) -> Result<(), String> {
+    let mut vertices: i64 = 0;
+    for (n, line) in text.lines().enumerate() {
+        let mut words = line.split_whitespace();
+        match words.next() {
+            Some("v") => vertices += 1,
+            Some("f") => {
+                let mut count = 0;
+                for w in words {
+                    count += 1;
+                    let first = w.split('/').next().unwrap_or("");
+                    let idx: i64 = first
+                        .parse()
+                        .map_err(|_| format!("line {}: face index `{w}` is not a number", n + 1))?;
+                    let resolved = if idx < 0 { vertices + idx + 1 } else { idx };
+                    if idx == 0 || resolved < 1 || resolved > vertices {
+                        return Err(format!(
+                            "line {}: face index {idx} is out of range (the file has {vertices} vertices so far; \
+                             OBJ indices start at 1)",
+                            n + 1
+                        ));
+                    }
+                }
+                if count < 3 {
+                    return Err(format!("line {}: a face needs at least 3 vertices, found {count}", n + 1));
+                }
+            }
+            _ => {}
+        }
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn unity_plane_has_320_structural_and_280_bending_springs() {
+        let mesh = Mesh::grid([10.0, 10.0], [10, 10]);
+        assert_eq!(mesh.vertices.len(), 121);
+        assert_eq!(mesh.triangles.len(), 200);
+        let topo = mesh.topology();
+        assert_eq!(topo.edges.len(), 320);
+        assert_eq!(topo.bending.len(), 280);
+        assert!(topo.non_manifold.is_empty());
+    }
+
+    #[test]
+    fn grid_normals_point_up_and_span_the_size() {
+        let mesh = Mesh::grid([4.0, 2.0], [4, 2]);
+        for &[a, b, c] in &mesh.triangles {
+            let [a, b, c] = [a, b, c].map(|i| mesh.vertices[i as usize]);
+            let n = (b - a).cross(c - a);
+            assert!(n.y > 0.0 && n.x == 0.0 && n.z == 0.0, "{n}");
+        }
+        assert_eq!(mesh.vertices[0], DVec3::new(-2.0, 0.0, -1.0));
+        assert_eq!(*mesh.vertices.last().unwrap(), DVec3::new(2.0, 0.0, 1.0));
+    }
+
+    /// Two triangles sharing one edge: a square split along its diagonal.
+    #[test]
+    fn hand_made_quad_has_five_edges_and_one_bending_pair() {
+        let mesh = Mesh {
+            vertices: vec![DVec3::ZERO, DVec3::X, DVec3::new(1.0, 0.0, 1.0), DVec3::Z],
+            triangles: vec![[0, 3, 1], [1, 3, 2]],
+            ..Default::default()
+        };
+        let topo = mesh.topology();
+        assert_eq!(topo.edges, vec![(0, 1), (0, 3), (1, 2), (1, 3), (2, 3)]);
+        assert_eq!(topo.bending, vec![(0, 2)]);
+    }
+
+    #[test]
+    fn obj_quad_is_triangulated_and_non_manifold_edge_is_reported() {
+        // A quad (two triangles) plus two more triangles hanging off edge 1-2: that edge has four triangles.
+        let obj = "v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nv 1 0 1\nv 1 1 -1\nf 1 2 3 4\nf 2 3 5\nf 3 2 6\n";
+        let mesh = Mesh::parse_obj(obj, false).unwrap();
+        assert_eq!(mesh.triangles.len(), 4);
+        let topo = mesh.topology();
+        assert_eq!(topo.non_manifold.len(), 1);
+        let (a, b) = topo.non_manifold[0];
+        assert_eq!((mesh.vertices[a as usize], mesh.vertices[b as usize]), (DVec3::X, DVec3::new(1.0, 1.0, 0.0)));
+    }
+
+    #[test]
+    fn obj_degenerate_triangle_is_dropped_with_a_warning() {
+        let obj = "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 2 0 0\nf 1 2 3\nf 1 2 4\n";
+        let mesh = Mesh::parse_obj(obj, false).unwrap();
+        assert_eq!(mesh.triangles.len(), 1);
+        assert_eq!(mesh.vertices.len(), 3, "the vertex only the sliver used is gone");
+        assert!(mesh.warnings[0].contains("degenerate"), "{:?}", mesh.warnings);
+    }
+
+    #[test]
+    fn obj_errors_name_the_line() {
+        let err = Mesh::parse_obj("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 7\n", false).unwrap_err();
+        assert!(err.contains("line 4") && err.contains("out of range"), "{err}");
+        let err = Mesh::parse_obj("v 0 0 0\nv 1 0 0\n", false).unwrap_err();
+        assert!(err.contains("no (non-degenerate) triangles"), "{err}");
+    }
+
+    #[test]
+    fn weld_merges_coincident_vertices_only_when_asked() {
+        // Two triangles that share an edge geometrically but not by index.
+        let obj = "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 1 0 0\nv 0 1 0\nv 1 1 0\nf 1 2 3\nf 4 6 5\n";
+        let split = Mesh::parse_obj(obj, false).unwrap();
+        assert_eq!(split.vertices.len(), 6);
+        assert!(split.topology().bending.is_empty());
+        let welded = Mesh::parse_obj(obj, true).unwrap();
+        assert_eq!(welded.vertices.len(), 4);
+        assert_eq!(welded.topology().bending.len(), 1);
+    }
+}

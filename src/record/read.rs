@@ -1,0 +1,197 @@
+//! Reading a recording back with Rerun's own decoder (`re_log_encoding`), for tests, `drape verify` and CI.
+//!
+//! A recording decodes into stores (the data and the blueprint); each store into entities; each entity into
+//! its static components and, per `frame`, the components logged at that frame, flattened to numbers or
+//! texts. This is what the end-to-end tests compare against the simulation.
+
+use anyhow::{bail, Context, Result};
+use rerun::external::arrow::array::{self as arrow_array, Array, ArrayRef};
+use rerun::external::arrow::datatypes::DataType;
+use rerun::external::re_log_types::LogMsg;
+use rerun::log::Chunk;
+use std::collections::BTreeMap;
+use std::path::Path;
+
+/// Decoded component values.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Values {
+    /// Any numeric data, flattened (positions become x0, y0, z0, x1, ...).
+    Numbers(Vec<f64>),
+    /// Strings.
+    Texts(Vec<String>),
+}
+
+impl Values {
+    /// The numbers (empty for texts).
+    pub fn numbers(&self) -> &[f64] {
+        match self {
+            Values::Numbers(n) => n,
+            Values::Texts(_) => &[],
+        }
+    }
+
+    /// The texts (empty for numbers).
+    pub fn texts(&self) -> &[String] {
+        match self {
+            Values::Texts(t) => t,
+            Values::Numbers(_) => &[],
+        }
+    }
+}
+
+/// One entity's data.
+#[derive(Clone, Debug, Default)]
+pub struct Entity {
+    /// Components logged static, by component name (e.g. `Mesh3D:triangle_indices`).
+    pub statics: BTreeMap<String, Values>,
+    /// Components per frame, by component name; a later row on the same frame replaces an earlier one,
+    /// except for texts, which accumulate (several events on one frame).
+    pub frames: BTreeMap<i64, BTreeMap<String, Values>>,
+}
+
+impl Entity {
+    /// The value of a component at a frame.
+    pub fn at(&self, frame: i64, component: &str) -> Option<&Values> {
+        self.frames.get(&frame)?.get(component)
+    }
+
+    /// The frames at which a component was logged.
+    pub fn frames_with(&self, component: &str) -> Vec<i64> {
+        self.frames.iter().filter(|(_, c)| c.contains_key(component)).map(|(f, _)| *f).collect()
+    }
+
+    /// The last frame with any data.
+    pub fn last_frame(&self) -> Option<i64> {
+        self.frames.keys().next_back().copied()
+    }
+}
+
+/// A decoded `.rrd` file.
+#[derive(Clone, Debug, Default)]
+pub struct Recording {
+    /// Entities of the data store, by path (without a leading slash).
+    pub entities: BTreeMap<String, Entity>,
+    /// Entity paths found in blueprint stores.
+    pub blueprint_entities: Vec<String>,
+    /// `sim_time` (s) of each frame.
+    pub sim_time: BTreeMap<i64, f64>,
+    /// Number of messages decoded.
+    pub messages: usize,
+}
+
+impl Recording {
+    /// Decodes a file; fails if it is not a complete, valid recording.
+    pub fn read(path: &Path) -> Result<Recording> {
+        let file = std::fs::File::open(path).with_context(|| format!("cannot open {}", path.display()))?;
+        let reader = std::io::BufReader::new(file);
+        let mut out = Recording::default();
+        for msg in re_log_encoding::DecoderApp::decode_lazy(reader) {
+            let msg = msg.with_context(|| format!("{} is not a valid recording", path.display()))?;
+            out.messages += 1;
+            if let LogMsg::ArrowMsg(store, arrow) = &msg {
+                let chunk = Chunk::from_arrow_msg(arrow).context("cannot decode a chunk")?;
+                if store.is_blueprint() {
+                    out.blueprint_entities.push(chunk.entity_path().to_string());
+                } else {
+                    out.add(&chunk)?;
+                }
+            }
+        }
+        if out.messages == 0 {
+            bail!("{} holds no messages", path.display());
+        }
+        Ok(out)
+    }
+
+    fn add(&mut self, chunk: &Chunk) -> Result<()> {
+        let path = chunk.entity_path().to_string();
+        let path = path.trim_start_matches('/').to_owned();
+        let entity = self.entities.entry(path).or_default();
+        let frames: Option<Vec<i64>> =
+            chunk.timelines().get(&"frame".into()).map(|c| c.times_raw().to_vec());
+        if let (Some(frames), Some(times)) = (&frames, chunk.timelines().get(&"sim_time".into())) {
+            for (f, t) in frames.iter().zip(times.times_raw()) {
+                self.sim_time.insert(*f, *t as f64 * 1e-9);
+            }
+        }
+        for column in chunk.components().0.values() {
+            let name = column.descriptor.component.to_string();
+            let list = &column.list_array;
+            for row in 0..chunk.num_rows() {
+                if list.is_null(row) {
+                    continue;
+                }
+                let values = flatten(&list.value(row))?;
+                if chunk.is_static() {
+                    entity.statics.insert(name.clone(), values);
+                } else if let Some(frames) = &frames {
+                    let slot = entity.frames.entry(frames[row]).or_default();
+                    match (slot.get_mut(&name), values) {
+                        (Some(Values::Texts(old)), Values::Texts(new)) => old.extend(new),
+                        (_, v) => {
+                            slot.insert(name.clone(), v);
+                        }
+                    }
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// An entity by path, or an error listing what is there.
+    pub fn entity(&self, path: &str) -> Result<&Entity> {
+        self.entities.get(path).with_context(|| {
+            format!("no entity `{path}` in the recording; it has: {}", self.entities.keys().cloned().collect::<Vec<_>>().join(", "))
+        })
+    }
+
+    /// The highest frame with data anywhere.
+    pub fn last_frame(&self) -> Option<i64> {
+        self.entities.values().filter_map(Entity::last_frame).max()
+    }
+}
+
+fn flatten(array: &ArrayRef) -> Result<Values> {
+    let mut numbers = Vec::new();
+    let mut texts = Vec::new();
+    flatten_into(array.as_ref(), &mut numbers, &mut texts)?;
+    Ok(if texts.is_empty() || !numbers.is_empty() { Values::Numbers(numbers) } else { Values::Texts(texts) })
+}
+
+fn flatten_into(a: &dyn Array, numbers: &mut Vec<f64>, texts: &mut Vec<String>) -> Result<()> {
+    use arrow_array::AsArray;
+    use rerun::external::arrow::datatypes as t;
+    match a.data_type() {
+        DataType::Float32 => numbers.extend(a.as_primitive::<t::Float32Type>().values().iter().map(|v| *v as f64)),
+        DataType::Float64 => numbers.extend(a.as_primitive::<t::Float64Type>().values().iter().copied()),
+        DataType::Float16 => numbers.extend(a.as_primitive::<t::Float16Type>().values().iter().map(|v| v.to_f64())),
+        DataType::UInt8 => numbers.extend(a.as_primitive::<t::UInt8Type>().values().iter().map(|v| *v as f64)),
+        DataType::UInt16 => numbers.extend(a.as_primitive::<t::UInt16Type>().values().iter().map(|v| *v as f64)),
+        DataType::UInt32 => numbers.extend(a.as_primitive::<t::UInt32Type>().values().iter().map(|v| *v as f64)),
+        DataType::UInt64 => numbers.extend(a.as_primitive::<t::UInt64Type>().values().iter().map(|v| *v as f64)),
+        DataType::Int8 => numbers.extend(a.as_primitive::<t::Int8Type>().values().iter().map(|v| *v as f64)),
+        DataType::Int16 => numbers.extend(a.as_primitive::<t::Int16Type>().values().iter().map(|v| *v as f64)),
+        DataType::Int32 => numbers.extend(a.as_primitive::<t::Int32Type>().values().iter().map(|v| *v as f64)),
+        DataType::Int64 => numbers.extend(a.as_primitive::<t::Int64Type>().values().iter().map(|v| *v as f64)),
+        DataType::Boolean => numbers.extend(a.as_boolean().iter().map(|v| if v == Some(true) { 1.0 } else { 0.0 })),
+        DataType::Utf8 => texts.extend(a.as_string::<i32>().iter().map(|s| s.unwrap_or("").to_owned())),
+        DataType::LargeUtf8 => texts.extend(a.as_string::<i64>().iter().map(|s| s.unwrap_or("").to_owned())),
+        DataType::FixedSizeList(_, _) => flatten_into(a.as_fixed_size_list().values().as_ref(), numbers, texts)?,
+        DataType::List(_) => {
+            let l = a.as_list::<i32>();
+            let offsets = l.value_offsets();
+            let values = l.values().slice(offsets[0] as usize, (offsets[l.len()] - offsets[0]) as usize);
+            flatten_into(values.as_ref(), numbers, texts)?
+        }
+        DataType::LargeList(_) => flatten_into(a.as_list::<i64>().values().as_ref(), numbers, texts)?,
+        DataType::Struct(_) => {
+            for c in a.as_struct().columns() {
+                flatten_into(c.as_ref(), numbers, texts)?;
+            }
+        }
+        DataType::Binary | DataType::LargeBinary | DataType::Null => {}
+        DataType::Union(_, _) | DataType::Dictionary(_, _) => {}
+        other => bail!("cannot read a component of arrow type {other}"),
+    }
+    Ok(())
+}

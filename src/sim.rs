@@ -1,0 +1,485 @@
+//! The simulation: everything a step needs, with public fields, and the step and frame loops.
+//!
+//! ```text
+//! h       = 1 / (frame_rate * substeps)              s
+//! t_n     = n h                                       (computed from n, never accumulated)
+//! frame f = the state after f * substeps steps;  frame 0 is the initial state
+//! ```
+//!
+//! One step, from t_n to t_{n+1}:
+//! 1. the integrator advances the free nodes under the forces at t_n (wind as it blows at t_n);
+//! 2. every pinned node is placed where its fixer holds it at t_{n+1}; its velocity is the box's motion,
+//!    (x(t_{n+1}) - x(t_n)) / h;
+//! 3. the stretch limiter (when `max_strain` is set) shortens over-stretched springs (Provot 1995);
+//! 4. colliders push nodes out and apply friction.
+//!
+//! After every frame the state is checked: a position or velocity that is not finite, or a spring longer
+//! than `divergence_stretch` times its rest length, is a [`Divergence`].
+
+use crate::cloth::{Cloth, State, Stiffness};
+use crate::collider::Collider;
+use crate::fixer::Fixer;
+use crate::forces::{max_strain, Energy, ForceParams, Parallel};
+use crate::integrator::{Integrator, IntegratorKind, System};
+use crate::mesh::Mesh;
+use crate::scene::{MeshSource, Scene, SceneError};
+use crate::wind::Wind;
+use glam::DVec3;
+
+/// Why a run stopped early.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Divergence {
+    /// The first frame whose state is invalid.
+    pub frame: u64,
+    /// Its time, s.
+    pub time: f64,
+    /// What went wrong.
+    pub reason: String,
+}
+
+/// A line for the event log.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Event {
+    /// When, s.
+    pub time: f64,
+    /// What happened.
+    pub text: String,
+    /// How serious it is.
+    pub level: Level,
+}
+
+/// Severity of an event.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Level {
+    /// Something happened as scheduled.
+    Info,
+    /// Something the user should look at.
+    Warn,
+    /// The run failed.
+    Error,
+}
+
+/// What the stability estimate found.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Stability {
+    /// Gershgorin bound on the largest angular frequency, rad/s: w^2 <= max_i 2 sum_j k_ij / m_i.
+    pub omega_max: f64,
+    /// Bound on the damping rate, 1/s: max_i 2 sum_j d / m_i.
+    pub damping_rate: f64,
+}
+
+impl Stability {
+    /// The largest stable step for a scheme, s (`None`: unconditionally stable; `Some(0)`: never stable).
+    pub fn limit(&self, kind: IntegratorKind) -> Option<f64> {
+        if self.omega_max == 0.0 {
+            return None;
+        }
+        kind.step_limit(self.omega_max, self.damping_rate)
+    }
+}
+
+/// A cloth simulation built from a scene.
+pub struct Simulation {
+    /// The checked scene (parameters; never changed by stepping).
+    pub scene: Scene,
+    /// Nodes and springs (fixed after build).
+    pub cloth: Cloth,
+    /// Positions and velocities (changes every step).
+    pub state: State,
+    /// Fixers with the nodes they hold.
+    pub fixers: Vec<Fixer>,
+    /// Obstacles.
+    pub colliders: Vec<Collider>,
+    /// The wind over time.
+    pub wind: Wind,
+    /// The scheme and its buffers.
+    pub integrator: Integrator,
+    /// Step length, s.
+    pub h: f64,
+    /// Steps taken.
+    pub steps: u64,
+    /// Frames completed (the current state is frame `frame`).
+    pub frame: u64,
+    /// Thread use.
+    pub par: Parallel,
+    /// Solver iterations of each step of the last frame (implicit, xpbd).
+    pub frame_iterations: Vec<u32>,
+    /// Events scheduled by the scene, sorted by time, not yet emitted.
+    pub schedule: Vec<Event>,
+    /// Warnings found while building (mesh problems, stability).
+    pub warnings: Vec<String>,
+    /// Nodes in contact with a collider after the last step.
+    pub contacts: usize,
+}
+
+impl Simulation {
+    /// Builds the cloth, pins nodes to fixers and prepares the integrator.
+    pub fn build(scene: Scene) -> Result<Simulation, SceneError> {
+        let fail = |key: &str, message: String| SceneError {
+            file: scene.file.clone(),
+            line: crate::scene::line_of_key(&scene.source, key),
+            key: key.to_owned(),
+            message,
+        };
+        let (mesh, stencil) = match &scene.mesh {
+            MeshSource::Grid { size, cells, stencil } => (Mesh::grid(*size, *cells), *stencil),
+            MeshSource::Obj { path, weld } => {
+                let mesh = Mesh::load_obj(path, *weld)
+                    .map_err(|m| fail("cloth.mesh.obj", format!("{}: {m}", path.display())))?;
+                (mesh, crate::cloth::Stencil::Triangles)
+            }
+        };
+        let positions: Vec<DVec3> = mesh.vertices.iter().map(|v| scene.position + scene.rotation * *v).collect();
+        let k = Stiffness {
+            structural: scene.stiffness,
+            shear: scene.shear_stiffness,
+            bending: scene.bending_stiffness,
+        };
+        let mut cloth = Cloth::build(&mesh, &positions, scene.node_mass, k, stencil);
+        let mut warnings = mesh.warnings.clone();
+        if cloth.non_manifold_edges > 0 {
+            warnings.push(format!(
+                "{} edge(s) are shared by more than two triangles (non-manifold): each has one structural spring \
+                 and no bending spring",
+                cloth.non_manifold_edges
+            ));
+        }
+        let mut fixers = Vec::new();
+        for (f, spec) in scene.fixers.iter().enumerate() {
+            let mut fixer = Fixer::new(spec.half_extents, spec.track.clone());
+            let pose = spec.track.pose_at(0.0);
+            for (i, p) in positions.iter().enumerate() {
+                if cloth.pinned_by[i].is_none() && fixer.contains(&pose, *p) {
+                    cloth.pin(i, f as u32);
+                    fixer.hold(i as u32, *p);
+                }
+            }
+            if fixer.nodes.is_empty() {
+                return Err(fail(
+                    &format!("fixers[{f}]"),
+                    format!(
+                        "holds no cloth node at t = 0: the box centred at [{}, {}, {}] with half extents [{}, {}, {}] \
+                         must contain at least one vertex",
+                        pose.center.x, pose.center.y, pose.center.z, spec.half_extents.x, spec.half_extents.y,
+                        spec.half_extents.z
+                    ),
+                ));
+            }
+            fixers.push(fixer);
+        }
+        let n = positions.len();
+        let state = State { x: positions, v: vec![DVec3::ZERO; n] };
+        let integrator = Integrator::new(scene.integrator, scene.settings, &cloth);
+        let mut schedule: Vec<Event> = Vec::new();
+        for (time, text) in scene.wind.describe() {
+            schedule.push(Event { time, text, level: Level::Info });
+        }
+        for (f, fixer) in fixers.iter().enumerate() {
+            for (start, end) in fixer.track.moving_intervals() {
+                schedule.push(Event { time: start, text: format!("fixer {f} starts moving"), level: Level::Info });
+                schedule.push(Event { time: end, text: format!("fixer {f} stops moving"), level: Level::Info });
+            }
+        }
+        for (c, col) in scene.colliders.iter().enumerate() {
+            for (start, end) in col.track.moving_intervals() {
+                schedule.push(Event { time: start, text: format!("collider {c} starts moving"), level: Level::Info });
+                schedule.push(Event { time: end, text: format!("collider {c} stops moving"), level: Level::Info });
+            }
+        }
+        schedule.sort_by(|a, b| a.time.total_cmp(&b.time));
+        let par = if cloth.springs.len() >= 40_000 { Parallel::Yes } else { Parallel::No };
+        let h = scene.step();
+        let mut sim = Simulation {
+            colliders: scene.colliders.clone(),
+            wind: scene.wind.clone(),
+            scene,
+            cloth,
+            state,
+            fixers,
+            integrator,
+            h,
+            steps: 0,
+            frame: 0,
+            par,
+            frame_iterations: Vec::new(),
+            schedule,
+            warnings,
+            contacts: 0,
+        };
+        if let Some(w) = sim.stability_warning() {
+            sim.warnings.push(w);
+        }
+        Ok(sim)
+    }
+
+    /// Simulated time of the current state, s.
+    pub fn time(&self) -> f64 {
+        self.steps as f64 * self.h
+    }
+
+    /// The last frame the scene asks for.
+    pub fn last_frame(&self) -> u64 {
+        self.scene.last_frame()
+    }
+
+    /// The force parameters at time `t`.
+    pub fn force_params(&self, t: f64) -> ForceParams {
+        ForceParams {
+            gravity: self.scene.gravity,
+            damping: self.scene.damping,
+            air_drag: self.scene.air_drag,
+            wind: self.wind.at(t),
+        }
+    }
+
+    /// Switches the integrator (keeping the state), e.g. for `--integrator`.
+    pub fn set_integrator(&mut self, kind: IntegratorKind) {
+        self.scene.integrator = kind;
+        self.integrator = Integrator::new(kind, self.scene.settings, &self.cloth);
+        self.warnings.retain(|w| !w.contains("above the estimated stability limit"));
+        if let Some(w) = self.stability_warning() {
+            self.warnings.push(w);
+        }
+    }
+
+    /// One step of length h.
+    pub fn step(&mut self) {
+        let t0 = self.time();
+        let t1 = (self.steps + 1) as f64 * self.h;
+        let h = self.h;
+        let sys = System { cloth: &self.cloth, forces: self.force_params(t0), par: self.par };
+        let report = self.integrator.step(&sys, &mut self.state, h);
+        if let Some(it) = report.iterations {
+            self.frame_iterations.push(it);
+        }
+        let (x, v) = (&mut self.state.x, &mut self.state.v);
+        for fixer in &self.fixers {
+            fixer.place(t1, |i, p| {
+                v[i] = (p - x[i]) / h;
+                x[i] = p;
+            });
+        }
+        if let Some(ms) = self.scene.max_strain {
+            limit_strain(&self.cloth, ms, self.scene.strain_passes, h, x, v);
+        }
+        self.contacts = 0;
+        for c in &self.colliders {
+            self.contacts += c.resolve(t0, h, x, v, &self.cloth.inv_mass);
+        }
+        self.steps += 1;
+    }
+
+    /// `substeps` steps: the next frame. Returns the divergence if the new state is invalid.
+    pub fn advance_frame(&mut self) -> Result<(), Divergence> {
+        self.frame_iterations.clear();
+        for _ in 0..self.scene.substeps {
+            self.step();
+        }
+        self.frame += 1;
+        self.check()
+    }
+
+    /// Checks the current state for divergence.
+    pub fn check(&self) -> Result<(), Divergence> {
+        let bad = |reason: String| Divergence { frame: self.frame, time: self.time(), reason };
+        if let Some(i) = self.state.x.iter().position(|p| !p.is_finite()) {
+            return Err(bad(format!("the position of node {i} is not finite")));
+        }
+        if let Some(i) = self.state.v.iter().position(|p| !p.is_finite()) {
+            return Err(bad(format!("the velocity of node {i} is not finite")));
+        }
+        let strain = max_strain(&self.cloth, &self.state.x);
+        let limit = self.scene.divergence_stretch;
+        if !(strain + 1.0 <= limit) {
+            return Err(bad(format!(
+                "a spring is stretched to {:.1} times its rest length (limit {limit}, simulation.divergence_stretch)",
+                strain + 1.0
+            )));
+        }
+        Ok(())
+    }
+
+    /// Scheduled events up to and including time `t`, removed from the schedule.
+    pub fn take_events(&mut self, t: f64) -> Vec<Event> {
+        let n = self.schedule.iter().take_while(|e| e.time <= t + 1e-12).count();
+        self.schedule.drain(..n).collect()
+    }
+
+    /// Energies of the current state, J.
+    pub fn energy(&self) -> Energy {
+        Energy::of(&self.cloth, &self.state, self.scene.gravity)
+    }
+
+    /// Largest spring strain of the current state.
+    pub fn max_strain(&self) -> f64 {
+        max_strain(&self.cloth, &self.state.x)
+    }
+
+    /// Gershgorin bounds on the stiffest free node's frequency and damping rate.
+    pub fn stability(&self) -> Stability {
+        let s = &self.cloth.springs;
+        let mut k_sum = vec![0.0f64; self.cloth.nodes()];
+        let mut springs_at = vec![0u32; self.cloth.nodes()];
+        for i in 0..s.len() {
+            for n in [s.a[i], s.b[i]] {
+                k_sum[n as usize] += s.stiffness[i];
+                springs_at[n as usize] += 1;
+            }
+        }
+        let mut omega2 = 0.0f64;
+        let mut rate = 0.0f64;
+        for i in 0..self.cloth.nodes() {
+            if self.cloth.is_pinned(i) {
+                continue;
+            }
+            let m = self.cloth.mass[i];
+            omega2 = omega2.max(2.0 * k_sum[i] / m);
+            rate = rate.max((2.0 * springs_at[i] as f64 * self.scene.damping + self.scene.air_drag) / m);
+        }
+        Stability { omega_max: omega2.sqrt(), damping_rate: rate }
+    }
+
+    /// The substeps that would bring the step under the stability limit of `kind`, if the current step is
+    /// above it.
+    pub fn suggested_substeps(&self, kind: IntegratorKind) -> Option<u64> {
+        let limit = self.stability().limit(kind)?;
+        if limit <= 0.0 || self.h <= limit {
+            return None;
+        }
+        Some((1.0 / (self.scene.frame_rate * limit * 0.9)).ceil() as u64)
+    }
+
+    /// The warning to give when the step is above the estimated limit for the scene's integrator.
+    pub fn stability_warning(&self) -> Option<String> {
+        let kind = self.scene.integrator;
+        let st = self.stability();
+        if kind == IntegratorKind::Explicit && st.damping_rate == 0.0 && st.omega_max > 0.0 {
+            return Some(
+                "explicit Euler gains energy at any step when there is no damping: expect the cloth to blow up; \
+                 use symplectic, verlet or implicit, or add damping"
+                    .into(),
+            );
+        }
+        let limit = st.limit(kind)?;
+        let substeps = self.suggested_substeps(kind)?;
+        Some(format!(
+            "the step h = {:.3e} s is above the estimated stability limit of {kind} ({:.3e} s, from the stiffest \
+             node: w_max = {:.1} rad/s); use substeps = {substeps} or more (now {})",
+            self.h, limit, st.omega_max, self.scene.substeps
+        ))
+    }
+}
+
+/// Provot's stretch limiter: for `passes` sweeps, every spring longer than (1 + max_strain) l0 has its free
+/// endpoints moved back to that length (split by inverse mass), and their velocities corrected by dx / h.
+pub fn limit_strain(cloth: &Cloth, max_strain: f64, passes: u32, h: f64, x: &mut [DVec3], v: &mut [DVec3]) {
+    let s = &cloth.springs;
+    let w = &cloth.inv_mass;
+    for _ in 0..passes {
+        let mut worst = 0.0f64;
+        for i in 0..s.len() {
+            let (a, b) = (s.a[i] as usize, s.b[i] as usize);
+            let wsum = w[a] + w[b];
+            if wsum == 0.0 {
+                continue;
+            }
+            let d = x[a] - x[b];
+            let l = d.length();
+            let max_l = (1.0 + max_strain) * s.rest[i];
+            if l <= max_l || l == 0.0 {
+                continue;
+            }
+            worst = worst.max(l / s.rest[i] - 1.0);
+            let corr = (l - max_l) / l * d;
+            let (da, db) = (-corr * (w[a] / wsum), corr * (w[b] / wsum));
+            x[a] += da;
+            x[b] += db;
+            v[a] += da / h;
+            v[b] += db / h;
+        }
+        if worst <= max_strain {
+            break;
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn sim(text: &str) -> Simulation {
+        Simulation::build(Scene::parse(text, "t.toml", std::path::Path::new("."), "t", &[]).unwrap()).unwrap()
+    }
+
+    #[test]
+    fn hanging_scene_pins_one_edge_and_counts_springs() {
+        let s = Simulation::build(Scene::default_scene(&[]).unwrap()).unwrap();
+        assert_eq!(s.cloth.nodes(), 121);
+        assert_eq!(s.cloth.pinned_count(), 11);
+        assert_eq!(s.cloth.springs.len(), 600);
+    }
+
+    #[test]
+    fn pinned_nodes_follow_their_fixer_and_carry_its_velocity() {
+        let mut s = sim("[simulation]\nsubsteps = 4\n[cloth]\nmesh = { grid = { size = [2.0, 2.0], cells = [4, 4] } }\n\
+             [[fixers]]\ncenter = [-1.0, 0.0, 0.0]\nhalf_extents = [0.1, 0.1, 1.1]\n\
+             keyframes = [{ time = 1.0, center = [1.0, 2.0, 0.0], rotation = [0.0, 90.0, 0.0] }]\n");
+        let held = s.fixers[0].nodes.clone();
+        assert_eq!(held.len(), 5);
+        for _ in 0..30 {
+            s.advance_frame().unwrap();
+            let t = s.time();
+            let pose = s.fixers[0].track.pose_at(t);
+            for (k, &i) in held.iter().enumerate() {
+                let expected = pose.to_world(s.fixers[0].local[k]);
+                assert!((s.state.x[i as usize] - expected).length() < 1e-12, "t = {t}");
+            }
+        }
+        // Mid-motion the velocity is the box's: the centre moves at (2, 2, 0) m/s plus the rotation.
+        let mid = held[2] as usize; // the middle node sits on the box's centre line (local z = 0)
+        assert!((s.state.v[mid] - DVec3::new(2.0, 2.0, 0.0)).length() < 1e-6, "{}", s.state.v[mid]);
+    }
+
+    #[test]
+    fn fixer_holding_nothing_is_a_scene_error() {
+        let scene = Scene::parse(
+            "[cloth]\nmesh = { grid = { size = [2.0, 2.0], cells = [2, 2] } }\n[[fixers]]\ncenter = [5.0, 5.0, 5.0]\n\
+             half_extents = [0.1, 0.1, 0.1]\n",
+            "t.toml",
+            std::path::Path::new("."),
+            "t",
+            &[],
+        )
+        .unwrap();
+        let e = Simulation::build(scene).err().unwrap();
+        assert_eq!((e.key.as_str(), e.line), ("fixers[0]", Some(3)));
+        assert!(e.message.contains("holds no cloth node"), "{e}");
+    }
+
+    #[test]
+    fn stretch_limit_holds_every_spring_at_the_end_of_every_step() {
+        let mut s = Simulation::build(Scene::default_scene(&["cloth.max_strain=0.1".into()]).unwrap()).unwrap();
+        let mut limited = false;
+        for _ in 0..120 {
+            for _ in 0..s.scene.substeps {
+                s.step();
+                let strain = s.max_strain();
+                assert!(strain <= 0.1 + 1e-3, "strain {strain} at t = {}", s.time());
+                limited |= strain > 0.09;
+            }
+        }
+        assert!(limited, "the limit must actually be reached on this scene");
+    }
+
+    #[test]
+    fn stability_estimate_for_a_single_spring() {
+        // Two nodes, one pinned: w^2 = k / m exactly; Gershgorin gives 2 k / m.
+        let s = sim("[cloth]\nmesh = { grid = { size = [1.0, 1.0], cells = [1, 1] } }\nstiffness = 100.0\n\
+                     bending_stiffness = 0.0\ndamping = 0.0\n");
+        let st = s.stability();
+        // The corner node has 2 edge springs, 1 diagonal maybe; check the bound is at least the true k/m.
+        assert!(st.omega_max >= (100.0f64).sqrt());
+        assert_eq!(st.limit(IntegratorKind::Implicit), None);
+        assert_eq!(st.limit(IntegratorKind::Explicit), Some(0.0));
+    }
+}
