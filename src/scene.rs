@@ -427,7 +427,8 @@ impl Scene {
         };
         let mut value: toml::Table = toml::from_str(source).map_err(|e: toml::de::Error| {
             let line = e.span().map(|s| line_of_offset(source, s.start));
-            err(line, "", format!("not valid TOML: {}", e.message().trim()))
+            let message: Vec<&str> = e.message().lines().map(str::trim).filter(|l| !l.is_empty()).collect();
+            err(line, "", format!("not valid TOML: {}", message.join("; ")))
         })?;
         let mut set_keys = Vec::new();
         for o in overrides {
@@ -442,15 +443,14 @@ impl Scene {
         let raw: SceneFile = serde_path_to_error::deserialize(de).map_err(|e| {
             let path = e.path().to_string();
             let inner = e.into_inner();
-            let message = inner.message().trim().to_owned();
+            let message = inner.message().lines().map(str::trim).filter(|l| !l.is_empty()).collect::<Vec<_>>().join("; ");
             let (key, message) = explain_serde(&path, &message);
-            if let Some(set) = set_keys.iter().find(|s| **s == key || key.starts_with(&format!("{s}."))) {
-                return err(None, &key, format!("(from --set {set}) {message}"));
-            }
-            if let Some(set) = set_keys.iter().find(|s| s.starts_with(&format!("{key}.")) || key.is_empty()) {
-                if message.contains("unknown") {
+            let from_set = set_keys.iter().find(|s| **s == key || key.starts_with(&format!("{s}.")) || s.starts_with(&format!("{key}.")));
+            if let Some(set) = from_set {
+                if message.starts_with("unknown key") {
                     return err(None, set, format!("--set names a key that does not exist: {message}"));
                 }
+                return err(None, &key, format!("(from --set {set}) {message}"));
             }
             err(line_of_key(source, &key), &key, message)
         })?;
@@ -464,8 +464,12 @@ fn explain_serde(path: &str, message: &str) -> (String, String) {
     let path = if path == "." { String::new() } else { path.to_owned() };
     if let Some(rest) = message.strip_prefix("unknown field `") {
         let field = rest.split('`').next().unwrap_or("");
-        let expected: Vec<&str> = rest.split('`').skip(1).step_by(2).filter(|s| !s.is_empty()).collect();
-        let key = if path.is_empty() { field.to_owned() } else { format!("{path}.{field}") };
+        let expected: Vec<&str> = rest.split('`').skip(2).step_by(2).filter(|s| !s.is_empty()).collect();
+        let key = if path.is_empty() || path == field || path.ends_with(&format!(".{field}")) {
+            if path.is_empty() { field.to_owned() } else { path.clone() }
+        } else {
+            format!("{path}.{field}")
+        };
         let best = expected.iter().map(|c| (edit_distance(field, c), *c)).min();
         let mut msg = format!("unknown key `{field}`");
         if let Some((d, c)) = best {
@@ -501,7 +505,7 @@ pub fn edit_distance(a: &str, b: &str) -> usize {
 }
 
 /// Applies `key.path=value` to the table; the value is TOML (`800`, `[1, 2, 3]`, `"rk4"`), or a bare string.
-/// Returns the key path.
+/// A numeric part indexes a list (`fixers.0.center`). Returns the key path.
 fn apply_override(root: &mut toml::Table, text: &str) -> Result<String, String> {
     let (key, raw) = text
         .split_once('=')
@@ -515,60 +519,39 @@ fn apply_override(root: &mut toml::Table, text: &str) -> Result<String, String> 
     if parts.iter().any(|p| p.is_empty()) {
         return Err(format!("--set {text}: the key path `{key}` has an empty part"));
     }
-    let mut node: &mut toml::Value = &mut *Box::leak(Box::new(toml::Value::Boolean(false)));
-    let mut table: &mut toml::Table = root;
-    for (i, part) in parts.iter().enumerate() {
-        let last = i + 1 == parts.len();
-        if last {
-            table.insert((*part).to_owned(), value);
+    let mut node = root;
+    let mut i = 0;
+    loop {
+        let part = parts[i];
+        if i + 1 == parts.len() {
+            node.insert(part.to_owned(), value);
             return Ok(key.to_owned());
         }
-        let entry = table.entry((*part).to_owned()).or_insert_with(|| toml::Value::Table(toml::Table::new()));
-        node = entry;
-        // Descend into arrays by index: fixers.0.center
-        if let toml::Value::Array(arr) = node {
-            let idx: usize = parts
-                .get(i + 1)
-                .and_then(|s| s.parse().ok())
-                .ok_or_else(|| format!("--set {text}: `{part}` is a list; give an index, e.g. {part}.0"))?;
-            let len = arr.len();
-            let item = arr
-                .get_mut(idx)
-                .ok_or_else(|| format!("--set {text}: `{part}` has {len} entries, index {idx} is out of range"))?;
-            if i + 2 == parts.len() {
-                *item = value;
-                return Ok(key.to_owned());
-            }
-            match item {
-                toml::Value::Table(t) => {
-                    // Skip the index part.
-                    return apply_rest(t, &parts[i + 2..], value, text).map(|_| key.to_owned());
+        let entry = node.entry(part.to_owned()).or_insert_with(|| toml::Value::Table(toml::Table::new()));
+        let entry = match entry {
+            toml::Value::Array(arr) => {
+                let idx: usize = parts[i + 1]
+                    .parse()
+                    .map_err(|_| format!("--set {text}: `{part}` is a list; give an index, e.g. {part}.0"))?;
+                let len = arr.len();
+                i += 1;
+                let item = arr
+                    .get_mut(idx)
+                    .ok_or_else(|| format!("--set {text}: `{part}` has {len} entries, index {idx} is out of range"))?;
+                if i + 1 == parts.len() {
+                    *item = value;
+                    return Ok(key.to_owned());
                 }
-                _ => return Err(format!("--set {text}: `{part}.{idx}` is not a table")),
+                item
             }
-        }
-        match node {
-            toml::Value::Table(t) => table = t,
+            other => other,
+        };
+        match entry {
+            toml::Value::Table(t) => node = t,
             _ => return Err(format!("--set {text}: `{}` is a value, not a table", parts[..=i].join("."))),
         }
+        i += 1;
     }
-    Ok(key.to_owned())
-}
-
-fn apply_rest(table: &mut toml::Table, parts: &[&str], value: toml::Value, text: &str) -> Result<(), String> {
-    let mut table = table;
-    for (i, part) in parts.iter().enumerate() {
-        if i + 1 == parts.len() {
-            table.insert((*part).to_owned(), value);
-            return Ok(());
-        }
-        let entry = table.entry((*part).to_owned()).or_insert_with(|| toml::Value::Table(toml::Table::new()));
-        match entry {
-            toml::Value::Table(t) => table = t,
-            _ => return Err(format!("--set {text}: `{part}` is a value, not a table")),
-        }
-    }
-    Ok(())
 }
 
 /// Calls `fail(key, text)` for the first float that is NaN or infinite.

@@ -121,6 +121,24 @@ impl Simulation {
             key: key.to_owned(),
             message,
         };
+        if let MeshSource::Grid { cells, .. } = &scene.mesh {
+            let nodes = (cells[0] as u128 + 1) * (cells[1] as u128 + 1);
+            let need = nodes * BYTES_PER_NODE as u128;
+            let have = available_memory();
+            if need > have as u128 {
+                return Err(fail(
+                    "cloth.mesh.grid.cells",
+                    format!(
+                        "a {} x {} grid has {nodes} nodes and would need about {} of memory (about {BYTES_PER_NODE} \
+                         bytes per node), more than the {} available; use fewer cells",
+                        cells[0],
+                        cells[1],
+                        human_bytes(need),
+                        human_bytes(have as u128)
+                    ),
+                ));
+            }
+        }
         let (mesh, stencil) = match &scene.mesh {
             MeshSource::Grid { size, cells, stencil } => (Mesh::grid(*size, *cells), *stencil),
             MeshSource::Obj { path, weld } => {
@@ -367,6 +385,30 @@ impl Simulation {
              node: w_max = {:.1} rad/s); use substeps = {substeps} or more (now {})",
             self.h, limit, st.omega_max, self.scene.substeps
         ))
+    }
+}
+
+/// Memory a node costs, bytes, all buffers included: state, masses, adjacency, about six springs with their
+/// scratch, two triangles, the largest integrator's buffers (implicit) and the recorder's. Measured peak RSS
+/// on the 256 x 256 benchmark grid is below this.
+pub const BYTES_PER_NODE: u64 = 2500;
+
+/// Memory the machine can still give, bytes (`MemAvailable` on Linux; 16 GiB assumed elsewhere).
+pub fn available_memory() -> u64 {
+    std::fs::read_to_string("/proc/meminfo")
+        .ok()
+        .and_then(|s| {
+            s.lines()
+                .find(|l| l.starts_with("MemAvailable:"))
+                .and_then(|l| l.split_whitespace().nth(1).and_then(|v| v.parse::<u64>().ok()))
+        })
+        .map_or(16 << 30, |kb| kb * 1024)
+}
+
+fn human_bytes(n: u128) -> String {
+    let gib = n as f64 / (1u64 << 30) as f64;
+    if gib >= 1024.0 { format!("{:.1} TiB", gib / 1024.0) } else if gib >= 1.0 { format!("{gib:.1} GiB") } else {
+        format!("{:.0} MiB", n as f64 / (1u64 << 20) as f64)
     }
 }
 

@@ -35,7 +35,7 @@ pub fn bench(args: BenchArgs) -> Result<(), Failure> {
         let lines = spring_lines(&args.springs, sim.cloth.springs.len(), args.json)?;
         let path = args.save.clone().unwrap_or_else(|| std::env::temp_dir().join(format!("drape-bench-{}.rrd", std::process::id())));
         let out = Output::prepare(&path)?;
-        let stream = record::open_stream(&Sink::File(out.temp_path.clone()), &sim.scene.name, record::blueprint::single())
+        let stream = record::open_stream(&Sink::File(out.temp_path.clone()), &sim.scene.name, record::blueprint::single(matches!(sim.scene.integrator, crate::integrator::IntegratorKind::Implicit | crate::integrator::IntegratorKind::Xpbd)))
             .map_err(Failure::Other)?;
         let mut r = Recorder::new(stream, "", lines);
         r.log_static(&sim).map_err(Failure::Other)?;

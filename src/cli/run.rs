@@ -178,7 +178,7 @@ fn run_one(
         Some(o) => Sink::File(o.temp_path.clone()),
         None => sink.clone(),
     };
-    let stream = record::open_stream(&stream_sink, &sim.scene.name, record::blueprint::single()).map_err(|e| {
+    let stream = record::open_stream(&stream_sink, &sim.scene.name, record::blueprint::single(matches!(sim.scene.integrator, crate::integrator::IntegratorKind::Implicit | crate::integrator::IntegratorKind::Xpbd))).map_err(|e| {
         if let Some(o) = &output {
             o.discard();
         }

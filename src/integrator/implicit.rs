@@ -109,33 +109,6 @@ impl Implicit {
         }
     }
 
-    /// out = S A p: the filtered system-matrix product.
-    fn apply(&mut self, cloth: &Cloth, diag_extra: f64, par: Parallel, which: Which) {
-        let p = match which {
-            Which::C => &self.c,
-        };
-        let sp = &cloth.springs;
-        let blocks = &self.blocks;
-        map_into(par, &mut self.per_spring, |s, y| {
-            let d = p[sp.a[s] as usize] - p[sp.b[s] as usize];
-            let bl = blocks[s];
-            *y = bl.alpha * d + bl.beta * bl.u.dot(d) * bl.u;
-        });
-        let per = &self.per_spring;
-        map_into(par, &mut self.q, |i, out| {
-            if cloth.inv_mass[i] == 0.0 {
-                *out = DVec3::ZERO;
-                return;
-            }
-            let mut acc = (cloth.mass[i] + diag_extra) * p[i];
-            for &s in cloth.adjacency.springs.of(i) {
-                let s = s as usize;
-                if sp.a[s] as usize == i { acc += per[s] } else { acc -= per[s] }
-            }
-            *out = acc;
-        });
-    }
-
     /// One step.
     pub fn step(&mut self, sys: &System, st: &mut State, h: f64) -> StepReport {
         let cloth = sys.cloth;
@@ -208,7 +181,7 @@ impl Implicit {
         let tol2 = self.settings.tolerance * self.settings.tolerance;
         let mut iterations = 0;
         while delta_new > tol2 * delta0 && iterations < self.settings.max_iterations && delta0 > 0.0 {
-            self.apply(cloth, diag_extra, par, Which::C);
+            apply(cloth, &self.blocks, diag_extra, par, &self.c, &mut self.per_spring, &mut self.q);
             let cq = dot(par, &self.c, &self.q);
             if cq <= 0.0 || !cq.is_finite() {
                 break;
@@ -238,7 +211,33 @@ impl Implicit {
     }
 }
 
-#[derive(Clone, Copy)]
-enum Which {
-    C,
+/// q = S A p: the filtered system-matrix product, gathered per node.
+fn apply(
+    cloth: &Cloth,
+    blocks: &[Block],
+    diag_extra: f64,
+    par: Parallel,
+    p: &[DVec3],
+    per_spring: &mut [DVec3],
+    q: &mut [DVec3],
+) {
+    let sp = &cloth.springs;
+    map_into(par, per_spring, |s, y| {
+        let d = p[sp.a[s] as usize] - p[sp.b[s] as usize];
+        let bl = blocks[s];
+        *y = bl.alpha * d + bl.beta * bl.u.dot(d) * bl.u;
+    });
+    let per = &*per_spring;
+    map_into(par, q, |i, out| {
+        if cloth.inv_mass[i] == 0.0 {
+            *out = DVec3::ZERO;
+            return;
+        }
+        let mut acc = (cloth.mass[i] + diag_extra) * p[i];
+        for &s in cloth.adjacency.springs.of(i) {
+            let s = s as usize;
+            if sp.a[s] as usize == i { acc += per[s] } else { acc -= per[s] }
+        }
+        *out = acc;
+    });
 }

@@ -84,7 +84,7 @@ fn measured_period(kind: IntegratorKind, k: f64, m: f64, h: f64, periods: f64) -
 
 #[test]
 fn oscillator_period_matches_the_analytic_period_for_small_steps() {
-    let (k, m) = (100.0, 0.5);
+    let (k, m) = (100.0f64, 0.5f64);
     let period = 2.0 * std::f64::consts::PI * (m / k).sqrt(); // 0.444 s
     let h = period / 400.0;
     for kind in IntegratorKind::ALL {
@@ -96,7 +96,7 @@ fn oscillator_period_matches_the_analytic_period_for_small_steps() {
 
 #[test]
 fn undamped_energy_drift_after_many_periods() {
-    let (k, m) = (100.0, 0.5);
+    let (k, m) = (100.0f64, 0.5f64);
     let period = 2.0 * std::f64::consts::PI * (m / k).sqrt();
     let h = period / 40.0;
     let periods = 50.0;

@@ -6,17 +6,19 @@
 
 use rerun::blueprint::{Blueprint, Horizontal, Spatial3DView, TextLogView, TimePanel, TimeSeriesView, Vertical};
 
-/// Layout for one run.
-pub fn single() -> Blueprint {
+/// Layout for one run; `solver` adds a plot of solver iterations (implicit, xpbd).
+pub fn single(solver: bool) -> Blueprint {
+    let mut right: Vec<rerun::blueprint::ContainerLike> = vec![
+        TimeSeriesView::new("energy (J)").with_origin("/metrics/energy").into(),
+        TimeSeriesView::new("max strain").with_origin("/metrics/strain").into(),
+    ];
+    if solver {
+        right.push(TimeSeriesView::new("solver iterations per step").with_origin("/metrics/solver").into());
+    }
+    right.push(TextLogView::new("events").with_origin("/events").into());
     Blueprint::new(Horizontal::new([
         Spatial3DView::new("cloth").with_origin("/world").into(),
-        Vertical::new([
-            TimeSeriesView::new("energy (J)").with_origin("/metrics/energy").into(),
-            TimeSeriesView::new("max strain").with_origin("/metrics/strain").into(),
-            TimeSeriesView::new("solver iterations").with_origin("/metrics/solver").into(),
-            TextLogView::new("events").with_origin("/events").into(),
-        ])
-        .into(),
+        Vertical::new(right).into(),
     ])
     .with_column_shares([0.62, 0.38]))
     .with_time_panel(TimePanel::new().with_timeline("frame"))

@@ -85,7 +85,6 @@ pub fn open_stream(sink: &Sink, name: &str, bp: rerun::blueprint::Blueprint) -> 
     let builder = RecordingStreamBuilder::new(APP_ID)
         .recording_id(format!("drape-{name}"))
         .recording_name(name)
-        .recording_started(rerun::external::re_log_types::Timestamp::from_nanos_since_epoch(0))
         .with_blueprint(bp);
     let rec = match sink {
         Sink::File(path) => builder.save(path).with_context(|| format!("cannot write {}", path.display()))?,
@@ -169,7 +168,7 @@ impl Recorder {
         )?;
         rec.log_static(
             self.path("world/cloth/pinned"),
-            &rerun::Points3D::update_fields().with_radii([0.02 * extent(sim) as f32]).with_colors([[255u8, 200, 40]]),
+            &rerun::Points3D::update_fields().with_radii([0.008 * extent(sim) as f32]).with_colors([[255u8, 200, 40]]),
         )?;
         for kind in SpringKind::ALL {
             if self.springs.draws(kind) && sim.cloth.springs.count(kind) > 0 {
@@ -194,21 +193,21 @@ impl Recorder {
             let colour = [[150u8, 150, 150]];
             match col.shape {
                 Shape::Plane { .. } => rec.log_static(
-                    &path,
+                    path.as_str(),
                     &rerun::Boxes3D::update_fields()
                         .with_half_sizes([[2.0 * size, 0.001, 2.0 * size]])
                         .with_colors(colour)
                         .with_fill_mode(rerun::FillMode::Solid),
                 )?,
                 Shape::Sphere { radius } => rec.log_static(
-                    &path,
+                    path.as_str(),
                     &rerun::Ellipsoids3D::update_fields()
                         .with_half_sizes([[radius as f32; 3]])
                         .with_colors(colour)
                         .with_fill_mode(rerun::FillMode::Solid),
                 )?,
                 Shape::Box { half_extents } => rec.log_static(
-                    &path,
+                    path.as_str(),
                     &rerun::Boxes3D::update_fields()
                         .with_half_sizes([half_extents.as_vec3().to_array()])
                         .with_colors(colour)

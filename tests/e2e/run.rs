@@ -1,0 +1,138 @@
+//! `drape run` on every shipped scene: the recording reads back with the documented layout, one entry per
+//! frame, and the positions recorded are the simulation's.
+
+use super::common::*;
+use drape::record::read::Recording;
+use drape::scene::Scene;
+use drape::sim::Simulation;
+
+const MESH_POS: &str = "Mesh3D:vertex_positions";
+
+/// Runs the same scene in-process and checks every recorded frame's positions against it.
+fn check_positions_match(rec: &Recording, scene: Scene, frames: u64) {
+    let mut sim = Simulation::build(scene).unwrap();
+    let cloth = rec.entity("world/cloth").unwrap();
+    for f in 0..=frames {
+        if f > 0 {
+            sim.advance_frame().unwrap();
+        }
+        let recorded = cloth.at(f as i64, MESH_POS).unwrap_or_else(|| panic!("no positions at frame {f}")).numbers();
+        assert_eq!(recorded.len(), 3 * sim.cloth.nodes());
+        for (i, p) in sim.state.x.iter().enumerate() {
+            let expected = p.as_vec3();
+            let got = [recorded[3 * i], recorded[3 * i + 1], recorded[3 * i + 2]];
+            assert_eq!(got, [expected.x as f64, expected.y as f64, expected.z as f64], "frame {f} node {i}");
+        }
+    }
+}
+
+#[test]
+fn every_shipped_scene_runs_and_reads_back() {
+    let dir = scratch("every_scene");
+    for scene_path in shipped_scenes() {
+        let scene = Scene::load(&scene_path, &[]).unwrap();
+        let name = scene.name.clone();
+        let out = dir.join(format!("{name}.rrd"));
+        let summary = dir.join(format!("{name}.json"));
+        let o = run_in(
+            &dir,
+            &["run", scene_path.to_str().unwrap(), "--save", out.to_str().unwrap(), "--summary", summary.to_str().unwrap()],
+        );
+        assert!(o.status.success(), "{name}: {}", stderr(&o));
+        let rec = Recording::read(&out).unwrap();
+        let last = scene.last_frame() as i64;
+        for entity in [
+            "world/cloth",
+            "world/cloth/pinned",
+            "world/wind",
+            "metrics/energy/kinetic",
+            "metrics/energy/gravitational",
+            "metrics/energy/elastic",
+            "metrics/energy/total",
+            "metrics/strain/max",
+            "events",
+        ] {
+            rec.entity(entity).unwrap_or_else(|e| panic!("{name}: {e}"));
+        }
+        let cloth = rec.entity("world/cloth").unwrap();
+        assert!(cloth.statics.contains_key("Mesh3D:triangle_indices"), "{name}: indices static");
+        assert_eq!(cloth.frames_with(MESH_POS), (0..=last).collect::<Vec<_>>(), "{name}: one mesh per frame");
+        assert_eq!(cloth.frames_with("Mesh3D:vertex_normals").len() as i64, last + 1);
+        for (i, _) in scene.fixers.iter().enumerate() {
+            let fixer = rec.entity(&format!("world/fixers/{i}")).unwrap();
+            assert_eq!(fixer.frames_with("Boxes3D:centers").len() as i64, last + 1, "{name}: fixer pose per frame");
+        }
+        let total = rec.entity("metrics/energy/total").unwrap();
+        assert_eq!(total.frames_with("Scalars:scalars").len() as i64, last + 1);
+        assert!((rec.sim_time[&last] - last as f64 / scene.frame_rate).abs() < 1e-6, "{name}: sim_time");
+        let events = rec.entity("events").unwrap();
+        let finished = events.at(last, "TextLog:text").map(|v| v.texts().join("|")).unwrap_or_default();
+        assert!(finished.contains("run finished"), "{name}: {finished}");
+        assert!(!rec.blueprint_entities.is_empty(), "{name}: blueprint sent");
+        // The summary agrees with the recording.
+        let s: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&summary).unwrap()).unwrap();
+        assert_eq!(s["frames"], last);
+        assert_eq!(s["steps"], last * scene.substeps as i64);
+        let recorded_total = total.at(last, "Scalars:scalars").unwrap().numbers()[0];
+        assert_eq!(s["final_energy"]["total"].as_f64().unwrap(), recorded_total);
+        if name == "hanging" {
+            check_positions_match(&rec, scene.clone(), 60);
+        }
+    }
+}
+
+#[test]
+fn no_arguments_runs_the_built_in_hanging_scene() {
+    let dir = scratch("no_args");
+    let o = run_in(&dir, &[]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(stderr(&o).contains("hanging.rrd"), "{}", stderr(&o));
+    let rec = Recording::read(&dir.join("hanging.rrd")).unwrap();
+    assert_eq!(rec.last_frame(), Some(360));
+    let pinned = rec.entity("world/cloth/pinned").unwrap();
+    assert_eq!(pinned.at(0, "Points3D:positions").unwrap().numbers().len(), 3 * 11);
+    let springs = rec.entity("world/cloth/springs/structural").unwrap();
+    assert_eq!(springs.at(10, "LineStrips3D:strips").unwrap().numbers().len(), 320 * 2 * 3);
+    let bending = rec.entity("world/cloth/springs/bending").unwrap();
+    assert_eq!(bending.at(10, "LineStrips3D:colors").unwrap().numbers().len(), 280);
+    // Wind: an arrow while it blows (t < 3 s), none while it is off (3 s <= t < 4.5 s).
+    let wind = rec.entity("world/wind").unwrap();
+    assert_eq!(wind.at(60, "Arrows3D:vectors").unwrap().numbers(), &[0.0, 0.0, 4.0]);
+    assert!(wind.at(200, "Arrows3D:vectors").unwrap().numbers().is_empty());
+    assert_eq!(wind.at(300, "Arrows3D:vectors").unwrap().numbers(), &[3.0, 0.0, 3.0]);
+    let events = rec.entity("events").unwrap();
+    let all: Vec<String> = events.frames.values().flat_map(|c| c["TextLog:text"].texts().to_vec()).collect();
+    for needle in ["wind switched off", "wind switched on", "fixer 0 starts moving", "fixer 0 stops moving"] {
+        assert!(all.iter().any(|e| e.contains(needle)), "missing event {needle}: {all:?}");
+    }
+}
+
+#[test]
+fn overrides_change_the_run() {
+    let dir = scratch("overrides");
+    let o = run_in(
+        &dir,
+        &["run", "--integrator", "rk4", "--duration", "0.5", "--set", "cloth.stiffness=800", "--save", "x.rrd", "--summary", "s.json"],
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let s: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(dir.join("s.json")).unwrap()).unwrap();
+    assert_eq!(s["integrator"], "rk4");
+    assert_eq!(s["frames"], 30);
+    assert_eq!(Recording::read(&dir.join("x.rrd")).unwrap().last_frame(), Some(30));
+}
+
+#[test]
+fn check_prints_a_summary_for_every_shipped_scene() {
+    for scene in shipped_scenes() {
+        let o = drape().args(["check", scene.to_str().unwrap()]).output().unwrap();
+        assert!(o.status.success(), "{}: {}", scene.display(), stderr(&o));
+        let out = stdout(&o);
+        for needle in ["nodes", "springs", "pinned", "triangles", "h = ", "symplectic", "implicit", "recording"] {
+            assert!(out.contains(needle), "{}: `{needle}` missing from\n{out}", scene.display());
+        }
+    }
+    let o = drape().args(["check"]).output().unwrap();
+    let out = stdout(&o);
+    assert!(out.contains("121 (11 pinned"), "{out}");
+    assert!(out.contains("600 (320 structural, 280 bending)"), "{out}");
+}
