@@ -215,6 +215,13 @@ impl Recorder {
                 )?,
             }
         }
+        // In a comparison, every metric's series is named by its integrator so overlaid plots tell them apart.
+        let run = self.prefix.trim_end_matches('/');
+        if !run.is_empty() {
+            for m in ["energy/kinetic", "energy/gravitational", "energy/elastic", "energy/total", "strain/max", "solver/iterations"] {
+                rec.log_static(self.path(&format!("metrics/{m}")), &rerun::SeriesLines::new().with_names([run]))?;
+            }
+        }
         // The wind arrow starts above the cloth's centre.
         let (lo, hi) = bounds(sim);
         let centre = (lo + hi) * 0.5;
