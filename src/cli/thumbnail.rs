@@ -5,13 +5,36 @@
 //! rerun-sdk==0.36.3`; without it this command says so and fails.
 
 use super::{Failure, ThumbnailArgs};
+use crate::record::blueprint::{self, Start};
+use crate::record::read::Recording;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
 const LAVAPIPE: &str = "/usr/share/vulkan/icd.d/lvp_icd.x86_64.json";
 
-/// Renders `rrd` to `png`.
+/// Renders the last frame of `rrd` to `png`: the recording's layout, with the time cursor at the end.
 pub fn render(rrd: &Path, png: &Path) -> Result<(), Failure> {
+    let rec = Recording::read(rrd).map_err(Failure::Other)?;
+    let runs: Vec<String> = rec
+        .entities
+        .keys()
+        .filter_map(|k| k.strip_suffix("/world/cloth").map(str::to_owned))
+        .filter(|k| !k.contains('/'))
+        .collect();
+    let bp = if runs.is_empty() {
+        blueprint::single_from(rec.entities.contains_key("metrics/solver/iterations"), Start::AtEnd)
+    } else {
+        blueprint::compare_from(&runs, Start::AtEnd)
+    };
+    let last = rec.last_frame().unwrap_or(0);
+    let copy = png.with_extension("last-frame.rrd");
+    crate::record::read::copy_frame(rrd, &copy, last, bp).map_err(Failure::Other)?;
+    let result = render_file(&copy, png);
+    let _ = std::fs::remove_file(&copy);
+    result
+}
+
+fn render_file(rrd: &Path, png: &Path) -> Result<(), Failure> {
     let mut cmd = Command::new("rerun");
     cmd.arg("--headless")
         .args(["--bind", "127.0.0.1", "--port", "auto"])

@@ -6,8 +6,30 @@
 
 use rerun::blueprint::{Blueprint, Horizontal, Spatial3DView, TextLogView, TimePanel, TimeSeriesView, Vertical};
 
+/// How the time cursor starts: playing from frame 0 (recordings), or at the last frame (thumbnails).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Start {
+    /// Play from the first frame.
+    Playing,
+    /// Follow the latest data: the viewer shows the last frame.
+    AtEnd,
+}
+
+fn time_panel(start: Start) -> TimePanel {
+    let panel = TimePanel::new().with_timeline("frame");
+    match start {
+        Start::Playing => panel,
+        Start::AtEnd => panel.with_play_state(rerun::blueprint::components::PlayState::Following),
+    }
+}
+
 /// Layout for one run; `solver` adds a plot of solver iterations (implicit, xpbd).
 pub fn single(solver: bool) -> Blueprint {
+    single_from(solver, Start::Playing)
+}
+
+/// Layout for one run, with the time cursor starting as asked.
+pub fn single_from(solver: bool, start: Start) -> Blueprint {
     let mut right: Vec<rerun::blueprint::ContainerLike> = vec![
         TimeSeriesView::new("energy (J)").with_origin("/metrics/energy").into(),
         TimeSeriesView::new("max strain").with_origin("/metrics/strain").into(),
@@ -21,11 +43,16 @@ pub fn single(solver: bool) -> Blueprint {
         Vertical::new(right).into(),
     ])
     .with_column_shares([0.62, 0.38]))
-    .with_time_panel(TimePanel::new().with_timeline("frame"))
+    .with_time_panel(time_panel(start))
 }
 
 /// Layout for a comparison of `runs` (integrator names, which are the entity prefixes).
 pub fn compare(runs: &[String]) -> Blueprint {
+    compare_from(runs, Start::Playing)
+}
+
+/// Layout for a comparison, with the time cursor starting as asked.
+pub fn compare_from(runs: &[String], start: Start) -> Blueprint {
     let metric = |title: &str, leaf: &str| -> rerun::blueprint::ContainerLike {
         TimeSeriesView::new(title)
             .with_origin("/")
@@ -47,5 +74,5 @@ pub fn compare(runs: &[String]) -> Blueprint {
         .into(),
     ])
     .with_column_shares([0.6, 0.4]))
-    .with_time_panel(TimePanel::new().with_timeline("frame"))
+    .with_time_panel(time_panel(start))
 }

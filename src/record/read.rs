@@ -77,6 +77,8 @@ pub struct Recording {
     pub sim_time: BTreeMap<i64, f64>,
     /// Number of messages decoded.
     pub messages: usize,
+    /// The recording id of the data store.
+    pub recording_id: String,
 }
 
 impl Recording {
@@ -90,6 +92,9 @@ impl Recording {
             out.messages += 1;
             if let LogMsg::ArrowMsg(store, arrow) = &msg {
                 let chunk = Chunk::from_arrow_msg(arrow).context("cannot decode a chunk")?;
+                if !store.is_blueprint() && out.recording_id.is_empty() {
+                    out.recording_id = store.recording_id().as_str().to_owned();
+                }
                 if store.is_blueprint() {
                     out.blueprint_entities.push(chunk.entity_path().to_string());
                 } else {
@@ -149,6 +154,42 @@ impl Recording {
     pub fn last_frame(&self) -> Option<i64> {
         self.entities.values().filter_map(Entity::last_frame).max()
     }
+}
+
+/// Writes to `dst` a copy of the recording `src` that holds its static data and only the rows logged at
+/// frame `frame`, with `bp` as its blueprint: what a thumbnail of that frame needs.
+pub fn copy_frame(src: &Path, dst: &Path, frame: i64, bp: rerun::blueprint::Blueprint) -> Result<()> {
+    let file = std::fs::File::open(src).with_context(|| format!("cannot open {}", src.display()))?;
+    let mut chunks = Vec::new();
+    let mut recording_id = String::new();
+    for msg in re_log_encoding::DecoderApp::decode_lazy(std::io::BufReader::new(file)) {
+        let msg = msg.with_context(|| format!("{} is not a valid recording", src.display()))?;
+        if let LogMsg::ArrowMsg(store, arrow) = &msg {
+            if store.is_blueprint() {
+                continue;
+            }
+            recording_id = store.recording_id().as_str().to_owned();
+            let chunk = Chunk::from_arrow_msg(arrow).context("cannot decode a chunk")?;
+            if chunk.is_static() {
+                chunks.push(chunk);
+            } else if let Some(times) = chunk.timelines().get(&"frame".into()) {
+                let keep: arrow_array::BooleanArray = times.times_raw().iter().map(|&t| Some(t == frame)).collect();
+                if let Some(c) = chunk.filtered(&keep) {
+                    if c.num_rows() > 0 {
+                        chunks.push(c);
+                    }
+                }
+            }
+        }
+    }
+    let rec = rerun::RecordingStreamBuilder::new(super::APP_ID)
+        .recording_id(recording_id)
+        .send_properties(false)
+        .with_blueprint(bp)
+        .save(dst)
+        .with_context(|| format!("cannot write {}", dst.display()))?;
+    rec.send_chunks(chunks);
+    super::close_stream(rec)
 }
 
 fn flatten(array: &ArrayRef) -> Result<Values> {
