@@ -87,7 +87,8 @@ impl Recording {
         let file = std::fs::File::open(path).with_context(|| format!("cannot open {}", path.display()))?;
         let reader = std::io::BufReader::new(file);
         let mut out = Recording::default();
-        for msg in re_log_encoding::DecoderApp::decode_lazy(reader) {
+        let mut messages = re_log_encoding::DecoderApp::decode_lazy(reader);
+        for msg in messages.by_ref() {
             let msg = msg.with_context(|| format!("{} is not a valid recording", path.display()))?;
             out.messages += 1;
             if let LogMsg::ArrowMsg(store, arrow) = &msg {
@@ -104,6 +105,10 @@ impl Recording {
         }
         if out.messages == 0 {
             bail!("{} holds no messages", path.display());
+        }
+        let footers = messages.rrd_manifests().with_context(|| format!("{}: unreadable footer", path.display()))?;
+        if footers.is_empty() {
+            bail!("{} has no footer: the recording was not closed properly (cut short or still being written)", path.display());
         }
         Ok(out)
     }
