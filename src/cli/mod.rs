@@ -245,6 +245,9 @@ struct ThumbnailArgs {
     /// Folder for the PNGs (default: next to each recording).
     #[arg(long)]
     out_dir: Option<PathBuf>,
+    /// Render this frame instead of the last one.
+    #[arg(long)]
+    frame: Option<i64>,
 }
 
 /// Set by Ctrl-C or SIGTERM; long loops stop at the end of the current frame.

@@ -12,8 +12,8 @@ use std::process::Command;
 
 const LAVAPIPE: &str = "/usr/share/vulkan/icd.d/lvp_icd.x86_64.json";
 
-/// Renders the last frame of `rrd` to `png`: the recording's layout, with the time cursor at the end.
-pub fn render(rrd: &Path, png: &Path) -> Result<(), Failure> {
+/// Renders frame `frame` (default: the last) of `rrd` to `png`, in the recording's layout.
+pub fn render(rrd: &Path, png: &Path, frame: Option<i64>) -> Result<(), Failure> {
     let rec = Recording::read(rrd).map_err(Failure::Other)?;
     let runs: Vec<String> = rec
         .entities
@@ -26,7 +26,7 @@ pub fn render(rrd: &Path, png: &Path) -> Result<(), Failure> {
     } else {
         blueprint::compare_from(&runs, Start::AtEnd)
     };
-    let last = rec.last_frame().unwrap_or(0);
+    let last = frame.unwrap_or_else(|| rec.last_frame().unwrap_or(0));
     let copy = png.with_extension("last-frame.rrd");
     crate::record::read::copy_frame(rrd, &copy, last, bp).map_err(Failure::Other)?;
     let result = render_file(&copy, png);
@@ -72,7 +72,7 @@ pub fn thumbnail(args: ThumbnailArgs) -> Result<(), Failure> {
             Some(d) => d.join(name.file_name().unwrap_or_default()),
             None => PathBuf::from(&name),
         };
-        render(f, &png)?;
+        render(f, &png, args.frame)?;
         println!("{} -> {}", f.display(), png.display());
     }
     Ok(())
