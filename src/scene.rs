@@ -63,6 +63,7 @@ pub struct SimulationSection {
     /// Simulated time, s (default `5.0`).
     pub duration: f64,
     /// Gravitational acceleration, m/s^2 (default `[0, -9.81, 0]`).
+    #[serde(deserialize_with = "exact::array")]
     pub gravity: [f64; 3],
     /// A spring longer than this many times its rest length means the run diverged (default `10`).
     pub divergence_stretch: f64,
@@ -97,10 +98,10 @@ pub struct ClothSection {
     /// `{ grid = { size, cells, springs } }` or `{ obj = "path.obj", weld = false }`. Required.
     pub mesh: MeshSection,
     /// Where the mesh's origin is placed, m (default `[0, 0, 0]`).
-    #[serde(default)]
+    #[serde(default, deserialize_with = "exact::array")]
     pub position: [f64; 3],
     /// Mesh orientation, degrees about X, Y, Z applied Z, X, Y like Unity (default `[0, 0, 0]`).
-    #[serde(default)]
+    #[serde(default, deserialize_with = "exact::array")]
     pub rotation: [f64; 3],
     /// Mass of every node, kg (default `1.0`).
     #[serde(default = "one")]
@@ -125,7 +126,7 @@ pub struct ClothSection {
     #[serde(default = "default_strain_passes")]
     pub strain_passes: i64,
     /// Display colour, sRGB 0-255 (default `[70, 130, 220]`).
-    #[serde(default = "default_color")]
+    #[serde(default = "default_color", deserialize_with = "exact::array")]
     pub color: [u8; 3],
 }
 
@@ -169,8 +170,10 @@ pub struct MeshSection {
 #[serde(deny_unknown_fields)]
 pub struct GridSection {
     /// Size along local X and Z, m. Required.
+    #[serde(deserialize_with = "exact::array")]
     pub size: [f64; 2],
     /// Cells along X and Z. Required.
+    #[serde(deserialize_with = "exact::array")]
     pub cells: [i64; 2],
     /// `"triangles"` (one spring per triangle edge, the seed's layout) or `"stencil"` (Provot 1995).
     #[serde(default = "default_springs")]
@@ -186,11 +189,13 @@ fn default_springs() -> String {
 #[serde(deny_unknown_fields)]
 pub struct FixerSection {
     /// Centre at t = 0, m. Required.
+    #[serde(deserialize_with = "exact::array")]
     pub center: [f64; 3],
     /// Half size along the box's axes, m. Required.
+    #[serde(deserialize_with = "exact::array")]
     pub half_extents: [f64; 3],
     /// Orientation at t = 0, degrees (default `[0, 0, 0]`).
-    #[serde(default)]
+    #[serde(default, deserialize_with = "exact::array")]
     pub rotation: [f64; 3],
     /// Poses over time (default: none, the box stays put).
     #[serde(default)]
@@ -204,8 +209,10 @@ pub struct PoseKey {
     /// s, after the previous key.
     pub time: f64,
     /// m.
+    #[serde(default, deserialize_with = "exact::option")]
     pub center: Option<[f64; 3]>,
     /// degrees.
+    #[serde(default, deserialize_with = "exact::option")]
     pub rotation: Option<[f64; 3]>,
 }
 
@@ -214,6 +221,7 @@ pub struct PoseKey {
 #[serde(deny_unknown_fields)]
 pub struct WindSection {
     /// Air velocity, m/s. Required.
+    #[serde(deserialize_with = "exact::array")]
     pub velocity: [f64; 3],
     /// Friction coefficient, kg/(m^2 s) (default `1.0`).
     #[serde(default = "one")]
@@ -233,6 +241,7 @@ pub struct WindKeySection {
     /// s.
     pub time: f64,
     /// m/s.
+    #[serde(default, deserialize_with = "exact::option")]
     pub velocity: Option<[f64; 3]>,
     /// kg/(m^2 s).
     pub friction: Option<f64>,
@@ -247,17 +256,21 @@ pub struct ColliderSection {
     /// `"plane"`, `"sphere"` or `"box"`. Required.
     pub shape: String,
     /// Plane: a point on it, m.
+    #[serde(default, deserialize_with = "exact::option")]
     pub point: Option<[f64; 3]>,
     /// Plane: its normal (need not be unit).
+    #[serde(default, deserialize_with = "exact::option")]
     pub normal: Option<[f64; 3]>,
     /// Sphere or box: centre at t = 0, m.
+    #[serde(default, deserialize_with = "exact::option")]
     pub center: Option<[f64; 3]>,
     /// Sphere: radius, m.
     pub radius: Option<f64>,
     /// Box: half size, m.
+    #[serde(default, deserialize_with = "exact::option")]
     pub half_extents: Option<[f64; 3]>,
     /// Box (or plane): orientation at t = 0, degrees (default `[0, 0, 0]`).
-    #[serde(default)]
+    #[serde(default, deserialize_with = "exact::array")]
     pub rotation: [f64; 3],
     /// Coulomb friction coefficient (default `0.5`).
     #[serde(default = "half")]
@@ -275,6 +288,25 @@ fn half() -> f64 {
 }
 fn default_thickness() -> f64 {
     0.02
+}
+
+/// Fixed-length lists (`[x, y, z]`). The toml deserializer hands serde's `[T; N]` a sequence and never checks
+/// that it ended, so `position = [1, 2, 3, 4]` would silently lose its last number; read a list, then check
+/// its length.
+mod exact {
+    use serde::de::{Deserialize, Deserializer, Error};
+
+    pub fn array<'de, D: Deserializer<'de>, T: Deserialize<'de>, const N: usize>(d: D) -> Result<[T; N], D::Error> {
+        let list = Vec::<T>::deserialize(d)?;
+        let len = list.len();
+        list.try_into().map_err(|_| D::Error::invalid_length(len, &format!("an array of length {N}").as_str()))
+    }
+
+    pub fn option<'de, D: Deserializer<'de>, T: Deserialize<'de>, const N: usize>(
+        d: D,
+    ) -> Result<Option<[T; N]>, D::Error> {
+        array(d).map(Some)
+    }
 }
 
 // ---------------------------------------------------------------------------------------------------------
