@@ -8,7 +8,8 @@ use crate::sim::Simulation;
 
 /// Bytes a recording of `sim` is expected to take: per frame, f32 positions and normals of every node, the
 /// pinned points, the drawn springs (two points and a colour each), and about 150 bytes of framing for each
-/// entity; measured recordings land within a factor of two of this.
+/// entity, times 0.6 for Rerun's LZ4 compression (measured: the hanging scene writes 4.5 MB for an estimate
+/// of 4.5 MiB; the 128^2 benchmark cloth without spring lines lands within 30 %).
 pub fn expected_recording_bytes(sim: &Simulation, lines: SpringLines) -> u64 {
     let nodes = sim.cloth.nodes() as u64;
     let drawn = match lines {
@@ -19,7 +20,7 @@ pub fn expected_recording_bytes(sim: &Simulation, lines: SpringLines) -> u64 {
     let entities = 8 + sim.fixers.len() as u64 + 3;
     let per_frame = 24 * nodes + 12 * sim.cloth.pinned_count() as u64 + 28 * drawn + 150 * entities;
     let frames = sim.last_frame() + 1;
-    frames * per_frame + 12 * sim.cloth.triangles.len() as u64
+    (frames * per_frame) * 6 / 10 + 12 * sim.cloth.triangles.len() as u64
 }
 
 /// Human-readable byte count.
