@@ -4,6 +4,7 @@
 //! nothing of Rerun or the command line; `record` is the only module that speaks Rerun, and `cli` wires a
 //! scene to a simulation and a recorder.
 
+#[cfg(feature = "record")]
 pub mod cli;
 pub mod cloth;
 pub mod collider;
@@ -11,6 +12,7 @@ pub mod fixer;
 pub mod forces;
 pub mod integrator;
 pub mod mesh;
+#[cfg(feature = "record")]
 pub mod record;
 pub mod scene;
 pub mod sim;
