@@ -328,9 +328,21 @@ impl Simulation {
         Energy::of(&self.cloth, &self.state, self.scene.gravity)
     }
 
-    /// Largest spring strain of the current state.
+    /// Largest strain (l - l0) / l0 of the structural springs in the current state: how far the cloth itself
+    /// is stretched (bending springs span two cells and stretch when the cloth folds, so they are left out).
     pub fn max_strain(&self) -> f64 {
-        max_strain(&self.cloth, &self.state.x)
+        let s = &self.cloth.springs;
+        let x = &self.state.x;
+        let mut worst = 0.0f64;
+        for i in 0..s.len() {
+            if s.kind[i] == crate::cloth::SpringKind::Structural && s.rest[i] > 0.0 {
+                let strain = x[s.a[i] as usize].distance(x[s.b[i] as usize]) / s.rest[i] - 1.0;
+                if strain.is_nan() || strain > worst {
+                    worst = strain;
+                }
+            }
+        }
+        worst
     }
 
     /// Gershgorin bounds on the stiffest free node's frequency and damping rate.
