@@ -9,12 +9,18 @@
 //!     v_c  = velocity of the collider's surface at x    (finite difference of its pose over the step)
 //!     v_r  = v - v_c,  v_n = v_r . n,  v_t = v_r - v_n n
 //!     if v_n < 0:  v_n <- 0                              no approach through the surface
-//!                  |v_t| <- max(0, |v_t| - mu |v_n|)     Coulomb friction, mu = `friction`
+//!                  v_t' = v_t max(0, 1 - mu |v_n| / |v_t|)   Coulomb friction, mu = `friction`
+//!                  x   <- x + h (v_t' - v_t)              the step's slide follows the corrected velocity
+//!                  v_t <- v_t'
 //!     v   <- v_c + v_n n + v_t
 //! ```
 //!
 //! The friction reduction uses the removed normal speed, so a node resting on a surface under gravity feels a
-//! tangential impulse of at most mu m g h per step: Coulomb friction mu m g.
+//! tangential impulse of at most mu m g h per step: Coulomb friction mu m g, and a cloth on a slope of angle
+//! theta sticks exactly when mu >= tan theta. The position is corrected with the velocity (the step moved the
+//! node by h v, so h dv undoes the part friction takes away); without it a sticking node would still creep
+//! by g sin(theta) h^2 every step. The correction lies in the tangent plane, so on a convex collider it never
+//! moves a node back inside.
 
 use crate::track::{Pose, Track};
 use glam::DVec3;
@@ -113,7 +119,9 @@ impl Collider {
                 vn_out = 0.0;
                 let speed = vt.length();
                 let cut = self.friction * -vn;
-                vt = if speed <= cut { DVec3::ZERO } else { vt * (1.0 - cut / speed) };
+                let slowed = if speed <= cut { DVec3::ZERO } else { vt * (1.0 - cut / speed) };
+                x[i] += h * (slowed - vt);
+                vt = slowed;
             }
             v[i] = vc + vn_out * n + vt;
         }
@@ -157,5 +165,52 @@ mod tests {
         let mut v = vec![DVec3::new(1.0, -3.0, 0.0)];
         c.resolve(0.0, 0.01, &mut x, &mut v, &[1.0]);
         assert_eq!(v[0], DVec3::ZERO, "mu |v_n| = 3 > |v_t| = 1: sticks");
+        assert_eq!(x[0].x, -0.01, "and the step's slide h v_t is taken back");
+    }
+
+    /// Static friction used to let a resting node creep downhill by g sin(theta) h^2 per step.
+    #[test]
+    fn friction_above_tan_theta_holds_a_node_on_a_slope_without_creep() {
+        let slope = crate::track::rotation_from_degrees([0.0, 0.0, 20.0]);
+        let (g, h) = (DVec3::new(0.0, -9.81, 0.0), 1e-3);
+        for (mu, sticks) in [(0.36, false), (0.37, true)] {
+            // tan 20 degrees = 0.364
+            let mut c = fixed(Shape::Plane { normal: DVec3::Y }, DVec3::ZERO);
+            c.track = Track::fixed(Pose { center: DVec3::ZERO, rotation: slope });
+            (c.friction, c.thickness) = (mu, 0.01);
+            let start = slope * DVec3::new(0.0, 0.01, 0.0);
+            let (mut x, mut v) = (vec![start], vec![DVec3::ZERO]);
+            for n in 0..1000 {
+                v[0] += h * g;
+                x[0] += h * v[0];
+                c.resolve(n as f64 * h, h, &mut x, &mut v, &[1.0]);
+            }
+            let moved = (x[0] - start).length();
+            if sticks {
+                assert!(moved < 1e-12 && v[0].length() < 1e-12, "mu = {mu}: moved {moved} m");
+            } else {
+                assert!(moved > 1e-3, "mu = {mu}: moved only {moved} m");
+            }
+        }
+    }
+
+    #[test]
+    fn a_moving_collider_pushes_with_its_own_velocity() {
+        // A ball rising at 2 m/s: a node on its top is carried up, not left behind.
+        let mut c = fixed(Shape::Sphere { radius: 1.0 }, DVec3::ZERO);
+        let end = Pose { center: DVec3::new(0.0, 2.0, 0.0), rotation: DQuat::IDENTITY };
+        c.track.keys.push((1.0, end));
+        let h = 0.01;
+        // At t = 0.5 s the top of the ball is at y = 2; a step later at 2.02.
+        let mut x = vec![DVec3::new(0.0, 2.0, 0.0)];
+        let mut v = vec![DVec3::ZERO];
+        c.resolve(0.5, h, &mut x, &mut v, &[1.0]);
+        let top = DVec3::new(0.0, 1.02, 0.0);
+        assert!(((x[0] - top).length() - 1.0).abs() < 1e-12, "on the surface: {}", x[0]);
+        assert!((v[0] - DVec3::new(0.0, 2.0, 0.0)).length() < 1e-9, "frictionless, no approach: {}", v[0]);
+        // Pinned nodes are left alone.
+        let mut x = vec![DVec3::new(0.0, 2.0, 0.0)];
+        c.resolve(0.5, h, &mut x, &mut v, &[0.0]);
+        assert_eq!(x[0], DVec3::new(0.0, 2.0, 0.0));
     }
 }

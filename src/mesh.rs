@@ -73,15 +73,10 @@ impl Mesh {
         Self::parse_obj(&text, weld)
     }
 
-    /// Parses OBJ text; see [`Mesh::load_obj`]. Errors name the line where tobj's report allows.
+    /// Parses OBJ text; see [`Mesh::load_obj`]. Every error names the line it is on.
     pub fn parse_obj(text: &str, weld: bool) -> Result<Mesh, String> {
-        check_obj_indices(text)?;
-        let options = tobj::LoadOptions { triangulate: true, single_index: false, ..Default::default() };
-        let mut reader = std::io::BufReader::new(text.as_bytes());
-        let (models, _) = tobj::load_obj_buf(&mut reader, &options, |_| {
-            Err(tobj::LoadError::OpenFileFailed) // materials are not used; a missing .mtl is not an error
-        })
-        .map_err(|e| format!("not a valid OBJ file: {e}"))?;
+        check_obj_lines(text)?;
+        let models = load_with_tobj(text)?;
         let mut vertices = Vec::new();
         let mut triangles = Vec::new();
         for model in &models {
@@ -218,14 +213,57 @@ pub fn vertex_normals(triangles: &[[u32; 3]], x: &[DVec3], out: &mut Vec<[f32; 3
     out.extend(acc.iter().map(|n| n.try_normalize().unwrap_or(DVec3::Y).as_vec3().to_array()));
 }
 
-/// tobj panics or silently misreads some out-of-range face indices; check them first so the error can name
-/// the line. OBJ indices are 1-based, negative ones count back from the last vertex.
-fn check_obj_indices(text: &str) -> Result<(), String> {
+/// Runs tobj (polygons triangulated, materials not loaded). tobj's errors say what is wrong but not where;
+/// it reads line by line and stops at the first line it refuses, so that line is found by bisection: the
+/// shortest prefix of the file that tobj also refuses ends with it.
+fn load_with_tobj(text: &str) -> Result<Vec<tobj::Model>, String> {
+    let load = |t: &str| {
+        let options = tobj::LoadOptions { triangulate: true, single_index: false, ..Default::default() };
+        let mut reader = std::io::BufReader::new(t.as_bytes());
+        tobj::load_obj_buf(&mut reader, &options, |_| {
+            Err(tobj::LoadError::OpenFileFailed) // materials are not used; a missing .mtl is not an error
+        })
+        .map(|(models, _)| models)
+    };
+    let error = match load(text) {
+        Ok(models) => return Ok(models),
+        Err(e) => e,
+    };
+    // ends[k] is the byte offset just after line k + 1.
+    let ends: Vec<usize> = text
+        .split_inclusive('\n')
+        .scan(0, |end, line| {
+            *end += line.len();
+            Some(*end)
+        })
+        .collect();
+    // Invariant: the first `good` lines load, the first `bad` lines do not.
+    let (mut good, mut bad, mut found) = (0, ends.len(), error);
+    while bad - good > 1 {
+        let mid = (good + bad) / 2;
+        match load(&text[..ends[mid - 1]]) {
+            Ok(_) => good = mid,
+            Err(e) => (bad, found) = (mid, e),
+        }
+    }
+    Err(format!("not a valid OBJ file: {found} (line {bad})"))
+}
+
+/// Checks what tobj would misread or report without a line: vertex positions that are not finite (tobj reads
+/// `nan`, and `1e39` overflows its f32 to infinity) and face indices out of range (tobj panics or silently
+/// misreads some of those). OBJ indices are 1-based; negative ones count back from the last vertex.
+fn check_obj_lines(text: &str) -> Result<(), String> {
     let mut vertices: i64 = 0;
     for (n, line) in text.lines().enumerate() {
         let mut words = line.split_whitespace();
         match words.next() {
-            Some("v") => vertices += 1,
+            Some("v") => {
+                vertices += 1;
+                // Malformed numbers are tobj's to report; here only numbers that parse but are not finite.
+                if words.take(3).any(|w| w.parse::<f32>().is_ok_and(|c| !c.is_finite())) {
+                    return Err(format!("a vertex position is not a finite number (line {}: `{}`)", n + 1, line.trim()));
+                }
+            }
             Some("f") => {
                 let mut count = 0;
                 for w in words {
@@ -320,6 +358,22 @@ mod tests {
         assert!(err.contains("line 4") && err.contains("out of range"), "{err}");
         let err = Mesh::parse_obj("v 0 0 0\nv 1 0 0\n", false).unwrap_err();
         assert!(err.contains("no (non-degenerate) triangles"), "{err}");
+        let err = Mesh::parse_obj("v 0 0 0\nv 1 0 0\nv 0 1e39 0\nf 1 2 3\n", false).unwrap_err();
+        assert_eq!(err, "a vertex position is not a finite number (line 3: `v 0 1e39 0`)");
+    }
+
+    /// tobj's own errors carry no line; the bisection over prefixes finds it.
+    #[test]
+    fn obj_errors_tobj_reports_are_given_their_line() {
+        let head = "# a triangle\nv 0 0 0\nv 1 0 0\nv 0 1 0\n";
+        let err = Mesh::parse_obj(&format!("{head}vt 0.5 half\nf 1 2 3\n"), false).unwrap_err();
+        assert_eq!(err, "not a valid OBJ file: texcoord parse error (line 5)");
+        let err = Mesh::parse_obj(&format!("{head}f 1 2 3\nvn 0 1\nf 3 2 1\n"), false).unwrap_err();
+        assert_eq!(err, "not a valid OBJ file: normal parse error (line 6)");
+        let err = Mesh::parse_obj("v 0 0 0\nv 1 zero 0\nv 0 1 0\nf 1 2 3\n", false).unwrap_err();
+        assert_eq!(err, "not a valid OBJ file: position parse error (line 2)");
+        let err = Mesh::parse_obj(&format!("{head}vt 0 0\nf 1/5 2/1 3/1\n"), false).unwrap_err();
+        assert_eq!(err, "not a valid OBJ file: face texcoord index out of bounds (line 6)");
     }
 
     #[test]
