@@ -3,3 +3,5 @@ mod common;
 mod compare;
 mod divergence;
 mod run;
+mod colliders;
+mod obj;
