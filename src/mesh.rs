@@ -76,7 +76,7 @@ impl Mesh {
     /// Parses OBJ text; see [`Mesh::load_obj`]. Every error names the line it is on.
     pub fn parse_obj(text: &str, weld: bool) -> Result<Mesh, String> {
         check_obj_lines(text)?;
-        let models = load_with_tobj(text)?;
+        let models = load_with_tobj(&without_polylines(text))?;
         let mut vertices = Vec::new();
         let mut triangles = Vec::new();
         for model in &models {
@@ -249,14 +249,29 @@ fn load_with_tobj(text: &str) -> Result<Vec<tobj::Model>, String> {
     Err(format!("not a valid OBJ file: {found} (line {bad})"))
 }
 
+/// tobj reads `l` polylines as faces: three points become a triangle of cloth, and their texture and normal
+/// indices are never checked. A cloth is made of faces only, so polylines are blanked (line numbers kept).
+fn without_polylines(text: &str) -> std::borrow::Cow<'_, str> {
+    let is_polyline = |line: &str| line.split_whitespace().next() == Some("l");
+    if !text.lines().any(is_polyline) {
+        return text.into();
+    }
+    let blank = |line| if is_polyline(line) { &line[line.trim_end().len()..] } else { line };
+    text.split_inclusive('\n').map(blank).collect::<String>().into()
+}
+
 /// Checks what tobj would misread or report without a line: vertex positions that are not finite (tobj reads
 /// `nan`, and `1e39` overflows its f32 to infinity) and face indices out of range (tobj panics or silently
-/// misreads some of those). OBJ indices are 1-based; negative ones count back from the last vertex.
+/// misreads some of those: it multiplies a texture or normal index by 2 or 3 unchecked). OBJ indices are
+/// 1-based; negative ones count back from the last vertex (or texture coordinate, or normal).
 fn check_obj_lines(text: &str) -> Result<(), String> {
     let mut vertices: i64 = 0;
+    let (mut texcoords, mut normals): (i64, i64) = (0, 0);
     for (n, line) in text.lines().enumerate() {
         let mut words = line.split_whitespace();
         match words.next() {
+            Some("vt") => texcoords += 1,
+            Some("vn") => normals += 1,
             Some("v") => {
                 vertices += 1;
                 // Malformed numbers are tobj's to report; here only numbers that parse but are not finite.
@@ -279,6 +294,19 @@ fn check_obj_lines(text: &str) -> Result<(), String> {
                              OBJ indices start at 1)",
                             n + 1
                         ));
+                    }
+                    // `v/vt/vn`, `v//vn`, `v/vt`: malformed numbers are tobj's to report, ranges are checked here.
+                    let others = [("texture coordinate", texcoords), ("normal", normals)];
+                    for (part, (what, have)) in w.split('/').skip(1).zip(others) {
+                        let Ok(idx) = part.parse::<i64>() else { continue };
+                        let resolved = if idx < 0 { have + idx + 1 } else { idx };
+                        if idx == 0 || resolved < 1 || resolved > have {
+                            return Err(format!(
+                                "line {}: {what} index {idx} in `{w}` is out of range (the file has {have} so far; \
+                                 OBJ indices start at 1)",
+                                n + 1
+                            ));
+                        }
                     }
                 }
                 if count < 3 {
@@ -373,7 +401,29 @@ mod tests {
         let err = Mesh::parse_obj("v 0 0 0\nv 1 zero 0\nv 0 1 0\nf 1 2 3\n", false).unwrap_err();
         assert_eq!(err, "not a valid OBJ file: position parse error (line 2)");
         let err = Mesh::parse_obj(&format!("{head}vt 0 0\nf 1/5 2/1 3/1\n"), false).unwrap_err();
-        assert_eq!(err, "not a valid OBJ file: face texcoord index out of bounds (line 6)");
+        // (Index ranges are checked before tobj sees them: it overflows on some.)
+        assert!(err.starts_with("line 6: texture coordinate index 5 in `1/5` is out of range"), "{err}");
+    }
+
+    /// Found by fuzzing: tobj multiplied an out-of-range normal index (`-03` with one normal) by 3 unchecked,
+    /// which panicked with overflow checks on and could misread in release. Refused first, with the line.
+    #[test]
+    fn obj_out_of_range_normal_and_texture_indices_are_refused_with_their_line() {
+        let obj = "v 0 0 0\nv 1 0 0\nv 0 1 0\nvn 0 0 1\nf 1//1 2//-03 3//1\n";
+        let err = Mesh::parse_obj(obj, false).unwrap_err();
+        assert!(err.contains("line 5: normal index -3 in `2//-03` is out of range"), "{err}");
+        let err = Mesh::parse_obj("v 0 0 0\nv 1 0 0\nv 0 1 0\nvt 0 0\nf 1/1 2/2 3/1\n", false).unwrap_err();
+        assert!(err.contains("line 5: texture coordinate index 2"), "{err}");
+        assert_eq!(Mesh::parse_obj("v 0 0 0\nv 1 0 0\nv 0 1 0\nvt 0 0\nvn 0 0 1\nf 1/1/1 2/-1/1 3//-1\n", false).unwrap().triangles.len(), 1);
+    }
+
+    /// Found by fuzzing: tobj reads `l` polylines as faces, so three points made a triangle of cloth.
+    #[test]
+    fn obj_polylines_are_not_faces() {
+        let mesh = Mesh::parse_obj("v 0 0 0\nv 1 0 0\nv 0 1 0\nv 1 1 0\nl 2 3 4\nl 1 9\nf 1 2 3\n", false).unwrap();
+        assert_eq!((mesh.triangles.len(), mesh.vertices.len()), (1, 3));
+        let err = Mesh::parse_obj("v 0 0 0\nv 1 0 0\nv 0 1 0\nl 1 2 3\n", false).unwrap_err();
+        assert!(err.contains("no (non-degenerate) triangles"), "{err}");
     }
 
     #[test]
