@@ -14,6 +14,12 @@
 //! first node, so a pass over them walks memory forward. Every node also has the list of springs and
 //! triangles that touch it ([`Adjacency`]), so forces are *gathered* per node in a fixed order: the sum is the
 //! same bit for bit whether one thread or many compute it.
+//!
+//! Because springs are sorted by their first node `a` (and `a < b`), the springs *leaving* node `i`
+//! (`a == i`) are one contiguous run, and every spring *arriving* at `i` (`b == i`) has a smaller index than
+//! all of them and comes from at most a bandwidth of nodes back. [`SpringLayout`] keeps both, so a sweep over
+//! the nodes in order can compute each spring once and sum it at both nodes in ascending spring order (see
+//! [`crate::forces`]).
 
 use crate::mesh::{Mesh, Topology};
 use glam::DVec3;
@@ -128,6 +134,114 @@ pub struct Adjacency {
     pub triangles: Csr,
 }
 
+/// The springs laid out for the force sweep of [`crate::forces`]: built and checked once, then only read.
+///
+/// Springs are sorted by their first node `a` (with `a <= b`), so the springs *leaving* node `i` are the
+/// run `from[i]..from[i + 1]`; the springs *arriving* at `i` (`b == i`, `a < b`) are listed per node,
+/// ascending, and all come before that run. A sweep in blocks of [`SWEEP_BLOCK`] nodes computes the forces
+/// of the springs leaving a block into a ring buffer of [`SpringLayout::ring`] forces (slot `s & (ring -
+/// 1)`), then sums them per node; a force is read at most `bandwidth` nodes after it is written, so the
+/// ring never wraps over a force still to be read.
+///
+/// The fields are private and checked at build (`b < nodes`, offsets within bounds), so the sweep may index
+/// without bounds checks once it has checked that the state has `nodes` entries.
+#[derive(Clone, Debug, Default)]
+pub struct SpringLayout {
+    nodes: usize,
+    from: Vec<u32>,
+    b: Vec<u32>,
+    stiffness: Vec<f64>,
+    rest: Vec<f64>,
+    to_start: Vec<u32>,
+    to: Vec<u32>,
+    bandwidth: usize,
+    ring: usize,
+}
+
+/// Nodes per block of a force sweep: the springs leaving a block are computed in one pass (independent
+/// work the processor can overlap), then the block's nodes sum them.
+pub const SWEEP_BLOCK: usize = 64;
+
+impl SpringLayout {
+    /// Builds the layout of `springs` (sorted by `a`, `a <= b < nodes`).
+    fn new(nodes: usize, springs: &Springs) -> SpringLayout {
+        let (a, b) = (&springs.a, &springs.b);
+        assert!(a.windows(2).all(|w| w[0] <= w[1]), "springs must be sorted by their first node");
+        assert!(a.iter().zip(b).all(|(&a, &b)| a <= b && (b as usize) < nodes), "spring nodes out of range");
+        assert!(springs.len() < u32::MAX as usize, "too many springs");
+        let mut from = vec![0u32; nodes + 1];
+        for &a in a {
+            from[a as usize + 1] += 1;
+        }
+        for i in 0..nodes {
+            from[i + 1] += from[i];
+        }
+        let pairs = b.iter().zip(a).enumerate().filter(|(_, (b, a))| a < b).map(|(s, (&b, _))| (b, s as u32));
+        let arriving = Csr::build(nodes, pairs);
+        let bandwidth = a.iter().zip(b).map(|(&a, &b)| (b - a) as usize).max().unwrap_or(0);
+        // Spring s is written with the block of a(s) and last read at node b(s), after the springs leaving
+        // b(s)'s block (which ends before b(s) + SWEEP_BLOCK) were written.
+        let span = b
+            .iter()
+            .enumerate()
+            .map(|(s, &b)| from[(b as usize + SWEEP_BLOCK).min(nodes)] as usize - s)
+            .max()
+            .unwrap_or(1);
+        SpringLayout {
+            nodes,
+            from,
+            b: b.clone(),
+            stiffness: springs.stiffness.clone(),
+            rest: springs.rest.clone(),
+            to_start: arriving.start,
+            to: arriving.items,
+            bandwidth,
+            ring: span.max(2).next_power_of_two(),
+        }
+    }
+
+    /// Number of nodes.
+    pub fn nodes(&self) -> usize {
+        self.nodes
+    }
+
+    /// Largest `b - a`: how far back a part of a parallel sweep must start to see every spring arriving in it.
+    pub fn bandwidth(&self) -> usize {
+        self.bandwidth
+    }
+
+    /// Length of the sweep's ring buffer (a power of two, at least 2).
+    pub fn ring(&self) -> usize {
+        self.ring
+    }
+
+    /// The springs leaving node `i`.
+    #[inline]
+    pub fn leaving(&self, i: usize) -> std::ops::Range<usize> {
+        self.from[i] as usize..self.from[i + 1] as usize
+    }
+
+    /// The springs arriving at node `i` from a node before it, ascending.
+    #[inline]
+    pub fn arriving(&self, i: usize) -> &[u32] {
+        &self.to[self.to_start[i] as usize..self.to_start[i + 1] as usize]
+    }
+
+    /// Second node, stiffness (N/m) and rest length (m) of every spring.
+    #[inline]
+    pub fn springs(&self) -> (&[u32], &[f64], &[f64]) {
+        (&self.b, &self.stiffness, &self.rest)
+    }
+
+    /// Raw views for the sweep's unchecked loops: `from` (nodes + 1 offsets, non-decreasing, last = springs),
+    /// `to_start` (likewise over `to`), `to` (spring indices < springs), and per spring `b` (< nodes),
+    /// stiffness and rest length.
+    #[inline]
+    pub(crate) fn raw(&self) -> (&[u32], &[u32], &[u32], &[u32], &[f64], &[f64]) {
+        (&self.from, &self.to_start, &self.to, &self.b, &self.stiffness, &self.rest)
+    }
+}
+
 /// Everything about the cloth that is fixed after build.
 #[derive(Clone, Debug, Default)]
 pub struct Cloth {
@@ -143,6 +257,8 @@ pub struct Cloth {
     pub triangles: Vec<[u32; 3]>,
     /// Per-node spring and triangle lists for deterministic gathering.
     pub adjacency: Adjacency,
+    /// The springs laid out for the force sweep.
+    pub layout: SpringLayout,
     /// Edges used by more than two triangles (they get no bending spring).
     pub non_manifold_edges: usize,
 }
@@ -228,6 +344,7 @@ impl Cloth {
         let spring_pairs = springs.a.iter().zip(&springs.b).enumerate();
         let spring_csr = Csr::build(n, spring_pairs.flat_map(|(s, (&a, &b))| [(a, s as u32), (b, s as u32)]));
         let tri_csr = Csr::build(n, triangles.iter().enumerate().flat_map(|(t, tri)| tri.map(|i| (i, t as u32))));
+        let layout = SpringLayout::new(n, &springs);
         Cloth {
             inv_mass: mass.iter().map(|m| 1.0 / m).collect(),
             mass,
@@ -235,6 +352,7 @@ impl Cloth {
             springs,
             triangles,
             adjacency: Adjacency { springs: spring_csr, triangles: tri_csr },
+            layout,
             non_manifold_edges: 0,
         }
     }

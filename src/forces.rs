@@ -13,13 +13,34 @@
 //! A zero-length spring exerts no force (its direction is undefined) and a zero-area triangle catches no
 //! wind, so degenerate geometry never produces NaN.
 //!
-//! Forces are computed per spring and per triangle into scratch buffers, then *gathered* per node in the fixed
-//! order of [`crate::cloth::Adjacency`]. Each pass is a map over independent items, run on rayon's pool when
-//! [`Parallel::Yes`]; the arithmetic, and so every bit of the result, is the same either way.
+//! Forces are summed per node in one fixed order, ascending spring index (the order of
+//! [`crate::cloth::Adjacency::springs`]), so every bit of the result is the same on one thread or many, and
+//! no two threads ever add into the same node. Springs are sorted by their first node `a` (with `a < b`), so
+//! one sweep over the nodes, in blocks of [`SWEEP_BLOCK`], does everything ([`sweep`]):
+//!
+//! ```text
+//! for each block of nodes, in order:
+//!     for each spring s leaving the block:  F_s = force on a_s   ->  ring[s mod R]
+//!     for each node i of the block:
+//!         f_i = m_i g - sum_{s arriving at i} ring[s] + sum_{s leaving i} ring[s]      (ascending s)
+//!         f_i += wind and air drag;  the caller uses f_i (stores it, or integrates node i at once)
+//! ```
+//!
+//! Each spring force is computed once and read back at most a bandwidth of nodes later (two grid rows for
+//! the stencil), so the ring of `R` forces ([`crate::cloth::SpringLayout::ring`]) stays in the cache. The
+//! spring pass is the hot loop: on x86-64 it runs two springs at a time in SIMD lanes (AVX encoding when
+//! the processor has it, SSE2 otherwise; the same IEEE operations, so the same bits), indexing without
+//! bounds checks over the layout checked at build.
+//!
+//! With [`Parallel::Yes`] the nodes are cut into contiguous parts, one per thread. A part first sweeps the
+//! `bandwidth` nodes before it (its *halo*), computing the springs that arrive in it from the part before.
+//! Forces depend only on the state passed in, so a halo spring gets the same bits in both parts; the sweep
+//! reads one state and writes another (callers that integrate double-buffer it).
 
-use crate::cloth::{Cloth, State};
+use crate::cloth::{Cloth, SpringLayout, State, SWEEP_BLOCK};
 use glam::DVec3;
 use rayon::prelude::*;
+use std::ops::Range;
 
 /// Whether passes over nodes and springs run on rayon's thread pool.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -59,6 +80,11 @@ impl WindNow {
     pub fn air_velocity(&self) -> DVec3 {
         if self.enabled { self.velocity } else { DVec3::ZERO }
     }
+
+    /// True when the wind exerts a force on the cloth.
+    pub fn blows(&self) -> bool {
+        self.enabled && self.friction != 0.0
+    }
 }
 
 /// The parameters of the force laws at one instant.
@@ -74,29 +100,37 @@ pub struct ForceParams {
     pub wind: WindNow,
 }
 
-/// Scratch space for one force evaluation: forces per spring and per triangle before gathering.
+/// Scratch space for force evaluations: the ring buffers of the sweep (one per part) and the wind force per
+/// triangle. Sized on first use, then reused: no step allocates.
 #[derive(Clone, Debug, Default)]
 pub struct ForceScratch {
-    spring: Vec<DVec3>,
-    triangle: Vec<DVec3>,
+    /// Ring buffers of [`sweep`], one per part.
+    pub ring: Vec<DVec3>,
+    /// Wind force per triangle, a third of it (N).
+    pub triangle: Vec<DVec3>,
 }
 
 /// Force on node a of spring s (node b gets the opposite); zero for a zero-length spring.
+///
+/// Computed as `F_a = c (x_a - x_b)` with `c = -(k (l - l0) + d (v_a - v_b) . (x_a - x_b) / l) / l`, where
+/// `1 / l = l / l^2` so that the square root and the division do not wait for each other.
 #[inline(always)]
 pub fn spring_force(xa: DVec3, xb: DVec3, va: DVec3, vb: DVec3, k: f64, l0: f64, d: f64) -> DVec3 {
     let delta = xa - xb;
-    let l = delta.length();
+    let l2 = delta.dot(delta);
+    let l = l2.sqrt();
     if l <= f64::MIN_POSITIVE {
         return DVec3::ZERO;
     }
-    let u = delta / l;
-    -(k * (l - l0) + d * (va - vb).dot(u)) * u
+    let inv = l * (1.0 / l2);
+    let c = -(k * (l - l0) + d * ((va - vb).dot(delta) * inv)) * inv;
+    c * delta
 }
 
 /// Wind force on one triangle (each node gets a third); zero for a zero-area triangle.
 #[inline(always)]
 pub fn wind_force(p: [DVec3; 3], v: [DVec3; 3], wind: &WindNow) -> DVec3 {
-    if !wind.enabled || wind.friction == 0.0 {
+    if !wind.blows() {
         return DVec3::ZERO;
     }
     let cross = (p[1] - p[0]).cross(p[2] - p[0]);
@@ -109,6 +143,306 @@ pub fn wind_force(p: [DVec3; 3], v: [DVec3; 3], wind: &WindNow) -> DVec3 {
     wind.friction * (0.5 * twice_area) * (wind.velocity - v_mean).dot(n) * n
 }
 
+/// Per-node outputs of a sweep, split at node boundaries so that every part writes only its own nodes.
+pub trait NodeOut: Send + Sized {
+    /// The outputs of nodes `..mid` and `mid..`.
+    fn split_at(self, mid: usize) -> (Self, Self);
+}
+
+impl<T: Send> NodeOut for &mut [T] {
+    fn split_at(self, mid: usize) -> (Self, Self) {
+        self.split_at_mut(mid)
+    }
+}
+
+impl<A: NodeOut, B: NodeOut> NodeOut for (A, B) {
+    fn split_at(self, mid: usize) -> (Self, Self) {
+        let (a0, a1) = self.0.split_at(mid);
+        let (b0, b1) = self.1.split_at(mid);
+        ((a0, b0), (a1, b1))
+    }
+}
+
+/// The smallest part worth a thread, in bandwidths: below it the halo costs more than the thread gains.
+const MIN_PART_BANDWIDTHS: usize = 8;
+
+/// Number of parts a sweep over `cloth` is cut into.
+fn parts(cloth: &Cloth, par: Parallel) -> usize {
+    let n = cloth.nodes();
+    match par {
+        Parallel::No => 1,
+        Parallel::Yes => {
+            let min_part = (MIN_PART_BANDWIDTHS * cloth.layout.bandwidth()).max(256);
+            rayon::current_num_threads().min(n / min_part).max(1)
+        }
+    }
+}
+
+/// The spring sweep of the module docs. For every block of nodes it calls `springs(block, ring)`, which must
+/// put the force on node `a_s` of every spring `s` leaving the block's nodes into `ring[s & (ring.len() -
+/// 1)]` ([`each_spring`] does it with a function of one spring); then for every node `i` of the block
+/// `node(out, k, i, f_i)` receives `f_i = init(i) - sum arriving + sum leaving`, with `out[k]` its output
+/// (`k` counts from the start of the part `out` covers).
+///
+/// `springs` must depend only on the springs' data and on data the sweep does not write, so that a spring
+/// computed in two parts' sweeps gets the same bits.
+pub fn sweep<O, S, I, N>(cloth: &Cloth, par: Parallel, rings: &mut Vec<DVec3>, out: O, springs: S, init: I, node: N)
+where
+    O: NodeOut,
+    S: Fn(Range<usize>, &mut [DVec3]) + Sync,
+    I: Fn(usize) -> DVec3 + Sync,
+    N: Fn(&mut O, usize, usize, DVec3) + Sync,
+{
+    let n = cloth.nodes();
+    assert_eq!(cloth.layout.nodes(), n, "the spring layout belongs to another cloth");
+    let parts = parts(cloth, par);
+    let ring = cloth.layout.ring();
+    rings.resize(parts * ring, DVec3::ZERO);
+    #[cfg(target_arch = "x86_64")]
+    let avx = std::arch::is_x86_feature_detected!("avx");
+    let body = |nodes: Range<usize>, mut out: O, ring: &mut [DVec3]| {
+        #[cfg(target_arch = "x86_64")]
+        if avx {
+            // SAFETY: the processor has AVX (checked above).
+            return unsafe { sweep_part_avx(cloth, ring, nodes, &mut out, &springs, &init, &node) };
+        }
+        sweep_part(cloth, ring, nodes, &mut out, &springs, &init, &node)
+    };
+    split(0..parts, n, parts, out, &mut rings[..parts * ring], ring, &body);
+}
+
+/// Runs parts `p` (of `parts` over `n` nodes) on rayon, halving the range and its outputs each time.
+fn split<O: NodeOut, B: Fn(Range<usize>, O, &mut [DVec3]) + Sync>(
+    p: Range<usize>,
+    n: usize,
+    parts: usize,
+    out: O,
+    rings: &mut [DVec3],
+    ring: usize,
+    body: &B,
+) {
+    let first = |q: usize| q * n / parts;
+    if p.len() == 1 {
+        return body(first(p.start)..first(p.end), out, rings);
+    }
+    let mid = p.start + p.len() / 2;
+    let (o0, o1) = out.split_at(first(mid) - first(p.start));
+    let (r0, r1) = rings.split_at_mut((mid - p.start) * ring);
+    rayon::join(
+        || split(p.start..mid, n, parts, o0, r0, ring, body),
+        || split(mid..p.end, n, parts, o1, r1, ring, body),
+    );
+}
+
+/// [`sweep_part`] compiled with AVX (three-operand encoding of the same operations).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx")]
+fn sweep_part_avx<O, S, I, N>(cloth: &Cloth, ring: &mut [DVec3], nodes: Range<usize>, out: &mut O, springs: &S, init: &I, node: &N)
+where
+    S: Fn(Range<usize>, &mut [DVec3]),
+    I: Fn(usize) -> DVec3,
+    N: Fn(&mut O, usize, usize, DVec3),
+{
+    sweep_part(cloth, ring, nodes, out, springs, init, node)
+}
+
+/// One part of [`sweep`]: its halo, then its nodes, in blocks of [`SWEEP_BLOCK`] nodes.
+#[inline(always)]
+fn sweep_part<O, S, I, N>(cloth: &Cloth, ring: &mut [DVec3], nodes: Range<usize>, out: &mut O, springs: &S, init: &I, node: &N)
+where
+    S: Fn(Range<usize>, &mut [DVec3]),
+    I: Fn(usize) -> DVec3,
+    N: Fn(&mut O, usize, usize, DVec3),
+{
+    let layout = &cloth.layout;
+    let (from, to_start, to, ..) = layout.raw();
+    assert!(nodes.end <= layout.nodes() && ring.len().is_power_of_two());
+    let mask = ring.len() - 1;
+    let mut i0 = nodes.start.saturating_sub(layout.bandwidth());
+    while i0 < nodes.end {
+        let i1 = (i0 + SWEEP_BLOCK).min(nodes.end);
+        springs(i0..i1, ring);
+        for i in i0.max(nodes.start)..i1 {
+            let mut acc = init(i);
+            // SAFETY: i < nodes (asserted), so i + 1 indexes `from` and `to_start` (nodes + 1 entries); their
+            // entries are offsets within `to` and the springs, and `to` holds spring indices; every slot is
+            // masked into the ring.
+            unsafe {
+                let (t0, t1) = (*to_start.get_unchecked(i) as usize, *to_start.get_unchecked(i + 1) as usize);
+                for &s in to.get_unchecked(t0..t1) {
+                    acc -= *ring.get_unchecked(s as usize & mask);
+                }
+                for s in *from.get_unchecked(i) as usize..*from.get_unchecked(i + 1) as usize {
+                    acc += *ring.get_unchecked(s & mask);
+                }
+            }
+            node(out, i - nodes.start, i, acc);
+        }
+        i0 = i1;
+    }
+}
+
+/// `ring[s & mask] = force(s, a, b)` for every spring `s = (a, b)` leaving `nodes`: the one-spring-at-a-time
+/// form of [`sweep`]'s `springs`.
+#[inline(always)]
+pub fn each_spring(cloth: &Cloth, nodes: Range<usize>, ring: &mut [DVec3], force: impl Fn(usize, usize, usize) -> DVec3) {
+    let layout = &cloth.layout;
+    let (b, ..) = layout.springs();
+    let mask = ring.len() - 1;
+    for i in nodes {
+        for s in layout.leaving(i) {
+            ring[s & mask] = force(s, i, b[s] as usize);
+        }
+    }
+}
+
+/// The spring forces ([`spring_force`], bit for bit) of the springs leaving `nodes` into `ring[s & mask]`.
+/// On x86-64 two springs of a node go through SIMD lanes together (the node's own position and velocity are
+/// loaded once): the square root and the division, the costly part, run packed.
+#[inline(always)]
+fn spring_forces(cloth: &Cloth, x: &[DVec3], v: &[DVec3], d: f64, nodes: Range<usize>, ring: &mut [DVec3]) {
+    let layout = &cloth.layout;
+    let n = layout.nodes();
+    assert!(x.len() == n && v.len() == n && nodes.end <= n && ring.len().is_power_of_two());
+    #[cfg(target_arch = "x86_64")]
+    // SAFETY: the lengths were checked above; AVX is used only when the processor has it, and SSE2 is part
+    // of the x86-64 baseline.
+    unsafe {
+        if std::arch::is_x86_feature_detected!("avx") {
+            spring_pairs_avx(layout, x, v, d, nodes, ring)
+        } else {
+            spring_pairs(layout, x, v, d, nodes, ring)
+        }
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        let (_, k, rest) = layout.springs();
+        each_spring(cloth, nodes, ring, |s, a, b| spring_force(x[a], x[b], v[a], v[b], k[s], rest[s], d));
+    }
+}
+
+/// [`spring_pairs`] compiled with AVX (three-operand encoding of the same operations).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx")]
+unsafe fn spring_pairs_avx(layout: &SpringLayout, x: &[DVec3], v: &[DVec3], d: f64, nodes: Range<usize>, ring: &mut [DVec3]) {
+    spring_pairs(layout, x, v, d, nodes, ring)
+}
+
+/// The SIMD lanes of [`spring_forces`]. A node with an odd number of springs computes its last one in both
+/// lanes.
+///
+/// # Safety
+/// `x` and `v` have `layout.nodes()` entries, `nodes.end <= layout.nodes()` and `ring.len()` is a power of
+/// two; the layout's own invariants ([`SpringLayout::raw`]) do the rest.
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+unsafe fn spring_pairs(layout: &SpringLayout, x: &[DVec3], v: &[DVec3], d: f64, nodes: Range<usize>, ring: &mut [DVec3]) {
+    use std::arch::x86_64::*;
+    type V3 = (__m128d, __m128d, __m128d);
+    let (from, _, _, b, k, rest) = layout.raw();
+    let (from, b, k, rest) = (from.as_ptr(), b.as_ptr(), k.as_ptr(), rest.as_ptr());
+    let (x, v, out) = (x.as_ptr(), v.as_ptr(), ring.as_mut_ptr());
+    let mask = ring.len() - 1;
+    let (one, min_l, d2, sign) = (_mm_set1_pd(1.0), _mm_set1_pd(f64::MIN_POSITIVE), _mm_set1_pd(d), _mm_set1_pd(-0.0));
+    let splat = |q: DVec3| (_mm_set1_pd(q.x), _mm_set1_pd(q.y), _mm_set1_pd(q.z));
+    // Lanes (p0, p1) of each component.
+    let lanes = |p0: &DVec3, p1: &DVec3| {
+        let (xy0, xy1) = (_mm_set_pd(p0.y, p0.x), _mm_set_pd(p1.y, p1.x));
+        (_mm_unpacklo_pd(xy0, xy1), _mm_unpackhi_pd(xy0, xy1), _mm_set_pd(p1.z, p0.z))
+    };
+    let sub = |p: V3, q: V3| (_mm_sub_pd(p.0, q.0), _mm_sub_pd(p.1, q.1), _mm_sub_pd(p.2, q.2));
+    let dot = |p: V3, q: V3| _mm_add_pd(_mm_add_pd(_mm_mul_pd(p.0, q.0), _mm_mul_pd(p.1, q.1)), _mm_mul_pd(p.2, q.2));
+    let hi = |m: __m128d| _mm_cvtsd_f64(_mm_unpackhi_pd(m, m));
+    for i in nodes {
+        let (xa, va) = (splat(*x.add(i)), splat(*v.add(i)));
+        let (mut s, end) = (*from.add(i) as usize, *from.add(i + 1) as usize);
+        while s < end {
+            let t = if s + 1 < end { s + 1 } else { s };
+            let (b0, b1) = (*b.add(s) as usize, *b.add(t) as usize);
+            let delta = sub(xa, lanes(&*x.add(b0), &*x.add(b1)));
+            let w = sub(va, lanes(&*v.add(b0), &*v.add(b1)));
+            let l2 = dot(delta, delta);
+            let l = _mm_sqrt_pd(l2);
+            let inv = _mm_mul_pd(l, _mm_div_pd(one, l2));
+            let stretch = _mm_sub_pd(l, _mm_set_pd(*rest.add(t), *rest.add(s)));
+            let along = _mm_mul_pd(d2, _mm_mul_pd(dot(w, delta), inv));
+            let scale = _mm_add_pd(_mm_mul_pd(_mm_set_pd(*k.add(t), *k.add(s)), stretch), along);
+            let c = _mm_mul_pd(_mm_xor_pd(scale, sign), inv);
+            // Zero where l <= MIN_POSITIVE (not where l is NaN), as in spring_force.
+            let keep = _mm_cmpnle_pd(l, min_l);
+            let fl = |q: __m128d| _mm_and_pd(_mm_mul_pd(c, q), keep);
+            let (fx, fy, fz) = (fl(delta.0), fl(delta.1), fl(delta.2));
+            let (xy0, xy1) = (_mm_unpacklo_pd(fx, fy), _mm_unpackhi_pd(fx, fy));
+            *out.add(t & mask) = DVec3::new(_mm_cvtsd_f64(xy1), hi(xy1), hi(fz));
+            *out.add(s & mask) = DVec3::new(_mm_cvtsd_f64(xy0), hi(xy0), _mm_cvtsd_f64(fz));
+            s += 2;
+        }
+    }
+}
+
+/// Wind (per triangle) and air drag, added to the spring and gravity forces of each node.
+pub struct External<'a> {
+    cloth: &'a Cloth,
+    v: &'a [DVec3],
+    triangle: Option<&'a [DVec3]>,
+    air: DVec3,
+    drag: f64,
+}
+
+impl<'a> External<'a> {
+    /// Computes the wind force of every triangle (a third of it per node) when the wind blows.
+    pub fn new(cloth: &'a Cloth, p: &ForceParams, x: &[DVec3], v: &'a [DVec3], triangle: &'a mut Vec<DVec3>, par: Parallel) -> Self {
+        let wind_on = p.wind.blows();
+        if wind_on {
+            triangle.resize(cloth.triangles.len(), DVec3::ZERO);
+            map_into(par, triangle, |t, f| {
+                let tri = cloth.triangles[t];
+                let pos = tri.map(|i| x[i as usize]);
+                let vel = tri.map(|i| v[i as usize]);
+                *f = wind_force(pos, vel, &p.wind) / 3.0;
+            });
+        }
+        External { cloth, v, triangle: wind_on.then_some(&triangle[..]), air: p.wind.air_velocity(), drag: p.air_drag }
+    }
+
+    /// `f` plus the wind on node `i`'s triangles and its air drag.
+    #[inline(always)]
+    pub fn add(&self, i: usize, mut f: DVec3) -> DVec3 {
+        if let Some(tri_f) = self.triangle {
+            for &t in self.cloth.adjacency.triangles.of(i) {
+                f += tri_f[t as usize];
+            }
+        }
+        if self.drag != 0.0 {
+            f -= self.drag * (self.v[i] - self.air);
+        }
+        f
+    }
+}
+
+/// Runs the force sweep on `(x, v)` and calls `node(out, k, i, f_i)` with the total force on every node (N),
+/// in node order within each part. Pinned nodes get their force too; integrators ignore it.
+pub fn forces_with<O, N>(cloth: &Cloth, p: &ForceParams, x: &[DVec3], v: &[DVec3], scratch: &mut ForceScratch, par: Parallel, out: O, node: N)
+where
+    O: NodeOut,
+    N: Fn(&mut O, usize, usize, DVec3) + Sync,
+{
+    let n = cloth.nodes();
+    assert!(x.len() == n && v.len() == n, "state of {} / {} nodes for a cloth of {n}", x.len(), v.len());
+    let ForceScratch { ring, triangle } = scratch;
+    let ext = External::new(cloth, p, x, v, triangle, par);
+    let (d, g, mass) = (p.damping, p.gravity, &cloth.mass[..]);
+    sweep(
+        cloth,
+        par,
+        ring,
+        out,
+        |nodes, ring| spring_forces(cloth, x, v, d, nodes, ring),
+        |i| mass[i] * g,
+        |out, k, i, f| node(out, k, i, ext.add(i, f)),
+    );
+}
+
 /// Total force on every node into `out` (N). Pinned nodes get their force too; integrators ignore it.
 pub fn total_forces(
     cloth: &Cloth,
@@ -119,7 +453,7 @@ pub fn total_forces(
     out: &mut [DVec3],
     par: Parallel,
 ) {
-    forces(cloth, p, x, v, scratch, out, par, true)
+    forces_with(cloth, p, x, v, scratch, par, out, |out, k, _, f| out[k] = f);
 }
 
 /// Gravity, wind and air drag only, without springs (for schemes that treat springs as constraints), N.
@@ -132,60 +466,8 @@ pub fn external_forces(
     out: &mut [DVec3],
     par: Parallel,
 ) {
-    forces(cloth, p, x, v, scratch, out, par, false)
-}
-
-#[allow(clippy::too_many_arguments)]
-fn forces(
-    cloth: &Cloth,
-    p: &ForceParams,
-    x: &[DVec3],
-    v: &[DVec3],
-    scratch: &mut ForceScratch,
-    out: &mut [DVec3],
-    par: Parallel,
-    with_springs: bool,
-) {
-    let s = &cloth.springs;
-    if with_springs {
-        scratch.spring.resize(s.len(), DVec3::ZERO);
-        map_into(par, &mut scratch.spring, |i, f| {
-            let (a, b) = (s.a[i] as usize, s.b[i] as usize);
-            *f = spring_force(x[a], x[b], v[a], v[b], s.stiffness[i], s.rest[i], p.damping);
-        });
-    }
-    let wind_on = p.wind.enabled && p.wind.friction != 0.0;
-    if wind_on {
-        scratch.triangle.resize(cloth.triangles.len(), DVec3::ZERO);
-        map_into(par, &mut scratch.triangle, |t, f| {
-            let tri = cloth.triangles[t];
-            let pos = tri.map(|i| x[i as usize]);
-            let vel = tri.map(|i| v[i as usize]);
-            *f = wind_force(pos, vel, &p.wind) / 3.0;
-        });
-    }
-    let air = p.wind.air_velocity();
-    let (spring_f, tri_f) = (&scratch.spring, &scratch.triangle);
-    map_into(par, out, |i, f| {
-        let mut acc = cloth.mass[i] * p.gravity;
-        for &sp in cloth.adjacency.springs.of(i).iter().filter(|_| with_springs) {
-            let sp = sp as usize;
-            if s.a[sp] as usize == i {
-                acc += spring_f[sp];
-            } else {
-                acc -= spring_f[sp];
-            }
-        }
-        if wind_on {
-            for &t in cloth.adjacency.triangles.of(i) {
-                acc += tri_f[t as usize];
-            }
-        }
-        if p.air_drag != 0.0 {
-            acc -= p.air_drag * (v[i] - air);
-        }
-        *f = acc;
-    });
+    let ext = External::new(cloth, p, x, v, &mut scratch.triangle, par);
+    map_into(par, out, |i, f| *f = ext.add(i, cloth.mass[i] * p.gravity));
 }
 
 /// The energies of a state, J. Gravitational energy is measured from height 0 along -g.
@@ -315,6 +597,87 @@ mod tests {
         // Off, or on a zero-area triangle: nothing.
         assert_eq!(wind_force(p, [DVec3::ZERO; 3], &WindNow { enabled: false, ..head_on }), DVec3::ZERO);
         assert_eq!(wind_force([DVec3::ZERO, DVec3::X, DVec3::X * 2.0], [DVec3::ZERO; 3], &head_on), DVec3::ZERO);
+    }
+
+    /// The forces as the seed computed them: every spring with [`spring_force`], then a gather per node over
+    /// [`crate::cloth::Adjacency::springs`] in ascending order, with a branch on the spring's direction.
+    fn reference_forces(cloth: &Cloth, p: &ForceParams, x: &[DVec3], v: &[DVec3]) -> Vec<DVec3> {
+        let s = &cloth.springs;
+        let f: Vec<DVec3> = (0..s.len())
+            .map(|i| {
+                let (a, b) = (s.a[i] as usize, s.b[i] as usize);
+                spring_force(x[a], x[b], v[a], v[b], s.stiffness[i], s.rest[i], p.damping)
+            })
+            .collect();
+        let mut tri = Vec::new();
+        let ext = External::new(cloth, p, x, v, &mut tri, Parallel::No);
+        (0..cloth.nodes())
+            .map(|i| {
+                let mut acc = cloth.mass[i] * p.gravity;
+                for &sp in cloth.adjacency.springs.of(i) {
+                    let sp = sp as usize;
+                    if s.a[sp] as usize == i { acc += f[sp] } else { acc -= f[sp] }
+                }
+                ext.add(i, acc)
+            })
+            .collect()
+    }
+
+    /// Raw bits, every NaN made one (the sign of a NaN means nothing).
+    fn bits(v: &[DVec3]) -> Vec<[u64; 3]> {
+        v.iter().map(|p| p.to_array().map(|c| if c.is_nan() { f64::NAN.to_bits() } else { c.to_bits() })).collect()
+    }
+
+    /// The first node whose force differs, if any.
+    fn first_difference(a: &[DVec3], b: &[DVec3]) -> Option<(usize, DVec3, DVec3)> {
+        let (ba, bb) = (bits(a), bits(b));
+        (0..a.len()).find(|&i| ba[i] != bb[i]).map(|i| (i, a[i], b[i]))
+    }
+
+    fn loaded_grid(cells: [usize; 2]) -> (Cloth, Vec<DVec3>, Vec<DVec3>, ForceParams) {
+        let mesh = Mesh::grid([cells[0] as f64 * 0.1, cells[1] as f64 * 0.1], cells);
+        let k = Stiffness { structural: 1000.0, shear: 800.0, bending: 300.0 };
+        let cloth = Cloth::build(&mesh, &mesh.vertices, 0.1, k, Stencil::Grid);
+        let mut x: Vec<DVec3> = mesh.vertices.iter().enumerate().map(|(i, p)| *p + 0.01 * (i as f64).sin()).collect();
+        let v: Vec<DVec3> = (0..x.len()).map(|i| DVec3::new((i as f64 * 0.1).cos(), 0.3, -(i as f64).sin())).collect();
+        // A zero-length spring (both ends at one point) and a non-finite position.
+        x[1] = x[0];
+        let last = x.len() - 1;
+        x[last].y = f64::NAN;
+        let params = ForceParams {
+            gravity: DVec3::new(0.0, -9.81, 0.0),
+            damping: 10.0,
+            air_drag: 0.1,
+            wind: WindNow { velocity: DVec3::new(1.0, 0.5, 2.0), friction: 0.5, enabled: true },
+        };
+        (cloth, x, v, params)
+    }
+
+    #[test]
+    fn sweep_matches_the_seed_gather_bit_for_bit() {
+        // SIMD lanes, odd spring counts, a zero-length spring and NaN against scalar spring_force summed in
+        // the seed's order.
+        let (cloth, x, v, params) = loaded_grid([13, 9]);
+        let mut out = vec![DVec3::ZERO; x.len()];
+        total_forces(&cloth, &params, &x, &v, &mut ForceScratch::default(), &mut out, Parallel::No);
+        assert_eq!(first_difference(&out, &reference_forces(&cloth, &params, &x, &v)), None);
+        assert!(out[0].is_finite() && out[1].is_finite(), "a zero-length spring gives no NaN");
+    }
+
+    #[test]
+    fn any_number_of_parts_gives_the_same_bits() {
+        // A long thin grid has a small bandwidth, so it is cut into as many parts as there are threads.
+        let (cloth, x, v, params) = loaded_grid([10, 400]);
+        let mut seq = vec![DVec3::ZERO; x.len()];
+        total_forces(&cloth, &params, &x, &v, &mut ForceScratch::default(), &mut seq, Parallel::No);
+        for threads in [2, 3, 7] {
+            let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+            assert_eq!(pool.install(|| parts(&cloth, Parallel::Yes)), threads);
+            let mut par = vec![DVec3::ZERO; x.len()];
+            pool.install(|| total_forces(&cloth, &params, &x, &v, &mut ForceScratch::default(), &mut par, Parallel::Yes));
+            let raw = |v: &[DVec3]| v.iter().map(|p| p.to_array().map(f64::to_bits)).collect::<Vec<_>>();
+            assert!(raw(&seq) == raw(&par), "{threads} threads: {:?}", first_difference(&seq, &par));
+        }
     }
 
     #[test]
