@@ -1,3 +1,4 @@
+mod ci_mode;
 mod bad_input;
 mod common;
 mod compare;
