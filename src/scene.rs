@@ -854,6 +854,25 @@ fn check(raw: SceneFile, source: &str, file: &str, base: &Path, stem: &str) -> R
         let need3 = |name: &str, v: Option<[f64; 3]>| -> Result<[f64; 3], SceneError> {
             v.map_or_else(|| c.fail(&key, format!("a {} collider needs `{name}`", col.shape)), Ok)
         };
+        let given = [
+            ("point", col.point.is_some()),
+            ("normal", col.normal.is_some()),
+            ("center", col.center.is_some()),
+            ("radius", col.radius.is_some()),
+            ("half_extents", col.half_extents.is_some()),
+        ];
+        let allowed: &[&str] = match col.shape.as_str() {
+            "plane" => &["point", "normal"],
+            "sphere" => &["center", "radius"],
+            "box" => &["center", "half_extents"],
+            _ => &["point", "normal", "center", "radius", "half_extents"],
+        };
+        if let Some((name, _)) = given.iter().find(|(name, set)| *set && !allowed.contains(name)) {
+            return c.fail(
+                &format!("{key}.{name}"),
+                format!("does not apply to a {} collider, which takes {}", col.shape, allowed.join(" and ")),
+            );
+        }
         let friction = c.non_negative(&format!("{key}.friction"), col.friction)?;
         let thickness = c.non_negative(&format!("{key}.thickness"), col.thickness)?;
         let (shape, center) = match col.shape.as_str() {
