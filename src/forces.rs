@@ -487,38 +487,53 @@ impl Energy {
         self.kinetic + self.gravitational + self.elastic
     }
 
-    /// Energies of `state` under gravity `g`.
+    /// Energies of `state` under gravity `g`, summed in fixed chunks (the same bits on any number of threads).
     pub fn of(cloth: &Cloth, state: &State, g: DVec3) -> Energy {
-        let mut e = Energy::default();
-        for i in 0..cloth.nodes() {
-            e.kinetic += 0.5 * cloth.mass[i] * state.v[i].length_squared();
-            e.gravitational -= cloth.mass[i] * g.dot(state.x[i]);
-        }
+        let (x, v, m) = (&state.x, &state.v, &cloth.mass);
+        let nodes = chunked(cloth.nodes(), |r| {
+            r.fold((0.0, 0.0), |(k, p), i| (k + 0.5 * m[i] * v[i].length_squared(), p - m[i] * g.dot(x[i])))
+        });
+        let (kinetic, gravitational) = nodes.into_iter().fold((0.0, 0.0), |(k, p), (dk, dp)| (k + dk, p + dp));
         let s = &cloth.springs;
-        for i in 0..s.len() {
-            let l = state.x[s.a[i] as usize].distance(state.x[s.b[i] as usize]);
-            e.elastic += 0.5 * s.stiffness[i] * (l - s.rest[i]).powi(2);
-        }
-        e
+        let elastic = chunked(s.len(), |r| {
+            r.fold(0.0, |e, i| {
+                let l = x[s.a[i] as usize].distance(x[s.b[i] as usize]);
+                e + 0.5 * s.stiffness[i] * (l - s.rest[i]).powi(2)
+            })
+        });
+        Energy { kinetic, gravitational, elastic: elastic.into_iter().fold(0.0, |e, d| e + d) }
     }
+}
+
+/// Items per chunk of [`chunked`].
+const SUM_CHUNK: usize = 8192;
+
+/// `f` over `0..n` in fixed chunks of [`SUM_CHUNK`], on rayon's pool when there are many: the results in
+/// chunk order, so combining them in order gives the same bits on any number of threads. Each call
+/// allocates one small vector (a per-frame metric, not a per-step pass).
+fn chunked<T: Send>(n: usize, f: impl Fn(Range<usize>) -> T + Sync) -> Vec<T> {
+    let chunk = |c: usize| f(c * SUM_CHUNK..((c + 1) * SUM_CHUNK).min(n));
+    let count = n.div_ceil(SUM_CHUNK);
+    if count > 4 { (0..count).into_par_iter().map(chunk).collect() } else { (0..count).map(chunk).collect() }
 }
 
 /// Largest strain (l - l0) / l0 over all springs with a non-zero rest length, and the largest stretch ratio
 /// l / l0 (used for divergence checks).
 pub fn max_strain(cloth: &Cloth, x: &[DVec3]) -> f64 {
     let s = &cloth.springs;
-    let mut worst = 0.0f64;
-    for i in 0..s.len() {
-        if s.rest[i] > 0.0 {
-            let l = x[s.a[i] as usize].distance(x[s.b[i] as usize]);
-            let strain = (l - s.rest[i]) / s.rest[i];
-            // NaN must win, so a diverged state is never reported as unstrained.
-            if strain.is_nan() || strain > worst {
-                worst = strain;
+    // NaN must win, so a diverged state is never reported as unstrained.
+    let worse = |worst: f64, strain: f64| if strain.is_nan() || strain > worst { strain } else { worst };
+    let parts = chunked(s.len(), |r| {
+        r.fold(0.0f64, |worst, i| {
+            if s.rest[i] > 0.0 && !worst.is_nan() {
+                let l = x[s.a[i] as usize].distance(x[s.b[i] as usize]);
+                worse(worst, (l - s.rest[i]) / s.rest[i])
+            } else {
+                worst
             }
-        }
-    }
-    worst
+        })
+    });
+    parts.into_iter().fold(0.0, worse)
 }
 
 #[cfg(test)]

@@ -25,7 +25,6 @@ pub mod read;
 
 use crate::cloth::SpringKind;
 use crate::collider::Shape;
-use crate::mesh::vertex_normals;
 use crate::sim::{Event, Level, Simulation};
 use anyhow::{Context, Result};
 use rerun::{RecordingStream, RecordingStreamBuilder};
@@ -79,6 +78,23 @@ impl SpringLines {
     }
 }
 
+/// How a file recording batches its rows into chunks: small chunks, flushed often.
+///
+/// Rerun keeps every byte in flight between the logging call and the file in memory, and a little metadata
+/// per chunk until the footer is written; with its default (2 MiB or 200 ms per flush, up to 100 MiB in
+/// flight) the peak memory of a long run kept growing. Flushing every 64 KiB or 50 ms and applying back
+/// pressure above 16 MiB keeps it flat (see BENCHMARKS.md). The `RERUN_FLUSH_*` environment variables still
+/// override it.
+pub fn file_batcher() -> rerun::log::ChunkBatcherConfig {
+    let config = rerun::log::ChunkBatcherConfig {
+        flush_tick: std::time::Duration::from_millis(50),
+        flush_num_bytes: 64 * 1024,
+        max_bytes_in_flight: 16 * 1024 * 1024,
+        ..rerun::log::ChunkBatcherConfig::DEFAULT
+    };
+    config.apply_env().unwrap_or(config)
+}
+
 /// Opens a recording stream to a sink, with drape's blueprint, the wall-clock timeline off and a recording id
 /// derived from `name` (so two runs of the same scene produce the same ids).
 pub fn open_stream(sink: &Sink, name: &str, bp: rerun::blueprint::Blueprint) -> Result<RecordingStream> {
@@ -87,7 +103,10 @@ pub fn open_stream(sink: &Sink, name: &str, bp: rerun::blueprint::Blueprint) -> 
         .recording_name(name)
         .with_blueprint(bp);
     let rec = match sink {
-        Sink::File(path) => builder.save(path).with_context(|| format!("cannot write {}", path.display()))?,
+        Sink::File(path) => builder
+            .batcher_config(file_batcher())
+            .save(path)
+            .with_context(|| format!("cannot write {}", path.display()))?,
         Sink::Spawn => builder.spawn().context("cannot spawn the Rerun viewer (is `rerun` on PATH?)")?,
         Sink::Connect(None) => builder.connect_grpc().context("cannot connect to the Rerun viewer")?,
         Sink::Connect(Some(url)) => {
@@ -106,14 +125,64 @@ pub fn close_stream(rec: RecordingStream) -> Result<()> {
     Ok(())
 }
 
-/// Logs one simulation's entities under a prefix.
+/// Logs one simulation's entities under a prefix. Buffers and entity paths are kept from frame to frame.
 pub struct Recorder {
     rec: RecordingStream,
     prefix: String,
     springs: SpringLines,
     normals: Vec<[f32; 3]>,
+    normal_sums: Vec<glam::DVec3>,
     positions: Vec<[f32; 3]>,
     wind_origin: [f32; 3],
+    /// Pinned nodes (fixed after build), found on the first frame.
+    pinned: Option<Vec<usize>>,
+    /// Springs of each kind, in order (fixed after build), found on the first frame.
+    kinds: Option<Vec<(SpringKind, String, Vec<usize>)>>,
+    paths: Paths,
+}
+
+/// Entity paths logged every frame, built once.
+struct Paths {
+    cloth: String,
+    pinned: String,
+    fixers: Vec<String>,
+    colliders: Vec<String>,
+    wind: String,
+    energy: [String; 4],
+    strain: String,
+    iterations: String,
+}
+
+impl Paths {
+    fn new(prefix: &str) -> Paths {
+        let p = |s: &str| format!("{prefix}{s}");
+        Paths {
+            cloth: p("world/cloth"),
+            pinned: p("world/cloth/pinned"),
+            fixers: Vec::new(),
+            colliders: Vec::new(),
+            wind: p("world/wind"),
+            energy: ["kinetic", "gravitational", "elastic", "total"].map(|e| p(&format!("metrics/energy/{e}"))),
+            strain: p("metrics/strain/max"),
+            iterations: p("metrics/solver/iterations"),
+        }
+    }
+}
+
+/// Area-weighted vertex normals, as [`crate::mesh::vertex_normals`] computes them (same sums, same bits), into reused
+/// buffers.
+fn normals_into(triangles: &[[u32; 3]], x: &[glam::DVec3], sums: &mut Vec<glam::DVec3>, out: &mut Vec<[f32; 3]>) {
+    sums.clear();
+    sums.resize(x.len(), glam::DVec3::ZERO);
+    for &[a, b, c] in triangles {
+        let (pa, pb, pc) = (x[a as usize], x[b as usize], x[c as usize]);
+        let n = (pb - pa).cross(pc - pa);
+        sums[a as usize] += n;
+        sums[b as usize] += n;
+        sums[c as usize] += n;
+    }
+    out.clear();
+    out.extend(sums.iter().map(|n| n.try_normalize().unwrap_or(glam::DVec3::Y).as_vec3().to_array()));
 }
 
 /// sRGB for a strain: grey at rest, towards red when stretched, towards blue when compressed.
@@ -133,8 +202,12 @@ impl Recorder {
             prefix: prefix.to_owned(),
             springs,
             normals: Vec::new(),
+            normal_sums: Vec::new(),
             positions: Vec::new(),
             wind_origin: [0.0; 3],
+            pinned: None,
+            kinds: None,
+            paths: Paths::new(prefix),
         }
     }
 
@@ -236,41 +309,52 @@ impl Recorder {
         let x = &sim.state.x;
         self.positions.clear();
         self.positions.extend(x.iter().map(|p| p.as_vec3().to_array()));
-        vertex_normals(&sim.cloth.triangles, x, &mut self.normals);
+        normals_into(&sim.cloth.triangles, x, &mut self.normal_sums, &mut self.normals);
+        let paths = &mut self.paths;
         rec.log(
-            self.path("world/cloth"),
+            paths.cloth.as_str(),
             &rerun::Mesh3D::update_fields()
                 .with_vertex_positions(self.positions.iter().copied())
                 .with_vertex_normals(self.normals.iter().copied()),
         )?;
-        let pinned: Vec<[f32; 3]> = (0..sim.cloth.nodes())
-            .filter(|&i| sim.cloth.is_pinned(i))
-            .map(|i| self.positions[i])
-            .collect();
-        rec.log(self.path("world/cloth/pinned"), &rerun::Points3D::update_fields().with_positions(pinned))?;
-        let s = &sim.cloth.springs;
-        for kind in SpringKind::ALL {
-            if !self.springs.draws(kind) || s.count(kind) == 0 {
-                continue;
-            }
-            let mut strips = Vec::new();
-            let mut colors = Vec::new();
-            for i in (0..s.len()).filter(|&i| s.kind[i] == kind) {
+        let cloth = &sim.cloth;
+        let pinned = self.pinned.get_or_insert_with(|| (0..cloth.nodes()).filter(|&i| cloth.is_pinned(i)).collect());
+        let positions = &self.positions;
+        rec.log(
+            paths.pinned.as_str(),
+            &rerun::Points3D::update_fields().with_positions(pinned.iter().map(|&i| positions[i])),
+        )?;
+        let s = &cloth.springs;
+        let prefix = &self.prefix;
+        let lines = self.springs;
+        let kinds = self.kinds.get_or_insert_with(|| {
+            SpringKind::ALL
+                .into_iter()
+                .filter(|&k| lines.draws(k) && s.count(k) > 0)
+                .map(|k| {
+                    let path = format!("{prefix}world/cloth/springs/{}", k.name());
+                    (k, path, (0..s.len()).filter(|&i| s.kind[i] == k).collect())
+                })
+                .collect()
+        });
+        for (_, path, springs) in kinds.iter() {
+            let strips = springs.iter().map(|&i| [positions[s.a[i] as usize], positions[s.b[i] as usize]]);
+            let colors = springs.iter().map(|&i| {
                 let (a, b) = (s.a[i] as usize, s.b[i] as usize);
-                strips.push([self.positions[a], self.positions[b]]);
                 let strain = if s.rest[i] > 0.0 { x[a].distance(x[b]) / s.rest[i] - 1.0 } else { 0.0 };
-                colors.push(rerun::Color::from_rgb(strain_color(strain)[0], strain_color(strain)[1], strain_color(strain)[2]));
-            }
-            rec.log(
-                self.path(&format!("world/cloth/springs/{}", kind.name())),
-                &rerun::LineStrips3D::update_fields().with_strips(strips).with_colors(colors),
-            )?;
+                let [r, g, b] = strain_color(strain);
+                rerun::Color::from_rgb(r, g, b)
+            });
+            rec.log(path.as_str(), &rerun::LineStrips3D::update_fields().with_strips(strips).with_colors(colors))?;
         }
         let t = sim.time();
         for (i, f) in sim.fixers.iter().enumerate() {
+            if paths.fixers.len() <= i {
+                paths.fixers.push(format!("{prefix}world/fixers/{i}"));
+            }
             let pose = f.track.pose_at(t);
             rec.log(
-                self.path(&format!("world/fixers/{i}")),
+                paths.fixers[i].as_str(),
                 &rerun::Boxes3D::update_fields()
                     .with_centers([pose.center.as_vec3().to_array()])
                     .with_quaternions([quat(pose.rotation)]),
@@ -280,13 +364,16 @@ impl Recorder {
             if sim.frame > 0 && !col.track.moves() {
                 continue;
             }
+            while paths.colliders.len() <= i {
+                paths.colliders.push(format!("{prefix}world/colliders/{}", paths.colliders.len()));
+            }
             let pose = col.track.pose_at(t);
             let mut rotation = pose.rotation;
             if let Shape::Plane { normal } = col.shape {
                 // The thin box is drawn with its local Y along the plane's normal.
                 rotation = pose.rotation * glam::DQuat::from_rotation_arc(glam::DVec3::Y, normal);
             }
-            let path = self.path(&format!("world/colliders/{i}"));
+            let path = paths.colliders[i].as_str();
             let (c, q) = (pose.center.as_vec3().to_array(), quat(rotation));
             match col.shape {
                 Shape::Sphere { .. } => rec.log(
@@ -300,22 +387,17 @@ impl Recorder {
         let vectors: Vec<[f32; 3]> = if wind.enabled { vec![wind.velocity.as_vec3().to_array()] } else { vec![] };
         let origins: Vec<[f32; 3]> = if wind.enabled { vec![self.wind_origin] } else { vec![] };
         rec.log(
-            self.path("world/wind"),
+            paths.wind.as_str(),
             &rerun::Arrows3D::from_vectors(vectors).with_origins(origins).with_colors([[120u8, 220, 255]]),
         )?;
         let e = sim.energy();
-        for (name, value) in [
-            ("kinetic", e.kinetic),
-            ("gravitational", e.gravitational),
-            ("elastic", e.elastic),
-            ("total", e.total()),
-        ] {
-            rec.log(self.path(&format!("metrics/energy/{name}")), &rerun::Scalars::single(value))?;
+        for (path, value) in paths.energy.iter().zip([e.kinetic, e.gravitational, e.elastic, e.total()]) {
+            rec.log(path.as_str(), &rerun::Scalars::single(value))?;
         }
-        rec.log(self.path("metrics/strain/max"), &rerun::Scalars::single(sim.max_strain()))?;
+        rec.log(paths.strain.as_str(), &rerun::Scalars::single(sim.max_strain()))?;
         if !sim.frame_iterations.is_empty() {
             let mean = sim.frame_iterations.iter().map(|&i| i as f64).sum::<f64>() / sim.frame_iterations.len() as f64;
-            rec.log(self.path("metrics/solver/iterations"), &rerun::Scalars::single(mean))?;
+            rec.log(paths.iterations.as_str(), &rerun::Scalars::single(mean))?;
         }
         Ok(())
     }
