@@ -173,11 +173,18 @@ impl Simulation {
                 }
             }
             if fixer.nodes.is_empty() {
+                // A node belongs to the first fixer that contains it: say so when that is why this one is empty.
+                let taken = positions.iter().filter(|p| fixer.contains(&pose, **p)).count();
+                let why = if taken > 0 {
+                    format!("contains {taken} vertex(es), but each is already held by an earlier fixer")
+                } else {
+                    "must contain at least one vertex".to_owned()
+                };
                 return Err(fail(
                     &format!("fixers[{f}]"),
                     format!(
                         "holds no cloth node at t = 0: the box centred at [{}, {}, {}] with half extents [{}, {}, {}] \
-                         must contain at least one vertex",
+                         {why}",
                         pose.center.x, pose.center.y, pose.center.z, spec.half_extents.x, spec.half_extents.y,
                         spec.half_extents.z
                     ),

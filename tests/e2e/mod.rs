@@ -6,3 +6,7 @@ mod divergence;
 mod run;
 mod colliders;
 mod obj;
+mod degenerate;
+mod determinism;
+mod random;
+mod signals;

@@ -1,0 +1,228 @@
+//! Determinism: the same scene gives bit-identical positions and velocities on every run and with any thread
+//! count, and two runs' recordings hold the same data (`rerun rrd compare` semantics: ids aside).
+//!
+//! The golden table [`GOLDEN`] holds, for every shipped scene and every integrator, a hash of the final state
+//! (FNV-1a 64 over the raw f64 bits of every position and velocity, after the frame count). It catches any
+//! change in the numbers, including ones between processes (hash-map order, uninitialised memory) that an
+//! in-process comparison cannot see. The hashes are for this platform (x86_64 Linux, Rust's own `sin`/`cos`):
+//! a change that reorders floating-point sums changes them legitimately; see the failure message.
+
+use super::common::*;
+use drape::forces::Parallel;
+use drape::integrator::IntegratorKind;
+use drape::record::read::{Recording, Values};
+use drape::scene::Scene;
+use drape::sim::Simulation;
+
+/// Every golden run is shortened to this, s (the same every time, so the table stays valid; short, so the
+/// thirty-odd runs stay quick).
+const GOLDEN_DURATION: f64 = 1.0;
+
+/// `(scene name, integrator, hash of the final state)`. Regenerate on purpose with
+/// `DRAPE_UPDATE_GOLDEN=1 cargo test --release golden -- --nocapture` and paste the printed table here.
+const GOLDEN: &[(&str, &str, u64)] = &[
+    ("curtain", "explicit", 0x67366be966f72b72),
+    ("curtain", "symplectic", 0x0e533b7dd09bee5a),
+    ("curtain", "verlet", 0x94b44787affba18e),
+    ("curtain", "rk4", 0x90d6ca3131a750b0),
+    ("curtain", "implicit", 0xe1442f7a7a2d993a),
+    ("curtain", "xpbd", 0x23a860625ec0f412),
+    ("flag", "explicit", 0x86e3c0fd05e82832),
+    ("flag", "symplectic", 0xaa9817fdb90976fb),
+    ("flag", "verlet", 0x6e7920bba516a200),
+    ("flag", "rk4", 0x2afdeb1c0d1ddbd9),
+    ("flag", "implicit", 0x8e8d5156c1717998),
+    ("flag", "xpbd", 0x8ab074bbf5bea4e3),
+    ("hanging", "explicit", 0x137d54c27dff6971),
+    ("hanging", "symplectic", 0x3bc8a552ea86e296),
+    ("hanging", "verlet", 0x00057b59ceb12fb4),
+    ("hanging", "rk4", 0x1b65e38db9d8e4d9),
+    ("hanging", "implicit", 0x990ab5f990ad0e7d),
+    ("hanging", "xpbd", 0xa4974d2155a34d3c),
+    ("skirt", "explicit", 0xb10c825dbbf8c530),
+    ("skirt", "symplectic", 0xd02298f2c40e8ad8),
+    ("skirt", "verlet", 0x15ac4ccbf6aabca8),
+    ("skirt", "rk4", 0x5b3981815ae98d45),
+    ("skirt", "implicit", 0x08177808c8227da2),
+    ("skirt", "xpbd", 0x9fee0e3cef9d539d),
+    ("tablecloth", "explicit", 0xef4efcaf459eb642),
+    ("tablecloth", "symplectic", 0x40e566dc795c5cd1),
+    ("tablecloth", "verlet", 0x686c5a1e01fd088e),
+    ("tablecloth", "rk4", 0xcf8e294219ef2afb),
+    ("tablecloth", "implicit", 0x0c1fa584198af54c),
+    ("tablecloth", "xpbd", 0xec9daffd22b2bc82),
+];
+
+/// FNV-1a, 64 bits: a simple hash that is the same everywhere and forever.
+struct Fnv(u64);
+
+impl Fnv {
+    fn new() -> Fnv {
+        Fnv(0xcbf2_9ce4_8422_2325)
+    }
+    fn bytes(&mut self, bytes: &[u8]) {
+        for &b in bytes {
+            self.0 ^= b as u64;
+            self.0 = self.0.wrapping_mul(0x0000_0100_0000_01b3);
+        }
+    }
+}
+
+/// The hash of a simulation's state: frame, steps, then every position's and every velocity's raw bits.
+pub fn state_hash(sim: &Simulation) -> u64 {
+    let mut h = Fnv::new();
+    h.bytes(&sim.frame.to_le_bytes());
+    h.bytes(&sim.steps.to_le_bytes());
+    for p in sim.state.x.iter().chain(&sim.state.v) {
+        for c in p.to_array() {
+            h.bytes(&c.to_bits().to_le_bytes());
+        }
+    }
+    h.0
+}
+
+/// Runs to the last frame, or to the first frame that diverges (that is a result too).
+fn run_to_end(sim: &mut Simulation) {
+    while sim.frame < sim.last_frame() {
+        if sim.advance_frame().is_err() {
+            break;
+        }
+    }
+}
+
+fn golden_run(path: &std::path::Path, kind: IntegratorKind) -> (String, u64) {
+    let overrides =
+        [format!("simulation.duration={GOLDEN_DURATION:?}"), format!("simulation.integrator=\"{}\"", kind.name())];
+    let mut sim = Simulation::build(Scene::load(path, &overrides).unwrap()).unwrap();
+    sim.par = Parallel::No;
+    run_to_end(&mut sim);
+    (sim.scene.name.clone(), state_hash(&sim))
+}
+
+#[test]
+fn golden_final_state_of_every_shipped_scene_with_every_integrator() {
+    let mut table = Vec::new();
+    for path in shipped_scenes() {
+        for kind in IntegratorKind::ALL {
+            let (name, hash) = golden_run(&path, kind);
+            table.push((name, kind.name(), hash));
+        }
+    }
+    let printed: String =
+        table.iter().map(|(s, i, h)| format!("    (\"{s}\", \"{i}\", 0x{h:016x}),\n")).collect::<String>();
+    if std::env::var_os("DRAPE_UPDATE_GOLDEN").is_some() {
+        println!("const GOLDEN: &[(&str, &str, u64)] = &[\n{printed}];");
+        return;
+    }
+    let mut wrong = Vec::new();
+    for (scene, integrator, hash) in &table {
+        match GOLDEN.iter().find(|(s, i, _)| s == scene && i == integrator) {
+            Some((_, _, expected)) if expected == hash => {}
+            Some((_, _, expected)) => wrong.push(format!("{scene}/{integrator}: 0x{hash:016x}, golden 0x{expected:016x}")),
+            None => wrong.push(format!("{scene}/{integrator}: 0x{hash:016x}, not in the table")),
+        }
+    }
+    for (s, i, _) in GOLDEN {
+        if !table.iter().any(|(scene, integrator, _)| scene == s && integrator == i) {
+            wrong.push(format!("{s}/{i}: in the table, but no such shipped scene or integrator"));
+        }
+    }
+    assert!(
+        wrong.is_empty(),
+        "the final state after {GOLDEN_DURATION} s differs from the golden table GOLDEN in tests/e2e/determinism.rs:\n  \
+         {}\n\nIf the physics changed on purpose (a new or edited scene, a changed force law, or force loops that sum \
+         in a new order, which legitimately changes the last bits), regenerate the table with\n  \
+         DRAPE_UPDATE_GOLDEN=1 cargo test --release golden -- --nocapture\nand paste it over GOLDEN. The other tests \
+         in this file (runs and thread counts agree bit for bit) must pass either way; if they fail, the change broke \
+         determinism and the table must not be regenerated. New table:\n{printed}",
+        wrong.join("\n  ")
+    );
+}
+
+/// A grid big enough that every parallel pass is split into several chunks.
+const BIG_GRID: &str = "cloth.mesh.grid.cells=[64,64]";
+
+#[test]
+fn every_integrator_is_bit_identical_on_one_thread_and_on_many() {
+    for kind in IntegratorKind::ALL {
+        let run = |par: Parallel| {
+            let overrides = [BIG_GRID.to_owned(), format!("simulation.integrator=\"{}\"", kind.name())];
+            let mut sim = Simulation::build(Scene::default_scene(&overrides).unwrap()).unwrap();
+            assert!(sim.cloth.springs.len() > 4 * 2048, "the passes are split across threads");
+            sim.par = par;
+            let mut hashes = Vec::new();
+            for _ in 0..4 {
+                sim.advance_frame().unwrap();
+                hashes.push(state_hash(&sim));
+            }
+            hashes
+        };
+        let reference = run(Parallel::No);
+        assert_eq!(run(Parallel::No), reference, "{kind}: two runs in one process agree");
+        for threads in [1, 2, 3, 4, 7] {
+            let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+            let hashes = pool.install(|| run(Parallel::Yes));
+            assert_eq!(hashes, reference, "{kind}: {threads} threads give the same bits as one, frame by frame");
+        }
+    }
+}
+
+/// Values compared bit for bit (so NaN equals NaN and 0.0 differs from -0.0).
+fn bits(v: &Values) -> (Vec<u64>, &[String]) {
+    (v.numbers().iter().map(|x| x.to_bits()).collect(), v.texts())
+}
+
+/// Asserts two recordings hold the same data: entities, static components, frames, values, `sim_time`.
+fn assert_same_data(a: &Recording, b: &Recording) {
+    let names = |r: &Recording| r.entities.keys().cloned().collect::<Vec<_>>();
+    assert_eq!(names(a), names(b), "the same entities");
+    for (path, ea) in &a.entities {
+        let eb = &b.entities[path];
+        assert_eq!(ea.statics.keys().collect::<Vec<_>>(), eb.statics.keys().collect::<Vec<_>>(), "{path}: statics");
+        for (c, v) in &ea.statics {
+            assert!(bits(v) == bits(&eb.statics[c]), "{path}: static {c} differs");
+        }
+        assert_eq!(ea.frames.keys().collect::<Vec<_>>(), eb.frames.keys().collect::<Vec<_>>(), "{path}: frames");
+        for (f, comps) in &ea.frames {
+            let other = &eb.frames[f];
+            assert_eq!(comps.keys().collect::<Vec<_>>(), other.keys().collect::<Vec<_>>(), "{path} frame {f}");
+            for (c, v) in comps {
+                assert!(bits(v) == bits(&other[c]), "{path} frame {f}: {c} differs");
+            }
+        }
+    }
+    let times = |r: &Recording| r.sim_time.iter().map(|(f, t)| (*f, t.to_bits())).collect::<Vec<_>>();
+    assert_eq!(times(a), times(b), "the same sim_time for every frame");
+    // Blueprint containers and views are named by random ids; apart from those, the same layout.
+    let blueprint = |r: &Recording| {
+        let id = |part: &str| part.len() == 36 && part.chars().all(|c| c.is_ascii_hexdigit() || c == '-');
+        let mut v: Vec<String> = r
+            .blueprint_entities
+            .iter()
+            .map(|p| p.split('/').map(|part| if id(part) { "<id>" } else { part }).collect::<Vec<_>>().join("/"))
+            .collect();
+        v.sort();
+        v.dedup();
+        v
+    };
+    assert_eq!(blueprint(a), blueprint(b), "the same blueprint entities, ids aside");
+}
+
+#[test]
+fn two_runs_one_and_two_threads_record_the_same_data() {
+    let dir = scratch("determinism_recordings");
+    let run = |threads: &str, out: &str| {
+        let o = run_in(
+            &dir,
+            &["run", "--duration", "0.5", "--set", "cloth.mesh.grid.cells=[48,48]", "--threads", threads, "--save", out],
+        );
+        assert!(o.status.success(), "{}", stderr(&o));
+        Recording::read(&dir.join(out)).unwrap()
+    };
+    let a = run("1", "a.rrd");
+    let b = run("2", "b.rrd");
+    assert_eq!(a.last_frame(), Some(30));
+    assert!(a.entities.len() >= 8, "a real recording: {:?}", a.entities.keys().collect::<Vec<_>>());
+    assert_same_data(&a, &b);
+    assert_same_data(&a, &run("1", "c.rrd"));
+}
