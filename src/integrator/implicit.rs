@@ -28,7 +28,7 @@
 
 use super::{StepReport, System};
 use crate::cloth::{Cloth, State};
-use crate::forces::{map_into, ForceScratch, Parallel};
+use crate::forces::{each_spring, map_into, sweep, ForceScratch, Parallel};
 use glam::{DMat3, DVec3};
 use rayon::prelude::*;
 
@@ -58,7 +58,7 @@ struct Block {
     kb: f64,
 }
 
-/// Backward Euler with its CG buffers.
+/// Backward Euler with its CG buffers (allocated once; a step allocates nothing).
 #[derive(Clone, Debug)]
 pub struct Implicit {
     settings: ImplicitSettings,
@@ -71,21 +71,35 @@ pub struct Implicit {
     s: Vec<DVec3>,
     precond: Vec<DMat3>,
     blocks: Vec<Block>,
-    per_spring: Vec<DVec3>,
+    partial: Vec<f64>,
     scratch: ForceScratch,
 }
 
-/// Dot product in fixed chunks, summed in order: the same bits sequentially or in parallel.
-fn dot(par: Parallel, a: &[DVec3], b: &[DVec3]) -> f64 {
-    const CH: usize = 4096;
-    let part = |(x, y): (&[DVec3], &[DVec3])| x.iter().zip(y).map(|(p, q)| p.dot(*q)).sum::<f64>();
+/// Nodes per chunk of the vector operations; dot products are summed per chunk, then over chunks in order,
+/// so they have the same bits sequentially or in parallel.
+const CH: usize = 4096;
+
+/// For every chunk of `CH` nodes, `f(chunk, first node)` into `partial[chunk]`, then their sum in order.
+fn chunk_sum<T: Send>(par: Parallel, partial: &mut Vec<f64>, items: &mut [T], f: impl Fn(&mut [T], usize) -> f64 + Sync) -> f64 {
+    partial.resize(items.len().div_ceil(CH), 0.0);
     match par {
-        Parallel::No => a.chunks(CH).zip(b.chunks(CH)).map(part).fold(0.0, |s, p| s + p),
+        Parallel::No => items.chunks_mut(CH).zip(partial.iter_mut()).enumerate().for_each(|(c, (it, p))| *p = f(it, c * CH)),
         Parallel::Yes => {
-            let parts: Vec<f64> = a.par_chunks(CH).zip(b.par_chunks(CH)).map(part).collect();
-            parts.into_iter().fold(0.0, |s, p| s + p)
+            items.par_chunks_mut(CH).zip(partial.par_iter_mut()).enumerate().for_each(|(c, (it, p))| *p = f(it, c * CH))
         }
     }
+    partial.iter().fold(0.0, |s, p| s + p)
+}
+
+/// `a . b`, summed per chunk of `CH` nodes, then over chunks in order.
+fn dot(par: Parallel, partial: &mut Vec<f64>, a: &[DVec3], b: &[DVec3]) -> f64 {
+    partial.resize(a.len().div_ceil(CH), 0.0);
+    let part = |((x, y), p): ((&[DVec3], &[DVec3]), &mut f64)| *p = x.iter().zip(y).fold(0.0, |s, (p, q)| s + p.dot(*q));
+    match par {
+        Parallel::No => a.chunks(CH).zip(b.chunks(CH)).zip(partial.iter_mut()).for_each(part),
+        Parallel::Yes => a.par_chunks(CH).zip(b.par_chunks(CH)).zip(partial.par_iter_mut()).for_each(part),
+    }
+    partial.iter().fold(0.0, |s, p| s + p)
 }
 
 impl Implicit {
@@ -104,7 +118,7 @@ impl Implicit {
             s: z,
             precond: vec![DMat3::IDENTITY; n],
             blocks: vec![Block::default(); cloth.springs.len()],
-            per_spring: vec![DVec3::ZERO; cloth.springs.len()],
+            partial: Vec::new(),
             scratch: ForceScratch::default(),
         }
     }
@@ -132,30 +146,27 @@ impl Implicit {
             let (ka, kb) = (k * c, k * (1.0 - c));
             *bl = Block { u, alpha: h * h * ka, beta: h * d + h * h * kb, ka, kb };
         });
-        // b = h (f0 + h K v0), filtered.
+        // b = h (f0 + h K v0), filtered; K v gathered per node from K_aa (v_a - v_b) per spring.
         let blocks = &self.blocks;
-        map_into(par, &mut self.per_spring, |s, y| {
-            let dvel = v[sp.a[s] as usize] - v[sp.b[s] as usize];
-            let bl = blocks[s];
-            *y = -(bl.ka * dvel + bl.kb * bl.u.dot(dvel) * bl.u); // K_aa (v_a - v_b)
-        });
-        let per = &self.per_spring;
         let f = &self.f;
-        let drag = sys.forces.air_drag;
-        let diag_extra = h * drag;
-        map_into(par, &mut self.b, |i, bi| {
-            if cloth.inv_mass[i] == 0.0 {
-                *bi = DVec3::ZERO;
-                return;
-            }
-            let mut kv = DVec3::ZERO;
-            for &s in cloth.adjacency.springs.of(i) {
-                let s = s as usize;
-                if sp.a[s] as usize == i { kv += per[s] } else { kv -= per[s] }
-            }
-            *bi = h * (f[i] + h * kv);
-        });
+        let w = &cloth.inv_mass;
+        sweep(
+            cloth,
+            par,
+            &mut self.scratch.ring,
+            &mut self.b[..],
+            |nodes, ring| {
+                each_spring(cloth, nodes, ring, |s, a, b| {
+                    let dvel = v[a] - v[b];
+                    let bl = blocks[s];
+                    -(bl.ka * dvel + bl.kb * bl.u.dot(dvel) * bl.u)
+                })
+            },
+            |_| DVec3::ZERO,
+            |b, k, i, kv| b[k] = if w[i] == 0.0 { DVec3::ZERO } else { h * (f[i] + h * kv) },
+        );
         // Block-Jacobi preconditioner: inverse of m_i I + h c_a I + sum_s C_s.
+        let diag_extra = h * sys.forces.air_drag;
         map_into(par, &mut self.precond, |i, pm| {
             if cloth.inv_mass[i] == 0.0 {
                 *pm = DMat3::ZERO;
@@ -170,39 +181,43 @@ impl Implicit {
             *pm = m.inverse();
         });
         // Preconditioned CG from dv = 0 (Baraff & Witkin's modified PCG with z = 0).
-        let n = st.x.len();
-        self.dv.iter_mut().for_each(|e| *e = DVec3::ZERO);
-        self.r.copy_from_slice(&self.b);
         let pc = &self.precond;
-        let r = &self.r;
-        map_into(par, &mut self.c, |i, ci| *ci = pc[i] * r[i]);
-        let mut delta_new = dot(par, &self.r, &self.c);
+        let (b, r) = (&self.b, &mut self.r[..]);
+        let mut delta_new = chunk_sum(par, &mut self.partial, &mut self.c[..], |c, i0| {
+            let mut sum = 0.0;
+            for (k, ci) in c.iter_mut().enumerate() {
+                *ci = pc[i0 + k] * b[i0 + k];
+                sum += b[i0 + k].dot(*ci);
+            }
+            sum
+        });
+        r.copy_from_slice(b);
+        self.dv.iter_mut().for_each(|e| *e = DVec3::ZERO);
         let delta0 = delta_new;
         let tol2 = self.settings.tolerance * self.settings.tolerance;
         let mut iterations = 0;
         while delta_new > tol2 * delta0 && iterations < self.settings.max_iterations && delta0 > 0.0 {
-            apply(cloth, &self.blocks, diag_extra, par, &self.c, &mut self.per_spring, &mut self.q);
-            let cq = dot(par, &self.c, &self.q);
+            apply(cloth, &self.blocks, diag_extra, par, &self.c, &mut self.scratch, &mut self.q);
+            let (c, q) = (&self.c, &self.q);
+            let cq = dot(par, &mut self.partial, c, q);
             if cq <= 0.0 || !cq.is_finite() {
                 break;
             }
             let alpha = delta_new / cq;
-            for i in 0..n {
-                self.dv[i] += alpha * self.c[i];
-                self.r[i] -= alpha * self.q[i];
-            }
-            let r = &self.r;
-            map_into(par, &mut self.s, |i, si| *si = pc[i] * r[i]);
+            // dv += alpha c, r -= alpha q, s = P r, and r . s, in one pass.
+            let (dv, r) = (&mut self.dv, &mut self.r);
+            let mut parts = std::mem::take(&mut self.partial);
             let delta_old = delta_new;
-            delta_new = dot(par, &self.r, &self.s);
+            delta_new = fused_update(par, &mut parts, dv, r, &mut self.s, c, q, pc, alpha);
+            self.partial = parts;
             let beta = delta_new / delta_old;
-            for i in 0..n {
-                self.c[i] = self.s[i] + beta * self.c[i];
-            }
+            let s = &self.s;
+            map_into(par, &mut self.c, |i, ci| *ci = s[i] + beta * *ci);
             iterations += 1;
         }
-        for i in 0..n {
-            if cloth.inv_mass[i] != 0.0 {
+        let w = &cloth.inv_mass;
+        for i in 0..st.x.len() {
+            if w[i] != 0.0 {
                 st.v[i] += self.dv[i];
                 st.x[i] += h * st.v[i];
             }
@@ -211,33 +226,64 @@ impl Implicit {
     }
 }
 
-/// q = S A p: the filtered system-matrix product, gathered per node.
-fn apply(
-    cloth: &Cloth,
-    blocks: &[Block],
-    diag_extra: f64,
+/// `dv += alpha c`, `r -= alpha q`, `s = P r`, returning `r . s` summed per chunk in order.
+#[allow(clippy::too_many_arguments)]
+fn fused_update(
     par: Parallel,
-    p: &[DVec3],
-    per_spring: &mut [DVec3],
-    q: &mut [DVec3],
-) {
-    let sp = &cloth.springs;
-    map_into(par, per_spring, |s, y| {
-        let d = p[sp.a[s] as usize] - p[sp.b[s] as usize];
-        let bl = blocks[s];
-        *y = bl.alpha * d + bl.beta * bl.u.dot(d) * bl.u;
-    });
-    let per = &*per_spring;
-    map_into(par, q, |i, out| {
-        if cloth.inv_mass[i] == 0.0 {
-            *out = DVec3::ZERO;
-            return;
+    partial: &mut Vec<f64>,
+    dv: &mut [DVec3],
+    r: &mut [DVec3],
+    s: &mut [DVec3],
+    c: &[DVec3],
+    q: &[DVec3],
+    pc: &[DMat3],
+    alpha: f64,
+) -> f64 {
+    let n = dv.len();
+    partial.resize(n.div_ceil(CH), 0.0);
+    let chunk = |(ch, (((dv, r), s), p)): (usize, (((&mut [DVec3], &mut [DVec3]), &mut [DVec3]), &mut f64))| {
+        let i0 = ch * CH;
+        let mut sum = 0.0;
+        for k in 0..dv.len() {
+            let i = i0 + k;
+            dv[k] += alpha * c[i];
+            r[k] -= alpha * q[i];
+            s[k] = pc[i] * r[k];
+            sum += r[k].dot(s[k]);
         }
-        let mut acc = (cloth.mass[i] + diag_extra) * p[i];
-        for &s in cloth.adjacency.springs.of(i) {
-            let s = s as usize;
-            if sp.a[s] as usize == i { acc += per[s] } else { acc -= per[s] }
-        }
-        *out = acc;
-    });
+        *p = sum;
+    };
+    match par {
+        Parallel::No => dv.chunks_mut(CH).zip(r.chunks_mut(CH)).zip(s.chunks_mut(CH)).zip(partial.iter_mut()).enumerate().for_each(chunk),
+        Parallel::Yes => dv
+            .par_chunks_mut(CH)
+            .zip(r.par_chunks_mut(CH))
+            .zip(s.par_chunks_mut(CH))
+            .zip(partial.par_iter_mut())
+            .enumerate()
+            .for_each(chunk),
+    }
+    partial.iter().fold(0.0, |s, p| s + p)
+}
+
+/// q = S A p: the filtered system-matrix product, with the spring sweep (each spring once, summed per node
+/// in spring order).
+fn apply(cloth: &Cloth, blocks: &[Block], diag_extra: f64, par: Parallel, p: &[DVec3], scratch: &mut ForceScratch, q: &mut [DVec3]) {
+    let w = &cloth.inv_mass;
+    let m = &cloth.mass;
+    sweep(
+        cloth,
+        par,
+        &mut scratch.ring,
+        q,
+        |nodes, ring| {
+            each_spring(cloth, nodes, ring, |s, a, b| {
+                let d = p[a] - p[b];
+                let bl = blocks[s];
+                bl.alpha * d + bl.beta * bl.u.dot(d) * bl.u
+            })
+        },
+        |i| (m[i] + diag_extra) * p[i],
+        |q, k, i, acc| q[k] = if w[i] == 0.0 { DVec3::ZERO } else { acc },
+    );
 }
