@@ -620,7 +620,7 @@ pub fn line_of_offset(source: &str, offset: usize) -> usize {
 /// The line where a dotted key path (`fixers[1].keyframes[0].time`, `cloth.mesh.grid.cells`) is written, if
 /// it is in the file at all (keys set by default or by `--set` are not).
 pub fn line_of_key(source: &str, key: &str) -> Option<usize> {
-    use toml_edit::{ImDocument, Item, Value};
+    use toml_edit::{ImDocument, Item, Table, Value};
     let doc = ImDocument::parse(source).ok()?;
     let mut segs: Vec<(String, Option<usize>)> = Vec::new();
     for part in key.split('.') {
@@ -635,18 +635,18 @@ pub fn line_of_key(source: &str, key: &str) -> Option<usize> {
     enum Node<'a> {
         Item(&'a Item),
         Value(&'a Value),
+        /// An entry of an array of tables (`[[fixers]]`).
+        Table(&'a Table),
     }
     let mut node = Node::Item(doc.as_item());
     let mut span = None;
     for (name, idx) in &segs {
         let next = match node {
-            Node::Item(item) => match item {
-                Item::Table(t) => t.get_key_value(name).map(|(k, v)| (k.span(), Node::Item(v))),
-                Item::Value(Value::InlineTable(t)) => t.get_key_value(name).map(|(k, v)| (k.span(), Node::Item(v))),
-                _ => None,
-            },
-            Node::Value(Value::InlineTable(t)) => t.get_key_value(name).map(|(k, v)| (k.span(), Node::Item(v))),
-            Node::Value(_) => None,
+            Node::Item(Item::Table(t)) | Node::Table(t) => t.get_key_value(name).map(|(k, v)| (k.span(), Node::Item(v))),
+            Node::Item(Item::Value(Value::InlineTable(t))) | Node::Value(Value::InlineTable(t)) => {
+                t.get_key_value(name).map(|(k, v)| (k.span(), Node::Item(v)))
+            }
+            _ => None,
         };
         let (key_span, child) = next?;
         span = key_span.or(span);
@@ -656,7 +656,7 @@ pub fn line_of_key(source: &str, key: &str) -> Option<usize> {
                 Node::Item(Item::ArrayOfTables(a)) => {
                     let t = a.get(*i)?;
                     span = t.span().or(span);
-                    Node::Item(Box::leak(Box::new(Item::Table(t.clone()))))
+                    Node::Table(t)
                 }
                 Node::Item(Item::Value(Value::Array(a))) | Node::Value(Value::Array(a)) => {
                     let v = a.get(*i)?;
@@ -999,6 +999,19 @@ mod tests {
         let e = parse(&text).unwrap_err();
         assert_eq!(e.key, "fixers[0].keyframes[1].time");
         assert_eq!(e.line, Some(6), "{e}");
+    }
+
+    /// Found by fuzzing (LeakSanitizer): each lookup through an array of tables leaked a copy of the table.
+    #[test]
+    fn line_of_key_finds_keys_inside_arrays_of_tables() {
+        let text = format!(
+            "{MINIMAL}[[fixers]]\ncenter = [0.0, 0.0, 0.0]\n[[fixers]]\ncenter = [1.0, 0.0, 0.0]\n\
+             keyframes = [{{ time = 1.0 }},\n  {{ time = 2.0 }}]\n"
+        );
+        assert_eq!(line_of_key(&text, "fixers[1]"), Some(5));
+        assert_eq!(line_of_key(&text, "fixers[1].center"), Some(6));
+        assert_eq!(line_of_key(&text, "fixers[1].keyframes[1].time"), Some(8));
+        assert_eq!(line_of_key(&text, "fixers[2].center"), None);
     }
 
     #[test]
