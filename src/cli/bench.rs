@@ -2,7 +2,9 @@
 //!
 //! After `--warmup` untimed frames, each of `--frames` frames is timed (stepping, and logging when
 //! `--record` is given). Reports min / median / max milliseconds per frame, nanoseconds per spring update
-//! (median frame time / (springs x substeps)) and the process's peak resident memory (VmHWM).
+//! (median frame time / (springs x substeps)), the process's peak resident memory (VmHWM), the CPU time the
+//! process used during the timed frames (all threads, from /proc/self/stat) and the load average before the
+//! run, so a busy machine shows in the report.
 
 use super::output::Output;
 use super::run::apply_threads;
@@ -24,7 +26,26 @@ pub fn peak_rss() -> u64 {
         .map_or(0, |kb| kb * 1024)
 }
 
+/// CPU time this process has used, all threads, s (Linux, in clock ticks of 1/100 s; 0 elsewhere).
+pub fn cpu_seconds() -> f64 {
+    std::fs::read_to_string("/proc/self/stat")
+        .ok()
+        .and_then(|s| {
+            // The command name (field 2) may hold spaces; the fields after its closing parenthesis are fixed.
+            let rest = s.rsplit_once(')')?.1;
+            let f: Vec<&str> = rest.split_whitespace().collect();
+            Some((f.get(11)?.parse::<f64>().ok()? + f.get(12)?.parse::<f64>().ok()?) / 100.0)
+        })
+        .unwrap_or(0.0)
+}
+
+/// The one-minute load average (Linux; 0 elsewhere).
+fn load_average() -> f64 {
+    std::fs::read_to_string("/proc/loadavg").ok().and_then(|s| s.split_whitespace().next()?.parse().ok()).unwrap_or(0.0)
+}
+
 pub fn bench(args: BenchArgs) -> Result<(), Failure> {
+    let load = load_average();
     let threads = args.scene_args.configure_threads()?;
     let scene = args.scene_args.load(args.scene.as_ref())?;
     let mut sim = Simulation::build(scene)?;
@@ -51,6 +72,7 @@ pub fn bench(args: BenchArgs) -> Result<(), Failure> {
         }
     }
     let mut ms = Vec::with_capacity(args.frames as usize);
+    let cpu0 = cpu_seconds();
     let total = Instant::now();
     for _ in 0..args.frames {
         let t = Instant::now();
@@ -67,6 +89,7 @@ pub fn bench(args: BenchArgs) -> Result<(), Failure> {
         flush_ms = t.elapsed().as_secs_f64() * 1e3;
     }
     let wall = total.elapsed().as_secs_f64();
+    let cpu = cpu_seconds() - cpu0;
     let mut bytes = 0;
     if let Some((out, temporary)) = output {
         bytes = std::fs::metadata(&out.temp_path).map(|m| m.len()).unwrap_or(0);
@@ -78,20 +101,24 @@ pub fn bench(args: BenchArgs) -> Result<(), Failure> {
     let ns_per_spring = median * 1e6 / (springs * sim.scene.substeps as f64);
     let rss = peak_rss();
     let iterations: Vec<u32> = sim.frame_iterations.clone();
+    let threads_used = if sim.par == crate::forces::Parallel::Yes { rayon::current_num_threads() } else { 1 };
+    let mean = if ms.is_empty() { 0.0 } else { ms.iter().sum::<f64>() / ms.len() as f64 };
     let report = json!({
         "scene": sim.scene.name,
         "integrator": sim.scene.integrator.name(),
         "nodes": sim.cloth.nodes(),
         "springs": sim.cloth.springs.len(),
         "substeps": sim.scene.substeps,
-        "threads": rayon::current_num_threads(),
+        "threads": threads_used,
         "parallel": sim.par == crate::forces::Parallel::Yes,
         "frames": args.frames,
         "record": args.record,
-        "ms_per_frame": { "min": ms.first().copied().unwrap_or(0.0), "median": median, "max": ms.last().copied().unwrap_or(0.0) },
+        "ms_per_frame": { "min": ms.first().copied().unwrap_or(0.0), "median": median, "mean": mean, "max": ms.last().copied().unwrap_or(0.0) },
         "frames_per_second": if median > 0.0 { 1e3 / median } else { 0.0 },
         "ns_per_spring_update": ns_per_spring,
         "wall_seconds": wall,
+        "cpu_seconds": cpu,
+        "load_average_before": load,
         "flush_ms": flush_ms,
         "recording_bytes": bytes,
         "peak_rss_bytes": rss,
@@ -107,7 +134,7 @@ pub fn bench(args: BenchArgs) -> Result<(), Failure> {
             sim.cloth.nodes(),
             sim.cloth.springs.len(),
             sim.scene.substeps,
-            if sim.par == crate::forces::Parallel::Yes { rayon::current_num_threads() } else { 1 },
+            threads_used,
             if args.record { ", recording" } else { "" },
             args.frames
         );
@@ -122,6 +149,7 @@ pub fn bench(args: BenchArgs) -> Result<(), Failure> {
             println!("solver       {:?} iterations per step in the last frame", iterations);
         }
         println!("peak memory  {}", super::check::bytes(rss));
+        println!("time         {wall:.3} s wall, {cpu:.2} s CPU (all threads); load average {load:.2} before the run");
         if args.record {
             println!("recording    {} ({} flush ms)", super::check::bytes(bytes), flush_ms as u64);
         }

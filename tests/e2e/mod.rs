@@ -1,5 +1,6 @@
 mod ci_mode;
 mod bad_input;
+mod bench;
 mod common;
 mod compare;
 mod divergence;
