@@ -19,16 +19,22 @@
 //!
 //! Stability: h < 2 / w_max, like symplectic Euler; energy stays bounded without damping.
 
+//!
+//! The update is done inside the force sweep ([`crate::forces::forces_with`]) into a second buffer, which then
+//! becomes the state.
+
 use super::{StepReport, System};
 use crate::cloth::State;
-use crate::forces::ForceScratch;
+use crate::forces::{forces_with, ForceScratch};
 use glam::DVec3;
 
-/// Stormer-Verlet with the previous step's accelerations.
+/// Stormer-Verlet with the previous step's accelerations and the state it writes the next step into.
 #[derive(Clone, Debug)]
 pub struct Verlet {
     a: Vec<DVec3>,
     a_prev: Vec<DVec3>,
+    x: Vec<DVec3>,
+    v: Vec<DVec3>,
     started: bool,
     scratch: ForceScratch,
 }
@@ -36,24 +42,37 @@ pub struct Verlet {
 impl Verlet {
     /// Buffers for `n` nodes.
     pub fn new(n: usize) -> Self {
-        Verlet { a: vec![DVec3::ZERO; n], a_prev: vec![DVec3::ZERO; n], started: false, scratch: ForceScratch::default() }
+        let z = vec![DVec3::ZERO; n];
+        Verlet { a: z.clone(), a_prev: z.clone(), x: z.clone(), v: z, started: false, scratch: ForceScratch::default() }
     }
 
     /// One step.
     pub fn step(&mut self, sys: &System, s: &mut State, h: f64) -> StepReport {
-        sys.accelerations(&s.x, &s.v, &mut self.scratch, &mut self.a);
-        if !self.started {
-            self.a_prev.copy_from_slice(&self.a);
-            self.started = true;
+        let n = s.x.len();
+        for buf in [&mut self.a, &mut self.a_prev, &mut self.x, &mut self.v] {
+            buf.resize(n, DVec3::ZERO);
         }
         let w = &sys.cloth.inv_mass;
-        for i in 0..s.x.len() {
+        let (x, v) = (&s.x, &s.v);
+        // The first step starts from a_{-1} = a_0: each node's previous acceleration is its current one.
+        let (started, a_prev) = (self.started, &self.a_prev);
+        let out = ((&mut self.x[..], &mut self.v[..]), &mut self.a[..]);
+        forces_with(sys.cloth, &sys.forces, x, v, &mut self.scratch, sys.par, out, |((xs, vs), a), k, i, f| {
+            let ai = f * w[i];
+            a[k] = ai;
             if w[i] != 0.0 {
-                let u = s.v[i] - 0.5 * h * self.a_prev[i] + h * self.a[i];
-                s.x[i] += h * u;
-                s.v[i] = u + 0.5 * h * self.a[i];
+                let prev = if started { a_prev[i] } else { ai };
+                let u = v[i] - 0.5 * h * prev + h * ai;
+                xs[k] = x[i] + h * u;
+                vs[k] = u + 0.5 * h * ai;
+            } else {
+                xs[k] = x[i];
+                vs[k] = v[i];
             }
-        }
+        });
+        self.started = true;
+        std::mem::swap(&mut s.x, &mut self.x);
+        std::mem::swap(&mut s.v, &mut self.v);
         std::mem::swap(&mut self.a, &mut self.a_prev);
         StepReport::default()
     }
