@@ -137,11 +137,9 @@ pub struct Adjacency {
 /// The springs laid out for the force sweep of [`crate::forces`]: built and checked once, then only read.
 ///
 /// Springs are sorted by their first node `a` (with `a <= b`), so the springs *leaving* node `i` are the
-/// run `from[i]..from[i + 1]`; the springs *arriving* at `i` (`b == i`, `a < b`) are listed per node,
-/// ascending, and all come before that run. A sweep in blocks of [`SWEEP_BLOCK`] nodes computes the forces
-/// of the springs leaving a block into a ring buffer of [`SpringLayout::ring`] forces (slot `s & (ring -
-/// 1)`), then sums them per node; a force is read at most `bandwidth` nodes after it is written, so the
-/// ring never wraps over a force still to be read.
+/// run `from[i]..from[i + 1]`, and every spring arriving at `i` comes from at most `bandwidth` nodes back.
+/// A sweep over the nodes in blocks of [`SWEEP_BLOCK`] keeps the forces pending on the nodes ahead of it in
+/// a window of [`SpringLayout::window`] nodes (slot `node & (window - 1)`).
 ///
 /// The fields are private and checked at build (`b < nodes`, offsets within bounds), so the sweep may index
 /// without bounds checks once it has checked that the state has `nodes` entries.
@@ -152,14 +150,11 @@ pub struct SpringLayout {
     b: Vec<u32>,
     stiffness: Vec<f64>,
     rest: Vec<f64>,
-    to_start: Vec<u32>,
-    to: Vec<u32>,
     bandwidth: usize,
-    ring: usize,
 }
 
-/// Nodes per block of a force sweep: the springs leaving a block are computed in one pass (independent
-/// work the processor can overlap), then the block's nodes sum them.
+/// Nodes per block of a force sweep: the springs leaving a block are computed in one pass, then the block's
+/// nodes are handed on.
 pub const SWEEP_BLOCK: usize = 64;
 
 impl SpringLayout {
@@ -176,27 +171,13 @@ impl SpringLayout {
         for i in 0..nodes {
             from[i + 1] += from[i];
         }
-        let pairs = b.iter().zip(a).enumerate().filter(|(_, (b, a))| a < b).map(|(s, (&b, _))| (b, s as u32));
-        let arriving = Csr::build(nodes, pairs);
-        let bandwidth = a.iter().zip(b).map(|(&a, &b)| (b - a) as usize).max().unwrap_or(0);
-        // Spring s is written with the block of a(s) and last read at node b(s), after the springs leaving
-        // b(s)'s block (which ends before b(s) + SWEEP_BLOCK) were written.
-        let span = b
-            .iter()
-            .enumerate()
-            .map(|(s, &b)| from[(b as usize + SWEEP_BLOCK).min(nodes)] as usize - s)
-            .max()
-            .unwrap_or(1);
         SpringLayout {
             nodes,
             from,
             b: b.clone(),
             stiffness: springs.stiffness.clone(),
             rest: springs.rest.clone(),
-            to_start: arriving.start,
-            to: arriving.items,
-            bandwidth,
-            ring: span.max(2).next_power_of_two(),
+            bandwidth: a.iter().zip(b).map(|(&a, &b)| (b - a) as usize).max().unwrap_or(0),
         }
     }
 
@@ -210,21 +191,16 @@ impl SpringLayout {
         self.bandwidth
     }
 
-    /// Length of the sweep's ring buffer (a power of two, at least 2).
-    pub fn ring(&self) -> usize {
-        self.ring
+    /// Nodes a sweep keeps pending forces for: a power of two above the bandwidth plus a block, so that the
+    /// nodes a block's springs reach never share a slot with the block's own nodes.
+    pub fn window(&self) -> usize {
+        (self.bandwidth + SWEEP_BLOCK + 1).next_power_of_two()
     }
 
     /// The springs leaving node `i`.
     #[inline]
     pub fn leaving(&self, i: usize) -> std::ops::Range<usize> {
         self.from[i] as usize..self.from[i + 1] as usize
-    }
-
-    /// The springs arriving at node `i` from a node before it, ascending.
-    #[inline]
-    pub fn arriving(&self, i: usize) -> &[u32] {
-        &self.to[self.to_start[i] as usize..self.to_start[i + 1] as usize]
     }
 
     /// Second node, stiffness (N/m) and rest length (m) of every spring.
@@ -234,11 +210,10 @@ impl SpringLayout {
     }
 
     /// Raw views for the sweep's unchecked loops: `from` (nodes + 1 offsets, non-decreasing, last = springs),
-    /// `to_start` (likewise over `to`), `to` (spring indices < springs), and per spring `b` (< nodes),
-    /// stiffness and rest length.
+    /// and per spring `b` (< nodes), stiffness and rest length.
     #[inline]
-    pub(crate) fn raw(&self) -> (&[u32], &[u32], &[u32], &[u32], &[f64], &[f64]) {
-        (&self.from, &self.to_start, &self.to, &self.b, &self.stiffness, &self.rest)
+    pub(crate) fn raw(&self) -> (&[u32], &[u32], &[f64], &[f64]) {
+        (&self.from, &self.b, &self.stiffness, &self.rest)
     }
 }
 

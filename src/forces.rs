@@ -19,18 +19,20 @@
 //! one sweep over the nodes, in blocks of [`SWEEP_BLOCK`], does everything ([`sweep`]):
 //!
 //! ```text
+//! pending[j] = m_j g                          for the nodes j ahead of the sweep, within the window
 //! for each block of nodes, in order:
-//!     for each spring s leaving the block:  F_s = force on a_s   ->  ring[s mod R]
-//!     for each node i of the block:
-//!         f_i = m_i g - sum_{s arriving at i} ring[s] + sum_{s leaving i} ring[s]      (ascending s)
-//!         f_i += wind and air drag;  the caller uses f_i (stores it, or integrates node i at once)
+//!     for each node i of the block, for each spring s leaving i, ascending:
+//!         F_s = force on a_s = i;   f_i = pending[i] + ... + F_s;   pending[b_s] -= F_s
+//!     for each node i of the block:  f_i += wind and air drag;  the caller uses f_i (stores it, or
+//!                                    integrates node i at once);  then its slot starts a node ahead
 //! ```
 //!
-//! Each spring force is computed once and read back at most a bandwidth of nodes later (two grid rows for
-//! the stencil), so the ring of `R` forces ([`crate::cloth::SpringLayout::ring`]) stays in the cache. The
-//! spring pass is the hot loop: on x86-64 it runs two springs at a time in SIMD lanes (AVX encoding when
-//! the processor has it, SSE2 otherwise; the same IEEE operations, so the same bits), indexing without
-//! bounds checks over the layout checked at build.
+//! Every spring arriving at `i` comes from a node before it, so `pending[i]` holds `m_i g` minus all of them
+//! (ascending) before the leaving ones are added: the seed's order. Each spring force is computed once, and
+//! the window ([`crate::cloth::SpringLayout::window`], a bandwidth plus a block of nodes) stays in the
+//! first-level cache. The spring pass is the hot loop: on x86-64 it runs two springs of a node at a time in
+//! SIMD lanes (AVX encoding when the processor has it, SSE2 otherwise; the same IEEE operations, so the same
+//! bits), indexing without bounds checks over the layout checked at build.
 //!
 //! With [`Parallel::Yes`] the nodes are cut into contiguous parts, one per thread. A part first sweeps the
 //! `bandwidth` nodes before it (its *halo*), computing the springs that arrive in it from the part before.
@@ -100,12 +102,12 @@ pub struct ForceParams {
     pub wind: WindNow,
 }
 
-/// Scratch space for force evaluations: the ring buffers of the sweep (one per part) and the wind force per
-/// triangle. Sized on first use, then reused: no step allocates.
+/// Scratch space for force evaluations: the pending forces of the sweep (a window per part) and the wind
+/// force per triangle. Sized on first use, then reused: no step allocates.
 #[derive(Clone, Debug, Default)]
 pub struct ForceScratch {
-    /// Ring buffers of [`sweep`], one per part.
-    pub ring: Vec<DVec3>,
+    /// Pending forces of [`sweep`], one window per part.
+    pub pending: Vec<DVec3>,
     /// Wind force per triangle, a third of it (N).
     pub triangle: Vec<DVec3>,
 }
@@ -178,37 +180,50 @@ fn parts(cloth: &Cloth, par: Parallel) -> usize {
     }
 }
 
-/// The spring sweep of the module docs. For every block of nodes it calls `springs(block, ring)`, which must
-/// put the force on node `a_s` of every spring `s` leaving the block's nodes into `ring[s & (ring.len() -
-/// 1)]` ([`each_spring`] does it with a function of one spring); then for every node `i` of the block
-/// `node(out, k, i, f_i)` receives `f_i = init(i) - sum arriving + sum leaving`, with `out[k]` its output
-/// (`k` counts from the start of the part `out` covers).
+/// Forces pending on the nodes ahead of a sweep: a window of nodes, slot `node & mask`.
+pub struct Pending<'a> {
+    acc: &'a mut [DVec3],
+    mask: usize,
+}
+
+impl Pending<'_> {
+    /// What node `i` has gathered so far (its start value minus the springs arriving at it).
+    #[inline(always)]
+    pub fn get(&self, i: usize) -> DVec3 {
+        self.acc[i & self.mask]
+    }
+
+    /// Subtracts a spring's force on its first node from its second node `b`.
+    #[inline(always)]
+    pub fn sub(&mut self, b: usize, f: DVec3) {
+        self.acc[b & self.mask] -= f;
+    }
+}
+
+/// The spring sweep of the module docs. For every block of nodes, `springs(block, pending, f)` must, for
+/// every node `i` of the block in order, set `f[i - block.start]` to `pending.get(i)` plus the force on `i`
+/// of each spring leaving `i` (ascending), and `pending.sub(b_s, ..)` each of them ([`each_spring`] does it
+/// with a function of one spring). Then `node(out, k, i, f_i)` receives every node's total (`init(i)` plus
+/// its springs), with `out[k]` its output (`k` counts from the start of the part `out` covers).
 ///
 /// `springs` must depend only on the springs' data and on data the sweep does not write, so that a spring
 /// computed in two parts' sweeps gets the same bits.
-pub fn sweep<O, S, I, N>(cloth: &Cloth, par: Parallel, rings: &mut Vec<DVec3>, out: O, springs: S, init: I, node: N)
+pub fn sweep<O, S, I, N>(cloth: &Cloth, par: Parallel, pending: &mut Vec<DVec3>, out: O, springs: S, init: I, node: N)
 where
     O: NodeOut,
-    S: Fn(Range<usize>, &mut [DVec3]) + Sync,
+    S: Fn(Range<usize>, &mut Pending, &mut [DVec3]) + Sync,
     I: Fn(usize) -> DVec3 + Sync,
     N: Fn(&mut O, usize, usize, DVec3) + Sync,
 {
     let n = cloth.nodes();
     assert_eq!(cloth.layout.nodes(), n, "the spring layout belongs to another cloth");
     let parts = parts(cloth, par);
-    let ring = cloth.layout.ring();
-    rings.resize(parts * ring, DVec3::ZERO);
-    #[cfg(target_arch = "x86_64")]
-    let avx = std::arch::is_x86_feature_detected!("avx");
-    let body = |nodes: Range<usize>, mut out: O, ring: &mut [DVec3]| {
-        #[cfg(target_arch = "x86_64")]
-        if avx {
-            // SAFETY: the processor has AVX (checked above).
-            return unsafe { sweep_part_avx(cloth, ring, nodes, &mut out, &springs, &init, &node) };
-        }
-        sweep_part(cloth, ring, nodes, &mut out, &springs, &init, &node)
+    let window = cloth.layout.window();
+    pending.resize(parts * window, DVec3::ZERO);
+    let body = |nodes: Range<usize>, mut out: O, acc: &mut [DVec3]| {
+        sweep_part(cloth, Pending { acc, mask: window - 1 }, nodes, &mut out, &springs, &init, &node)
     };
-    split(0..parts, n, parts, out, &mut rings[..parts * ring], ring, &body);
+    split(0..parts, n, parts, out, &mut pending[..parts * window], window, &body);
 }
 
 /// Runs parts `p` (of `parts` over `n` nodes) on rayon, halving the range and its outputs each time.
@@ -217,132 +232,131 @@ fn split<O: NodeOut, B: Fn(Range<usize>, O, &mut [DVec3]) + Sync>(
     n: usize,
     parts: usize,
     out: O,
-    rings: &mut [DVec3],
-    ring: usize,
+    windows: &mut [DVec3],
+    window: usize,
     body: &B,
 ) {
     let first = |q: usize| q * n / parts;
     if p.len() == 1 {
-        return body(first(p.start)..first(p.end), out, rings);
+        return body(first(p.start)..first(p.end), out, windows);
     }
     let mid = p.start + p.len() / 2;
     let (o0, o1) = out.split_at(first(mid) - first(p.start));
-    let (r0, r1) = rings.split_at_mut((mid - p.start) * ring);
+    let (w0, w1) = windows.split_at_mut((mid - p.start) * window);
     rayon::join(
-        || split(p.start..mid, n, parts, o0, r0, ring, body),
-        || split(mid..p.end, n, parts, o1, r1, ring, body),
+        || split(p.start..mid, n, parts, o0, w0, window, body),
+        || split(mid..p.end, n, parts, o1, w1, window, body),
     );
-}
-
-/// [`sweep_part`] compiled with AVX (three-operand encoding of the same operations).
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx")]
-fn sweep_part_avx<O, S, I, N>(cloth: &Cloth, ring: &mut [DVec3], nodes: Range<usize>, out: &mut O, springs: &S, init: &I, node: &N)
-where
-    S: Fn(Range<usize>, &mut [DVec3]),
-    I: Fn(usize) -> DVec3,
-    N: Fn(&mut O, usize, usize, DVec3),
-{
-    sweep_part(cloth, ring, nodes, out, springs, init, node)
 }
 
 /// One part of [`sweep`]: its halo, then its nodes, in blocks of [`SWEEP_BLOCK`] nodes.
 #[inline(always)]
-fn sweep_part<O, S, I, N>(cloth: &Cloth, ring: &mut [DVec3], nodes: Range<usize>, out: &mut O, springs: &S, init: &I, node: &N)
+fn sweep_part<O, S, I, N>(cloth: &Cloth, mut pending: Pending, nodes: Range<usize>, out: &mut O, springs: &S, init: &I, node: &N)
 where
-    S: Fn(Range<usize>, &mut [DVec3]),
+    S: Fn(Range<usize>, &mut Pending, &mut [DVec3]),
     I: Fn(usize) -> DVec3,
     N: Fn(&mut O, usize, usize, DVec3),
 {
-    let layout = &cloth.layout;
-    let (from, to_start, to, ..) = layout.raw();
-    assert!(nodes.end <= layout.nodes() && ring.len().is_power_of_two());
-    let mask = ring.len() - 1;
-    let mut i0 = nodes.start.saturating_sub(layout.bandwidth());
+    let window = pending.mask + 1;
+    let mut f = [DVec3::ZERO; SWEEP_BLOCK];
+    let start = nodes.start.saturating_sub(cloth.layout.bandwidth());
+    // While the sweep is at a block starting at i0, the window holds nodes i0..i0 + window: a block's springs
+    // reach at most bandwidth + SWEEP_BLOCK - 1 nodes past i0. Only the part's own nodes need a start value
+    // (the halo's own sums are thrown away).
+    for j in nodes.start..(start + window).min(nodes.end) {
+        pending.acc[j & pending.mask] = init(j);
+    }
+    let mut i0 = start;
     while i0 < nodes.end {
         let i1 = (i0 + SWEEP_BLOCK).min(nodes.end);
-        springs(i0..i1, ring);
-        for i in i0.max(nodes.start)..i1 {
-            let mut acc = init(i);
-            // SAFETY: i < nodes (asserted), so i + 1 indexes `from` and `to_start` (nodes + 1 entries); their
-            // entries are offsets within `to` and the springs, and `to` holds spring indices; every slot is
-            // masked into the ring.
-            unsafe {
-                let (t0, t1) = (*to_start.get_unchecked(i) as usize, *to_start.get_unchecked(i + 1) as usize);
-                for &s in to.get_unchecked(t0..t1) {
-                    acc -= *ring.get_unchecked(s as usize & mask);
-                }
-                for s in *from.get_unchecked(i) as usize..*from.get_unchecked(i + 1) as usize {
-                    acc += *ring.get_unchecked(s & mask);
-                }
+        springs(i0..i1, &mut pending, &mut f[..i1 - i0]);
+        for i in i0..i1 {
+            if i >= nodes.start {
+                node(out, i - nodes.start, i, f[i - i0]);
             }
-            node(out, i - nodes.start, i, acc);
+            let next = i + window;
+            if next >= nodes.start && next < nodes.end {
+                pending.acc[next & pending.mask] = init(next);
+            }
         }
         i0 = i1;
     }
 }
 
-/// `ring[s & mask] = force(s, a, b)` for every spring `s = (a, b)` leaving `nodes`: the one-spring-at-a-time
-/// form of [`sweep`]'s `springs`.
+/// For every node `i` of `nodes`: `f[i - nodes.start] = pending.get(i) + sum of force(s, i, b)` over the
+/// springs `s = (i, b)` leaving it, each also subtracted from `b`: the one-spring-at-a-time form of
+/// [`sweep`]'s `springs`.
 #[inline(always)]
-pub fn each_spring(cloth: &Cloth, nodes: Range<usize>, ring: &mut [DVec3], force: impl Fn(usize, usize, usize) -> DVec3) {
+pub fn each_spring(
+    cloth: &Cloth,
+    nodes: Range<usize>,
+    pending: &mut Pending,
+    f: &mut [DVec3],
+    force: impl Fn(usize, usize, usize) -> DVec3,
+) {
     let layout = &cloth.layout;
     let (b, ..) = layout.springs();
-    let mask = ring.len() - 1;
-    for i in nodes {
+    for (k, i) in nodes.enumerate() {
+        let mut acc = pending.get(i);
         for s in layout.leaving(i) {
-            ring[s & mask] = force(s, i, b[s] as usize);
+            let b = b[s] as usize;
+            let fs = force(s, i, b);
+            acc += fs;
+            pending.sub(b, fs);
         }
+        f[k] = acc;
     }
 }
 
-/// The spring forces ([`spring_force`], bit for bit) of the springs leaving `nodes` into `ring[s & mask]`.
-/// On x86-64 two springs of a node go through SIMD lanes together (the node's own position and velocity are
-/// loaded once): the square root and the division, the costly part, run packed.
+/// [`each_spring`] with the spring force ([`spring_force`], bit for bit). On x86-64 two springs of a node go
+/// through SIMD lanes together (the node's own position and velocity are loaded once): the square root and
+/// the division, the costly part, run packed.
 #[inline(always)]
-fn spring_forces(cloth: &Cloth, x: &[DVec3], v: &[DVec3], d: f64, nodes: Range<usize>, ring: &mut [DVec3]) {
+fn spring_forces(cloth: &Cloth, x: &[DVec3], v: &[DVec3], d: f64, nodes: Range<usize>, pending: &mut Pending, f: &mut [DVec3]) {
     let layout = &cloth.layout;
     let n = layout.nodes();
-    assert!(x.len() == n && v.len() == n && nodes.end <= n && ring.len().is_power_of_two());
+    assert!(x.len() == n && v.len() == n && nodes.end <= n && f.len() >= nodes.len());
+    assert!(pending.acc.len() == pending.mask + 1 && pending.acc.len().is_power_of_two());
     #[cfg(target_arch = "x86_64")]
     // SAFETY: the lengths were checked above; AVX is used only when the processor has it, and SSE2 is part
     // of the x86-64 baseline.
     unsafe {
         if std::arch::is_x86_feature_detected!("avx") {
-            spring_pairs_avx(layout, x, v, d, nodes, ring)
+            spring_pairs_avx(layout, x, v, d, nodes, pending, f)
         } else {
-            spring_pairs(layout, x, v, d, nodes, ring)
+            spring_pairs(layout, x, v, d, nodes, pending, f)
         }
     }
     #[cfg(not(target_arch = "x86_64"))]
     {
         let (_, k, rest) = layout.springs();
-        each_spring(cloth, nodes, ring, |s, a, b| spring_force(x[a], x[b], v[a], v[b], k[s], rest[s], d));
+        each_spring(cloth, nodes, pending, f, |s, a, b| spring_force(x[a], x[b], v[a], v[b], k[s], rest[s], d));
     }
 }
 
 /// [`spring_pairs`] compiled with AVX (three-operand encoding of the same operations).
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx")]
-unsafe fn spring_pairs_avx(layout: &SpringLayout, x: &[DVec3], v: &[DVec3], d: f64, nodes: Range<usize>, ring: &mut [DVec3]) {
-    spring_pairs(layout, x, v, d, nodes, ring)
+unsafe fn spring_pairs_avx(layout: &SpringLayout, x: &[DVec3], v: &[DVec3], d: f64, nodes: Range<usize>, pending: &mut Pending, f: &mut [DVec3]) {
+    spring_pairs(layout, x, v, d, nodes, pending, f)
 }
 
 /// The SIMD lanes of [`spring_forces`]. A node with an odd number of springs computes its last one in both
-/// lanes.
+/// lanes and uses one.
 ///
 /// # Safety
-/// `x` and `v` have `layout.nodes()` entries, `nodes.end <= layout.nodes()` and `ring.len()` is a power of
-/// two; the layout's own invariants ([`SpringLayout::raw`]) do the rest.
+/// `x` and `v` have `layout.nodes()` entries, `nodes.end <= layout.nodes()`, `f` has `nodes.len()` entries
+/// and the window of `pending` has `mask + 1` (a power of two) entries; the layout's own invariants
+/// ([`SpringLayout::raw`]) do the rest.
 #[cfg(target_arch = "x86_64")]
 #[inline(always)]
-unsafe fn spring_pairs(layout: &SpringLayout, x: &[DVec3], v: &[DVec3], d: f64, nodes: Range<usize>, ring: &mut [DVec3]) {
+unsafe fn spring_pairs(layout: &SpringLayout, x: &[DVec3], v: &[DVec3], d: f64, nodes: Range<usize>, pending: &mut Pending, f: &mut [DVec3]) {
     use std::arch::x86_64::*;
     type V3 = (__m128d, __m128d, __m128d);
-    let (from, _, _, b, k, rest) = layout.raw();
+    let (from, b, k, rest) = layout.raw();
     let (from, b, k, rest) = (from.as_ptr(), b.as_ptr(), k.as_ptr(), rest.as_ptr());
-    let (x, v, out) = (x.as_ptr(), v.as_ptr(), ring.as_mut_ptr());
-    let mask = ring.len() - 1;
+    let (x, v, acc) = (x.as_ptr(), v.as_ptr(), pending.acc.as_mut_ptr());
+    let mask = pending.mask;
     let (one, min_l, d2, sign) = (_mm_set1_pd(1.0), _mm_set1_pd(f64::MIN_POSITIVE), _mm_set1_pd(d), _mm_set1_pd(-0.0));
     let splat = |q: DVec3| (_mm_set1_pd(q.x), _mm_set1_pd(q.y), _mm_set1_pd(q.z));
     // Lanes (p0, p1) of each component.
@@ -353,7 +367,8 @@ unsafe fn spring_pairs(layout: &SpringLayout, x: &[DVec3], v: &[DVec3], d: f64, 
     let sub = |p: V3, q: V3| (_mm_sub_pd(p.0, q.0), _mm_sub_pd(p.1, q.1), _mm_sub_pd(p.2, q.2));
     let dot = |p: V3, q: V3| _mm_add_pd(_mm_add_pd(_mm_mul_pd(p.0, q.0), _mm_mul_pd(p.1, q.1)), _mm_mul_pd(p.2, q.2));
     let hi = |m: __m128d| _mm_cvtsd_f64(_mm_unpackhi_pd(m, m));
-    for i in nodes {
+    for (j, i) in nodes.enumerate() {
+        let mut fi = *acc.add(i & mask);
         let (xa, va) = (splat(*x.add(i)), splat(*v.add(i)));
         let (mut s, end) = (*from.add(i) as usize, *from.add(i + 1) as usize);
         while s < end {
@@ -373,10 +388,17 @@ unsafe fn spring_pairs(layout: &SpringLayout, x: &[DVec3], v: &[DVec3], d: f64, 
             let fl = |q: __m128d| _mm_and_pd(_mm_mul_pd(c, q), keep);
             let (fx, fy, fz) = (fl(delta.0), fl(delta.1), fl(delta.2));
             let (xy0, xy1) = (_mm_unpacklo_pd(fx, fy), _mm_unpackhi_pd(fx, fy));
-            *out.add(t & mask) = DVec3::new(_mm_cvtsd_f64(xy1), hi(xy1), hi(fz));
-            *out.add(s & mask) = DVec3::new(_mm_cvtsd_f64(xy0), hi(xy0), _mm_cvtsd_f64(fz));
+            let f0 = DVec3::new(_mm_cvtsd_f64(xy0), hi(xy0), _mm_cvtsd_f64(fz));
+            fi += f0;
+            *acc.add(b0 & mask) -= f0;
+            if t != s {
+                let f1 = DVec3::new(_mm_cvtsd_f64(xy1), hi(xy1), hi(fz));
+                fi += f1;
+                *acc.add(b1 & mask) -= f1;
+            }
             s += 2;
         }
+        *f.get_unchecked_mut(j) = fi;
     }
 }
 
@@ -429,15 +451,15 @@ where
 {
     let n = cloth.nodes();
     assert!(x.len() == n && v.len() == n, "state of {} / {} nodes for a cloth of {n}", x.len(), v.len());
-    let ForceScratch { ring, triangle } = scratch;
+    let ForceScratch { pending, triangle } = scratch;
     let ext = External::new(cloth, p, x, v, triangle, par);
     let (d, g, mass) = (p.damping, p.gravity, &cloth.mass[..]);
     sweep(
         cloth,
         par,
-        ring,
+        pending,
         out,
-        |nodes, ring| spring_forces(cloth, x, v, d, nodes, ring),
+        |nodes, pending, f| spring_forces(cloth, x, v, d, nodes, pending, f),
         |i| mass[i] * g,
         |out, k, i, f| node(out, k, i, ext.add(i, f)),
     );

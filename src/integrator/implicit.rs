@@ -153,10 +153,10 @@ impl Implicit {
         sweep(
             cloth,
             par,
-            &mut self.scratch.ring,
+            &mut self.scratch.pending,
             &mut self.b[..],
-            |nodes, ring| {
-                each_spring(cloth, nodes, ring, |s, a, b| {
+            |nodes, pending, kv| {
+                each_spring(cloth, nodes, pending, kv, |s, a, b| {
                     let dvel = v[a] - v[b];
                     let bl = blocks[s];
                     -(bl.ka * dvel + bl.kb * bl.u.dot(dvel) * bl.u)
@@ -274,10 +274,10 @@ fn apply(cloth: &Cloth, blocks: &[Block], diag_extra: f64, par: Parallel, p: &[D
     sweep(
         cloth,
         par,
-        &mut scratch.ring,
+        &mut scratch.pending,
         q,
-        |nodes, ring| {
-            each_spring(cloth, nodes, ring, |s, a, b| {
+        |nodes, pending, y| {
+            each_spring(cloth, nodes, pending, y, |s, a, b| {
                 let d = p[a] - p[b];
                 let bl = blocks[s];
                 bl.alpha * d + bl.beta * bl.u.dot(d) * bl.u
