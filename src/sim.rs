@@ -154,6 +154,16 @@ impl Simulation {
             bending: scene.bending_stiffness,
         };
         let mut cloth = Cloth::build(&mesh, &positions, scene.node_mass, k, stencil);
+        // Every number was finite, but a huge mesh far from the origin can still overflow once placed.
+        let finite = positions.iter().all(|p| p.is_finite()) && cloth.springs.rest.iter().all(|l| l.is_finite());
+        if !finite {
+            return Err(fail(
+                "cloth.position",
+                "the placed cloth does not fit in floating point (a coordinate or a spring length beyond 1.8e308 m): \
+                 make the mesh smaller or move it nearer the origin"
+                    .into(),
+            ));
+        }
         let mut warnings = mesh.warnings.clone();
         if cloth.non_manifold_edges > 0 {
             warnings.push(format!(

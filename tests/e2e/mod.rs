@@ -11,3 +11,4 @@ mod degenerate;
 mod determinism;
 mod random;
 mod signals;
+mod fuzz_corpus;

@@ -1,0 +1,142 @@
+//! What every fuzz input goes through, shared by the cargo-fuzz targets (`fuzz_targets/*.rs`) and by the
+//! corpus regression test (`tests/e2e/fuzz_corpus.rs`), so a saved input replays exactly the code that found
+//! it. Errors are fine; a panic, or a broken invariant asserted here, is a finding.
+//!
+//! ```text
+//! scene   bytes -> Scene::parse (with `#! key=value` lines as --set overrides) -> Simulation::build
+//!         -> a few steps when cheap enough
+//! obj     bytes -> Mesh::parse_obj (weld off and on) -> topology -> Cloth -> a few steps of two schemes
+//! ```
+
+#![allow(dead_code)] // each target uses one half
+
+use drape::cloth::{Cloth, State, Stencil, Stiffness};
+use drape::forces::{ForceParams, Parallel, WindNow};
+use drape::integrator::{Integrator, IntegratorKind, IntegratorSettings, System};
+use drape::mesh::Mesh;
+use drape::scene::{MeshSource, Scene};
+use drape::sim::Simulation;
+use glam::DVec3;
+use std::path::Path;
+
+/// Grids with more nodes are parsed and checked but not built: the memory estimate is tested elsewhere, and
+/// building millions of nodes would only slow the fuzzer down.
+pub const MAX_NODES: u64 = 4096;
+
+/// Work (node, spring and triangle visits) allowed for stepping one input.
+pub const MAX_WORK: u64 = 400_000;
+
+/// The scene parser, checker and builder.
+pub fn scene(data: &[u8]) {
+    let Ok(text) = std::str::from_utf8(data) else { return };
+    // `#! key=value` lines are `--set` overrides; they are TOML comments, so the scene text is unchanged.
+    let overrides: Vec<String> = text.lines().filter_map(|l| l.strip_prefix("#! ")).map(str::to_owned).collect();
+    let scene = match Scene::parse(text, "fuzz.toml", Path::new("fuzz-base"), "fuzz", &overrides) {
+        Ok(s) => s,
+        Err(e) => {
+            assert!(!e.message.is_empty(), "an error says what is wrong: {e:?}");
+            assert!(!e.to_string().contains('\n'), "an error is one line: {e}");
+            return;
+        }
+    };
+    // What a checked scene promises.
+    assert!(scene.frame_rate.is_finite() && scene.frame_rate > 0.0);
+    assert!(scene.duration.is_finite() && scene.duration > 0.0);
+    assert!(scene.substeps >= 1);
+    assert!(scene.step().is_finite() && scene.step() > 0.0, "step {}", scene.step());
+    assert!(scene.node_mass.is_finite() && scene.node_mass > 0.0);
+    for k in [scene.stiffness, scene.shear_stiffness, scene.bending_stiffness, scene.damping, scene.air_drag] {
+        assert!(k.is_finite() && k >= 0.0);
+    }
+    match &scene.mesh {
+        // The OBJ loader has its own target; a scene's OBJ path would read whatever file it names.
+        MeshSource::Obj { .. } => return,
+        MeshSource::Grid { cells, .. } => {
+            if (cells[0] as u64 + 1) * (cells[1] as u64 + 1) > MAX_NODES {
+                return;
+            }
+        }
+    }
+    let Ok(mut sim) = Simulation::build(scene) else { return };
+    // What a built simulation promises: a finite state to start from.
+    assert!(sim.state.x.iter().all(|p| p.is_finite()), "initial positions are finite");
+    assert!(sim.cloth.springs.rest.iter().all(|l| l.is_finite() && *l >= 0.0), "rest lengths are finite");
+    let per_step = (sim.cloth.nodes() + sim.cloth.springs.len() + sim.cloth.triangles.len()) as u64;
+    let solver = match sim.scene.integrator {
+        IntegratorKind::Rk4 => 4,
+        IntegratorKind::Implicit => 2 + sim.scene.settings.implicit.max_iterations as u64,
+        IntegratorKind::Xpbd => 1 + sim.scene.settings.xpbd.iterations as u64,
+        _ => 1,
+    };
+    let limiter = sim.scene.max_strain.map_or(0, |_| sim.scene.strain_passes as u64);
+    let per_frame = sim.scene.substeps as u64 * per_step * (solver + limiter + sim.colliders.len() as u64);
+    let frames = (MAX_WORK / per_frame.max(1)).min(3).min(sim.last_frame());
+    for _ in 0..frames {
+        if sim.advance_frame().is_err() {
+            break; // a divergence is reported, not a failure
+        }
+    }
+    let _ = sim.energy();
+    let _ = sim.stability_warning();
+}
+
+/// The OBJ loader and the edge analysis, then the cloth built from the mesh under wind.
+pub fn obj(data: &[u8]) {
+    let Ok(text) = std::str::from_utf8(data) else { return };
+    for weld in [false, true] {
+        let mesh = match Mesh::parse_obj(text, weld) {
+            Ok(m) => m,
+            Err(e) => {
+                assert!(!e.is_empty());
+                continue;
+            }
+        };
+        // What a loaded mesh promises.
+        let n = mesh.vertices.len();
+        assert!(!mesh.triangles.is_empty());
+        assert!(mesh.vertices.iter().all(|v| v.is_finite()));
+        let mut used = vec![false; n];
+        for t in &mesh.triangles {
+            assert!(t.iter().all(|&i| (i as usize) < n), "index in range: {t:?} of {n}");
+            assert!(t[0] != t[1] && t[1] != t[2] && t[0] != t[2], "no repeated vertex: {t:?}");
+            t.iter().for_each(|&i| used[i as usize] = true);
+        }
+        assert!(used.iter().all(|&u| u), "no unused vertex");
+        let topo = mesh.topology();
+        assert!(topo.edges.windows(2).all(|w| w[0] < w[1]), "edges sorted and unique");
+        assert!(topo.edges.iter().all(|&(a, b)| a < b && (b as usize) < n));
+        assert!(topo.bending.iter().all(|&(a, b)| a < b && (b as usize) < n));
+        assert_eq!(mesh.topology(), topo, "the same every time");
+        // Three steps from rest cannot blow up a cloth of sane size; a 1e38 m one in a 4 m/s wind can (and the
+        // simulation reports that as a divergence), so only the sane ones must stay finite.
+        let sane = mesh.vertices.iter().all(|v| v.abs().max_element() <= 1e3);
+        if n <= MAX_NODES as usize {
+            step_cloth(&mesh, sane);
+        }
+    }
+}
+
+/// A few steps of symplectic and implicit Euler on the mesh as a cloth (first vertex pinned) in wind; the state
+/// must stay finite when `finite` is asked for.
+fn step_cloth(mesh: &Mesh, finite: bool) {
+    let k = Stiffness { structural: 100.0, shear: 100.0, bending: 10.0 };
+    let mut cloth = Cloth::build(mesh, &mesh.vertices, 1.0, k, Stencil::Triangles);
+    cloth.pin(0, 0);
+    let forces = ForceParams {
+        gravity: DVec3::new(0.0, -9.81, 0.0),
+        damping: 0.5,
+        air_drag: 0.01,
+        wind: WindNow { velocity: DVec3::new(3.0, 1.0, 2.0), friction: 0.8, enabled: true },
+    };
+    for kind in [IntegratorKind::Symplectic, IntegratorKind::Implicit] {
+        let mut integrator = Integrator::new(kind, IntegratorSettings::default(), &cloth);
+        let sys = System { cloth: &cloth, forces, par: Parallel::No };
+        let n = cloth.nodes();
+        let mut state = State { x: mesh.vertices.clone(), v: vec![DVec3::ZERO; n] };
+        for _ in 0..3 {
+            integrator.step(&sys, &mut state, 1e-3);
+        }
+        let ok = state.x.iter().chain(&state.v).all(|p| p.is_finite());
+        assert!(ok || !finite, "{kind}: finite after 3 steps");
+    }
+}
