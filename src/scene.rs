@@ -484,7 +484,10 @@ impl Scene {
                 }
                 return err(None, &key, format!("(from --set {set}) {message}"));
             }
-            err(line_of_key(source, &key), &key, message)
+            // A missing key has no line of its own; the table that lacks it has.
+            let parent = key.rsplit_once('.').map(|(p, _)| p);
+            let line = line_of_key(source, &key).or_else(|| parent.and_then(|p| line_of_key(source, p)));
+            err(line, &key, message)
         })?;
         check(raw, source, file, base, stem)
     }
