@@ -69,7 +69,7 @@ impl Fnv {
 }
 
 /// The hash of a simulation's state: frame, steps, then every position's and every velocity's raw bits.
-pub fn state_hash(sim: &Simulation) -> u64 {
+fn state_hash(sim: &Simulation) -> u64 {
     let mut h = Fnv::new();
     h.bytes(&sim.frame.to_le_bytes());
     h.bytes(&sim.steps.to_le_bytes());
@@ -108,10 +108,10 @@ fn golden_final_state_of_every_shipped_scene_with_every_integrator() {
             table.push((name, kind.name(), hash));
         }
     }
-    let printed: String =
-        table.iter().map(|(s, i, h)| format!("    (\"{s}\", \"{i}\", 0x{h:016x}),\n")).collect::<String>();
+    let rows: String = table.iter().map(|(s, i, h)| format!("    (\"{s}\", \"{i}\", 0x{h:016x}),\n")).collect();
+    let printed = format!("const GOLDEN: &[(&str, &str, u64)] = &[\n{rows}];");
     if std::env::var_os("DRAPE_UPDATE_GOLDEN").is_some() {
-        println!("const GOLDEN: &[(&str, &str, u64)] = &[\n{printed}];");
+        println!("{printed}");
         return;
     }
     let mut wrong = Vec::new();
