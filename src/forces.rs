@@ -120,10 +120,11 @@ pub struct ForceScratch {
 pub fn spring_force(xa: DVec3, xb: DVec3, va: DVec3, vb: DVec3, k: f64, l0: f64, d: f64) -> DVec3 {
     let delta = xa - xb;
     let l2 = delta.dot(delta);
-    let l = l2.sqrt();
-    if l <= f64::MIN_POSITIVE {
+    // Zero when l^2 is below the smallest normal f64 (l < 1.5e-154 m): 1 / l^2 would be infinite there.
+    if l2 <= f64::MIN_POSITIVE {
         return DVec3::ZERO;
     }
+    let l = l2.sqrt();
     let inv = l * (1.0 / l2);
     let c = -(k * (l - l0) + d * ((va - vb).dot(delta) * inv)) * inv;
     c * delta
@@ -383,8 +384,8 @@ unsafe fn spring_pairs(layout: &SpringLayout, x: &[DVec3], v: &[DVec3], d: f64, 
             let along = _mm_mul_pd(d2, _mm_mul_pd(dot(w, delta), inv));
             let scale = _mm_add_pd(_mm_mul_pd(_mm_set_pd(*k.add(t), *k.add(s)), stretch), along);
             let c = _mm_mul_pd(_mm_xor_pd(scale, sign), inv);
-            // Zero where l <= MIN_POSITIVE (not where l is NaN), as in spring_force.
-            let keep = _mm_cmpnle_pd(l, min_l);
+            // Zero where l^2 <= MIN_POSITIVE (not where it is NaN), as in spring_force.
+            let keep = _mm_cmpnle_pd(l2, min_l);
             let fl = |q: __m128d| _mm_and_pd(_mm_mul_pd(c, q), keep);
             let (fx, fy, fz) = (fl(delta.0), fl(delta.1), fl(delta.2));
             let (xy0, xy1) = (_mm_unpacklo_pd(fx, fy), _mm_unpackhi_pd(fx, fy));
