@@ -10,8 +10,9 @@ use std::path::Path;
 use std::process::Stdio;
 use std::time::{Duration, Instant};
 
-/// The built-in scene on a 60 x 60 grid for ten minutes of simulated time: far longer than the test runs.
-const LONG_RUN: [&str; 4] = ["--duration", "600", "--set", "cloth.mesh.grid.cells=[60,60]"];
+/// The built-in scene on a 60 x 60 grid (light nodes, so it stays stable) for ten minutes of simulated time:
+/// far longer than the test runs.
+const LONG_RUN: [&str; 6] = ["--duration", "600", "--set", "cloth.mesh.grid.cells=[60,60]", "--set", "cloth.node_mass=0.03"];
 
 /// Waits until the run is writing its recording (so the signal handler is installed and frames are being
 /// simulated), then about a second more.
@@ -70,7 +71,8 @@ fn interrupt_with(signal: &str) {
     assert!(last_events.contains(&format!("run interrupted at frame {frame}")), "{last_events}");
 
     // The last recorded frame is the simulation's state at that frame (the frame was finished, not torn).
-    let overrides: Vec<String> = vec!["simulation.duration=600.0".into(), "cloth.mesh.grid.cells=[60,60]".into()];
+    let overrides: Vec<String> =
+        vec!["simulation.duration=600.0".into(), "cloth.mesh.grid.cells=[60,60]".into(), "cloth.node_mass=0.03".into()];
     let mut sim = Simulation::build(Scene::default_scene(&overrides).unwrap()).unwrap();
     for _ in 0..frame {
         sim.advance_frame().unwrap();
