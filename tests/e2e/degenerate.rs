@@ -127,8 +127,8 @@ fn zero_area_triangles_catch_no_wind_and_stay_finite() {
 }
 
 /// Springs shorter than about 1.5e-154 m square to below the smallest normal f64. The force sweep of commit
-/// ae4602d computes 1 / l as l * (1 / l^2), which is infinite there (and 0 * inf = NaN) while its zero-length
-/// test still compares l, not l^2, with `f64::MIN_POSITIVE`: every position became NaN on the first step.
+/// ae4602d computed 1 / l as l * (1 / l^2), which is infinite there (and 0 * inf = NaN), while its zero-length
+/// test compared l, not l^2, with `f64::MIN_POSITIVE`: every position became NaN on the first step.
 #[test]
 fn springs_shorter_than_1e_minus_154_m_give_no_nan() {
     let mesh = "{ grid = { size = [4e-160, 4e-160], cells = [4, 4] } }";
