@@ -69,6 +69,17 @@ impl Mesh {
     /// ignored, every object in the file becomes part of one cloth. With `weld`, vertices at the same position
     /// (bit for bit) become one node. Degenerate (zero-area) triangles are dropped with a warning.
     pub fn load_obj(path: &Path, weld: bool) -> Result<Mesh, String> {
+        let meta = std::fs::metadata(path).map_err(|e| format!("cannot read OBJ file: {e}"))?;
+        if !meta.is_file() {
+            return Err("cannot read OBJ file: not a regular file".into());
+        }
+        if meta.len() > max_obj_bytes() {
+            return Err(format!(
+                "the OBJ file is {} MiB; drape reads OBJ meshes up to {} MiB (about 10 million vertices)",
+                meta.len() >> 20,
+                max_obj_bytes() >> 20
+            ));
+        }
         let text = std::fs::read_to_string(path).map_err(|e| format!("cannot read OBJ file: {e}"))?;
         Self::parse_obj(&text, weld)
     }
@@ -196,6 +207,12 @@ impl Mesh {
         }
         topo
     }
+}
+
+/// The largest OBJ file drape reads, bytes: about 30 bytes per vertex line, so 10 million vertices, whose
+/// cloth needs about 25 GB, the size of the machines it runs on.
+pub const fn max_obj_bytes() -> u64 {
+    300 << 20
 }
 
 /// Area-weighted vertex normals of triangles over positions `x`, as unit f32 vectors into `out` (a vertex

@@ -125,9 +125,9 @@ pub fn bench(args: BenchArgs) -> Result<(), Failure> {
         "solver_iterations_last_frame": iterations,
     });
     if args.json {
-        println!("{}", serde_json::to_string(&report).unwrap_or_default());
+        outln!("{}", serde_json::to_string(&report).unwrap_or_default());
     } else {
-        println!(
+        outln!(
             "{} ({}, {} nodes, {} springs, {} substeps, {} thread(s){}): {} frames",
             sim.scene.name,
             sim.scene.integrator,
@@ -138,20 +138,20 @@ pub fn bench(args: BenchArgs) -> Result<(), Failure> {
             if args.record { ", recording" } else { "" },
             args.frames
         );
-        println!(
+        outln!(
             "ms/frame     min {:.3}  median {:.3}  max {:.3}",
             ms.first().copied().unwrap_or(0.0),
             median,
             ms.last().copied().unwrap_or(0.0)
         );
-        println!("spring update {ns_per_spring:.2} ns (median frame / (springs x substeps))");
+        outln!("spring update {ns_per_spring:.2} ns (median frame / (springs x substeps))");
         if !iterations.is_empty() {
-            println!("solver       {:?} iterations per step in the last frame", iterations);
+            outln!("solver       {:?} iterations per step in the last frame", iterations);
         }
-        println!("peak memory  {}", super::check::bytes(rss));
-        println!("time         {wall:.3} s wall, {cpu:.2} s CPU (all threads); load average {load:.2} before the run");
+        outln!("peak memory  {}", super::check::bytes(rss));
+        outln!("time         {wall:.3} s wall, {cpu:.2} s CPU (all threads); load average {load:.2} before the run");
         if args.record {
-            println!("recording    {} ({} flush ms)", super::check::bytes(bytes), flush_ms as u64);
+            outln!("recording    {} ({} flush ms)", super::check::bytes(bytes), flush_ms as u64);
         }
     }
     Ok(())

@@ -38,17 +38,17 @@ pub fn check(args: CheckArgs) -> Result<(), Failure> {
     let sim = Simulation::build(scene)?;
     let s = &sim.scene;
     let c = &sim.cloth;
-    println!("scene        {} ({})", s.name, s.file);
-    println!("nodes        {} ({} pinned by {} fixer(s))", c.nodes(), c.pinned_count(), sim.fixers.len());
-    println!("triangles    {}", c.triangles.len());
+    outln!("scene        {} ({})", s.name, s.file);
+    outln!("nodes        {} ({} pinned by {} fixer(s))", c.nodes(), c.pinned_count(), sim.fixers.len());
+    outln!("triangles    {}", c.triangles.len());
     let kinds: Vec<String> = SpringKind::ALL
         .iter()
         .filter(|k| c.springs.count(**k) > 0)
         .map(|k| format!("{} {}", c.springs.count(*k), k.name()))
         .collect();
-    println!("springs      {} ({})", c.springs.len(), kinds.join(", "));
-    println!("colliders    {}", sim.colliders.len());
-    println!(
+    outln!("springs      {} ({})", c.springs.len(), kinds.join(", "));
+    outln!("colliders    {}", sim.colliders.len());
+    outln!(
         "time         {} frames at {} fps, {} substeps: h = {:.4e} s, {} steps",
         s.last_frame(),
         s.frame_rate,
@@ -56,9 +56,9 @@ pub fn check(args: CheckArgs) -> Result<(), Failure> {
         sim.h,
         s.last_frame() * s.substeps as u64
     );
-    println!("integrator   {}", s.integrator);
+    outln!("integrator   {}", s.integrator);
     let st = sim.stability();
-    println!(
+    outln!(
         "stability    stiffest node: w_max <= {:.1} rad/s (Gershgorin), damping rate <= {:.1} 1/s",
         st.omega_max, st.damping_rate
     );
@@ -74,12 +74,12 @@ pub fn check(args: CheckArgs) -> Result<(), Failure> {
             }
         };
         let mark = if kind == s.integrator { "*" } else { " " };
-        println!("  {mark} {:<11} {limit}", kind.name());
+        outln!("  {mark} {:<11} {limit}", kind.name());
     }
     let lines = spring_lines(&None, c.springs.len(), true)?;
-    println!("recording    about {} (springs drawn: {:?})", bytes(expected_recording_bytes(&sim, lines)), lines);
+    outln!("recording    about {} (springs drawn: {:?})", bytes(expected_recording_bytes(&sim, lines)), lines);
     for w in &sim.warnings {
-        println!("warning      {w}");
+        outln!("warning      {w}");
     }
     Ok(())
 }

@@ -9,6 +9,14 @@
 //! | 3         | the simulation diverged (the recording is valid up to it)      |
 //! | 130       | interrupted by Ctrl-C or SIGTERM (the recording is valid)      |
 
+/// `println!` that ignores a closed stdout (`drape check | head -1`) instead of panicking.
+macro_rules! outln {
+    ($($arg:tt)*) => {{
+        use std::io::Write as _;
+        let _ = writeln!(std::io::stdout(), $($arg)*);
+    }};
+}
+
 mod bench;
 mod check;
 mod compare;
@@ -93,7 +101,7 @@ struct SceneArgs {
     #[arg(long)]
     integrator: Option<String>,
     /// Simulated duration in seconds, instead of the scene's.
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     duration: Option<f64>,
     /// Override a scene key with a TOML value, e.g. --set cloth.stiffness=800 (repeatable).
     #[arg(long = "set", value_name = "KEY=VALUE")]
@@ -286,7 +294,13 @@ pub fn main(args: impl IntoIterator<Item = OsString>) -> i32 {
     };
     let _ = ctrlc::set_handler(|| {
         if STOP.swap(true, Ordering::SeqCst) {
-            // A second signal: the user really wants out.
+            // A second signal: the user really wants out now. Leave no half-written recording behind.
+            if let Ok(partials) = output::PARTIALS.lock() {
+                for p in partials.iter() {
+                    let _ = std::fs::remove_file(p);
+                }
+            }
+            eprintln!("interrupted twice: stopped at once, no recording written");
             std::process::exit(130);
         }
     });

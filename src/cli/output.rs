@@ -4,6 +4,9 @@
 use super::Failure;
 use std::path::{Path, PathBuf};
 
+/// Temporary files being written, removed if a second Ctrl-C forces an immediate exit.
+pub static PARTIALS: std::sync::Mutex<Vec<PathBuf>> = std::sync::Mutex::new(Vec::new());
+
 /// A recording being written: `final_path` appears only when [`Output::commit`] is called.
 #[derive(Debug)]
 pub struct Output {
@@ -19,6 +22,9 @@ impl Output {
         check_writable(path)?;
         let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
         let temp_path = path.with_file_name(format!(".{name}.{}.partial", std::process::id()));
+        if let Ok(mut p) = PARTIALS.lock() {
+            p.push(temp_path.clone());
+        }
         Ok(Output { final_path: path.to_path_buf(), temp_path })
     }
 

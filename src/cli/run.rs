@@ -320,9 +320,9 @@ fn run_all(args: &RunArgs, dir: &Path) -> Result<(), Failure> {
             }
         }
     }
-    println!("{:<28} {:<11} {:>7} {:<24} {:>8}", "scene", "integrator", "frames", "status", "wall s");
+    outln!("{:<28} {:<11} {:>7} {:<24} {:>8}", "scene", "integrator", "frames", "status", "wall s");
     for (a, b, c, d, e) in &rows {
-        println!("{a:<28} {b:<11} {c:>7} {d:<24} {e:>8}");
+        outln!("{a:<28} {b:<11} {c:>7} {d:<24} {e:>8}");
     }
     match worst {
         0 => Ok(()),

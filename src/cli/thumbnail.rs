@@ -73,7 +73,7 @@ pub fn thumbnail(args: ThumbnailArgs) -> Result<(), Failure> {
             None => PathBuf::from(&name),
         };
         render(f, &png, args.frame)?;
-        println!("{} -> {}", f.display(), png.display());
+        outln!("{} -> {}", f.display(), png.display());
     }
     Ok(())
 }

@@ -9,7 +9,7 @@ pub fn verify(args: VerifyArgs) -> Result<(), Failure> {
         match Recording::read(f) {
             Ok(r) => {
                 let frames = r.last_frame().map_or("none".to_owned(), |l| l.to_string());
-                println!(
+                outln!(
                     "{}: ok, {} entities, last frame {frames}, {} messages, blueprint {}",
                     f.display(),
                     r.entities.len(),

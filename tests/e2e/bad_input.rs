@@ -73,6 +73,9 @@ fn bad_integrator_on_the_command_line_lists_the_valid_ones() {
     let o = run_in(&dir, &["run", "--integrator", "euler"]);
     assert_eq!(o.status.code(), Some(2));
     assert!(stderr(&o).contains("valid integrators are \"explicit\""), "{}", stderr(&o));
+    let o = run_in(&dir, &["run", "--duration", "-1"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("--duration: must be a positive number of seconds, got -1"), "{}", stderr(&o));
     assert!(listing(&dir).is_empty());
 }
 
