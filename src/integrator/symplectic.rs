@@ -6,7 +6,7 @@
 //! ```
 //!
 //! Stability: h < 2 / w_max, with w_max the largest angular frequency of the springs (estimated by
-//! Gershgorin: w_max^2 <= max_i sum_j k_ij / m_i). Below it the energy of an undamped system stays bounded.
+//! Gershgorin: w_max^2 <= max_i 2 sum_j k_ij / m_i). Below it the energy of an undamped system stays bounded.
 //!
 //! The update is done inside the force sweep ([`crate::forces::forces_with`]): once node i's force is
 //! gathered, its new velocity and position are written to a second buffer, which then becomes the state
