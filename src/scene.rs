@@ -562,6 +562,12 @@ fn apply_override(root: &mut toml::Table, text: &str) -> Result<String, String> 
             node.insert(part.to_owned(), value);
             return Ok(key.to_owned());
         }
+        if !node.contains_key(part) && parts[i + 1].parse::<usize>().is_ok() {
+            return Err(format!(
+                "--set {text}: the scene has no `{}` list to index; add the entry to the file first",
+                parts[..=i].join(".")
+            ));
+        }
         let entry = node.entry(part.to_owned()).or_insert_with(|| toml::Value::Table(toml::Table::new()));
         let entry = match entry {
             toml::Value::Array(arr) => {
