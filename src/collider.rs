@@ -83,7 +83,13 @@ impl Collider {
                     (outside.length(), n.normalize_or(DVec3::Y))
                 } else {
                     // Inside: leave through the nearest face.
-                    let axis = if q.x >= q.y && q.x >= q.z { 0 } else if q.y >= q.z { 1 } else { 2 };
+                    let axis = if q.x >= q.y && q.x >= q.z {
+                        0
+                    } else if q.y >= q.z {
+                        1
+                    } else {
+                        2
+                    };
                     let mut n = DVec3::ZERO;
                     n[axis] = if local[axis] >= 0.0 { 1.0 } else { -1.0 };
                     (q[axis], n)
@@ -135,7 +141,12 @@ mod tests {
     use glam::DQuat;
 
     fn fixed(shape: Shape, center: DVec3) -> Collider {
-        Collider { shape, track: Track::fixed(Pose { center, rotation: DQuat::IDENTITY }), friction: 0.0, thickness: 0.0 }
+        Collider {
+            shape,
+            track: Track::fixed(Pose { center, rotation: DQuat::IDENTITY }),
+            friction: 0.0,
+            thickness: 0.0,
+        }
     }
 
     #[test]

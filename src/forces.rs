@@ -80,7 +80,11 @@ pub struct WindNow {
 impl WindNow {
     /// The air velocity seen by the cloth: zero when the wind is off.
     pub fn air_velocity(&self) -> DVec3 {
-        if self.enabled { self.velocity } else { DVec3::ZERO }
+        if self.enabled {
+            self.velocity
+        } else {
+            DVec3::ZERO
+        }
     }
 
     /// True when the wind exerts a force on the cloth.
@@ -252,8 +256,15 @@ fn split<O: NodeOut, B: Fn(Range<usize>, O, &mut [DVec3]) + Sync>(
 
 /// One part of [`sweep`]: its halo, then its nodes, in blocks of [`SWEEP_BLOCK`] nodes.
 #[inline(always)]
-fn sweep_part<O, S, I, N>(cloth: &Cloth, mut pending: Pending, nodes: Range<usize>, out: &mut O, springs: &S, init: &I, node: &N)
-where
+fn sweep_part<O, S, I, N>(
+    cloth: &Cloth,
+    mut pending: Pending,
+    nodes: Range<usize>,
+    out: &mut O,
+    springs: &S,
+    init: &I,
+    node: &N,
+) where
     S: Fn(Range<usize>, &mut Pending, &mut [DVec3]),
     I: Fn(usize) -> DVec3,
     N: Fn(&mut O, usize, usize, DVec3),
@@ -313,7 +324,15 @@ pub fn each_spring(
 /// through SIMD lanes together (the node's own position and velocity are loaded once): the square root and
 /// the division, the costly part, run packed.
 #[inline(always)]
-fn spring_forces(cloth: &Cloth, x: &[DVec3], v: &[DVec3], d: f64, nodes: Range<usize>, pending: &mut Pending, f: &mut [DVec3]) {
+fn spring_forces(
+    cloth: &Cloth,
+    x: &[DVec3],
+    v: &[DVec3],
+    d: f64,
+    nodes: Range<usize>,
+    pending: &mut Pending,
+    f: &mut [DVec3],
+) {
     let layout = &cloth.layout;
     let n = layout.nodes();
     assert!(x.len() == n && v.len() == n && nodes.end <= n && f.len() >= nodes.len());
@@ -338,7 +357,15 @@ fn spring_forces(cloth: &Cloth, x: &[DVec3], v: &[DVec3], d: f64, nodes: Range<u
 /// [`spring_pairs`] compiled with AVX (three-operand encoding of the same operations).
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx")]
-unsafe fn spring_pairs_avx(layout: &SpringLayout, x: &[DVec3], v: &[DVec3], d: f64, nodes: Range<usize>, pending: &mut Pending, f: &mut [DVec3]) {
+unsafe fn spring_pairs_avx(
+    layout: &SpringLayout,
+    x: &[DVec3],
+    v: &[DVec3],
+    d: f64,
+    nodes: Range<usize>,
+    pending: &mut Pending,
+    f: &mut [DVec3],
+) {
     spring_pairs(layout, x, v, d, nodes, pending, f)
 }
 
@@ -351,7 +378,15 @@ unsafe fn spring_pairs_avx(layout: &SpringLayout, x: &[DVec3], v: &[DVec3], d: f
 /// ([`SpringLayout::raw`]) do the rest.
 #[cfg(target_arch = "x86_64")]
 #[inline(always)]
-unsafe fn spring_pairs(layout: &SpringLayout, x: &[DVec3], v: &[DVec3], d: f64, nodes: Range<usize>, pending: &mut Pending, f: &mut [DVec3]) {
+unsafe fn spring_pairs(
+    layout: &SpringLayout,
+    x: &[DVec3],
+    v: &[DVec3],
+    d: f64,
+    nodes: Range<usize>,
+    pending: &mut Pending,
+    f: &mut [DVec3],
+) {
     use std::arch::x86_64::*;
     type V3 = (__m128d, __m128d, __m128d);
     let (from, b, k, rest) = layout.raw();
@@ -414,7 +449,14 @@ pub struct External<'a> {
 
 impl<'a> External<'a> {
     /// Computes the wind force of every triangle (a third of it per node) when the wind blows.
-    pub fn new(cloth: &'a Cloth, p: &ForceParams, x: &[DVec3], v: &'a [DVec3], triangle: &'a mut Vec<DVec3>, par: Parallel) -> Self {
+    pub fn new(
+        cloth: &'a Cloth,
+        p: &ForceParams,
+        x: &[DVec3],
+        v: &'a [DVec3],
+        triangle: &'a mut Vec<DVec3>,
+        par: Parallel,
+    ) -> Self {
         let wind_on = p.wind.blows();
         if wind_on {
             triangle.resize(cloth.triangles.len(), DVec3::ZERO);
@@ -445,8 +487,16 @@ impl<'a> External<'a> {
 
 /// Runs the force sweep on `(x, v)` and calls `node(out, k, i, f_i)` with the total force on every node (N),
 /// in node order within each part. Pinned nodes get their force too; integrators ignore it.
-pub fn forces_with<O, N>(cloth: &Cloth, p: &ForceParams, x: &[DVec3], v: &[DVec3], scratch: &mut ForceScratch, par: Parallel, out: O, node: N)
-where
+pub fn forces_with<O, N>(
+    cloth: &Cloth,
+    p: &ForceParams,
+    x: &[DVec3],
+    v: &[DVec3],
+    scratch: &mut ForceScratch,
+    par: Parallel,
+    out: O,
+    node: N,
+) where
     O: NodeOut,
     N: Fn(&mut O, usize, usize, DVec3) + Sync,
 {
@@ -537,7 +587,11 @@ const SUM_CHUNK: usize = 8192;
 fn chunked<T: Send>(n: usize, f: impl Fn(Range<usize>) -> T + Sync) -> Vec<T> {
     let chunk = |c: usize| f(c * SUM_CHUNK..((c + 1) * SUM_CHUNK).min(n));
     let count = n.div_ceil(SUM_CHUNK);
-    if count > 4 { (0..count).into_par_iter().map(chunk).collect() } else { (0..count).map(chunk).collect() }
+    if count > 4 {
+        (0..count).into_par_iter().map(chunk).collect()
+    } else {
+        (0..count).map(chunk).collect()
+    }
 }
 
 /// Largest strain (l - l0) / l0 over all springs with a non-zero rest length, and the largest stretch ratio
@@ -654,7 +708,11 @@ mod tests {
                 let mut acc = cloth.mass[i] * p.gravity;
                 for &sp in cloth.adjacency.springs.of(i) {
                     let sp = sp as usize;
-                    if s.a[sp] as usize == i { acc += f[sp] } else { acc -= f[sp] }
+                    if s.a[sp] as usize == i {
+                        acc += f[sp]
+                    } else {
+                        acc -= f[sp]
+                    }
                 }
                 ext.add(i, acc)
             })
@@ -712,7 +770,9 @@ mod tests {
             let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
             assert_eq!(pool.install(|| parts(&cloth, Parallel::Yes)), threads);
             let mut par = vec![DVec3::ZERO; x.len()];
-            pool.install(|| total_forces(&cloth, &params, &x, &v, &mut ForceScratch::default(), &mut par, Parallel::Yes));
+            pool.install(|| {
+                total_forces(&cloth, &params, &x, &v, &mut ForceScratch::default(), &mut par, Parallel::Yes)
+            });
             let raw = |v: &[DVec3]| v.iter().map(|p| p.to_array().map(f64::to_bits)).collect::<Vec<_>>();
             assert!(raw(&seq) == raw(&par), "{threads} threads: {:?}", first_difference(&seq, &par));
         }

@@ -293,7 +293,11 @@ fn check_obj_lines(text: &str) -> Result<(), String> {
                 vertices += 1;
                 // Malformed numbers are tobj's to report; here only numbers that parse but are not finite.
                 if words.take(3).any(|w| w.parse::<f32>().is_ok_and(|c| !c.is_finite())) {
-                    return Err(format!("a vertex position is not a finite number (line {}: `{}`)", n + 1, line.trim()));
+                    return Err(format!(
+                        "a vertex position is not a finite number (line {}: `{}`)",
+                        n + 1,
+                        line.trim()
+                    ));
                 }
             }
             Some("f") => {
@@ -301,9 +305,8 @@ fn check_obj_lines(text: &str) -> Result<(), String> {
                 for w in words {
                     count += 1;
                     let first = w.split('/').next().unwrap_or("");
-                    let idx: i64 = first
-                        .parse()
-                        .map_err(|_| format!("line {}: face index `{w}` is not a number", n + 1))?;
+                    let idx: i64 =
+                        first.parse().map_err(|_| format!("line {}: face index `{w}` is not a number", n + 1))?;
                     let resolved = if idx < 0 { vertices + idx + 1 } else { idx };
                     if idx == 0 || resolved < 1 || resolved > vertices {
                         return Err(format!(
@@ -431,7 +434,13 @@ mod tests {
         assert!(err.contains("line 5: normal index -3 in `2//-03` is out of range"), "{err}");
         let err = Mesh::parse_obj("v 0 0 0\nv 1 0 0\nv 0 1 0\nvt 0 0\nf 1/1 2/2 3/1\n", false).unwrap_err();
         assert!(err.contains("line 5: texture coordinate index 2"), "{err}");
-        assert_eq!(Mesh::parse_obj("v 0 0 0\nv 1 0 0\nv 0 1 0\nvt 0 0\nvn 0 0 1\nf 1/1/1 2/-1/1 3//-1\n", false).unwrap().triangles.len(), 1);
+        assert_eq!(
+            Mesh::parse_obj("v 0 0 0\nv 1 0 0\nv 0 1 0\nvt 0 0\nvn 0 0 1\nf 1/1/1 2/-1/1 3//-1\n", false)
+                .unwrap()
+                .triangles
+                .len(),
+            1
+        );
     }
 
     /// Found by fuzzing: tobj reads `l` polylines as faces, so three points made a triangle of cloth.

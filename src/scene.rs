@@ -475,9 +475,12 @@ impl Scene {
         let raw: SceneFile = serde_path_to_error::deserialize(de).map_err(|e| {
             let path = e.path().to_string();
             let inner = e.into_inner();
-            let message = inner.message().lines().map(str::trim).filter(|l| !l.is_empty()).collect::<Vec<_>>().join("; ");
+            let message =
+                inner.message().lines().map(str::trim).filter(|l| !l.is_empty()).collect::<Vec<_>>().join("; ");
             let (key, message) = explain_serde(&path, &message);
-            let from_set = set_keys.iter().find(|s| **s == key || key.starts_with(&format!("{s}.")) || s.starts_with(&format!("{key}.")));
+            let from_set = set_keys
+                .iter()
+                .find(|s| **s == key || key.starts_with(&format!("{s}.")) || s.starts_with(&format!("{key}.")));
             if let Some(set) = from_set {
                 if message.starts_with("unknown key") {
                     return err(None, set, format!("--set names a key that does not exist: {message}"));
@@ -501,7 +504,11 @@ fn explain_serde(path: &str, message: &str) -> (String, String) {
         let field = rest.split('`').next().unwrap_or("");
         let expected: Vec<&str> = rest.split('`').skip(2).step_by(2).filter(|s| !s.is_empty()).collect();
         let key = if path.is_empty() || path == field || path.ends_with(&format!(".{field}")) {
-            if path.is_empty() { field.to_owned() } else { path.clone() }
+            if path.is_empty() {
+                field.to_owned()
+            } else {
+                path.clone()
+            }
         } else {
             format!("{path}.{field}")
         };
@@ -651,7 +658,9 @@ pub fn line_of_key(source: &str, key: &str) -> Option<usize> {
     let mut span = None;
     for (name, idx) in &segs {
         let next = match node {
-            Node::Item(Item::Table(t)) | Node::Table(t) => t.get_key_value(name).map(|(k, v)| (k.span(), Node::Item(v))),
+            Node::Item(Item::Table(t)) | Node::Table(t) => {
+                t.get_key_value(name).map(|(k, v)| (k.span(), Node::Item(v)))
+            }
             Node::Item(Item::Value(Value::InlineTable(t))) | Node::Value(Value::InlineTable(t)) => {
                 t.get_key_value(name).map(|(k, v)| (k.span(), Node::Item(v)))
             }
@@ -697,10 +706,18 @@ impl Checker<'_> {
         })
     }
     fn positive(&self, key: &str, v: f64) -> Result<f64, SceneError> {
-        if v > 0.0 { Ok(v) } else { self.fail(key, format!("must be greater than zero, got {v}")) }
+        if v > 0.0 {
+            Ok(v)
+        } else {
+            self.fail(key, format!("must be greater than zero, got {v}"))
+        }
     }
     fn non_negative(&self, key: &str, v: f64) -> Result<f64, SceneError> {
-        if v >= 0.0 { Ok(v) } else { self.fail(key, format!("must be zero or positive, got {v}")) }
+        if v >= 0.0 {
+            Ok(v)
+        } else {
+            self.fail(key, format!("must be zero or positive, got {v}"))
+        }
     }
     fn count(&self, key: &str, v: i64, max: i64) -> Result<u32, SceneError> {
         if v < 1 {
@@ -820,7 +837,8 @@ fn check(raw: SceneFile, source: &str, file: &str, base: &Path, stem: &str) -> R
         let key = format!("fixers[{i}]");
         for (axis, h) in f.half_extents.iter().enumerate() {
             if *h < 0.0 {
-                return c.fail(&format!("{key}.half_extents"), format!("must be zero or positive, got {h} on axis {axis}"));
+                return c
+                    .fail(&format!("{key}.half_extents"), format!("must be zero or positive, got {h} on axis {axis}"));
             }
         }
         fixers.push(FixerSpec {
@@ -843,14 +861,22 @@ fn check(raw: SceneFile, source: &str, file: &str, base: &Path, stem: &str) -> R
                 if i > 0 && k.time <= last {
                     return c.fail(
                         &kk,
-                        format!("keyframes must be in increasing time order: {} s does not come after {} s", k.time, last),
+                        format!(
+                            "keyframes must be in increasing time order: {} s does not come after {} s",
+                            k.time, last
+                        ),
                     );
                 }
                 if let Some(f) = k.friction {
                     c.non_negative(&format!("wind.keyframes[{i}].friction"), f)?;
                 }
                 last = k.time;
-                keys.push(WindKey { time: k.time, velocity: k.velocity.map(DVec3::from), friction: k.friction, enabled: k.enabled });
+                keys.push(WindKey {
+                    time: k.time,
+                    velocity: k.velocity.map(DVec3::from),
+                    friction: k.friction,
+                    enabled: k.enabled,
+                });
             }
             let initial = WindNow { velocity: DVec3::from(w.velocity), friction, enabled: w.enabled };
             (Wind { initial, keys }, true)

@@ -148,11 +148,8 @@ impl Simulation {
             }
         };
         let positions: Vec<DVec3> = mesh.vertices.iter().map(|v| scene.position + scene.rotation * *v).collect();
-        let k = Stiffness {
-            structural: scene.stiffness,
-            shear: scene.shear_stiffness,
-            bending: scene.bending_stiffness,
-        };
+        let k =
+            Stiffness { structural: scene.stiffness, shear: scene.shear_stiffness, bending: scene.bending_stiffness };
         let mut cloth = Cloth::build(&mesh, &positions, scene.node_mass, k, stencil);
         // Every number was finite, but a huge mesh far from the origin can still overflow once placed.
         let finite = positions.iter().all(|p| p.is_finite()) && cloth.springs.rest.iter().all(|l| l.is_finite());
@@ -195,7 +192,11 @@ impl Simulation {
                     format!(
                         "holds no cloth node at t = 0: the box centred at [{}, {}, {}] with half extents [{}, {}, {}] \
                          {why}",
-                        pose.center.x, pose.center.y, pose.center.z, spec.half_extents.x, spec.half_extents.y,
+                        pose.center.x,
+                        pose.center.y,
+                        pose.center.z,
+                        spec.half_extents.x,
+                        spec.half_extents.y,
                         spec.half_extents.z
                     ),
                 ));
@@ -223,7 +224,11 @@ impl Simulation {
         }
         schedule.sort_by(|a, b| a.time.total_cmp(&b.time));
         // Two threads pay from about 10,000 springs (1.2-1.45x on the 64 x 64 Warp grid); results are the same bits.
-        let par = if cloth.springs.len() >= 10_000 && rayon::current_num_threads() > 1 { Parallel::Yes } else { Parallel::No };
+        let par = if cloth.springs.len() >= 10_000 && rayon::current_num_threads() > 1 {
+            Parallel::Yes
+        } else {
+            Parallel::No
+        };
         let h = scene.step();
         let mut sim = Simulation {
             colliders: scene.colliders.clone(),
@@ -437,7 +442,11 @@ pub fn available_memory() -> u64 {
 
 fn human_bytes(n: u128) -> String {
     let gib = n as f64 / (1u64 << 30) as f64;
-    if gib >= 1024.0 { format!("{:.1} TiB", gib / 1024.0) } else if gib >= 1.0 { format!("{gib:.1} GiB") } else {
+    if gib >= 1024.0 {
+        format!("{:.1} TiB", gib / 1024.0)
+    } else if gib >= 1.0 {
+        format!("{gib:.1} GiB")
+    } else {
         format!("{:.0} MiB", n as f64 / (1u64 << 20) as f64)
     }
 }
@@ -493,7 +502,8 @@ mod tests {
 
     #[test]
     fn pinned_nodes_follow_their_fixer_and_carry_its_velocity() {
-        let mut s = sim("[simulation]\nsubsteps = 4\n[cloth]\nmesh = { grid = { size = [2.0, 2.0], cells = [4, 4] } }\n\
+        let mut s =
+            sim("[simulation]\nsubsteps = 4\n[cloth]\nmesh = { grid = { size = [2.0, 2.0], cells = [4, 4] } }\n\
              [[fixers]]\ncenter = [-1.0, 0.0, 0.0]\nhalf_extents = [0.1, 0.1, 1.1]\n\
              keyframes = [{ time = 1.0, center = [1.0, 2.0, 0.0], rotation = [0.0, 90.0, 0.0] }]\n");
         let held = s.fixers[0].nodes.clone();

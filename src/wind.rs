@@ -77,7 +77,12 @@ mod tests {
             initial: WindNow { velocity: DVec3::Z * 4.0, friction: 0.8, enabled: true },
             keys: vec![
                 WindKey { time: 3.0, enabled: Some(false), ..Default::default() },
-                WindKey { time: 4.5, enabled: Some(true), velocity: Some(DVec3::new(3.0, 0.0, 3.0)), ..Default::default() },
+                WindKey {
+                    time: 4.5,
+                    enabled: Some(true),
+                    velocity: Some(DVec3::new(3.0, 0.0, 3.0)),
+                    ..Default::default()
+                },
             ],
         };
         assert_eq!(wind.at(2.99).enabled, true);

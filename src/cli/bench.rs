@@ -54,17 +54,29 @@ pub fn bench(args: BenchArgs) -> Result<(), Failure> {
     let mut output = None;
     if args.record {
         let lines = spring_lines(&args.springs, sim.cloth.springs.len(), args.json)?;
-        let path = args.save.clone().unwrap_or_else(|| std::env::temp_dir().join(format!("drape-bench-{}.rrd", std::process::id())));
+        let path = args
+            .save
+            .clone()
+            .unwrap_or_else(|| std::env::temp_dir().join(format!("drape-bench-{}.rrd", std::process::id())));
         let out = Output::prepare(&path)?;
-        let stream = record::open_stream(&Sink::File(out.temp_path.clone()), &sim.scene.name, record::blueprint::single(matches!(sim.scene.integrator, crate::integrator::IntegratorKind::Implicit | crate::integrator::IntegratorKind::Xpbd)))
-            .map_err(Failure::Other)?;
+        let stream = record::open_stream(
+            &Sink::File(out.temp_path.clone()),
+            &sim.scene.name,
+            record::blueprint::single(matches!(
+                sim.scene.integrator,
+                crate::integrator::IntegratorKind::Implicit | crate::integrator::IntegratorKind::Xpbd
+            )),
+        )
+        .map_err(Failure::Other)?;
         let mut r = Recorder::new(stream, "", lines);
         r.log_static(&sim).map_err(Failure::Other)?;
         r.log_frame(&sim).map_err(Failure::Other)?;
         recorder = Some(r);
         output = Some((out, args.save.is_none()));
     }
-    let diverged = |d: crate::sim::Divergence| Failure::Diverged(format!("diverged at frame {} during the benchmark: {}", d.frame, d.reason));
+    let diverged = |d: crate::sim::Divergence| {
+        Failure::Diverged(format!("diverged at frame {} during the benchmark: {}", d.frame, d.reason))
+    };
     for _ in 0..args.warmup {
         sim.advance_frame().map_err(diverged)?;
         if let Some(r) = recorder.as_mut() {
@@ -93,7 +105,11 @@ pub fn bench(args: BenchArgs) -> Result<(), Failure> {
     let mut bytes = 0;
     if let Some((out, temporary)) = output {
         bytes = std::fs::metadata(&out.temp_path).map(|m| m.len()).unwrap_or(0);
-        if temporary { out.discard() } else { out.commit()? }
+        if temporary {
+            out.discard()
+        } else {
+            out.commit()?
+        }
     }
     ms.sort_by(f64::total_cmp);
     let median = if ms.is_empty() { 0.0 } else { ms[ms.len() / 2] };

@@ -60,14 +60,17 @@ pub fn check(args: CheckArgs) -> Result<(), Failure> {
     let st = sim.stability();
     outln!(
         "stability    stiffest node: w_max <= {:.1} rad/s (Gershgorin), damping rate <= {:.1} 1/s",
-        st.omega_max, st.damping_rate
+        st.omega_max,
+        st.damping_rate
     );
     for kind in IntegratorKind::ALL {
         let limit = match st.limit(kind) {
             None => "unconditionally stable".to_owned(),
             Some(l) if l == 0.0 => "unstable at any step (gains energy without damping)".to_owned(),
             Some(l) => {
-                let verdict = if sim.h <= l { "ok".to_owned() } else {
+                let verdict = if sim.h <= l {
+                    "ok".to_owned()
+                } else {
                     format!("TOO LARGE: use substeps >= {}", (1.0 / (s.frame_rate * l * 0.9)).ceil())
                 };
                 format!("h < {l:.4e} s ({verdict})")

@@ -94,7 +94,12 @@ pub fn compare(args: CompareArgs) -> Result<(), Failure> {
     output.commit()?;
     outln!(
         "{:<11} {:>8} {:>12} {:>16} {:>10} {:>8}",
-        "integrator", "frames", "diverged at", "final energy J", "max strain", "wall s"
+        "integrator",
+        "frames",
+        "diverged at",
+        "final energy J",
+        "max strain",
+        "wall s"
     );
     for (o, _) in &rows {
         let div = o.diverged.as_ref().map_or("-".to_owned(), |d| d.frame.to_string());

@@ -67,15 +67,22 @@ impl Outcome {
 
 /// Simulates every frame of `sim`, logging to `rec` when given. Stops early on divergence or a signal; the
 /// recording then holds every frame up to that point and the events say why.
-pub fn simulate(sim: &mut Simulation, mut rec: Option<&mut Recorder>, bar: Option<&ProgressBar>) -> anyhow::Result<Outcome> {
+pub fn simulate(
+    sim: &mut Simulation,
+    mut rec: Option<&mut Recorder>,
+    bar: Option<&ProgressBar>,
+) -> anyhow::Result<Outcome> {
     let start = Instant::now();
     let last = sim.last_frame();
     let mut max_strain = sim.max_strain();
     if let Some(r) = rec.as_deref_mut() {
         r.log_static(sim)?;
         r.log_frame(sim)?;
-        let mut events: Vec<Event> =
-            sim.warnings.iter().map(|w| Event { time: 0.0, text: format!("warning: {w}"), level: Level::Warn }).collect();
+        let mut events: Vec<Event> = sim
+            .warnings
+            .iter()
+            .map(|w| Event { time: 0.0, text: format!("warning: {w}"), level: Level::Warn })
+            .collect();
         events.extend(sim.take_events(0.0));
         r.log_events(0, 0.0, &events)?;
     }
@@ -118,10 +125,18 @@ pub fn simulate(sim: &mut Simulation, mut rec: Option<&mut Recorder>, bar: Optio
             format!("run finished: {} frames, {} steps", recorded, sim.steps)
         };
         if !text.is_empty() {
-            r.log_events(recorded, recorded as f64 / sim.scene.frame_rate, &[Event { time: 0.0, text, level: Level::Info }])?;
+            r.log_events(
+                recorded,
+                recorded as f64 / sim.scene.frame_rate,
+                &[Event { time: 0.0, text, level: Level::Info }],
+            )?;
         }
     }
-    let energy = if diverged.is_some() { Energy { kinetic: f64::NAN, gravitational: f64::NAN, elastic: f64::NAN } } else { sim.energy() };
+    let energy = if diverged.is_some() {
+        Energy { kinetic: f64::NAN, gravitational: f64::NAN, elastic: f64::NAN }
+    } else {
+        sim.energy()
+    };
     Ok(Outcome {
         integrator: sim.scene.integrator.name().to_owned(),
         frames: recorded,
@@ -178,7 +193,15 @@ fn run_one(
         Some(o) => Sink::File(o.temp_path.clone()),
         None => sink.clone(),
     };
-    let stream = record::open_stream(&stream_sink, &sim.scene.name, record::blueprint::single(matches!(sim.scene.integrator, crate::integrator::IntegratorKind::Implicit | crate::integrator::IntegratorKind::Xpbd))).map_err(|e| {
+    let stream = record::open_stream(
+        &stream_sink,
+        &sim.scene.name,
+        record::blueprint::single(matches!(
+            sim.scene.integrator,
+            crate::integrator::IntegratorKind::Implicit | crate::integrator::IntegratorKind::Xpbd
+        )),
+    )
+    .map_err(|e| {
         if let Some(o) = &output {
             o.discard();
         }
@@ -286,7 +309,13 @@ fn run_all(args: &RunArgs, dir: &Path) -> Result<(), Failure> {
         let mut sim = match built {
             Ok(s) => s,
             Err(f) => {
-                eprintln!("{label}: {}", match &f { Failure::Input(m) => m.clone(), other => format!("{other:?}") });
+                eprintln!(
+                    "{label}: {}",
+                    match &f {
+                        Failure::Input(m) => m.clone(),
+                        other => format!("{other:?}"),
+                    }
+                );
                 rows.push((label, "-".into(), "-".into(), "invalid".into(), "-".into()));
                 worst = worst.max(f.code());
                 continue;
@@ -314,7 +343,14 @@ fn run_all(args: &RunArgs, dir: &Path) -> Result<(), Failure> {
                 }
             }
             Err(f) => {
-                eprintln!("{label}: {}", match &f { Failure::Input(m) => m.clone(), Failure::Other(e) => format!("{e:#}"), Failure::Diverged(m) | Failure::Interrupted(m) => m.clone() });
+                eprintln!(
+                    "{label}: {}",
+                    match &f {
+                        Failure::Input(m) => m.clone(),
+                        Failure::Other(e) => format!("{e:#}"),
+                        Failure::Diverged(m) | Failure::Interrupted(m) => m.clone(),
+                    }
+                );
                 worst = worst.max(f.code());
                 rows.push((label, integrator, "-".into(), "failed".into(), "-".into()));
             }

@@ -80,10 +80,17 @@ pub struct Implicit {
 const CH: usize = 4096;
 
 /// For every chunk of `CH` nodes, `f(chunk, first node)` into `partial[chunk]`, then their sum in order.
-fn chunk_sum<T: Send>(par: Parallel, partial: &mut Vec<f64>, items: &mut [T], f: impl Fn(&mut [T], usize) -> f64 + Sync) -> f64 {
+fn chunk_sum<T: Send>(
+    par: Parallel,
+    partial: &mut Vec<f64>,
+    items: &mut [T],
+    f: impl Fn(&mut [T], usize) -> f64 + Sync,
+) -> f64 {
     partial.resize(items.len().div_ceil(CH), 0.0);
     match par {
-        Parallel::No => items.chunks_mut(CH).zip(partial.iter_mut()).enumerate().for_each(|(c, (it, p))| *p = f(it, c * CH)),
+        Parallel::No => {
+            items.chunks_mut(CH).zip(partial.iter_mut()).enumerate().for_each(|(c, (it, p))| *p = f(it, c * CH))
+        }
         Parallel::Yes => {
             items.par_chunks_mut(CH).zip(partial.par_iter_mut()).enumerate().for_each(|(c, (it, p))| *p = f(it, c * CH))
         }
@@ -94,7 +101,8 @@ fn chunk_sum<T: Send>(par: Parallel, partial: &mut Vec<f64>, items: &mut [T], f:
 /// `a . b`, summed per chunk of `CH` nodes, then over chunks in order.
 fn dot(par: Parallel, partial: &mut Vec<f64>, a: &[DVec3], b: &[DVec3]) -> f64 {
     partial.resize(a.len().div_ceil(CH), 0.0);
-    let part = |((x, y), p): ((&[DVec3], &[DVec3]), &mut f64)| *p = x.iter().zip(y).fold(0.0, |s, (p, q)| s + p.dot(*q));
+    let part =
+        |((x, y), p): ((&[DVec3], &[DVec3]), &mut f64)| *p = x.iter().zip(y).fold(0.0, |s, (p, q)| s + p.dot(*q));
     match par {
         Parallel::No => a.chunks(CH).zip(b.chunks(CH)).zip(partial.iter_mut()).for_each(part),
         Parallel::Yes => a.par_chunks(CH).zip(b.par_chunks(CH)).zip(partial.par_iter_mut()).for_each(part),
@@ -254,7 +262,13 @@ fn fused_update(
         *p = sum;
     };
     match par {
-        Parallel::No => dv.chunks_mut(CH).zip(r.chunks_mut(CH)).zip(s.chunks_mut(CH)).zip(partial.iter_mut()).enumerate().for_each(chunk),
+        Parallel::No => dv
+            .chunks_mut(CH)
+            .zip(r.chunks_mut(CH))
+            .zip(s.chunks_mut(CH))
+            .zip(partial.iter_mut())
+            .enumerate()
+            .for_each(chunk),
         Parallel::Yes => dv
             .par_chunks_mut(CH)
             .zip(r.par_chunks_mut(CH))
@@ -268,7 +282,15 @@ fn fused_update(
 
 /// q = S A p: the filtered system-matrix product, with the spring sweep (each spring once, summed per node
 /// in spring order).
-fn apply(cloth: &Cloth, blocks: &[Block], diag_extra: f64, par: Parallel, p: &[DVec3], scratch: &mut ForceScratch, q: &mut [DVec3]) {
+fn apply(
+    cloth: &Cloth,
+    blocks: &[Block],
+    diag_extra: f64,
+    par: Parallel,
+    p: &[DVec3],
+    scratch: &mut ForceScratch,
+    q: &mut [DVec3],
+) {
     let w = &cloth.inv_mass;
     let m = &cloth.mass;
     sweep(

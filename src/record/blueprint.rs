@@ -38,11 +38,10 @@ pub fn single_from(solver: bool, start: Start) -> Blueprint {
         right.push(TimeSeriesView::new("solver iterations per step").with_origin("/metrics/solver").into());
     }
     right.push(TextLogView::new("events").with_origin("/events").into());
-    Blueprint::new(Horizontal::new([
-        Spatial3DView::new("cloth").with_origin("/world").into(),
-        Vertical::new(right).into(),
-    ])
-    .with_column_shares([0.62, 0.38]))
+    Blueprint::new(
+        Horizontal::new([Spatial3DView::new("cloth").with_origin("/world").into(), Vertical::new(right).into()])
+            .with_column_shares([0.62, 0.38]),
+    )
     .with_time_panel(time_panel(start))
 }
 
@@ -60,19 +59,21 @@ pub fn compare_from(runs: &[String], start: Start) -> Blueprint {
             .into()
     };
     let logs = TextLogView::new("events").with_origin("/").with_contents(runs.iter().map(|r| format!("/{r}/events")));
-    Blueprint::new(Horizontal::new([
-        Spatial3DView::new("integrators side by side")
-            .with_origin("/")
-            .with_contents(runs.iter().map(|r| format!("/{r}/world/**")))
+    Blueprint::new(
+        Horizontal::new([
+            Spatial3DView::new("integrators side by side")
+                .with_origin("/")
+                .with_contents(runs.iter().map(|r| format!("/{r}/world/**")))
+                .into(),
+            Vertical::new([
+                metric("total energy (J)", "energy/total"),
+                metric("kinetic energy (J)", "energy/kinetic"),
+                metric("max strain", "strain/max"),
+                logs.into(),
+            ])
             .into(),
-        Vertical::new([
-            metric("total energy (J)", "energy/total"),
-            metric("kinetic energy (J)", "energy/kinetic"),
-            metric("max strain", "strain/max"),
-            logs.into(),
         ])
-        .into(),
-    ])
-    .with_column_shares([0.6, 0.4]))
+        .with_column_shares([0.6, 0.4]),
+    )
     .with_time_panel(time_panel(start))
 }

@@ -291,7 +291,14 @@ impl Recorder {
         // In a comparison, every metric's series is named by its integrator so overlaid plots tell them apart.
         let run = self.prefix.trim_end_matches('/');
         if !run.is_empty() {
-            for m in ["energy/kinetic", "energy/gravitational", "energy/elastic", "energy/total", "strain/max", "solver/iterations"] {
+            for m in [
+                "energy/kinetic",
+                "energy/gravitational",
+                "energy/elastic",
+                "energy/total",
+                "strain/max",
+                "solver/iterations",
+            ] {
                 rec.log_static(self.path(&format!("metrics/{m}")), &rerun::SeriesLines::new().with_names([run]))?;
             }
         }
@@ -376,10 +383,9 @@ impl Recorder {
             let path = paths.colliders[i].as_str();
             let (c, q) = (pose.center.as_vec3().to_array(), quat(rotation));
             match col.shape {
-                Shape::Sphere { .. } => rec.log(
-                    path,
-                    &rerun::Ellipsoids3D::update_fields().with_centers([c]).with_quaternions([q]),
-                )?,
+                Shape::Sphere { .. } => {
+                    rec.log(path, &rerun::Ellipsoids3D::update_fields().with_centers([c]).with_quaternions([q]))?
+                }
                 _ => rec.log(path, &rerun::Boxes3D::update_fields().with_centers([c]).with_quaternions([q]))?,
             }
         }

@@ -108,7 +108,10 @@ impl Recording {
         }
         let footers = messages.rrd_manifests().with_context(|| format!("{}: unreadable footer", path.display()))?;
         if footers.is_empty() {
-            bail!("{} has no footer: the recording was not closed properly (cut short or still being written)", path.display());
+            bail!(
+                "{} has no footer: the recording was not closed properly (cut short or still being written)",
+                path.display()
+            );
         }
         Ok(out)
     }
@@ -117,8 +120,7 @@ impl Recording {
         let path = chunk.entity_path().to_string();
         let path = path.trim_start_matches('/').to_owned();
         let entity = self.entities.entry(path).or_default();
-        let frames: Option<Vec<i64>> =
-            chunk.timelines().get(&"frame".into()).map(|c| c.times_raw().to_vec());
+        let frames: Option<Vec<i64>> = chunk.timelines().get(&"frame".into()).map(|c| c.times_raw().to_vec());
         if let (Some(frames), Some(times)) = (&frames, chunk.timelines().get(&"sim_time".into())) {
             for (f, t) in frames.iter().zip(times.times_raw()) {
                 self.sim_time.insert(*f, *t as f64 * 1e-9);
@@ -151,7 +153,10 @@ impl Recording {
     /// An entity by path, or an error listing what is there.
     pub fn entity(&self, path: &str) -> Result<&Entity> {
         self.entities.get(path).with_context(|| {
-            format!("no entity `{path}` in the recording; it has: {}", self.entities.keys().cloned().collect::<Vec<_>>().join(", "))
+            format!(
+                "no entity `{path}` in the recording; it has: {}",
+                self.entities.keys().cloned().collect::<Vec<_>>().join(", ")
+            )
         })
     }
 

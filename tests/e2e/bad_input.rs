@@ -20,7 +20,8 @@ fn catalogue() -> Vec<Case> {
             let text = std::fs::read_to_string(&path).unwrap();
             let header = |tag: &str| text.lines().find_map(|l| l.strip_prefix(tag)).map(str::to_owned);
             let expect = header("# expect: ").unwrap_or_else(|| panic!("{} has no `# expect:` line", path.display()));
-            let args = header("# args: ").map(|a| a.split_whitespace().map(str::to_owned).collect()).unwrap_or_default();
+            let args =
+                header("# args: ").map(|a| a.split_whitespace().map(str::to_owned).collect()).unwrap_or_default();
             Case { path, expect, args }
         })
         .collect();
@@ -83,10 +84,7 @@ fn bad_integrator_on_the_command_line_lists_the_valid_ones() {
 fn unwritable_outputs_fail_before_simulating() {
     let dir = scratch("unwritable");
     std::fs::create_dir(dir.join("folder")).unwrap();
-    for (save, fragment) in [
-        ("missing/x.rrd", "does not exist"),
-        ("folder", "is a folder"),
-    ] {
+    for (save, fragment) in [("missing/x.rrd", "does not exist"), ("folder", "is a folder")] {
         let o = run_in(&dir, &["run", "--save", save]);
         assert_eq!(o.status.code(), Some(2), "{save}: {}", stderr(&o));
         assert!(stderr(&o).contains(fragment), "{save}: {}", stderr(&o));

@@ -78,7 +78,8 @@ fn drape_bench_json_reports_times_springs_memory_and_threads() {
         assert_eq!(v["substeps"], 16);
         assert_eq!(v["threads"].as_u64(), Some(threads.parse().unwrap()));
         let ms = &v["ms_per_frame"];
-        let (min, median, max) = (ms["min"].as_f64().unwrap(), ms["median"].as_f64().unwrap(), ms["max"].as_f64().unwrap());
+        let (min, median, max) =
+            (ms["min"].as_f64().unwrap(), ms["median"].as_f64().unwrap(), ms["max"].as_f64().unwrap());
         assert!(0.0 < min && min <= median && median <= max, "{ms}");
         assert!(v["ns_per_spring_update"].as_f64().unwrap() > 0.0);
         assert!(v["peak_rss_bytes"].as_u64().unwrap() > 1 << 20);
@@ -93,7 +94,10 @@ fn bench_scenes_run_and_record_a_few_frames() {
     for (dim, _) in &WARP[..2] {
         let out = dir.join(format!("warp-{dim}.rrd"));
         let scene = bench_scene(*dim);
-        let o = run_in(&dir, &["run", scene.to_str().unwrap(), "--duration", "0.05", "--save", out.to_str().unwrap(), "-q"]);
+        let o = run_in(
+            &dir,
+            &["run", scene.to_str().unwrap(), "--duration", "0.05", "--save", out.to_str().unwrap(), "-q"],
+        );
         assert!(o.status.success(), "{dim}: {}", stderr(&o));
         let rec = drape::record::read::Recording::read(&out).unwrap();
         let cloth = rec.entity("world/cloth").unwrap();

@@ -22,7 +22,8 @@ fn run_all_writes_a_recording_and_summary_per_scene_and_fails_on_divergence() {
     assert!(table.lines().filter(|l| l.contains(" ok")).count() == 2, "{table}");
     for name in ["a", "b"] {
         let s: serde_json::Value =
-            serde_json::from_str(&std::fs::read_to_string(dir.join(format!("out/{name}.summary.json"))).unwrap()).unwrap();
+            serde_json::from_str(&std::fs::read_to_string(dir.join(format!("out/{name}.summary.json"))).unwrap())
+                .unwrap();
         assert_eq!(s["scene"], name);
         assert_eq!(s["frames"], 30);
         assert!(s["diverged"].is_null());
@@ -35,14 +36,20 @@ fn run_all_writes_a_recording_and_summary_per_scene_and_fails_on_divergence() {
     // A diverging scene makes the whole run fail with exit 3, but every scene still gets its files.
     std::fs::write(
         scenes.join("c.toml"),
-        format!("name = \"c\"\n{}", SMALL.replace("duration = 0.5", "duration = 0.5\nsubsteps = 1\nintegrator = \"explicit\"").replace("[[fixers]]", "stiffness = 40000.0\ndamping = 0.0\n[[fixers]]")),
+        format!(
+            "name = \"c\"\n{}",
+            SMALL
+                .replace("duration = 0.5", "duration = 0.5\nsubsteps = 1\nintegrator = \"explicit\"")
+                .replace("[[fixers]]", "stiffness = 40000.0\ndamping = 0.0\n[[fixers]]")
+        ),
     )
     .unwrap();
     let o = run_in(&dir, &["run", "--all", "scenes", "--out-dir", "out2", "--quiet"]);
     assert_eq!(o.status.code(), Some(3), "{}{}", stdout(&o), stderr(&o));
     assert!(stdout(&o).contains("diverged at frame"), "{}", stdout(&o));
     assert_eq!(listing(&dir.join("out2")).len(), 6);
-    let s: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(dir.join("out2/c.summary.json")).unwrap()).unwrap();
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("out2/c.summary.json")).unwrap()).unwrap();
     assert!(s["diverged"]["frame"].as_u64().unwrap() >= 1);
     Recording::read(&dir.join("out2/c.rrd")).unwrap();
     // An invalid scene: exit 2.

@@ -177,7 +177,8 @@ fn tablecloth_recording_shows_both_colliders_static_and_moving() {
         for f in [60, 120, last] {
             let x = cloth.at(f, "Mesh3D:vertex_positions").unwrap().numbers();
             let c = centre_at(f);
-            let closest = x.chunks(3).map(|p| (DVec3::new(p[0], p[1], p[2]) - c).length()).fold(f64::INFINITY, f64::min);
+            let closest =
+                x.chunks(3).map(|p| (DVec3::new(p[0], p[1], p[2]) - c).length()).fold(f64::INFINITY, f64::min);
             assert!(closest > 0.5 + 0.02 - 1e-5, "frame {f}: a node {closest} m from the ball's centre");
             assert!(closest < 0.5 + 0.02 + 1e-3, "frame {f}: the cloth rests on the ball");
         }

@@ -10,8 +10,19 @@ fn compare_puts_each_integrator_in_its_own_offset_subtree() {
     let o = run_in(
         &dir,
         &[
-            "compare", "--integrators", "explicit,symplectic,implicit", "--duration", "2", "--save", "c.rrd",
-            "--summary", "c.json", "--set", "simulation.substeps=1", "--set", "cloth.stiffness=4000",
+            "compare",
+            "--integrators",
+            "explicit,symplectic,implicit",
+            "--duration",
+            "2",
+            "--save",
+            "c.rrd",
+            "--summary",
+            "c.json",
+            "--set",
+            "simulation.substeps=1",
+            "--set",
+            "cloth.stiffness=4000",
         ],
     );
     assert!(o.status.success(), "{}", stderr(&o));
@@ -36,7 +47,8 @@ fn compare_puts_each_integrator_in_its_own_offset_subtree() {
             Some(d) => {
                 let f = d["frame"].as_i64().unwrap();
                 assert_eq!(*last.last().unwrap(), f - 1, "{name} stops at the reported frame");
-                let ev = rec.entity(&format!("{name}/events")).unwrap().at(f, "TextLog:text").unwrap().texts().join("|");
+                let ev =
+                    rec.entity(&format!("{name}/events")).unwrap().at(f, "TextLog:text").unwrap().texts().join("|");
                 assert!(ev.contains("diverged"), "{ev}");
             }
             None => assert_eq!(*last.last().unwrap(), 120, "{name} reaches the end"),

@@ -101,7 +101,14 @@ fn zero_length_springs_stay_finite() {
     let mesh = "{ obj = \"mesh.obj\" }";
     every_integrator_stays_finite("zero_length", mesh, ("", ""), Some(FOLDED), Expect::Whole, check);
     // The stretch limiter too: a zero-rest spring is pulled back to length 0, never divided by its rest length.
-    every_integrator_stays_finite("zero_length_limited", mesh, ("max_strain = 0.1", ""), Some(FOLDED), Expect::Whole, check);
+    every_integrator_stays_finite(
+        "zero_length_limited",
+        mesh,
+        ("max_strain = 0.1", ""),
+        Some(FOLDED),
+        Expect::Whole,
+        check,
+    );
 }
 
 #[test]
@@ -162,7 +169,14 @@ f 5 8 7 6
 #[test]
 fn coincident_vertices_stay_finite_welded_or_not() {
     let split = |sim: &Simulation| assert_eq!(sim.cloth.nodes(), 8, "unwelded: the seam is two columns of nodes");
-    every_integrator_stays_finite("coincident", "{ obj = \"mesh.obj\" }", ("", ""), Some(SPLIT_SEAM), Expect::Whole, split);
+    every_integrator_stays_finite(
+        "coincident",
+        "{ obj = \"mesh.obj\" }",
+        ("", ""),
+        Some(SPLIT_SEAM),
+        Expect::Whole,
+        split,
+    );
     let welded = |sim: &Simulation| assert_eq!(sim.cloth.nodes(), 6, "welded: one column");
     let welded_mesh = "{ obj = \"mesh.obj\", weld = true }";
     every_integrator_stays_finite("coincident_welded", welded_mesh, ("", ""), Some(SPLIT_SEAM), Expect::Whole, welded);
@@ -208,10 +222,12 @@ fn a_scene_on_disk_resolves_its_obj_next_to_it() {
     // The same folded mesh through Scene::load, as the binary reads it.
     let dir = scratch("degenerate_load");
     std::fs::write(dir.join("mesh.obj"), FOLDED).unwrap();
-    std::fs::write(dir.join("folded.toml"), TEMPLATE.replace("{mesh}", "{ obj = \"mesh.obj\" }").replace("{cloth}", "").replace("{extra}", ""))
-        .unwrap();
+    std::fs::write(
+        dir.join("folded.toml"),
+        TEMPLATE.replace("{mesh}", "{ obj = \"mesh.obj\" }").replace("{cloth}", "").replace("{extra}", ""),
+    )
+    .unwrap();
     let sim = Simulation::build(Scene::load(&dir.join("folded.toml"), &[]).unwrap()).unwrap();
     assert_eq!(sim.cloth.nodes(), 5);
     assert!(Path::new(&sim.scene.file).ends_with("folded.toml"));
 }
-

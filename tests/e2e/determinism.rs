@@ -118,7 +118,9 @@ fn golden_final_state_of_every_shipped_scene_with_every_integrator() {
     for (scene, integrator, hash) in &table {
         match GOLDEN.iter().find(|(s, i, _)| s == scene && i == integrator) {
             Some((_, _, expected)) if expected == hash => {}
-            Some((_, _, expected)) => wrong.push(format!("{scene}/{integrator}: 0x{hash:016x}, golden 0x{expected:016x}")),
+            Some((_, _, expected)) => {
+                wrong.push(format!("{scene}/{integrator}: 0x{hash:016x}, golden 0x{expected:016x}"))
+            }
             None => wrong.push(format!("{scene}/{integrator}: 0x{hash:016x}, not in the table")),
         }
     }
@@ -214,7 +216,17 @@ fn two_runs_one_and_two_threads_record_the_same_data() {
     let run = |threads: &str, out: &str| {
         let o = run_in(
             &dir,
-            &["run", "--duration", "0.5", "--set", "cloth.mesh.grid.cells=[48,48]", "--threads", threads, "--save", out],
+            &[
+                "run",
+                "--duration",
+                "0.5",
+                "--set",
+                "cloth.mesh.grid.cells=[48,48]",
+                "--threads",
+                threads,
+                "--save",
+                out,
+            ],
         );
         assert!(o.status.success(), "{}", stderr(&o));
         Recording::read(&dir.join(out)).unwrap()

@@ -4,7 +4,8 @@
 use super::common::*;
 use drape::record::read::Recording;
 
-const STIFF: [&str; 6] = ["--set", "simulation.substeps=1", "--set", "cloth.stiffness=4000", "--set", "cloth.bending_stiffness=400"];
+const STIFF: [&str; 6] =
+    ["--set", "simulation.substeps=1", "--set", "cloth.stiffness=4000", "--set", "cloth.bending_stiffness=400"];
 
 #[test]
 fn symplectic_diverges_on_the_stiff_case_and_the_recording_ends_at_the_reported_frame() {
@@ -46,7 +47,12 @@ fn implicit_stays_finite_on_the_stiff_case_for_the_whole_duration() {
     assert_eq!(rec.last_frame(), Some(360));
     let cloth = rec.entity("world/cloth").unwrap();
     for f in 0..=360 {
-        assert!(cloth.at(f, "Mesh3D:vertex_positions").unwrap().numbers().iter().all(|v| v.is_finite() && v.abs() < 100.0));
+        assert!(cloth
+            .at(f, "Mesh3D:vertex_positions")
+            .unwrap()
+            .numbers()
+            .iter()
+            .all(|v| v.is_finite() && v.abs() < 100.0));
     }
     let it = rec.entity("metrics/solver/iterations").unwrap();
     let n = it.at(100, "Scalars:scalars").unwrap().numbers()[0];

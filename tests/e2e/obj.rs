@@ -82,9 +82,21 @@ fn obj_errors_name_the_file_and_the_line() {
     let good = "v 0 0 0\nv 1 0 0\nv 0 1 0\n";
     for (name, obj, expect) in [
         ("index.obj", format!("{good}f 1 2 4\n"), "index.obj: line 4: face index 4 is out of range"),
-        ("inf.obj", format!("{good}v 1e39 0 0\nf 1 2 3\n"), "inf.obj: a vertex position is not a finite number (line 4"),
-        ("normal.obj", format!("{good}vn 0 one 0\nf 1 2 3\n"), "normal.obj: not a valid OBJ file: normal parse error (line 4)"),
-        ("vertex.obj", format!("v 0 0\n{good}f 1 2 3\n"), "vertex.obj: not a valid OBJ file: position parse error (line 1)"),
+        (
+            "inf.obj",
+            format!("{good}v 1e39 0 0\nf 1 2 3\n"),
+            "inf.obj: a vertex position is not a finite number (line 4",
+        ),
+        (
+            "normal.obj",
+            format!("{good}vn 0 one 0\nf 1 2 3\n"),
+            "normal.obj: not a valid OBJ file: normal parse error (line 4)",
+        ),
+        (
+            "vertex.obj",
+            format!("v 0 0\n{good}f 1 2 3\n"),
+            "vertex.obj: not a valid OBJ file: position parse error (line 1)",
+        ),
     ] {
         std::fs::write(dir.join(name), obj).unwrap();
         std::fs::write(dir.join("bad.toml"), format!("[cloth]\n# the mesh\nmesh = {{ obj = \"{name}\" }}\n")).unwrap();
@@ -130,5 +142,8 @@ fn grid_stencil_through_a_scene_has_provot_counts_and_stiffnesses() {
     // The shipped tablecloth: 41 x 41 nodes.
     let sim = Simulation::build(Scene::load(&root().join("scenes/tablecloth.toml"), &[]).unwrap()).unwrap();
     let s = &sim.cloth.springs;
-    assert_eq!([s.count(SpringKind::Structural), s.count(SpringKind::Shear), s.count(SpringKind::Bending)], [3280, 3200, 3198]);
+    assert_eq!(
+        [s.count(SpringKind::Structural), s.count(SpringKind::Shear), s.count(SpringKind::Bending)],
+        [3280, 3200, 3198]
+    );
 }

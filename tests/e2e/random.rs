@@ -117,7 +117,8 @@ fn random_obj(rng: &mut Rng) -> String {
     for f in &faces {
         // Half of the faces count back from the end (OBJ's negative indices).
         let negative = rng.chance(0.5);
-        let idx: Vec<String> = f.iter().map(|&i| if negative { (i - n).to_string() } else { (i + 1).to_string() }).collect();
+        let idx: Vec<String> =
+            f.iter().map(|&i| if negative { (i - n).to_string() } else { (i + 1).to_string() }).collect();
         text += &format!("f {}\n", idx.join(" "));
     }
     text
@@ -135,7 +136,10 @@ fn random_meshes_load_and_simulate_without_non_finite_values() {
         let mesh = match Mesh::parse_obj(&obj, weld) {
             Ok(m) => m,
             Err(e) => {
-                assert!(e.contains("no (non-degenerate) triangles"), "{what}: only an all-degenerate mesh fails: {e}\n{obj}");
+                assert!(
+                    e.contains("no (non-degenerate) triangles"),
+                    "{what}: only an all-degenerate mesh fails: {e}\n{obj}"
+                );
                 continue;
             }
         };
@@ -246,8 +250,16 @@ fn random_scene(rng: &mut Rng) -> String {
     for _ in 0..rng.below(3) {
         let common = format!("friction = {:?}\nthickness = {:?}\n", rng.range(0.0, 1.0), rng.range(0.0, 0.05));
         text += &match rng.below(3) {
-            0 => format!("[[colliders]]\nshape = \"plane\"\npoint = {}\nnormal = {}\n{common}", list(&rng.vec3(4.0)), list(&rng.vec3(1.0))),
-            1 => format!("[[colliders]]\nshape = \"sphere\"\ncenter = {}\nradius = {:?}\n{common}", list(&rng.vec3(4.0)), rng.range(0.1, 2.0)),
+            0 => format!(
+                "[[colliders]]\nshape = \"plane\"\npoint = {}\nnormal = {}\n{common}",
+                list(&rng.vec3(4.0)),
+                list(&rng.vec3(1.0))
+            ),
+            1 => format!(
+                "[[colliders]]\nshape = \"sphere\"\ncenter = {}\nradius = {:?}\n{common}",
+                list(&rng.vec3(4.0)),
+                rng.range(0.1, 2.0)
+            ),
             _ => format!(
                 "[[colliders]]\nshape = \"box\"\ncenter = {}\nhalf_extents = {}\nrotation = {}\n{common}",
                 list(&rng.vec3(4.0)),

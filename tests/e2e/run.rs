@@ -36,7 +36,14 @@ fn every_shipped_scene_runs_and_reads_back() {
         let summary = dir.join(format!("{name}.json"));
         let o = run_in(
             &dir,
-            &["run", scene_path.to_str().unwrap(), "--save", out.to_str().unwrap(), "--summary", summary.to_str().unwrap()],
+            &[
+                "run",
+                scene_path.to_str().unwrap(),
+                "--save",
+                out.to_str().unwrap(),
+                "--summary",
+                summary.to_str().unwrap(),
+            ],
         );
         assert!(o.status.success(), "{name}: {}", stderr(&o));
         let rec = Recording::read(&out).unwrap();
@@ -112,7 +119,19 @@ fn overrides_change_the_run() {
     let dir = scratch("overrides");
     let o = run_in(
         &dir,
-        &["run", "--integrator", "rk4", "--duration", "0.5", "--set", "cloth.stiffness=800", "--save", "x.rrd", "--summary", "s.json"],
+        &[
+            "run",
+            "--integrator",
+            "rk4",
+            "--duration",
+            "0.5",
+            "--set",
+            "cloth.stiffness=800",
+            "--save",
+            "x.rrd",
+            "--summary",
+            "s.json",
+        ],
     );
     assert!(o.status.success(), "{}", stderr(&o));
     let s: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(dir.join("s.json")).unwrap()).unwrap();

@@ -12,7 +12,8 @@ use std::time::{Duration, Instant};
 
 /// The built-in scene on a 60 x 60 grid (light nodes, so it stays stable) for ten minutes of simulated time:
 /// far longer than the test runs.
-const LONG_RUN: [&str; 6] = ["--duration", "600", "--set", "cloth.mesh.grid.cells=[60,60]", "--set", "cloth.node_mass=0.03"];
+const LONG_RUN: [&str; 6] =
+    ["--duration", "600", "--set", "cloth.mesh.grid.cells=[60,60]", "--set", "cloth.node_mass=0.03"];
 
 /// Waits until the run is writing its recording (so the signal handler is installed and frames are being
 /// simulated), then about a second more.
