@@ -430,14 +430,14 @@ pub const BYTES_PER_NODE: u64 = 2500;
 
 /// Memory the machine can still give, bytes (`MemAvailable` on Linux; 16 GiB assumed elsewhere).
 pub fn available_memory() -> u64 {
-    std::fs::read_to_string("/proc/meminfo")
-        .ok()
-        .and_then(|s| {
-            s.lines()
-                .find(|l| l.starts_with("MemAvailable:"))
-                .and_then(|l| l.split_whitespace().nth(1).and_then(|v| v.parse::<u64>().ok()))
-        })
-        .map_or(16 << 30, |kb| kb * 1024)
+    proc_bytes("/proc/meminfo", "MemAvailable:").unwrap_or(16 << 30)
+}
+
+/// A `key: N kB` line of a Linux /proc file (`/proc/meminfo`, `/proc/self/status`), in bytes.
+pub fn proc_bytes(file: &str, key: &str) -> Option<u64> {
+    let text = std::fs::read_to_string(file).ok()?;
+    let line = text.lines().find(|l| l.starts_with(key))?;
+    line.split_whitespace().nth(1)?.parse::<u64>().ok().map(|kb| kb * 1024)
 }
 
 fn human_bytes(n: u128) -> String {

@@ -16,14 +16,7 @@ use std::time::Instant;
 
 /// Peak resident set size of this process, bytes (Linux; 0 elsewhere).
 pub fn peak_rss() -> u64 {
-    std::fs::read_to_string("/proc/self/status")
-        .ok()
-        .and_then(|s| {
-            s.lines()
-                .find(|l| l.starts_with("VmHWM:"))
-                .and_then(|l| l.split_whitespace().nth(1).and_then(|v| v.parse::<u64>().ok()))
-        })
-        .map_or(0, |kb| kb * 1024)
+    crate::sim::proc_bytes("/proc/self/status", "VmHWM:").unwrap_or(0)
 }
 
 /// CPU time this process has used, all threads, s (Linux, in clock ticks of 1/100 s; 0 elsewhere).
