@@ -127,6 +127,7 @@ fn step_cloth(mesh: &Mesh, finite: bool) {
         damping: 0.5,
         air_drag: 0.01,
         wind: WindNow { velocity: DVec3::new(3.0, 1.0, 2.0), friction: 0.8, enabled: true },
+        precision: Default::default(),
     };
     for kind in [IntegratorKind::Symplectic, IntegratorKind::Implicit] {
         let mut integrator = Integrator::new(kind, IntegratorSettings::default(), &cloth);

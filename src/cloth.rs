@@ -21,6 +21,7 @@
 //! the nodes in order can compute each spring once and sum it at both nodes in ascending spring order (see
 //! [`crate::forces`]).
 
+use crate::lattice::Lattice;
 use crate::mesh::{Mesh, Topology};
 use glam::DVec3;
 
@@ -234,6 +235,9 @@ pub struct Cloth {
     pub adjacency: Adjacency,
     /// The springs laid out for the force sweep.
     pub layout: SpringLayout,
+    /// The springs grouped by index offset, when the mesh is numbered regularly (the fast path of the
+    /// force sweep); `None` otherwise.
+    pub lattice: Option<Lattice>,
     /// Edges used by more than two triangles (they get no bending spring).
     pub non_manifold_edges: usize,
 }
@@ -320,6 +324,7 @@ impl Cloth {
         let spring_csr = Csr::build(n, spring_pairs.flat_map(|(s, (&a, &b))| [(a, s as u32), (b, s as u32)]));
         let tri_csr = Csr::build(n, triangles.iter().enumerate().flat_map(|(t, tri)| tri.map(|i| (i, t as u32))));
         let layout = SpringLayout::new(n, &springs);
+        let lattice = Lattice::detect(n, &springs);
         Cloth {
             inv_mass: mass.iter().map(|m| 1.0 / m).collect(),
             mass,
@@ -328,6 +333,7 @@ impl Cloth {
             triangles,
             adjacency: Adjacency { springs: spring_csr, triangles: tri_csr },
             layout,
+            lattice,
             non_manifold_edges: 0,
         }
     }

@@ -104,6 +104,19 @@ pub struct ForceParams {
     pub air_drag: f64,
     /// The wind.
     pub wind: WindNow,
+    /// The precision of the spring pass on a lattice cloth ([`crate::lattice`]).
+    pub precision: Precision,
+}
+
+/// The float type spring forces are computed in. The state and its integration are always f64.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Precision {
+    /// Double precision (the default).
+    #[default]
+    F64,
+    /// Single precision, on lattice cloths: positions rounded to f32 before the springs are computed, as
+    /// Warp does; about twice as fast. Elsewhere spring forces stay f64.
+    F32,
 }
 
 /// Scratch space for force evaluations: the pending forces of the sweep (a window per part) and the wind
@@ -112,6 +125,10 @@ pub struct ForceParams {
 pub struct ForceScratch {
     /// Pending forces of [`sweep`], one window per part.
     pub pending: Vec<DVec3>,
+    /// Blocks and force windows of [`crate::lattice::sweep`], in double and in single precision.
+    pub lattice: Vec<f64>,
+    /// The same for [`Precision::F32`].
+    pub lattice32: Vec<f32>,
     /// Wind force per triangle, a third of it (N).
     pub triangle: Vec<DVec3>,
 }
@@ -472,16 +489,36 @@ impl<'a> External<'a> {
 
     /// `f` plus the wind on node `i`'s triangles and its air drag.
     #[inline(always)]
-    pub fn add(&self, i: usize, mut f: DVec3) -> DVec3 {
+    pub fn add(&self, i: usize, f: DVec3) -> DVec3 {
+        let f = self.add_wind(i, f);
+        if self.drag != 0.0 {
+            f - self.drag * (self.v[i] - self.air)
+        } else {
+            f
+        }
+    }
+
+    /// True when the wind blows on the triangles.
+    #[inline(always)]
+    pub fn blows(&self) -> bool {
+        self.triangle.is_some()
+    }
+
+    /// `f` plus the wind on node `i`'s triangles, in their order.
+    #[inline(always)]
+    pub fn add_wind(&self, i: usize, mut f: DVec3) -> DVec3 {
         if let Some(tri_f) = self.triangle {
             for &t in self.cloth.adjacency.triangles.of(i) {
                 f += tri_f[t as usize];
             }
         }
-        if self.drag != 0.0 {
-            f -= self.drag * (self.v[i] - self.air);
-        }
         f
+    }
+
+    /// The air drag coefficient c_a (N s/m) and the air velocity (m/s): node i gets `-c_a (v_i - air)`.
+    #[inline(always)]
+    pub fn drag(&self) -> (f64, DVec3) {
+        (self.drag, self.air)
     }
 }
 
@@ -502,9 +539,15 @@ pub fn forces_with<O, N>(
 {
     let n = cloth.nodes();
     assert!(x.len() == n && v.len() == n, "state of {} / {} nodes for a cloth of {n}", x.len(), v.len());
-    let ForceScratch { pending, triangle } = scratch;
+    let ForceScratch { pending, lattice, lattice32, triangle } = scratch;
     let ext = External::new(cloth, p, x, v, triangle, par);
     let (d, g, mass) = (p.damping, p.gravity, &cloth.mass[..]);
+    if let Some(lat) = &cloth.lattice {
+        return match p.precision {
+            Precision::F64 => crate::lattice::sweep(lat, x, v, d, par, lattice, mass, g, &ext, out, node),
+            Precision::F32 => crate::lattice::sweep(lat, x, v, d, par, lattice32, mass, g, &ext, out, node),
+        };
+    }
     sweep(
         cloth,
         par,
@@ -667,6 +710,7 @@ mod tests {
             damping: 2.0,
             air_drag: 0.0,
             wind: WindNow { velocity: DVec3::new(0.0, 3.0, 1.0), friction: 0.7, enabled: false },
+            precision: Precision::F64,
         };
         let mut out = vec![DVec3::ZERO; x.len()];
         total_forces(&cloth, &params, &x, &v, &mut ForceScratch::default(), &mut out, Parallel::No);
@@ -745,6 +789,7 @@ mod tests {
             damping: 10.0,
             air_drag: 0.1,
             wind: WindNow { velocity: DVec3::new(1.0, 0.5, 2.0), friction: 0.5, enabled: true },
+            precision: Precision::F64,
         };
         (cloth, x, v, params)
     }
@@ -753,7 +798,8 @@ mod tests {
     fn sweep_matches_the_seed_gather_bit_for_bit() {
         // SIMD lanes, odd spring counts, a zero-length spring and NaN against scalar spring_force summed in
         // the seed's order.
-        let (cloth, x, v, params) = loaded_grid([13, 9]);
+        let (mut cloth, x, v, params) = loaded_grid([13, 9]);
+        cloth.lattice = None;
         let mut out = vec![DVec3::ZERO; x.len()];
         total_forces(&cloth, &params, &x, &v, &mut ForceScratch::default(), &mut out, Parallel::No);
         assert_eq!(first_difference(&out, &reference_forces(&cloth, &params, &x, &v)), None);
@@ -763,7 +809,8 @@ mod tests {
     #[test]
     fn any_number_of_parts_gives_the_same_bits() {
         // A long thin grid has a small bandwidth, so it is cut into as many parts as there are threads.
-        let (cloth, x, v, params) = loaded_grid([10, 400]);
+        let (mut cloth, x, v, params) = loaded_grid([10, 400]);
+        cloth.lattice = None;
         let mut seq = vec![DVec3::ZERO; x.len()];
         total_forces(&cloth, &params, &x, &v, &mut ForceScratch::default(), &mut seq, Parallel::No);
         for threads in [2, 3, 7] {
@@ -790,11 +837,54 @@ mod tests {
             damping: 10.0,
             air_drag: 0.1,
             wind: WindNow { velocity: DVec3::new(1.0, 0.5, 2.0), friction: 0.5, enabled: true },
+            precision: Precision::F64,
         };
         let mut seq = vec![DVec3::ZERO; x.len()];
         let mut par = vec![DVec3::ZERO; x.len()];
         total_forces(&cloth, &params, &x, &v, &mut ForceScratch::default(), &mut seq, Parallel::No);
         total_forces(&cloth, &params, &x, &v, &mut ForceScratch::default(), &mut par, Parallel::Yes);
         assert!(seq.iter().zip(&par).all(|(a, b)| a.to_array().map(f64::to_bits) == b.to_array().map(f64::to_bits)));
+    }
+
+    #[test]
+    fn lattice_path_agrees_with_the_seed_gather_to_rounding() {
+        // The same springs summed class by class: equal to a few ulps of the largest spring force (f64), or
+        // to f32 rounding; the zero-length spring gives no NaN and the NaN position NaN at the same nodes.
+        for cells in [[13, 9], [1, 1], [2, 7], [30, 3]] {
+            let (cloth, x, v, params) = loaded_grid(cells);
+            assert!(cloth.lattice.is_some(), "a generated grid is a lattice");
+            let expected = reference_forces(&cloth, &params, &x, &v);
+            let scale = expected.iter().filter(|f| f.is_finite()).map(|f| f.abs().max_element()).fold(1.0, f64::max);
+            for (precision, tolerance) in [(Precision::F64, 1e-13), (Precision::F32, 1e-5)] {
+                let p = ForceParams { precision, ..params };
+                let mut out = vec![DVec3::ZERO; x.len()];
+                total_forces(&cloth, &p, &x, &v, &mut ForceScratch::default(), &mut out, Parallel::No);
+                for (i, (a, b)) in out.iter().zip(&expected).enumerate() {
+                    assert_eq!(a.is_nan(), b.is_nan(), "{cells:?} {precision:?} node {i}: {a} vs {b}");
+                    if !b.is_nan() {
+                        let err = (*a - *b).abs().max_element() / scale;
+                        assert!(err < tolerance, "{cells:?} {precision:?} node {i}: {a} vs {b} ({err:e})");
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn lattice_path_gives_the_same_bits_on_any_number_of_parts() {
+        let (cloth, x, v, mut params) = loaded_grid([10, 2000]);
+        for precision in [Precision::F64, Precision::F32] {
+            params.precision = precision;
+            let mut seq = vec![DVec3::ZERO; x.len()];
+            total_forces(&cloth, &params, &x, &v, &mut ForceScratch::default(), &mut seq, Parallel::No);
+            for threads in [2, 3, 7] {
+                let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+                let mut par = vec![DVec3::ZERO; x.len()];
+                let mut scratch = ForceScratch::default();
+                pool.install(|| total_forces(&cloth, &params, &x, &v, &mut scratch, &mut par, Parallel::Yes));
+                assert_eq!(scratch.lattice.len() + scratch.lattice32.len() > 0, true);
+                assert_eq!(first_difference(&seq, &par), None, "{precision:?}, {threads} threads");
+            }
+        }
     }
 }

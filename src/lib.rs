@@ -11,6 +11,7 @@ pub mod collider;
 pub mod fixer;
 pub mod forces;
 pub mod integrator;
+pub mod lattice;
 pub mod mesh;
 #[cfg(feature = "record")]
 pub mod record;

@@ -12,6 +12,7 @@
 
 use crate::cloth::Stencil;
 use crate::collider::{Collider, Shape};
+use crate::forces::Precision;
 use crate::forces::WindNow;
 use crate::integrator::{ImplicitSettings, IntegratorKind, IntegratorSettings, XpbdSettings};
 use crate::track::{rotation_from_degrees, Pose, Track};
@@ -73,6 +74,9 @@ pub struct SimulationSection {
     pub cg_max_iterations: i64,
     /// Gauss-Seidel sweeps per step for `xpbd` (default `10`).
     pub xpbd_iterations: i64,
+    /// Float type of the spring forces on grid-numbered cloths: `"f64"` (default) or `"f32"` (twice as
+    /// fast, Warp's precision); the state is always f64.
+    pub precision: String,
 }
 
 impl Default for SimulationSection {
@@ -87,6 +91,7 @@ impl Default for SimulationSection {
             cg_tolerance: ImplicitSettings::default().tolerance,
             cg_max_iterations: ImplicitSettings::default().max_iterations as i64,
             xpbd_iterations: XpbdSettings::default().iterations as i64,
+            precision: "f64".into(),
         }
     }
 }
@@ -384,6 +389,8 @@ pub struct Scene {
     pub gravity: DVec3,
     /// Divergence threshold on l / l0.
     pub divergence_stretch: f64,
+    /// Float type of the spring pass.
+    pub precision: Precision,
     /// The mesh.
     pub mesh: MeshSource,
     /// Cloth placement.
@@ -767,6 +774,13 @@ fn check(raw: SceneFile, source: &str, file: &str, base: &Path, stem: &str) -> R
         Ok(k) => k,
         Err(m) => return c.fail("simulation.integrator", m),
     };
+    let precision = match s.precision.as_str() {
+        "f64" => Precision::F64,
+        "f32" => Precision::F32,
+        other => {
+            return c.fail("simulation.precision", format!("unknown precision \"{other}\": use \"f64\" or \"f32\""))
+        }
+    };
     let frame_rate = c.positive("simulation.frame_rate", s.frame_rate)?;
     if frame_rate > 100_000.0 {
         return c.fail("simulation.frame_rate", format!("must be at most 100000 frames per second, got {frame_rate}"));
@@ -958,6 +972,7 @@ fn check(raw: SceneFile, source: &str, file: &str, base: &Path, stem: &str) -> R
         duration,
         gravity: DVec3::from(s.gravity),
         divergence_stretch,
+        precision,
         mesh,
         position: DVec3::from(cl.position),
         rotation: rotation_from_degrees(cl.rotation),

@@ -270,6 +270,7 @@ impl Simulation {
             damping: self.scene.damping,
             air_drag: self.scene.air_drag,
             wind: self.wind.at(t),
+            precision: self.scene.precision,
         }
     }
 

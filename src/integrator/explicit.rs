@@ -39,15 +39,25 @@ impl Explicit {
         let w = &sys.cloth.inv_mass;
         let (x, v) = (&s.x, &s.v);
         let out = (&mut self.x[..], &mut self.v[..]);
-        forces_with(sys.cloth, &sys.forces, x, v, &mut self.scratch, sys.par, out, |(xs, vs), k, i, f| {
-            if w[i] != 0.0 {
-                xs[k] = x[i] + h * v[i];
-                vs[k] = v[i] + h * (f * w[i]);
-            } else {
-                xs[k] = x[i];
-                vs[k] = v[i];
-            }
-        });
+        forces_with(
+            sys.cloth,
+            &sys.forces,
+            x,
+            v,
+            &mut self.scratch,
+            sys.par,
+            out,
+            #[inline(always)]
+            |(xs, vs), k, i, f| {
+                if w[i] != 0.0 {
+                    xs[k] = x[i] + h * v[i];
+                    vs[k] = v[i] + h * (f * w[i]);
+                } else {
+                    xs[k] = x[i];
+                    vs[k] = v[i];
+                }
+            },
+        );
         std::mem::swap(&mut s.x, &mut self.x);
         std::mem::swap(&mut s.v, &mut self.v);
         StepReport::default()

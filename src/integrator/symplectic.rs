@@ -39,16 +39,26 @@ impl Symplectic {
         let w = &sys.cloth.inv_mass;
         let (x, v) = (&s.x, &s.v);
         let out = (&mut self.x[..], &mut self.v[..]);
-        forces_with(sys.cloth, &sys.forces, x, v, &mut self.scratch, sys.par, out, |(xs, vs), k, i, f| {
-            if w[i] != 0.0 {
-                let v1 = v[i] + h * (f * w[i]);
-                vs[k] = v1;
-                xs[k] = x[i] + h * v1;
-            } else {
-                vs[k] = v[i];
-                xs[k] = x[i];
-            }
-        });
+        forces_with(
+            sys.cloth,
+            &sys.forces,
+            x,
+            v,
+            &mut self.scratch,
+            sys.par,
+            out,
+            #[inline(always)]
+            |(xs, vs), k, i, f| {
+                if w[i] != 0.0 {
+                    let v1 = v[i] + h * (f * w[i]);
+                    vs[k] = v1;
+                    xs[k] = x[i] + h * v1;
+                } else {
+                    vs[k] = v[i];
+                    xs[k] = x[i];
+                }
+            },
+        );
         std::mem::swap(&mut s.x, &mut self.x);
         std::mem::swap(&mut s.v, &mut self.v);
         StepReport::default()

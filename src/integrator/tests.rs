@@ -3,12 +3,19 @@
 
 use super::*;
 use crate::cloth::{Cloth, SpringKind, State};
+use crate::forces::Precision;
 use crate::forces::{ForceParams, Parallel, WindNow};
 
 const G: f64 = 9.81;
 
 fn params(gravity: f64, damping: f64) -> ForceParams {
-    ForceParams { gravity: DVec3::new(0.0, -gravity, 0.0), damping, air_drag: 0.0, wind: WindNow::default() }
+    ForceParams {
+        gravity: DVec3::new(0.0, -gravity, 0.0),
+        damping,
+        air_drag: 0.0,
+        wind: WindNow::default(),
+        precision: Precision::F64,
+    }
 }
 
 /// One free node (and a pinned one so the cloth has a spring to skip over).

@@ -57,19 +57,29 @@ impl Verlet {
         // The first step starts from a_{-1} = a_0: each node's previous acceleration is its current one.
         let (started, a_prev) = (self.started, &self.a_prev);
         let out = ((&mut self.x[..], &mut self.v[..]), &mut self.a[..]);
-        forces_with(sys.cloth, &sys.forces, x, v, &mut self.scratch, sys.par, out, |((xs, vs), a), k, i, f| {
-            let ai = f * w[i];
-            a[k] = ai;
-            if w[i] != 0.0 {
-                let prev = if started { a_prev[i] } else { ai };
-                let u = v[i] - 0.5 * h * prev + h * ai;
-                xs[k] = x[i] + h * u;
-                vs[k] = u + 0.5 * h * ai;
-            } else {
-                xs[k] = x[i];
-                vs[k] = v[i];
-            }
-        });
+        forces_with(
+            sys.cloth,
+            &sys.forces,
+            x,
+            v,
+            &mut self.scratch,
+            sys.par,
+            out,
+            #[inline(always)]
+            |((xs, vs), a), k, i, f| {
+                let ai = f * w[i];
+                a[k] = ai;
+                if w[i] != 0.0 {
+                    let prev = if started { a_prev[i] } else { ai };
+                    let u = v[i] - 0.5 * h * prev + h * ai;
+                    xs[k] = x[i] + h * u;
+                    vs[k] = u + 0.5 * h * ai;
+                } else {
+                    xs[k] = x[i];
+                    vs[k] = v[i];
+                }
+            },
+        );
         self.started = true;
         std::mem::swap(&mut s.x, &mut self.x);
         std::mem::swap(&mut s.v, &mut self.v);

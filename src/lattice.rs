@@ -1,0 +1,577 @@
+//! Springs at constant index offsets: the fast path of the force sweep for meshes numbered regularly, like
+//! the generated grids.
+//!
+//! On a grid numbered row by row every spring `(a, b)`, `a < b`, has one of a few offsets `o = b - a` (for
+//! Provot's stencil on `nx` columns: 1, 2, nx - 1, nx, nx + 1 and 2 nx). Grouped by offset the springs form
+//! *classes*, and in class `c` the spring at slot `i` joins nodes `i` and `i + o_c`. The spring pass then
+//! reads positions and velocities at `i` and `i + o_c`: contiguous memory, no index arrays, a loop the
+//! compiler turns into SIMD.
+//!
+//! ```text
+//! per class c, every slot i:  F_c[i] = spring_force(x_i, x_(i+o), v_i, v_(i+o), k_c[i], l0_c[i], d)     N
+//!                             (zero where class c has no spring at i)
+//! per node j:                 f_j = m_j g + sum over c, in offset order, of (F_c[j] - F_c[j - o_c])       N
+//! ```
+//!
+//! `F_c[i]` is the force on the spring's first node (the second gets `-F_c[i]`), computed with the same
+//! operations as [`crate::forces::spring_force`], so every spring force has the same bits as on the general
+//! path; only the order in which a node adds up its springs differs (class by class rather than by spring
+//! index), so totals agree to rounding. Every node sums in one fixed order and every spring force depends
+//! only on the state, so the result has the same bits on any number of threads.
+//!
+//! The nodes are swept in blocks of [`BLOCK`]. For each block the positions and velocities of its nodes and
+//! of the `reach` (largest offset) nodes after it are copied into a structure of arrays; each class's
+//! spring forces go into a window that also keeps the last `reach` forces of the block before; then the
+//! block's nodes gather. A thread's part of the nodes starts `reach` nodes early (its halo), so that it
+//! computes the springs arriving in it from the part before.
+
+use crate::cloth::Springs;
+use crate::forces::{External, NodeOut, Parallel};
+use glam::DVec3;
+
+/// At most this many offsets make a lattice (a grid stencil has six).
+const MAX_CLASSES: usize = 8;
+
+/// Nodes per block of the sweep.
+pub const BLOCK: usize = 512;
+
+/// The springs of a cloth grouped by index offset. Built once, only read afterwards.
+#[derive(Clone, Debug, Default)]
+pub struct Lattice {
+    nodes: usize,
+    reach: usize,
+    classes: Vec<Class>,
+}
+
+/// The springs of one offset: slot `i` joins nodes `i` and `i + offset`.
+#[derive(Clone, Debug, Default)]
+pub struct Class {
+    offset: usize,
+    /// Stiffness per slot, N/m (0 where there is no spring).
+    stiffness: Vec<f64>,
+    /// Rest length per slot, m; NaN where there is no spring.
+    rest: Vec<f64>,
+    /// The same in single precision, for [`Precision::F32`](crate::forces::Precision::F32).
+    stiffness32: Vec<f32>,
+    rest32: Vec<f32>,
+}
+
+/// The float type the spring pass computes in: `f64`, or `f32` (twice the SIMD lanes).
+pub trait Real:
+    Copy
+    + Send
+    + Sync
+    + PartialOrd
+    + std::ops::Add<Output = Self>
+    + std::ops::Sub<Output = Self>
+    + std::ops::Mul<Output = Self>
+    + std::ops::Div<Output = Self>
+    + std::ops::Neg<Output = Self>
+    + 'static
+{
+    /// 0.
+    const ZERO: Self;
+    /// 1.
+    const ONE: Self;
+    /// The smallest positive normal number.
+    const MIN_POSITIVE: Self;
+    /// Square root (IEEE, correctly rounded).
+    fn sqrt(self) -> Self;
+    /// Nearest value of `x`.
+    fn of(x: f64) -> Self;
+    /// As f64 (exact).
+    fn wide(self) -> f64;
+    /// A class's stiffness and rest lengths in this precision.
+    fn arrays(c: &Class) -> (&[Self], &[Self]);
+    /// `self` when `keep`, else +0 (a bit mask: no branch).
+    fn keep(self, keep: bool) -> Self;
+}
+
+impl Real for f64 {
+    const ZERO: f64 = 0.0;
+    const ONE: f64 = 1.0;
+    const MIN_POSITIVE: f64 = f64::MIN_POSITIVE;
+    #[inline(always)]
+    fn sqrt(self) -> f64 {
+        f64::sqrt(self)
+    }
+    #[inline(always)]
+    fn of(x: f64) -> f64 {
+        x
+    }
+    #[inline(always)]
+    fn wide(self) -> f64 {
+        self
+    }
+    fn arrays(c: &Class) -> (&[f64], &[f64]) {
+        (&c.stiffness, &c.rest)
+    }
+    #[inline(always)]
+    fn keep(self, keep: bool) -> f64 {
+        f64::from_bits(self.to_bits() & (keep as u64).wrapping_neg())
+    }
+}
+
+impl Real for f32 {
+    const ZERO: f32 = 0.0;
+    const ONE: f32 = 1.0;
+    const MIN_POSITIVE: f32 = f32::MIN_POSITIVE;
+    #[inline(always)]
+    fn sqrt(self) -> f32 {
+        f32::sqrt(self)
+    }
+    #[inline(always)]
+    fn of(x: f64) -> f32 {
+        x as f32
+    }
+    #[inline(always)]
+    fn wide(self) -> f64 {
+        self as f64
+    }
+    fn arrays(c: &Class) -> (&[f32], &[f32]) {
+        (&c.stiffness32, &c.rest32)
+    }
+    #[inline(always)]
+    fn keep(self, keep: bool) -> f32 {
+        f32::from_bits(self.to_bits() & (keep as u32).wrapping_neg())
+    }
+}
+
+impl Lattice {
+    /// Groups `springs` (on `nodes` nodes, `a < b`) by offset, when that describes them well: at most
+    /// [`MAX_CLASSES`] offsets, at most one spring per slot, and at least half the slots used (so that the
+    /// empty slots cost less than the indices they save). `None` otherwise.
+    pub fn detect(nodes: usize, springs: &Springs) -> Option<Lattice> {
+        let mut offsets: Vec<usize> = Vec::new();
+        for (&a, &b) in springs.a.iter().zip(&springs.b) {
+            let o = (b as usize).checked_sub(a as usize).filter(|&o| o > 0 && o < nodes)?;
+            if !offsets.contains(&o) {
+                if offsets.len() == MAX_CLASSES {
+                    return None;
+                }
+                offsets.push(o);
+            }
+        }
+        offsets.sort_unstable();
+        let slots: usize = offsets.iter().map(|o| nodes - o).sum();
+        if springs.is_empty() || 2 * springs.len() < slots {
+            return None;
+        }
+        let mut classes: Vec<Class> = offsets
+            .iter()
+            .map(|&o| Class {
+                offset: o,
+                stiffness: vec![0.0; nodes - o],
+                rest: vec![f64::NAN; nodes - o],
+                ..Default::default()
+            })
+            .collect();
+        for s in 0..springs.len() {
+            let (a, o) = (springs.a[s] as usize, (springs.b[s] - springs.a[s]) as usize);
+            let class = &mut classes[offsets.binary_search(&o).ok()?];
+            if !class.rest[a].is_nan() || springs.rest[s].is_nan() {
+                return None;
+            }
+            class.rest[a] = springs.rest[s];
+            class.stiffness[a] = springs.stiffness[s];
+        }
+        for c in &mut classes {
+            c.stiffness32 = c.stiffness.iter().map(|&k| k as f32).collect();
+            c.rest32 = c.rest.iter().map(|&l| l as f32).collect();
+        }
+        Some(Lattice { nodes, reach: offsets.last().copied().unwrap_or(0), classes })
+    }
+
+    /// Number of nodes.
+    pub fn nodes(&self) -> usize {
+        self.nodes
+    }
+
+    /// The offsets, ascending.
+    pub fn offsets(&self) -> Vec<usize> {
+        self.classes.iter().map(|c| c.offset).collect()
+    }
+
+    /// Number of parts a sweep is cut into: one per thread, each at least eight reaches long (below that the
+    /// halo costs more than the thread gains).
+    fn parts(&self, par: Parallel) -> usize {
+        match par {
+            Parallel::No => 1,
+            Parallel::Yes => {
+                let min_part = (8 * self.reach).max(2 * BLOCK);
+                rayon::current_num_threads().min(self.nodes / min_part).max(1)
+            }
+        }
+    }
+
+    /// Floats of scratch one part needs.
+    fn part_scratch(&self) -> usize {
+        6 * (BLOCK + self.reach) + 3 * self.classes.len() * (self.reach + BLOCK) + 3 * BLOCK
+    }
+}
+
+/// The sweep of the module docs over state `(x, v)` with spring damping `d` (N s/m): `node(out, k, i, f_i)`
+/// receives every node's total force in node order within each part (`k` counts from the start of the part
+/// `out` covers). The total is `((m_i g + springs) + wind) - c_a (v_i - v_air)`, the order of
+/// [`crate::forces::forces_with`]'s general path, with wind and drag from `ext`. `scratch` is reused.
+#[allow(clippy::too_many_arguments)]
+pub fn sweep<T: Real, O, N>(
+    lat: &Lattice,
+    x: &[DVec3],
+    v: &[DVec3],
+    d: f64,
+    par: Parallel,
+    scratch: &mut Vec<T>,
+    mass: &[f64],
+    g: DVec3,
+    ext: &External,
+    out: O,
+    node: N,
+) where
+    O: NodeOut,
+    N: Fn(&mut O, usize, usize, DVec3) + Sync,
+{
+    assert_eq!(mass.len(), lat.nodes, "masses of another cloth");
+    let init = Init { mass, g, ext };
+    let n = lat.nodes;
+    assert!(x.len() == n && v.len() == n, "state of {} / {} nodes for a lattice of {n}", x.len(), v.len());
+    let parts = lat.parts(par);
+    let per_part = lat.part_scratch();
+    scratch.resize(parts * per_part, T::ZERO);
+    let body = |nodes: std::ops::Range<usize>, mut out: O, buf: &mut [T]| {
+        sweep_part(lat, x, v, d, nodes, &mut out, buf, &init, &node)
+    };
+    split(0..parts, n, parts, out, &mut scratch[..], per_part, &body);
+}
+
+/// What a node gets besides its springs: gravity, wind and air drag.
+struct Init<'a> {
+    mass: &'a [f64],
+    g: DVec3,
+    ext: &'a External<'a>,
+}
+
+/// Runs parts `p` (of `parts` over `n` nodes) on rayon, halving the range, its outputs and its scratch.
+fn split<T: Send, O: NodeOut, B: Fn(std::ops::Range<usize>, O, &mut [T]) + Sync>(
+    p: std::ops::Range<usize>,
+    n: usize,
+    parts: usize,
+    out: O,
+    buf: &mut [T],
+    per_part: usize,
+    body: &B,
+) {
+    let first = |q: usize| q * n / parts;
+    if p.len() == 1 {
+        return body(first(p.start)..first(p.end), out, &mut buf[..per_part]);
+    }
+    let mid = p.start + p.len() / 2;
+    let (o0, o1) = out.split_at(first(mid) - first(p.start));
+    let (b0, b1) = buf.split_at_mut((mid - p.start) * per_part);
+    rayon::join(
+        || split(p.start..mid, n, parts, o0, b0, per_part, body),
+        || split(mid..p.end, n, parts, o1, b1, per_part, body),
+    );
+}
+
+/// One part of [`sweep`]: its halo, then its nodes, a block at a time.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn sweep_part<T: Real, O, N>(
+    lat: &Lattice,
+    x: &[DVec3],
+    v: &[DVec3],
+    d: f64,
+    nodes: std::ops::Range<usize>,
+    out: &mut O,
+    buf: &mut [T],
+    init: &Init,
+    node: &N,
+) where
+    N: Fn(&mut O, usize, usize, DVec3),
+{
+    let (n, reach) = (lat.nodes, lat.reach);
+    let (span, window) = (BLOCK + reach, reach + BLOCK);
+    // Node b0 + s of the block's structure of arrays is entry s; the force windows hold slots
+    // b0 - reach .. b0 + BLOCK, slot b0 - reach + w at entry w.
+    let (soa, rest) = buf.split_at_mut(6 * span);
+    let (windows, acc) = rest.split_at_mut(3 * lat.classes.len() * window);
+    let mut soa: Vec<&mut [T]> = soa.chunks_exact_mut(span).collect();
+    let mut windows: Vec<&mut [T]> = windows.chunks_exact_mut(window).collect();
+    let mut acc: Vec<&mut [T]> = acc.chunks_exact_mut(BLOCK).collect();
+    let mut total = [[0.0f64; BLOCK]; 3];
+    let d = T::of(d);
+    // Slots before the first block are springs of the part before (or of no node): never gathered by an
+    // output node except as the zero of "no spring".
+    for w in windows.iter_mut() {
+        w[..reach].fill(T::ZERO);
+    }
+    #[cfg(target_arch = "x86_64")]
+    let avx = std::arch::is_x86_feature_detected!("avx");
+    let mut b0 = nodes.start.saturating_sub(reach);
+    while b0 < nodes.end {
+        let b1 = (b0 + BLOCK).min(nodes.end);
+        let m = b1 - b0;
+        let seen = (b1 + reach).min(n) - b0;
+        transpose(&x[b0..b0 + seen], &v[b0..b0 + seen], &mut soa);
+        for (c, class) in lat.classes.iter().enumerate() {
+            let o = class.offset;
+            let count = (b1.min(n - o)).saturating_sub(b0);
+            let [fx, fy, fz] = &mut windows[3 * c..3 * c + 3] else { unreachable!() };
+            let (fx, fy, fz) = (&mut fx[reach..reach + m], &mut fy[reach..reach + m], &mut fz[reach..reach + m]);
+            let (k, l0) = T::arrays(class);
+            // (Past the class's last slot, count is 0 and b0 may be beyond the arrays.)
+            let lo = b0.min(k.len());
+            let (k, l0) = (&k[lo..lo + count], &l0[lo..lo + count]);
+            let a = |r: usize| &soa[r][..count];
+            let b = |r: usize| &soa[r][o..o + count];
+            let f = [&mut fx[..count], &mut fy[..count], &mut fz[..count]];
+            let (xa, va, xb, vb) = ([a(0), a(1), a(2)], [a(3), a(4), a(5)], [b(0), b(1), b(2)], [b(3), b(4), b(5)]);
+            #[cfg(target_arch = "x86_64")]
+            if avx {
+                // SAFETY: the processor has AVX.
+                unsafe { class_forces_avx(xa, va, xb, vb, k, l0, d, f) }
+            } else {
+                class_forces(xa, va, xb, vb, k, l0, d, f)
+            }
+            #[cfg(not(target_arch = "x86_64"))]
+            class_forces(xa, va, xb, vb, k, l0, d, f);
+            fx[count..].fill(T::ZERO);
+            fy[count..].fill(T::ZERO);
+            fz[count..].fill(T::ZERO);
+        }
+        let g0 = (nodes.start.max(b0) - b0).min(m);
+        for (r, a) in acc.iter_mut().enumerate() {
+            let a = &mut a[g0..m];
+            let mut terms: [(&[T], &[T]); MAX_CLASSES] = [(&[], &[]); MAX_CLASSES];
+            for (c, class) in lat.classes.iter().enumerate() {
+                let f = &windows[3 * c + r];
+                terms[c] = (&f[reach + g0..reach + m], &f[reach + g0 - class.offset..reach + m - class.offset]);
+            }
+            let terms = &terms[..lat.classes.len()];
+            #[cfg(target_arch = "x86_64")]
+            if avx {
+                // SAFETY: the processor has AVX.
+                unsafe { gather_avx(a, terms) }
+            } else {
+                gather(a, terms)
+            }
+            #[cfg(not(target_arch = "x86_64"))]
+            gather(a, terms);
+        }
+        external(init, b0 + g0, &acc, &mut total, g0..m);
+        if init.ext.blows() {
+            for t in g0..m {
+                let f = init.ext.add_wind(b0 + t, DVec3::new(total[0][t], total[1][t], total[2][t]));
+                (total[0][t], total[1][t], total[2][t]) = (f.x, f.y, f.z);
+            }
+        }
+        drag(init, &mut total, &v[b0..b1], g0..m);
+        for t in g0..m {
+            let i = b0 + t;
+            node(out, i - nodes.start, i, DVec3::new(total[0][t], total[1][t], total[2][t]));
+        }
+        if b1 < nodes.end {
+            for w in windows.iter_mut() {
+                w.copy_within(m..m + reach, 0);
+            }
+        }
+        b0 = b1;
+    }
+}
+
+/// Gravity first: `total = m g + springs` (f64) for block entries `r` (node `i0` is entry `r.start`).
+#[inline(always)]
+fn external<T: Real>(
+    init: &Init,
+    i0: usize,
+    acc: &[&mut [T]],
+    total: &mut [[f64; BLOCK]; 3],
+    r: std::ops::Range<usize>,
+) {
+    let m = &init.mass[i0..i0 + r.len()];
+    for ((a, out), g) in acc.iter().zip(total.iter_mut()).zip([init.g.x, init.g.y, init.g.z]) {
+        let (a, out) = (&a[r.clone()], &mut out[r.clone()]);
+        for t in 0..a.len() {
+            out[t] = m[t] * g + a[t].wide();
+        }
+    }
+}
+
+/// Air drag last: `total - c_a (v - v_air)` for block entries `r`; `v` the velocities of the block's nodes.
+#[inline(always)]
+fn drag(init: &Init, total: &mut [[f64; BLOCK]; 3], v: &[DVec3], r: std::ops::Range<usize>) {
+    let (c, air) = init.ext.drag();
+    if c == 0.0 {
+        return;
+    }
+    for t in r {
+        let f = DVec3::new(total[0][t], total[1][t], total[2][t]) - c * (v[t] - air);
+        (total[0][t], total[1][t], total[2][t]) = (f.x, f.y, f.z);
+    }
+}
+
+/// Positions and velocities, node by node, into six component arrays (x, y, z, v_x, v_y, v_z).
+#[inline(always)]
+fn transpose<T: Real>(x: &[DVec3], v: &[DVec3], soa: &mut [&mut [T]]) {
+    let [px, py, pz, qx, qy, qz] = soa else { unreachable!("six components") };
+    let n = x.len();
+    let (px, py, pz, qx, qy, qz) = (&mut px[..n], &mut py[..n], &mut pz[..n], &mut qx[..n], &mut qy[..n], &mut qz[..n]);
+    let v = &v[..n];
+    for s in 0..n {
+        (px[s], py[s], pz[s]) = (T::of(x[s].x), T::of(x[s].y), T::of(x[s].z));
+        (qx[s], qy[s], qz[s]) = (T::of(v[s].x), T::of(v[s].y), T::of(v[s].z));
+    }
+}
+
+/// `a[t] = sum over the terms, in order, of (own[t] - arriving[t])`: one component of the springs' forces on
+/// a block's nodes. Three terms per pass over `a`.
+#[inline(always)]
+fn gather<T: Real>(a: &mut [T], terms: &[(&[T], &[T])]) {
+    let n = a.len();
+    a.fill(T::ZERO);
+    for chunk in terms.chunks(3) {
+        match *chunk {
+            [(o1, r1)] => {
+                let (o1, r1) = (&o1[..n], &r1[..n]);
+                for t in 0..n {
+                    a[t] = a[t] + o1[t] - r1[t];
+                }
+            }
+            [(o1, r1), (o2, r2)] => {
+                let (o1, r1, o2, r2) = (&o1[..n], &r1[..n], &o2[..n], &r2[..n]);
+                for t in 0..n {
+                    a[t] = a[t] + o1[t] - r1[t] + o2[t] - r2[t];
+                }
+            }
+            [(o1, r1), (o2, r2), (o3, r3)] => {
+                let (o1, r1, o2, r2, o3, r3) = (&o1[..n], &r1[..n], &o2[..n], &r2[..n], &o3[..n], &r3[..n]);
+                for t in 0..n {
+                    a[t] = a[t] + o1[t] - r1[t] + o2[t] - r2[t] + o3[t] - r3[t];
+                }
+            }
+            _ => unreachable!("chunks of one to three"),
+        }
+    }
+}
+
+/// [`gather`] compiled with AVX (the same operations, so the same bits).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx")]
+unsafe fn gather_avx<T: Real>(a: &mut [T], terms: &[(&[T], &[T])]) {
+    gather(a, terms)
+}
+
+/// [`class_forces`] compiled with AVX: the same IEEE operations four lanes at a time, so the same bits.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx")]
+#[allow(clippy::too_many_arguments)]
+unsafe fn class_forces_avx<T: Real>(
+    xa: [&[T]; 3],
+    va: [&[T]; 3],
+    xb: [&[T]; 3],
+    vb: [&[T]; 3],
+    k: &[T],
+    l0: &[T],
+    d: T,
+    f: [&mut [T]; 3],
+) {
+    class_forces(xa, va, xb, vb, k, l0, d, f)
+}
+
+/// The force on the first node of each spring of a run of slots: `a` and `b` the positions (m) and
+/// velocities (m/s) of the first and second nodes, component by component; `k` (N/m), `l0` (m, NaN for no
+/// spring) per slot, `d` the damping (N s/m). Exactly [`crate::forces::spring_force`], lane by lane:
+/// zero for no spring or a zero-length spring, NaN in, NaN out.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn class_forces<T: Real>(
+    xa: [&[T]; 3],
+    va: [&[T]; 3],
+    xb: [&[T]; 3],
+    vb: [&[T]; 3],
+    k: &[T],
+    l0: &[T],
+    d: T,
+    f: [&mut [T]; 3],
+) {
+    let len = k.len();
+    let [fx, fy, fz] = f;
+    let (fx, fy, fz) = (&mut fx[..len], &mut fy[..len], &mut fz[..len]);
+    let (l0, [xa0, xa1, xa2], [va0, va1, va2]) = (&l0[..len], xa.map(|s| &s[..len]), va.map(|s| &s[..len]));
+    let ([xb0, xb1, xb2], [vb0, vb1, vb2]) = (xb.map(|s| &s[..len]), vb.map(|s| &s[..len]));
+    for t in 0..len {
+        let (dx, dy, dz) = (xa0[t] - xb0[t], xa1[t] - xb1[t], xa2[t] - xb2[t]);
+        let (wx, wy, wz) = (va0[t] - vb0[t], va1[t] - vb1[t], va2[t] - vb2[t]);
+        let l2 = dx * dx + dy * dy + dz * dz;
+        let l = l2.sqrt();
+        let inv = l * (T::ONE / l2);
+        let c = -(k[t] * (l - l0[t]) + d * ((wx * dx + wy * dy + wz * dz) * inv)) * inv;
+        // As spring_force: zero when l^2 <= MIN_POSITIVE (not when it is NaN); zero for an empty slot.
+        // A bit mask rather than a branch, so that the compiler keeps every load unconditional.
+        let keep = !(l2 <= T::MIN_POSITIVE) & (l0[t] == l0[t]);
+        fx[t] = (c * dx).keep(keep);
+        fy[t] = (c * dy).keep(keep);
+        fz[t] = (c * dz).keep(keep);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::cloth::{Cloth, SpringKind, Stencil, Stiffness};
+    use crate::mesh::Mesh;
+
+    const K: Stiffness = Stiffness { structural: 100.0, shear: 50.0, bending: 10.0 };
+
+    #[test]
+    fn a_stencil_grid_is_six_classes_with_every_spring_in_its_slot() {
+        let mesh = Mesh::grid([1.0, 1.0], [9, 6]);
+        let cloth = Cloth::build(&mesh, &mesh.vertices, 1.0, K, Stencil::Grid);
+        let lat = cloth.lattice.as_ref().expect("a lattice");
+        assert_eq!(lat.offsets(), vec![1, 2, 9, 10, 11, 20]);
+        let s = &cloth.springs;
+        let mut filled = 0;
+        for class in &lat.classes {
+            for i in 0..class.rest.len() {
+                if class.rest[i].is_nan() {
+                    continue;
+                }
+                filled += 1;
+                let j = (0..s.len()).find(|&j| s.a[j] as usize == i && s.b[j] as usize == i + class.offset).unwrap();
+                assert_eq!((class.rest[i], class.stiffness[i]), (s.rest[j], s.stiffness[j]));
+                assert_eq!((class.rest32[i], class.stiffness32[i]), (s.rest[j] as f32, s.stiffness[j] as f32));
+            }
+        }
+        assert_eq!(filled, s.len());
+    }
+
+    #[test]
+    fn a_triangle_grid_is_a_lattice_and_a_shuffled_mesh_is_not() {
+        let mesh = Mesh::grid([1.0, 1.0], [8, 8]);
+        assert!(Cloth::build(&mesh, &mesh.vertices, 1.0, K, Stencil::Triangles).lattice.is_some());
+        // The same grid with its nodes numbered out of order: offsets everywhere.
+        let n = mesh.vertices.len();
+        let new = |i: u32| ((i as usize * 37) % n) as u32;
+        let mut shuffled = mesh.clone();
+        shuffled.grid = None;
+        shuffled.triangles = mesh.triangles.iter().map(|t| t.map(new)).collect();
+        for (i, p) in mesh.vertices.iter().enumerate() {
+            shuffled.vertices[new(i as u32) as usize] = *p;
+        }
+        assert!(Cloth::build(&shuffled, &shuffled.vertices, 1.0, K, Stencil::Triangles).lattice.is_none());
+    }
+
+    #[test]
+    fn two_springs_in_one_slot_are_no_lattice() {
+        let p = [DVec3::ZERO, DVec3::X, DVec3::X * 2.0];
+        let springs = vec![
+            (0, 1, SpringKind::Structural, 1.0),
+            (0, 1, SpringKind::Bending, 1.0),
+            (1, 2, SpringKind::Structural, 1.0),
+        ];
+        assert!(Cloth::from_parts(vec![1.0; 3], springs, &p, vec![]).lattice.is_none());
+        let single = vec![(0, 1, SpringKind::Structural, 1.0), (1, 2, SpringKind::Structural, 1.0)];
+        assert_eq!(Cloth::from_parts(vec![1.0; 3], single, &p, vec![]).lattice.unwrap().offsets(), vec![1]);
+    }
+}
