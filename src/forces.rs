@@ -643,17 +643,23 @@ pub fn max_strain(cloth: &Cloth, x: &[DVec3]) -> f64 {
     let s = &cloth.springs;
     // NaN must win, so a diverged state is never reported as unstrained.
     let worse = |worst: f64, strain: f64| if strain.is_nan() || strain > worst { strain } else { worst };
+    // The largest (l / l0)^2 first (no square root per spring), then strain = sqrt of it - 1.
     let parts = chunked(s.len(), |r| {
         r.fold(0.0f64, |worst, i| {
-            if s.rest[i] > 0.0 && !worst.is_nan() {
-                let l = x[s.a[i] as usize].distance(x[s.b[i] as usize]);
-                worse(worst, (l - s.rest[i]) / s.rest[i])
+            let l0 = s.rest[i];
+            if l0 > 0.0 && !worst.is_nan() {
+                worse(worst, x[s.a[i] as usize].distance_squared(x[s.b[i] as usize]) / (l0 * l0))
             } else {
                 worst
             }
         })
     });
-    parts.into_iter().fold(0.0, worse)
+    let ratio2 = parts.into_iter().fold(0.0, worse);
+    if ratio2.is_nan() {
+        f64::NAN
+    } else {
+        (ratio2.sqrt() - 1.0).max(0.0)
+    }
 }
 
 #[cfg(test)]

@@ -33,7 +33,7 @@ use glam::DVec3;
 const MAX_CLASSES: usize = 8;
 
 /// Nodes per block of the sweep.
-pub const BLOCK: usize = 512;
+pub const BLOCK: usize = 2048;
 
 /// The springs of a cloth grouped by index offset. Built once, only read afterwards.
 #[derive(Clone, Debug, Default)]
