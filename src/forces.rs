@@ -610,6 +610,9 @@ impl Energy {
             r.fold((0.0, 0.0), |(k, p), i| (k + 0.5 * m[i] * v[i].length_squared(), p - m[i] * g.dot(x[i])))
         });
         let (kinetic, gravitational) = nodes.into_iter().fold((0.0, 0.0), |(k, p), (dk, dp)| (k + dk, p + dp));
+        if let Some(lat) = &cloth.lattice {
+            return Energy { kinetic, gravitational, elastic: lat.elastic_energy(x) };
+        }
         let s = &cloth.springs;
         let elastic = chunked(s.len(), |r| {
             r.fold(0.0, |e, i| {
@@ -891,6 +894,22 @@ mod tests {
                 assert_eq!(scratch.lattice.len() + scratch.lattice32.len() > 0, true);
                 assert_eq!(first_difference(&seq, &par), None, "{precision:?}, {threads} threads");
             }
+        }
+    }
+
+    #[test]
+    fn lattice_elastic_energy_agrees_with_the_spring_list() {
+        for cells in [[13, 9], [1, 1], [40, 3]] {
+            let (mut cloth, mut x, v, params) = loaded_grid(cells);
+            let last = x.len() - 1;
+            x[last].y = 0.3; // finite, so the energies are numbers
+            let state = State { x, v };
+            let lattice = Energy::of(&cloth, &state, params.gravity);
+            cloth.lattice = None;
+            let list = Energy::of(&cloth, &state, params.gravity);
+            assert!(list.elastic > 0.0);
+            assert!((lattice.elastic - list.elastic).abs() <= 1e-12 * list.elastic, "{lattice:?} vs {list:?}");
+            assert_eq!((lattice.kinetic, lattice.gravitational), (list.kinetic, list.gravitational));
         }
     }
 }

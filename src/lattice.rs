@@ -210,6 +210,65 @@ impl Lattice {
     }
 }
 
+impl Lattice {
+    /// Elastic energy of the springs at positions `x`, J: sum of k (l - l0)^2 / 2. Positions go into a
+    /// structure of arrays once, then each class (one rayon task each) runs in SIMD lanes of eight partial
+    /// sums, and the classes add up in offset order: a fixed order, the same bits on any number of threads.
+    pub fn elastic_energy(&self, x: &[DVec3]) -> f64 {
+        assert_eq!(x.len(), self.nodes, "positions of another cloth");
+        use rayon::prelude::*;
+        let soa: [Vec<f64>; 3] = [0, 1, 2].map(|r| x.iter().map(|p| p[r]).collect());
+        let per_class: Vec<f64> = self
+            .classes
+            .par_iter()
+            .map(|c| {
+                let len = c.rest.len();
+                let a = [0, 1, 2].map(|r| &soa[r][..len]);
+                let b = [0, 1, 2].map(|r| &soa[r][c.offset..c.offset + len]);
+                #[cfg(target_arch = "x86_64")]
+                if std::arch::is_x86_feature_detected!("avx") {
+                    // SAFETY: the processor has AVX.
+                    return unsafe { class_energy_avx(a, b, &c.stiffness, &c.rest) };
+                }
+                class_energy(a, b, &c.stiffness, &c.rest)
+            })
+            .collect();
+        per_class.iter().fold(0.0, |s, &e| s + e)
+    }
+}
+
+/// [`class_energy`] compiled with AVX (the same operations, so the same bits).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx")]
+unsafe fn class_energy_avx(a: [&[f64]; 3], b: [&[f64]; 3], k: &[f64], l0: &[f64]) -> f64 {
+    class_energy(a, b, k, l0)
+}
+
+/// Energy of one class's springs (J): eight lanes of partial sums, added in lane order at the end.
+#[inline(always)]
+fn class_energy(a: [&[f64]; 3], b: [&[f64]; 3], k: &[f64], l0: &[f64]) -> f64 {
+    const LANES: usize = 8;
+    let len = k.len();
+    let (l0, [a0, a1, a2], [b0, b1, b2]) = (&l0[..len], a.map(|s| &s[..len]), b.map(|s| &s[..len]));
+    let mut lanes = [0.0f64; LANES];
+    let term = |t: usize| {
+        let (dx, dy, dz) = (a0[t] - b0[t], a1[t] - b1[t], a2[t] - b2[t]);
+        let stretch = (dx * dx + dy * dy + dz * dz).sqrt() - l0[t];
+        // Empty slots (l0 NaN) add +0.
+        (0.5 * k[t] * (stretch * stretch)).keep(l0[t] == l0[t])
+    };
+    let whole = len / LANES * LANES;
+    for t0 in (0..whole).step_by(LANES) {
+        for (j, lane) in lanes.iter_mut().enumerate() {
+            *lane += term(t0 + j);
+        }
+    }
+    for (j, t) in (whole..len).enumerate() {
+        lanes[j] += term(t);
+    }
+    lanes.iter().fold(0.0, |s, &e| s + e)
+}
+
 /// The sweep of the module docs over state `(x, v)` with spring damping `d` (N s/m): `node(out, k, i, f_i)`
 /// receives every node's total force in node order within each part (`k` counts from the start of the part
 /// `out` covers). The total is `((m_i g + springs) + wind) - c_a (v_i - v_air)`, the order of

@@ -355,18 +355,32 @@ impl Simulation {
     /// Largest strain (l - l0) / l0 of the structural springs in the current state: how far the cloth itself
     /// is stretched (bending springs span two cells and stretch when the cloth folds, so they are left out).
     pub fn max_strain(&self) -> f64 {
+        use rayon::prelude::*;
         let s = &self.cloth.springs;
         let x = &self.state.x;
-        let mut worst = 0.0f64;
-        for i in 0..s.len() {
-            if s.kind[i] == crate::cloth::SpringKind::Structural && s.rest[i] > 0.0 {
-                let strain = x[s.a[i] as usize].distance(x[s.b[i] as usize]) / s.rest[i] - 1.0;
-                if strain.is_nan() || strain > worst {
-                    worst = strain;
+        // The largest (l / l0)^2, then one square root: strain = l / l0 - 1. NaN wins. The maximum of
+        // chunks is the same whatever the thread count.
+        let worse = |w: f64, r: f64| if r.is_nan() || r > w { r } else { w };
+        let chunk = |c: usize| {
+            (c * 16384..((c + 1) * 16384).min(s.len())).fold(0.0f64, |worst, i| {
+                let l0 = s.rest[i];
+                if s.kind[i] == crate::cloth::SpringKind::Structural && l0 > 0.0 {
+                    worse(worst, x[s.a[i] as usize].distance_squared(x[s.b[i] as usize]) / (l0 * l0))
+                } else {
+                    worst
                 }
-            }
+            })
+        };
+        let chunks = s.len().div_ceil(16384);
+        let worst = match self.par {
+            Parallel::Yes => (0..chunks).into_par_iter().map(chunk).reduce(|| 0.0, worse),
+            Parallel::No => (0..chunks).map(chunk).fold(0.0, worse),
+        };
+        if worst.is_nan() {
+            f64::NAN
+        } else {
+            (worst.sqrt() - 1.0).max(0.0)
         }
-        worst
     }
 
     /// Gershgorin bounds on the stiffest free node's frequency and damping rate.

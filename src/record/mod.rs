@@ -25,6 +25,7 @@ pub mod read;
 
 use crate::cloth::SpringKind;
 use crate::collider::Shape;
+use crate::forces::{map_into, Parallel};
 use crate::sim::{Event, Level, Simulation};
 use anyhow::{Context, Result};
 use rerun::{RecordingStream, RecordingStreamBuilder};
@@ -169,20 +170,43 @@ impl Paths {
     }
 }
 
-/// Area-weighted vertex normals, as [`crate::mesh::vertex_normals`] computes them (same sums, same bits), into reused
-/// buffers.
-fn normals_into(triangles: &[[u32; 3]], x: &[glam::DVec3], sums: &mut Vec<glam::DVec3>, out: &mut Vec<[f32; 3]>) {
-    sums.clear();
-    sums.resize(x.len(), glam::DVec3::ZERO);
-    for &[a, b, c] in triangles {
-        let (pa, pb, pc) = (x[a as usize], x[b as usize], x[c as usize]);
-        let n = (pb - pa).cross(pc - pa);
-        sums[a as usize] += n;
-        sums[b as usize] += n;
-        sums[c as usize] += n;
-    }
-    out.clear();
-    out.extend(sums.iter().map(|n| n.try_normalize().unwrap_or(glam::DVec3::Y).as_vec3().to_array()));
+/// Area-weighted vertex normals, as [`crate::mesh::vertex_normals`] computes them (the same sums in the same
+/// order, so the same bits), into reused buffers: each triangle's normal (times twice its area) once, then
+/// each node sums its triangles in ascending order; both passes on rayon's pool for large meshes.
+fn normals_into(
+    cloth: &crate::cloth::Cloth,
+    x: &[glam::DVec3],
+    par: Parallel,
+    per_triangle: &mut Vec<glam::DVec3>,
+    out: &mut Vec<[f32; 3]>,
+) {
+    let tris = &cloth.triangles;
+    per_triangle.resize(tris.len(), glam::DVec3::ZERO);
+    map_into(par, per_triangle, |t, n| {
+        let [a, b, c] = tris[t].map(|i| x[i as usize]);
+        *n = (b - a).cross(c - a);
+    });
+    let per_triangle = &per_triangle[..];
+    out.resize(x.len(), [0.0; 3]);
+    map_into(par, out, |i, o| {
+        let mut sum = glam::DVec3::ZERO;
+        for &t in cloth.adjacency.triangles.of(i) {
+            sum += per_triangle[t as usize];
+        }
+        *o = sum.try_normalize().unwrap_or(glam::DVec3::Y).as_vec3().to_array();
+    });
+}
+
+/// A batch of 3-vectors as the Arrow array Rerun stores them (a fixed-size list of three f32), built from
+/// one flat copy.
+fn vec3_batch(v: &[[f32; 3]], descriptor: rerun::ComponentDescriptor) -> rerun::SerializedComponentBatch {
+    use rerun::external::arrow::array::{FixedSizeListArray, Float32Array};
+    use rerun::external::arrow::datatypes::{DataType, Field};
+    use std::sync::Arc;
+    let flat: Vec<f32> = v.as_flattened().to_vec();
+    let values = Float32Array::new(flat.into(), None);
+    let item = Arc::new(Field::new("item", DataType::Float32, false));
+    rerun::SerializedComponentBatch::new(Arc::new(FixedSizeListArray::new(item, 3, Arc::new(values), None)), descriptor)
 }
 
 /// sRGB for a strain: grey at rest, towards red when stretched, towards blue when compressed.
@@ -316,13 +340,15 @@ impl Recorder {
         let x = &sim.state.x;
         self.positions.clear();
         self.positions.extend(x.iter().map(|p| p.as_vec3().to_array()));
-        normals_into(&sim.cloth.triangles, x, &mut self.normal_sums, &mut self.normals);
+        normals_into(&sim.cloth, x, sim.par, &mut self.normal_sums, &mut self.normals);
         let paths = &mut self.paths;
+        // Straight into Arrow arrays: Rerun's own serializer goes through an iterator per float.
         rec.log(
             paths.cloth.as_str(),
-            &rerun::Mesh3D::update_fields()
-                .with_vertex_positions(self.positions.iter().copied())
-                .with_vertex_normals(self.normals.iter().copied()),
+            &[
+                vec3_batch(&self.positions, rerun::Mesh3D::descriptor_vertex_positions()),
+                vec3_batch(&self.normals, rerun::Mesh3D::descriptor_vertex_normals()),
+            ],
         )?;
         let cloth = &sim.cloth;
         let pinned = self.pinned.get_or_insert_with(|| (0..cloth.nodes()).filter(|&i| cloth.is_pinned(i)).collect());
