@@ -643,6 +643,9 @@ fn chunked<T: Send>(n: usize, f: impl Fn(Range<usize>) -> T + Sync) -> Vec<T> {
 /// Largest strain (l - l0) / l0 over all springs with a non-zero rest length, and the largest stretch ratio
 /// l / l0 (used for divergence checks).
 pub fn max_strain(cloth: &Cloth, x: &[DVec3]) -> f64 {
+    if let Some(r2) = cloth.lattice.as_ref().and_then(|l| l.max_stretch2(x, false)) {
+        return if r2.is_nan() { f64::NAN } else { (r2.sqrt() - 1.0).max(0.0) };
+    }
     let s = &cloth.springs;
     // NaN must win, so a diverged state is never reported as unstrained.
     let worse = |worst: f64, strain: f64| if strain.is_nan() || strain > worst { strain } else { worst };
@@ -911,5 +914,28 @@ mod tests {
             assert!((lattice.elastic - list.elastic).abs() <= 1e-12 * list.elastic, "{lattice:?} vs {list:?}");
             assert_eq!((lattice.kinetic, lattice.gravitational), (list.kinetic, list.gravitational));
         }
+    }
+
+    #[test]
+    fn lattice_strains_agree_with_the_spring_list() {
+        let (mut cloth, mut x, _, _) = loaded_grid([13, 9]);
+        let last = x.len() - 1;
+        x[last].y = 0.3;
+        let s = cloth.springs.clone();
+        let strain = |keep: &dyn Fn(usize) -> bool| {
+            (0..s.len())
+                .filter(|&i| keep(i))
+                .map(|i| x[s.a[i] as usize].distance(x[s.b[i] as usize]) / s.rest[i] - 1.0)
+                .fold(0.0, f64::max)
+        };
+        let lat = cloth.lattice.clone().unwrap();
+        let structural = lat.max_stretch2(&x, true).unwrap().sqrt() - 1.0;
+        let expected = strain(&|i| s.kind[i] == crate::cloth::SpringKind::Structural);
+        assert!((structural - expected).abs() < 1e-12, "{structural} vs {expected}");
+        let all = max_strain(&cloth, &x);
+        cloth.lattice = None;
+        assert!((all - max_strain(&cloth, &x)).abs() < 1e-12 && (all - strain(&|_| true)).abs() < 1e-12);
+        x[5].x = f64::NAN;
+        assert!(lat.max_stretch2(&x, false).unwrap().is_nan() && lat.max_stretch2(&x, true).unwrap().is_nan());
     }
 }

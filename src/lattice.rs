@@ -25,7 +25,7 @@
 //! block's nodes gather. A thread's part of the nodes starts `reach` nodes early (its halo), so that it
 //! computes the springs arriving in it from the part before.
 
-use crate::cloth::Springs;
+use crate::cloth::{SpringKind, Springs};
 use crate::forces::{External, NodeOut, Parallel};
 use glam::DVec3;
 
@@ -51,6 +51,8 @@ pub struct Class {
     stiffness: Vec<f64>,
     /// Rest length per slot, m; NaN where there is no spring.
     rest: Vec<f64>,
+    /// The kind of every spring of the class, when they all have one.
+    kind: Option<SpringKind>,
     /// The same in single precision, for [`Precision::F32`](crate::forces::Precision::F32).
     stiffness32: Vec<f32>,
     rest32: Vec<f32>,
@@ -166,14 +168,22 @@ impl Lattice {
                 ..Default::default()
             })
             .collect();
+        let mut seen = vec![false; classes.len()];
         for s in 0..springs.len() {
             let (a, o) = (springs.a[s] as usize, (springs.b[s] - springs.a[s]) as usize);
-            let class = &mut classes[offsets.binary_search(&o).ok()?];
+            let c = offsets.binary_search(&o).ok()?;
+            let first = !std::mem::replace(&mut seen[c], true);
+            let class = &mut classes[c];
             if !class.rest[a].is_nan() || springs.rest[s].is_nan() {
                 return None;
             }
             class.rest[a] = springs.rest[s];
             class.stiffness[a] = springs.stiffness[s];
+            class.kind = match (first, class.kind) {
+                (true, _) => Some(springs.kind[s]),
+                (false, Some(k)) if k == springs.kind[s] => Some(k),
+                _ => None,
+            };
         }
         for c in &mut classes {
             c.stiffness32 = c.stiffness.iter().map(|&k| k as f32).collect();
@@ -210,30 +220,89 @@ impl Lattice {
     }
 }
 
+/// Slots per chunk of the per-frame measures ([`Lattice::elastic_energy`], [`Lattice::max_stretch2`]).
+const MEASURE_CHUNK: usize = 1024;
+
 impl Lattice {
-    /// Elastic energy of the springs at positions `x`, J: sum of k (l - l0)^2 / 2. Positions go into a
-    /// structure of arrays once, then each class (one rayon task each) runs in SIMD lanes of eight partial
-    /// sums, and the classes add up in offset order: a fixed order, the same bits on any number of threads.
+    /// Elastic energy of the springs at positions `x`, J: sum of k (l - l0)^2 / 2. Each class is one rayon
+    /// task; it copies chunks of positions into component arrays and sums them in SIMD lanes of eight
+    /// partial sums. Chunks and classes add up in order: the same bits on any number of threads.
     pub fn elastic_energy(&self, x: &[DVec3]) -> f64 {
-        assert_eq!(x.len(), self.nodes, "positions of another cloth");
-        use rayon::prelude::*;
-        let soa: [Vec<f64>; 3] = [0, 1, 2].map(|r| x.iter().map(|p| p[r]).collect());
-        let per_class: Vec<f64> = self
-            .classes
-            .par_iter()
-            .map(|c| {
-                let len = c.rest.len();
-                let a = [0, 1, 2].map(|r| &soa[r][..len]);
-                let b = [0, 1, 2].map(|r| &soa[r][c.offset..c.offset + len]);
+        self.per_class(
+            x,
+            |_| true,
+            0.0,
+            |sum, a, b, k, l0| {
                 #[cfg(target_arch = "x86_64")]
                 if std::arch::is_x86_feature_detected!("avx") {
                     // SAFETY: the processor has AVX.
-                    return unsafe { class_energy_avx(a, b, &c.stiffness, &c.rest) };
+                    return sum + unsafe { class_energy_avx(a, b, k, l0) };
                 }
-                class_energy(a, b, &c.stiffness, &c.rest)
+                sum + class_energy(a, b, k, l0)
+            },
+        )
+        .into_iter()
+        .fold(0.0, |s, e| s + e)
+    }
+
+    /// The largest (l / l0)^2 over the springs with l0 > 0 (only the structural ones when asked), NaN if any
+    /// is NaN; `None` when `structural_only` is asked and a class mixes kinds.
+    pub fn max_stretch2(&self, x: &[DVec3], structural_only: bool) -> Option<f64> {
+        if structural_only && self.classes.iter().any(|c| c.kind.is_none()) {
+            return None;
+        }
+        let wanted = |c: &Class| !structural_only || c.kind == Some(SpringKind::Structural);
+        let per_class = self.per_class(x, wanted, 0.0, |worst, a, b, _, l0| {
+            #[cfg(target_arch = "x86_64")]
+            if std::arch::is_x86_feature_detected!("avx") {
+                // SAFETY: the processor has AVX.
+                return worse(worst, unsafe { class_stretch2_avx(a, b, l0) });
+            }
+            worse(worst, class_stretch2(a, b, l0))
+        });
+        Some(per_class.into_iter().fold(0.0, worse))
+    }
+
+    /// `step` folded over the chunks of every class `wanted` (one rayon task per class), from `init`: the
+    /// result of each class, in offset order. `step` gets the chunk's first and second nodes' positions
+    /// (component arrays) and its slots' stiffness and rest lengths.
+    fn per_class<R, W, S>(&self, x: &[DVec3], wanted: W, init: R, step: S) -> Vec<R>
+    where
+        R: Copy + Send + Sync,
+        W: Fn(&Class) -> bool + Sync,
+        S: Fn(R, [&[f64]; 3], [&[f64]; 3], &[f64], &[f64]) -> R + Sync,
+    {
+        use rayon::prelude::*;
+        assert_eq!(x.len(), self.nodes, "positions of another cloth");
+        self.classes
+            .par_iter()
+            .filter(|c| wanted(c))
+            .map(|c| {
+                let (mut a, mut b) = ([[0.0; MEASURE_CHUNK]; 3], [[0.0; MEASURE_CHUNK]; 3]);
+                let mut acc = init;
+                for i0 in (0..c.rest.len()).step_by(MEASURE_CHUNK) {
+                    let m = MEASURE_CHUNK.min(c.rest.len() - i0);
+                    for t in 0..m {
+                        let (p, q) = (x[i0 + t], x[i0 + c.offset + t]);
+                        (a[0][t], a[1][t], a[2][t]) = (p.x, p.y, p.z);
+                        (b[0][t], b[1][t], b[2][t]) = (q.x, q.y, q.z);
+                    }
+                    let (pa, pb) = ([0, 1, 2].map(|r| &a[r][..m]), [0, 1, 2].map(|r| &b[r][..m]));
+                    acc = step(acc, pa, pb, &c.stiffness[i0..i0 + m], &c.rest[i0..i0 + m]);
+                }
+                acc
             })
-            .collect();
-        per_class.iter().fold(0.0, |s, &e| s + e)
+            .collect()
+    }
+}
+
+/// The larger of two stretch ratios, NaN winning.
+#[inline(always)]
+fn worse(worst: f64, r: f64) -> f64 {
+    if r.is_nan() || r > worst {
+        r
+    } else {
+        worst
     }
 }
 
@@ -244,29 +313,54 @@ unsafe fn class_energy_avx(a: [&[f64]; 3], b: [&[f64]; 3], k: &[f64], l0: &[f64]
     class_energy(a, b, k, l0)
 }
 
-/// Energy of one class's springs (J): eight lanes of partial sums, added in lane order at the end.
+/// Eight lanes over a run of slots, `lanes[t % 8] = f(lanes[t % 8], t)`, as an array.
 #[inline(always)]
-fn class_energy(a: [&[f64]; 3], b: [&[f64]; 3], k: &[f64], l0: &[f64]) -> f64 {
-    const LANES: usize = 8;
-    let len = k.len();
-    let (l0, [a0, a1, a2], [b0, b1, b2]) = (&l0[..len], a.map(|s| &s[..len]), b.map(|s| &s[..len]));
-    let mut lanes = [0.0f64; LANES];
-    let term = |t: usize| {
-        let (dx, dy, dz) = (a0[t] - b0[t], a1[t] - b1[t], a2[t] - b2[t]);
-        let stretch = (dx * dx + dy * dy + dz * dz).sqrt() - l0[t];
-        // Empty slots (l0 NaN) add +0.
-        (0.5 * k[t] * (stretch * stretch)).keep(l0[t] == l0[t])
-    };
-    let whole = len / LANES * LANES;
-    for t0 in (0..whole).step_by(LANES) {
+fn lanes(len: usize, init: f64, f: impl Fn(f64, usize) -> f64) -> [f64; 8] {
+    let mut lanes = [init; 8];
+    let whole = len / 8 * 8;
+    for t0 in (0..whole).step_by(8) {
         for (j, lane) in lanes.iter_mut().enumerate() {
-            *lane += term(t0 + j);
+            *lane = f(*lane, t0 + j);
         }
     }
     for (j, t) in (whole..len).enumerate() {
-        lanes[j] += term(t);
+        lanes[j] = f(lanes[j], t);
     }
-    lanes.iter().fold(0.0, |s, &e| s + e)
+    lanes
+}
+
+/// Energy of a run of slots (J), eight partial sums added in lane order.
+#[inline(always)]
+fn class_energy(a: [&[f64]; 3], b: [&[f64]; 3], k: &[f64], l0: &[f64]) -> f64 {
+    let len = k.len();
+    let (l0, [a0, a1, a2], [b0, b1, b2]) = (&l0[..len], a.map(|s| &s[..len]), b.map(|s| &s[..len]));
+    let sums = lanes(len, 0.0, |sum, t| {
+        let (dx, dy, dz) = (a0[t] - b0[t], a1[t] - b1[t], a2[t] - b2[t]);
+        let stretch = (dx * dx + dy * dy + dz * dz).sqrt() - l0[t];
+        // Empty slots (l0 NaN) add +0.
+        sum + (0.5 * k[t] * (stretch * stretch)).keep(l0[t] == l0[t])
+    });
+    sums.iter().fold(0.0, |s, &e| s + e)
+}
+
+/// [`class_stretch2`] compiled with AVX (the same operations, so the same bits).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx")]
+unsafe fn class_stretch2_avx(a: [&[f64]; 3], b: [&[f64]; 3], l0: &[f64]) -> f64 {
+    class_stretch2(a, b, l0)
+}
+
+/// The largest (l / l0)^2 of a run of slots with l0 > 0 (0 if none), NaN winning.
+#[inline(always)]
+fn class_stretch2(a: [&[f64]; 3], b: [&[f64]; 3], l0: &[f64]) -> f64 {
+    let len = l0.len();
+    let ([a0, a1, a2], [b0, b1, b2]) = (a.map(|s| &s[..len]), b.map(|s| &s[..len]));
+    let worst = lanes(len, 0.0, |worst, t| {
+        let (dx, dy, dz) = (a0[t] - b0[t], a1[t] - b1[t], a2[t] - b2[t]);
+        let r = ((dx * dx + dy * dy + dz * dz) / (l0[t] * l0[t])).keep(l0[t] > 0.0);
+        worse(worst, r)
+    });
+    worst.into_iter().fold(0.0, worse)
 }
 
 /// The sweep of the module docs over state `(x, v)` with spring damping `d` (N s/m): `node(out, k, i, f_i)`

@@ -358,6 +358,9 @@ impl Simulation {
         use rayon::prelude::*;
         let s = &self.cloth.springs;
         let x = &self.state.x;
+        if let Some(r2) = self.cloth.lattice.as_ref().and_then(|l| l.max_stretch2(x, true)) {
+            return if r2.is_nan() { f64::NAN } else { (r2.sqrt() - 1.0).max(0.0) };
+        }
         // The largest (l / l0)^2, then one square root: strain = l / l0 - 1. NaN wins. The maximum of
         // chunks is the same whatever the thread count.
         let worse = |w: f64, r: f64| if r.is_nan() || r > w { r } else { w };

@@ -304,15 +304,19 @@ pub fn main(args: impl IntoIterator<Item = OsString>) -> i32 {
             std::process::exit(130);
         }
     });
-    let result = match cli.command {
-        None => run::run(RunArgs::default()),
-        Some(Command::Run(a)) => run::run(a),
-        Some(Command::Check(a)) => check::check(a),
-        Some(Command::Compare(a)) => compare::compare(a),
-        Some(Command::Bench(a)) => bench::bench(a),
-        Some(Command::Verify(a)) => verify::verify(a),
-        Some(Command::Thumbnail(a)) => thumbnail::thumbnail(a),
+    // The pool is sized before its first use (--threads), then the whole command runs on one of its workers,
+    // so that every parallel pass of a step starts there instead of waking the pool from outside.
+    let threads = match &cli.command {
+        Some(Command::Run(a)) => a.scene_args.threads,
+        Some(Command::Check(a)) => a.scene_args.threads,
+        Some(Command::Compare(a)) => a.scene_args.threads,
+        Some(Command::Bench(a)) => a.scene_args.threads,
+        _ => None,
     };
+    if let Some(n) = threads.filter(|&n| n > 0) {
+        let _ = rayon::ThreadPoolBuilder::new().num_threads(n).build_global();
+    }
+    let result = rayon::scope(|_| dispatch(cli.command));
     match result {
         Ok(()) => 0,
         Err(f) => {
@@ -323,5 +327,18 @@ pub fn main(args: impl IntoIterator<Item = OsString>) -> i32 {
             }
             f.code()
         }
+    }
+}
+
+/// Runs one command.
+fn dispatch(command: Option<Command>) -> Result<(), Failure> {
+    match command {
+        None => run::run(RunArgs::default()),
+        Some(Command::Run(a)) => run::run(a),
+        Some(Command::Check(a)) => check::check(a),
+        Some(Command::Compare(a)) => compare::compare(a),
+        Some(Command::Bench(a)) => bench::bench(a),
+        Some(Command::Verify(a)) => verify::verify(a),
+        Some(Command::Thumbnail(a)) => thumbnail::thumbnail(a),
     }
 }
