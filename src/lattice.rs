@@ -385,23 +385,78 @@ pub fn sweep<T: Real, O, N>(
     N: Fn(&mut O, usize, usize, DVec3) + Sync,
 {
     assert_eq!(mass.len(), lat.nodes, "masses of another cloth");
-    let init = Init { mass, g, ext };
     let n = lat.nodes;
     assert!(x.len() == n && v.len() == n, "state of {} / {} nodes for a lattice of {n}", x.len(), v.len());
-    let parts = lat.parts(par);
-    let per_part = lat.part_scratch();
-    scratch.resize(parts * per_part, T::ZERO);
-    let body = |nodes: std::ops::Range<usize>, mut out: O, buf: &mut [T]| {
-        sweep_part(lat, x, v, d, nodes, &mut out, buf, &init, &node)
-    };
-    split(0..parts, n, parts, out, &mut scratch[..], per_part, &body);
+    drive(lat, &Forces { x, v, d: T::of(d), mass, g, ext }, par, scratch, out, node);
 }
 
-/// What a node gets besides its springs: gravity, wind and air drag.
-struct Init<'a> {
+/// The spring pass of a sweep over a lattice: what each node brings (`fill`), what each class's springs
+/// give their first node (`class`), and what a node's total is (`finish`).
+trait Pass<T: Real>: Sync {
+    /// Copies the inputs of nodes `nodes` (positions and velocities, or one vector) into component arrays.
+    fn fill(&self, nodes: std::ops::Range<usize>, soa: &mut [&mut [T]]);
+    /// The terms of class `c` at slots `slots`, from the first and second nodes' inputs `a` and `b`, into `f`.
+    fn class(&self, c: usize, class: &Class, slots: std::ops::Range<usize>, a: &[&[T]], b: &[&[T]], f: [&mut [T]; 3]);
+    /// Totals of the block's entries `r` (node `b0 + t` for entry `t`) from the gathered springs `acc`.
+    fn finish(&self, b0: usize, r: std::ops::Range<usize>, acc: &[&mut [T]], total: &mut [[f64; BLOCK]; 3]);
+}
+
+/// The forces: positions and velocities in, [`class_forces`] per class, then gravity, wind and drag.
+struct Forces<'a, T> {
+    x: &'a [DVec3],
+    v: &'a [DVec3],
+    d: T,
     mass: &'a [f64],
     g: DVec3,
     ext: &'a External<'a>,
+}
+
+impl<T: Real> Pass<T> for Forces<'_, T> {
+    #[inline(always)]
+    fn fill(&self, nodes: std::ops::Range<usize>, soa: &mut [&mut [T]]) {
+        transpose(&self.x[nodes.clone()], &self.v[nodes], soa);
+    }
+
+    #[inline(always)]
+    fn class(&self, _: usize, class: &Class, slots: std::ops::Range<usize>, a: &[&[T]], b: &[&[T]], f: [&mut [T]; 3]) {
+        let (k, l0) = T::arrays(class);
+        let (k, l0) = (&k[slots.clone()], &l0[slots]);
+        let (xa, va, xb, vb) = ([a[0], a[1], a[2]], [a[3], a[4], a[5]], [b[0], b[1], b[2]], [b[3], b[4], b[5]]);
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx") {
+            // SAFETY: the processor has AVX.
+            return unsafe { class_forces_avx(xa, va, xb, vb, k, l0, self.d, f) };
+        }
+        class_forces(xa, va, xb, vb, k, l0, self.d, f)
+    }
+
+    #[inline(always)]
+    fn finish(&self, b0: usize, r: std::ops::Range<usize>, acc: &[&mut [T]], total: &mut [[f64; BLOCK]; 3]) {
+        external(self.mass, self.g, b0 + r.start, acc, total, r.clone());
+        if self.ext.blows() {
+            for t in r.clone() {
+                let f = self.ext.add_wind(b0 + t, DVec3::new(total[0][t], total[1][t], total[2][t]));
+                (total[0][t], total[1][t], total[2][t]) = (f.x, f.y, f.z);
+            }
+        }
+        drag(self.ext, total, &self.v[b0..b0 + r.end], r);
+    }
+}
+
+/// Runs `pass` over the lattice's nodes in parts (one per thread) and blocks, handing every node's total to
+/// `node(out, k, i, total_i)`.
+fn drive<T: Real, P: Pass<T>, O, N>(lat: &Lattice, pass: &P, par: Parallel, scratch: &mut Vec<T>, out: O, node: N)
+where
+    O: NodeOut,
+    N: Fn(&mut O, usize, usize, DVec3) + Sync,
+{
+    let n = lat.nodes;
+    let parts = lat.parts(par);
+    let per_part = lat.part_scratch();
+    scratch.resize(parts * per_part, T::ZERO);
+    let body =
+        |nodes: std::ops::Range<usize>, mut out: O, buf: &mut [T]| drive_part(lat, pass, nodes, &mut out, buf, &node);
+    split(0..parts, n, parts, out, &mut scratch[..], per_part, &body);
 }
 
 /// Runs parts `p` (of `parts` over `n` nodes) on rayon, halving the range, its outputs and its scratch.
@@ -427,33 +482,28 @@ fn split<T: Send, O: NodeOut, B: Fn(std::ops::Range<usize>, O, &mut [T]) + Sync>
     );
 }
 
-/// One part of [`sweep`]: its halo, then its nodes, a block at a time.
+/// One part of a sweep: its halo, then its nodes, a block at a time.
 #[inline(always)]
-#[allow(clippy::too_many_arguments)]
-fn sweep_part<T: Real, O, N>(
+fn drive_part<T: Real, P: Pass<T>, O, N>(
     lat: &Lattice,
-    x: &[DVec3],
-    v: &[DVec3],
-    d: f64,
+    pass: &P,
     nodes: std::ops::Range<usize>,
     out: &mut O,
     buf: &mut [T],
-    init: &Init,
     node: &N,
 ) where
     N: Fn(&mut O, usize, usize, DVec3),
 {
     let (n, reach) = (lat.nodes, lat.reach);
     let (span, window) = (BLOCK + reach, reach + BLOCK);
-    // Node b0 + s of the block's structure of arrays is entry s; the force windows hold slots
-    // b0 - reach .. b0 + BLOCK, slot b0 - reach + w at entry w.
+    // Node b0 + s of the block's structure of arrays is entry s; the windows hold slots b0 - reach ..
+    // b0 + BLOCK, slot b0 - reach + w at entry w.
     let (soa, rest) = buf.split_at_mut(6 * span);
     let (windows, acc) = rest.split_at_mut(3 * lat.classes.len() * window);
     let mut soa: Vec<&mut [T]> = soa.chunks_exact_mut(span).collect();
     let mut windows: Vec<&mut [T]> = windows.chunks_exact_mut(window).collect();
     let mut acc: Vec<&mut [T]> = acc.chunks_exact_mut(BLOCK).collect();
     let mut total = [[0.0f64; BLOCK]; 3];
-    let d = T::of(d);
     // Slots before the first block are springs of the part before (or of no node): never gathered by an
     // output node except as the zero of "no spring".
     for w in windows.iter_mut() {
@@ -465,30 +515,20 @@ fn sweep_part<T: Real, O, N>(
     while b0 < nodes.end {
         let b1 = (b0 + BLOCK).min(nodes.end);
         let m = b1 - b0;
-        let seen = (b1 + reach).min(n) - b0;
-        transpose(&x[b0..b0 + seen], &v[b0..b0 + seen], &mut soa);
+        pass.fill(b0..(b1 + reach).min(n), &mut soa);
         for (c, class) in lat.classes.iter().enumerate() {
             let o = class.offset;
             let count = (b1.min(n - o)).saturating_sub(b0);
             let [fx, fy, fz] = &mut windows[3 * c..3 * c + 3] else { unreachable!() };
             let (fx, fy, fz) = (&mut fx[reach..reach + m], &mut fy[reach..reach + m], &mut fz[reach..reach + m]);
-            let (k, l0) = T::arrays(class);
-            // (Past the class's last slot, count is 0 and b0 may be beyond the arrays.)
-            let lo = b0.min(k.len());
-            let (k, l0) = (&k[lo..lo + count], &l0[lo..lo + count]);
-            let a = |r: usize| &soa[r][..count];
-            let b = |r: usize| &soa[r][o..o + count];
-            let f = [&mut fx[..count], &mut fy[..count], &mut fz[..count]];
-            let (xa, va, xb, vb) = ([a(0), a(1), a(2)], [a(3), a(4), a(5)], [b(0), b(1), b(2)], [b(3), b(4), b(5)]);
-            #[cfg(target_arch = "x86_64")]
-            if avx {
-                // SAFETY: the processor has AVX.
-                unsafe { class_forces_avx(xa, va, xb, vb, k, l0, d, f) }
-            } else {
-                class_forces(xa, va, xb, vb, k, l0, d, f)
+            if count > 0 {
+                let mut a: [&[T]; 6] = [&[]; 6];
+                let mut b: [&[T]; 6] = [&[]; 6];
+                for (r, s) in soa.iter().enumerate() {
+                    (a[r], b[r]) = (&s[..count], &s[o..o + count]);
+                }
+                pass.class(c, class, b0..b0 + count, &a, &b, [&mut fx[..count], &mut fy[..count], &mut fz[..count]]);
             }
-            #[cfg(not(target_arch = "x86_64"))]
-            class_forces(xa, va, xb, vb, k, l0, d, f);
             fx[count..].fill(T::ZERO);
             fy[count..].fill(T::ZERO);
             fz[count..].fill(T::ZERO);
@@ -512,14 +552,7 @@ fn sweep_part<T: Real, O, N>(
             #[cfg(not(target_arch = "x86_64"))]
             gather(a, terms);
         }
-        external(init, b0 + g0, &acc, &mut total, g0..m);
-        if init.ext.blows() {
-            for t in g0..m {
-                let f = init.ext.add_wind(b0 + t, DVec3::new(total[0][t], total[1][t], total[2][t]));
-                (total[0][t], total[1][t], total[2][t]) = (f.x, f.y, f.z);
-            }
-        }
-        drag(init, &mut total, &v[b0..b1], g0..m);
+        pass.finish(b0, g0..m, &acc, &mut total);
         for t in g0..m {
             let i = b0 + t;
             node(out, i - nodes.start, i, DVec3::new(total[0][t], total[1][t], total[2][t]));
@@ -536,14 +569,15 @@ fn sweep_part<T: Real, O, N>(
 /// Gravity first: `total = m g + springs` (f64) for block entries `r` (node `i0` is entry `r.start`).
 #[inline(always)]
 fn external<T: Real>(
-    init: &Init,
+    mass: &[f64],
+    g: DVec3,
     i0: usize,
     acc: &[&mut [T]],
     total: &mut [[f64; BLOCK]; 3],
     r: std::ops::Range<usize>,
 ) {
-    let m = &init.mass[i0..i0 + r.len()];
-    for ((a, out), g) in acc.iter().zip(total.iter_mut()).zip([init.g.x, init.g.y, init.g.z]) {
+    let m = &mass[i0..i0 + r.len()];
+    for ((a, out), g) in acc.iter().zip(total.iter_mut()).zip([g.x, g.y, g.z]) {
         let (a, out) = (&a[r.clone()], &mut out[r.clone()]);
         for t in 0..a.len() {
             out[t] = m[t] * g + a[t].wide();
@@ -553,8 +587,8 @@ fn external<T: Real>(
 
 /// Air drag last: `total - c_a (v - v_air)` for block entries `r`; `v` the velocities of the block's nodes.
 #[inline(always)]
-fn drag(init: &Init, total: &mut [[f64; BLOCK]; 3], v: &[DVec3], r: std::ops::Range<usize>) {
-    let (c, air) = init.ext.drag();
+fn drag(ext: &External, total: &mut [[f64; BLOCK]; 3], v: &[DVec3], r: std::ops::Range<usize>) {
+    let (c, air) = ext.drag();
     if c == 0.0 {
         return;
     }
