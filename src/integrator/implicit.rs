@@ -24,11 +24,16 @@
 //! of Baraff & Witkin (their rows and columns projected out, dv = 0), then moved with their fixer.
 //! Iteration stops when |r| <= tolerance |b| (preconditioned norms) or after `max_iterations`.
 //!
+//! On a cloth with a lattice ([`crate::lattice`]) the blocks are kept per offset class and the products run
+//! in SIMD over the classes ([`crate::lattice::Lattice::product`]); otherwise per spring, with the per-node
+//! sweep of [`crate::forces`]. Same formulas; the two differ only in the order a node adds its springs.
+//!
 //! Stability: unconditional for the linear problem; the price is numerical damping that grows with h.
 
 use super::{StepReport, System};
 use crate::cloth::{Cloth, State};
 use crate::forces::{each_spring, map_into, sweep, ForceScratch, Parallel};
+use crate::lattice::{self, Jacobian};
 use glam::{DMat3, DVec3};
 use rayon::prelude::*;
 
@@ -71,6 +76,8 @@ pub struct Implicit {
     s: Vec<DVec3>,
     precond: Vec<DMat3>,
     blocks: Vec<Block>,
+    /// The same blocks in lattice order, for cloths with a lattice.
+    jacobian: Jacobian,
     partial: Vec<f64>,
     scratch: ForceScratch,
 }
@@ -101,8 +108,14 @@ fn chunk_sum<T: Send>(
 /// `a . b`, summed per chunk of `CH` nodes, then over chunks in order.
 fn dot(par: Parallel, partial: &mut Vec<f64>, a: &[DVec3], b: &[DVec3]) -> f64 {
     partial.resize(a.len().div_ceil(CH), 0.0);
-    let part =
-        |((x, y), p): ((&[DVec3], &[DVec3]), &mut f64)| *p = x.iter().zip(y).fold(0.0, |s, (p, q)| s + p.dot(*q));
+    // Four partial sums per chunk (node k into sums[k % 4]), added in order.
+    let part = |((x, y), p): ((&[DVec3], &[DVec3]), &mut f64)| {
+        let mut sums = [0.0f64; 4];
+        for (k, (a, b)) in x.iter().zip(y).enumerate() {
+            sums[k % 4] += a.dot(*b);
+        }
+        *p = (sums[0] + sums[1]) + (sums[2] + sums[3]);
+    };
     match par {
         Parallel::No => a.chunks(CH).zip(b.chunks(CH)).zip(partial.iter_mut()).for_each(part),
         Parallel::Yes => a.par_chunks(CH).zip(b.par_chunks(CH)).zip(partial.par_iter_mut()).for_each(part),
@@ -125,7 +138,8 @@ impl Implicit {
             q: z.clone(),
             s: z,
             precond: vec![DMat3::IDENTITY; n],
-            blocks: vec![Block::default(); cloth.springs.len()],
+            blocks: if cloth.lattice.is_some() { Vec::new() } else { vec![Block::default(); cloth.springs.len()] },
+            jacobian: Jacobian::default(),
             partial: Vec::new(),
             scratch: ForceScratch::default(),
         }
@@ -140,54 +154,80 @@ impl Implicit {
         let (x, v) = (&st.x, &st.v);
         // Forces and per-spring Jacobians at the start of the step.
         crate::forces::total_forces(cloth, &sys.forces, x, v, &mut self.scratch, &mut self.f, par);
-        map_into(par, &mut self.blocks, |s, bl| {
-            let delta = x[sp.a[s] as usize] - x[sp.b[s] as usize];
-            let l = delta.length();
-            let k = sp.stiffness[s];
-            if l <= f64::MIN_POSITIVE {
-                // Direction undefined: a zero-length spring is treated as isotropic with stiffness k c = 0.
-                *bl = Block::default();
-                return;
-            }
-            let u = delta / l;
-            let c = (1.0 - sp.rest[s] / l).max(0.0);
-            let (ka, kb) = (k * c, k * (1.0 - c));
-            *bl = Block { u, alpha: h * h * ka, beta: h * d + h * h * kb, ka, kb };
-        });
-        // b = h (f0 + h K v0), filtered; K v gathered per node from K_aa (v_a - v_b) per spring.
-        let blocks = &self.blocks;
-        let f = &self.f;
         let w = &cloth.inv_mass;
-        sweep(
-            cloth,
-            par,
-            &mut self.scratch.pending,
-            &mut self.b[..],
-            |nodes, pending, kv| {
-                each_spring(cloth, nodes, pending, kv, |s, a, b| {
-                    let dvel = v[a] - v[b];
-                    let bl = blocks[s];
-                    -(bl.ka * dvel + bl.kb * bl.u.dot(dvel) * bl.u)
-                })
-            },
-            |_| DVec3::ZERO,
-            |b, k, i, kv| b[k] = if w[i] == 0.0 { DVec3::ZERO } else { h * (f[i] + h * kv) },
-        );
-        // Block-Jacobi preconditioner: inverse of m_i I + h c_a I + sum_s C_s.
         let diag_extra = h * sys.forces.air_drag;
-        map_into(par, &mut self.precond, |i, pm| {
-            if cloth.inv_mass[i] == 0.0 {
-                *pm = DMat3::ZERO;
-                return;
-            }
-            let mut m = DMat3::from_diagonal(DVec3::splat(cloth.mass[i] + diag_extra));
-            for &s in cloth.adjacency.springs.of(i) {
-                let bl = blocks[s as usize];
-                let uu = DMat3::from_cols(bl.u * bl.u.x, bl.u * bl.u.y, bl.u * bl.u.z);
-                m += DMat3::from_diagonal(DVec3::splat(bl.alpha)) + uu * bl.beta;
-            }
-            *pm = m.inverse();
-        });
+        if let Some(lat) = &cloth.lattice {
+            // The same blocks and products, spring by spring, over the lattice's classes (SIMD).
+            lat.jacobian(x, h, d, &mut self.jacobian);
+            let f = &self.f;
+            lat.product(
+                &self.jacobian,
+                lattice::Block::Stiffness,
+                v,
+                |_| DVec3::ZERO,
+                par,
+                &mut self.scratch.lattice,
+                &mut self.b[..],
+                |b, k, i, kv| b[k] = if w[i] == 0.0 { DVec3::ZERO } else { h * (f[i] + h * kv) },
+            );
+            let jac = &self.jacobian;
+            map_into(par, &mut self.precond, |i, pm| {
+                *pm = if w[i] == 0.0 {
+                    DMat3::ZERO
+                } else {
+                    (DMat3::from_diagonal(DVec3::splat(cloth.mass[i] + diag_extra)) + lat.diagonal_block(jac, i))
+                        .inverse()
+                };
+            });
+        } else {
+            self.blocks.resize(sp.len(), Block::default());
+            map_into(par, &mut self.blocks, |s, bl| {
+                let delta = x[sp.a[s] as usize] - x[sp.b[s] as usize];
+                let l = delta.length();
+                let k = sp.stiffness[s];
+                if l <= f64::MIN_POSITIVE {
+                    // Direction undefined: a zero-length spring is treated as isotropic with stiffness k c = 0.
+                    *bl = Block::default();
+                    return;
+                }
+                let u = delta / l;
+                let c = (1.0 - sp.rest[s] / l).max(0.0);
+                let (ka, kb) = (k * c, k * (1.0 - c));
+                *bl = Block { u, alpha: h * h * ka, beta: h * d + h * h * kb, ka, kb };
+            });
+            // b = h (f0 + h K v0), filtered; K v gathered per node from K_aa (v_a - v_b) per spring.
+            let blocks = &self.blocks;
+            let f = &self.f;
+            sweep(
+                cloth,
+                par,
+                &mut self.scratch.pending,
+                &mut self.b[..],
+                |nodes, pending, kv| {
+                    each_spring(cloth, nodes, pending, kv, |s, a, b| {
+                        let dvel = v[a] - v[b];
+                        let bl = blocks[s];
+                        -(bl.ka * dvel + bl.kb * bl.u.dot(dvel) * bl.u)
+                    })
+                },
+                |_| DVec3::ZERO,
+                |b, k, i, kv| b[k] = if w[i] == 0.0 { DVec3::ZERO } else { h * (f[i] + h * kv) },
+            );
+            // Block-Jacobi preconditioner: inverse of m_i I + h c_a I + sum_s C_s.
+            map_into(par, &mut self.precond, |i, pm| {
+                if cloth.inv_mass[i] == 0.0 {
+                    *pm = DMat3::ZERO;
+                    return;
+                }
+                let mut m = DMat3::from_diagonal(DVec3::splat(cloth.mass[i] + diag_extra));
+                for &s in cloth.adjacency.springs.of(i) {
+                    let bl = blocks[s as usize];
+                    let uu = DMat3::from_cols(bl.u * bl.u.x, bl.u * bl.u.y, bl.u * bl.u.z);
+                    m += DMat3::from_diagonal(DVec3::splat(bl.alpha)) + uu * bl.beta;
+                }
+                *pm = m.inverse();
+            });
+        }
         // Preconditioned CG from dv = 0 (Baraff & Witkin's modified PCG with z = 0).
         let pc = &self.precond;
         let (b, r) = (&self.b, &mut self.r[..]);
@@ -205,7 +245,7 @@ impl Implicit {
         let tol2 = self.settings.tolerance * self.settings.tolerance;
         let mut iterations = 0;
         while delta_new > tol2 * delta0 && iterations < self.settings.max_iterations && delta0 > 0.0 {
-            apply(cloth, &self.blocks, diag_extra, par, &self.c, &mut self.scratch, &mut self.q);
+            apply(cloth, &self.blocks, &self.jacobian, diag_extra, par, &self.c, &mut self.scratch, &mut self.q);
             let (c, q) = (&self.c, &self.q);
             let cq = dot(par, &mut self.partial, c, q);
             if cq <= 0.0 || !cq.is_finite() {
@@ -251,15 +291,19 @@ fn fused_update(
     partial.resize(n.div_ceil(CH), 0.0);
     let chunk = |(ch, (((dv, r), s), p)): (usize, (((&mut [DVec3], &mut [DVec3]), &mut [DVec3]), &mut f64))| {
         let i0 = ch * CH;
-        let mut sum = 0.0;
+        // Four partial sums (node k into sums[k % 4]), added in order: no chain of dependent additions.
+        let mut sums = [0.0f64; 4];
         for k in 0..dv.len() {
             let i = i0 + k;
+            // Through locals: stored and read back, the vectors would wait on store forwarding.
+            let rk = r[k] - alpha * q[i];
+            let sk = pc[i] * rk;
             dv[k] += alpha * c[i];
-            r[k] -= alpha * q[i];
-            s[k] = pc[i] * r[k];
-            sum += r[k].dot(s[k]);
+            r[k] = rk;
+            s[k] = sk;
+            sums[k % 4] += rk.dot(sk);
         }
-        *p = sum;
+        *p = (sums[0] + sums[1]) + (sums[2] + sums[3]);
     };
     match par {
         Parallel::No => dv
@@ -282,9 +326,11 @@ fn fused_update(
 
 /// q = S A p: the filtered system-matrix product, with the spring sweep (each spring once, summed per node
 /// in spring order).
+#[allow(clippy::too_many_arguments)]
 fn apply(
     cloth: &Cloth,
     blocks: &[Block],
+    jacobian: &Jacobian,
     diag_extra: f64,
     par: Parallel,
     p: &[DVec3],
@@ -293,6 +339,12 @@ fn apply(
 ) {
     let w = &cloth.inv_mass;
     let m = &cloth.mass;
+    if let Some(lat) = &cloth.lattice {
+        let filter =
+            |q: &mut &mut [DVec3], k: usize, i: usize, acc: DVec3| q[k] = if w[i] == 0.0 { DVec3::ZERO } else { acc };
+        let init = |i: usize| (m[i] + diag_extra) * p[i];
+        return lat.product(jacobian, lattice::Block::System, p, init, par, &mut scratch.lattice, q, filter);
+    }
     sweep(
         cloth,
         par,

@@ -170,3 +170,34 @@ fn names_round_trip_and_unknown_names_list_the_valid_ones() {
         assert!(e.contains(kind.name()), "{e}");
     }
 }
+
+#[test]
+fn every_integrator_agrees_on_a_lattice_and_on_the_spring_list() {
+    // A grid cloth with a pinned corner, swinging: the lattice path (grouped by offset, SIMD) and the
+    // per-node sweep over the spring list differ only in the order each node adds its springs.
+    use crate::cloth::{Stencil, Stiffness};
+    use crate::mesh::Mesh;
+    let mesh = Mesh::grid([1.2, 0.8], [12, 8]);
+    let k = Stiffness { structural: 800.0, shear: 400.0, bending: 100.0 };
+    let mut lattice = Cloth::build(&mesh, &mesh.vertices, 0.05, k, Stencil::Grid);
+    lattice.pin(0, 0);
+    assert!(lattice.lattice.is_some());
+    let mut list = lattice.clone();
+    list.lattice = None;
+    let x: Vec<DVec3> = mesh.vertices.iter().enumerate().map(|(i, p)| *p + 0.002 * (i as f64).sin()).collect();
+    for kind in IntegratorKind::ALL {
+        let run = |cloth: &Cloth| {
+            let mut state = State { x: x.clone(), v: vec![DVec3::ZERO; x.len()] };
+            let mut integ = Integrator::new(kind, IntegratorSettings::default(), cloth);
+            let sys = System { cloth, forces: params(G, 2.0), par: Parallel::No };
+            for _ in 0..50 {
+                integ.step(&sys, &mut state, 1e-3);
+            }
+            state
+        };
+        let (a, b) = (run(&lattice), run(&list));
+        let worst = a.x.iter().zip(&b.x).map(|(p, q)| (*p - *q).abs().max_element()).fold(0.0, f64::max);
+        assert!(worst < 1e-10, "{kind}: positions differ by {worst:e} m");
+        assert!(a.x.iter().all(|p| p.is_finite()));
+    }
+}
