@@ -40,6 +40,7 @@
 //! reads one state and writes another (callers that integrate double-buffer it).
 
 use crate::cloth::{Cloth, SpringLayout, State, SWEEP_BLOCK};
+use crate::lattice::{ByBlock, Deliver, EachNode};
 use glam::DVec3;
 use rayon::prelude::*;
 use std::ops::Range;
@@ -524,6 +525,7 @@ impl<'a> External<'a> {
 
 /// Runs the force sweep on `(x, v)` and calls `node(out, k, i, f_i)` with the total force on every node (N),
 /// in node order within each part. Pinned nodes get their force too; integrators ignore it.
+#[allow(clippy::too_many_arguments)]
 pub fn forces_with<O, N>(
     cloth: &Cloth,
     p: &ForceParams,
@@ -537,6 +539,42 @@ pub fn forces_with<O, N>(
     O: NodeOut,
     N: Fn(&mut O, usize, usize, DVec3) + Sync,
 {
+    forces_delivered(cloth, p, x, v, scratch, par, out, EachNode(node))
+}
+
+/// [`forces_with`] a block of nodes at a time: `block(out, k0, i0, [f_x, f_y, f_z])` gets the totals of
+/// nodes `i0..` (outputs from `out[k0]`), so that an integrator's update is one tight loop. The blocks are
+/// consecutive runs of nodes (a single node on cloths without a lattice); the bits are those of
+/// [`forces_with`].
+#[allow(clippy::too_many_arguments)]
+pub fn forces_by_block<O, B>(
+    cloth: &Cloth,
+    p: &ForceParams,
+    x: &[DVec3],
+    v: &[DVec3],
+    scratch: &mut ForceScratch,
+    par: Parallel,
+    out: O,
+    block: B,
+) where
+    O: NodeOut,
+    B: Fn(&mut O, usize, usize, [&[f64]; 3]) + Sync,
+{
+    forces_delivered(cloth, p, x, v, scratch, par, out, ByBlock(block))
+}
+
+/// The force sweep, handing its totals to `deliver`.
+#[allow(clippy::too_many_arguments)]
+fn forces_delivered<O: NodeOut, D: Deliver<O>>(
+    cloth: &Cloth,
+    p: &ForceParams,
+    x: &[DVec3],
+    v: &[DVec3],
+    scratch: &mut ForceScratch,
+    par: Parallel,
+    out: O,
+    deliver: D,
+) {
     let n = cloth.nodes();
     assert!(x.len() == n && v.len() == n, "state of {} / {} nodes for a cloth of {n}", x.len(), v.len());
     let ForceScratch { pending, lattice, lattice32, triangle } = scratch;
@@ -544,8 +582,8 @@ pub fn forces_with<O, N>(
     let (d, g, mass) = (p.damping, p.gravity, &cloth.mass[..]);
     if let Some(lat) = &cloth.lattice {
         return match p.precision {
-            Precision::F64 => crate::lattice::sweep(lat, x, v, d, par, lattice, mass, g, &ext, out, node),
-            Precision::F32 => crate::lattice::sweep(lat, x, v, d, par, lattice32, mass, g, &ext, out, node),
+            Precision::F64 => crate::lattice::sweep(lat, x, v, d, par, lattice, mass, g, &ext, out, deliver),
+            Precision::F32 => crate::lattice::sweep(lat, x, v, d, par, lattice32, mass, g, &ext, out, deliver),
         };
     }
     sweep(
@@ -555,7 +593,10 @@ pub fn forces_with<O, N>(
         out,
         |nodes, pending, f| spring_forces(cloth, x, v, d, nodes, pending, f),
         |i| mass[i] * g,
-        |out, k, i, f| node(out, k, i, ext.add(i, f)),
+        |out, k, i, f| {
+            let f = ext.add(i, f);
+            deliver.deliver(out, k, i, [&[f.x], &[f.y], &[f.z]])
+        },
     );
 }
 

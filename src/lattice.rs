@@ -368,7 +368,7 @@ fn class_stretch2(a: [&[f64]; 3], b: [&[f64]; 3], l0: &[f64]) -> f64 {
 /// `out` covers). The total is `((m_i g + springs) + wind) - c_a (v_i - v_air)`, the order of
 /// [`crate::forces::forces_with`]'s general path, with wind and drag from `ext`. `scratch` is reused.
 #[allow(clippy::too_many_arguments)]
-pub fn sweep<T: Real, O, N>(
+pub fn sweep<T: Real, O, D>(
     lat: &Lattice,
     x: &[DVec3],
     v: &[DVec3],
@@ -379,15 +379,46 @@ pub fn sweep<T: Real, O, N>(
     g: DVec3,
     ext: &External,
     out: O,
-    node: N,
+    deliver: D,
 ) where
     O: NodeOut,
-    N: Fn(&mut O, usize, usize, DVec3) + Sync,
+    D: Deliver<O>,
 {
     assert_eq!(mass.len(), lat.nodes, "masses of another cloth");
     let n = lat.nodes;
     assert!(x.len() == n && v.len() == n, "state of {} / {} nodes for a lattice of {n}", x.len(), v.len());
-    drive(lat, &Forces { x, v, d: T::of(d), mass, g, ext }, par, scratch, out, node);
+    drive(lat, &Forces { x, v, d: T::of(d), mass, g, ext }, par, scratch, out, deliver);
+}
+
+/// Where a sweep hands the nodes' totals: node by node ([`EachNode`]) or a block at a time ([`ByBlock`]).
+pub trait Deliver<O>: Sync {
+    /// The totals `f` (component arrays, one entry per node) of nodes `i0..`, whose outputs start at
+    /// `out[k0]`.
+    fn deliver(&self, out: &mut O, k0: usize, i0: usize, f: [&[f64]; 3]);
+}
+
+/// Node by node: `node(out, k, i, f_i)`.
+pub struct EachNode<N>(pub N);
+
+impl<O, N: Fn(&mut O, usize, usize, DVec3) + Sync> Deliver<O> for EachNode<N> {
+    #[inline(always)]
+    fn deliver(&self, out: &mut O, k0: usize, i0: usize, f: [&[f64]; 3]) {
+        let [fx, fy, fz] = f;
+        for t in 0..fx.len() {
+            (self.0)(out, k0 + t, i0 + t, DVec3::new(fx[t], fy[t], fz[t]));
+        }
+    }
+}
+
+/// A block at a time: `block(out, k0, i0, [f_x, f_y, f_z])`, so the caller's loop over the block can be
+/// tight (and vectorised).
+pub struct ByBlock<B>(pub B);
+
+impl<O, B: Fn(&mut O, usize, usize, [&[f64]; 3]) + Sync> Deliver<O> for ByBlock<B> {
+    #[inline(always)]
+    fn deliver(&self, out: &mut O, k0: usize, i0: usize, f: [&[f64]; 3]) {
+        (self.0)(out, k0, i0, f)
+    }
 }
 
 /// The spring pass of a sweep over a lattice: what each node brings (`fill`), what each class's springs
@@ -444,18 +475,19 @@ impl<T: Real> Pass<T> for Forces<'_, T> {
 }
 
 /// Runs `pass` over the lattice's nodes in parts (one per thread) and blocks, handing every node's total to
-/// `node(out, k, i, total_i)`.
-fn drive<T: Real, P: Pass<T>, O, N>(lat: &Lattice, pass: &P, par: Parallel, scratch: &mut Vec<T>, out: O, node: N)
+/// `deliver`.
+fn drive<T: Real, P: Pass<T>, O, D>(lat: &Lattice, pass: &P, par: Parallel, scratch: &mut Vec<T>, out: O, deliver: D)
 where
     O: NodeOut,
-    N: Fn(&mut O, usize, usize, DVec3) + Sync,
+    D: Deliver<O>,
 {
     let n = lat.nodes;
     let parts = lat.parts(par);
     let per_part = lat.part_scratch();
     scratch.resize(parts * per_part, T::ZERO);
-    let body =
-        |nodes: std::ops::Range<usize>, mut out: O, buf: &mut [T]| drive_part(lat, pass, nodes, &mut out, buf, &node);
+    let body = |nodes: std::ops::Range<usize>, mut out: O, buf: &mut [T]| {
+        drive_part(lat, pass, nodes, &mut out, buf, &deliver)
+    };
     split(0..parts, n, parts, out, &mut scratch[..], per_part, &body);
 }
 
@@ -484,16 +516,14 @@ fn split<T: Send, O: NodeOut, B: Fn(std::ops::Range<usize>, O, &mut [T]) + Sync>
 
 /// One part of a sweep: its halo, then its nodes, a block at a time.
 #[inline(always)]
-fn drive_part<T: Real, P: Pass<T>, O, N>(
+fn drive_part<T: Real, P: Pass<T>, O, D: Deliver<O>>(
     lat: &Lattice,
     pass: &P,
     nodes: std::ops::Range<usize>,
     out: &mut O,
     buf: &mut [T],
-    node: &N,
-) where
-    N: Fn(&mut O, usize, usize, DVec3),
-{
+    deliver: &D,
+) {
     let (n, reach) = (lat.nodes, lat.reach);
     let (span, window) = (BLOCK + reach, reach + BLOCK);
     // Node b0 + s of the block's structure of arrays is entry s; the windows hold slots b0 - reach ..
@@ -553,9 +583,9 @@ fn drive_part<T: Real, P: Pass<T>, O, N>(
             gather(a, terms);
         }
         pass.finish(b0, g0..m, &acc, &mut total);
-        for t in g0..m {
-            let i = b0 + t;
-            node(out, i - nodes.start, i, DVec3::new(total[0][t], total[1][t], total[2][t]));
+        if g0 < m {
+            let [tx, ty, tz] = &total;
+            deliver.deliver(out, b0 + g0 - nodes.start, b0 + g0, [&tx[g0..m], &ty[g0..m], &tz[g0..m]]);
         }
         if b1 < nodes.end {
             for w in windows.iter_mut() {
@@ -656,7 +686,7 @@ impl Lattice {
     {
         assert_eq!(p.len(), self.nodes, "a vector of another cloth");
         assert_eq!(jac.classes.len(), self.classes.len(), "a Jacobian of another cloth");
-        drive(self, &Product { jac, block, p, init }, par, scratch, out, node);
+        drive(self, &Product { jac, block, p, init }, par, scratch, out, EachNode(node));
     }
 }
 

@@ -14,7 +14,7 @@
 
 use super::{StepReport, System};
 use crate::cloth::State;
-use crate::forces::{forces_with, ForceScratch};
+use crate::forces::{forces_by_block, ForceScratch};
 use glam::DVec3;
 
 /// Symplectic Euler with the state it writes the next step into.
@@ -39,7 +39,7 @@ impl Symplectic {
         let w = &sys.cloth.inv_mass;
         let (x, v) = (&s.x, &s.v);
         let out = (&mut self.x[..], &mut self.v[..]);
-        forces_with(
+        forces_by_block(
             sys.cloth,
             &sys.forces,
             x,
@@ -48,14 +48,14 @@ impl Symplectic {
             sys.par,
             out,
             #[inline(always)]
-            |(xs, vs), k, i, f| {
-                if w[i] != 0.0 {
-                    let v1 = v[i] + h * (f * w[i]);
-                    vs[k] = v1;
-                    xs[k] = x[i] + h * v1;
-                } else {
-                    vs[k] = v[i];
-                    xs[k] = x[i];
+            |(xs, vs), k0, i0, [fx, fy, fz]| {
+                let m = fx.len();
+                let (xs, vs, x, v, w) = (&mut xs[k0..k0 + m], &mut vs[k0..k0 + m], &x[i0..], &v[i0..], &w[i0..]);
+                let (x, v, w, fy, fz) = (&x[..m], &v[..m], &w[..m], &fy[..m], &fz[..m]);
+                for t in 0..m {
+                    // Pinned nodes (w = 0) keep their state; the others take the update.
+                    let v1 = v[t] + h * (DVec3::new(fx[t], fy[t], fz[t]) * w[t]);
+                    (xs[t], vs[t]) = if w[t] != 0.0 { (x[t] + h * v1, v1) } else { (x[t], v[t]) };
                 }
             },
         );

@@ -25,7 +25,7 @@
 
 use super::{StepReport, System};
 use crate::cloth::State;
-use crate::forces::{forces_with, ForceScratch};
+use crate::forces::{forces_by_block, ForceScratch};
 use glam::DVec3;
 
 /// Stormer-Verlet with the previous step's accelerations and the state it writes the next step into.
@@ -57,7 +57,7 @@ impl Verlet {
         // The first step starts from a_{-1} = a_0: each node's previous acceleration is its current one.
         let (started, a_prev) = (self.started, &self.a_prev);
         let out = ((&mut self.x[..], &mut self.v[..]), &mut self.a[..]);
-        forces_with(
+        forces_by_block(
             sys.cloth,
             &sys.forces,
             x,
@@ -66,17 +66,18 @@ impl Verlet {
             sys.par,
             out,
             #[inline(always)]
-            |((xs, vs), a), k, i, f| {
-                let ai = f * w[i];
-                a[k] = ai;
-                if w[i] != 0.0 {
-                    let prev = if started { a_prev[i] } else { ai };
-                    let u = v[i] - 0.5 * h * prev + h * ai;
-                    xs[k] = x[i] + h * u;
-                    vs[k] = u + 0.5 * h * ai;
-                } else {
-                    xs[k] = x[i];
-                    vs[k] = v[i];
+            |((xs, vs), a), k0, i0, [fx, fy, fz]| {
+                let m = fx.len();
+                let (xs, vs, a) = (&mut xs[k0..k0 + m], &mut vs[k0..k0 + m], &mut a[k0..k0 + m]);
+                let (x, v, w, a_prev) = (&x[i0..i0 + m], &v[i0..i0 + m], &w[i0..i0 + m], &a_prev[i0..i0 + m]);
+                let (fy, fz) = (&fy[..m], &fz[..m]);
+                for t in 0..m {
+                    let ai = DVec3::new(fx[t], fy[t], fz[t]) * w[t];
+                    a[t] = ai;
+                    // Pinned nodes (w = 0) keep their state; the others take the update.
+                    let prev = if started { a_prev[t] } else { ai };
+                    let u = v[t] - 0.5 * h * prev + h * ai;
+                    (xs[t], vs[t]) = if w[t] != 0.0 { (x[t] + h * u, u + 0.5 * h * ai) } else { (x[t], v[t]) };
                 }
             },
         );
