@@ -644,13 +644,19 @@ impl Energy {
         self.kinetic + self.gravitational + self.elastic
     }
 
-    /// Energies of `state` under gravity `g`, summed in fixed chunks (the same bits on any number of threads).
-    pub fn of(cloth: &Cloth, state: &State, g: DVec3) -> Energy {
+    /// Kinetic and gravitational energy, J, summed in fixed chunks (the same bits on any number of threads).
+    fn of_nodes(cloth: &Cloth, state: &State, g: DVec3) -> (f64, f64) {
         let (x, v, m) = (&state.x, &state.v, &cloth.mass);
         let nodes = chunked(cloth.nodes(), |r| {
             r.fold((0.0, 0.0), |(k, p), i| (k + 0.5 * m[i] * v[i].length_squared(), p - m[i] * g.dot(x[i])))
         });
-        let (kinetic, gravitational) = nodes.into_iter().fold((0.0, 0.0), |(k, p), (dk, dp)| (k + dk, p + dp));
+        nodes.into_iter().fold((0.0, 0.0), |(k, p), (dk, dp)| (k + dk, p + dp))
+    }
+
+    /// Energies of `state` under gravity `g`, summed in fixed chunks (the same bits on any number of threads).
+    pub fn of(cloth: &Cloth, state: &State, g: DVec3) -> Energy {
+        let x = &state.x;
+        let (kinetic, gravitational) = Energy::of_nodes(cloth, state, g);
         if let Some(lat) = &cloth.lattice {
             return Energy { kinetic, gravitational, elastic: lat.elastic_energy(x) };
         }
@@ -706,6 +712,50 @@ pub fn max_strain(cloth: &Cloth, x: &[DVec3]) -> f64 {
         f64::NAN
     } else {
         (ratio2.sqrt() - 1.0).max(0.0)
+    }
+}
+
+/// The energies and the largest structural strain of a state together (one pass over the springs on a
+/// lattice): `(Energy::of(..), max_structural_strain(..))`, to rounding.
+pub fn energy_and_strain(cloth: &Cloth, state: &State, g: DVec3, par: Parallel) -> (Energy, f64) {
+    if let Some((elastic, r2)) = cloth.lattice.as_ref().and_then(|l| l.elastic_and_stretch2(&state.x)) {
+        let (kinetic, gravitational) = Energy::of_nodes(cloth, state, g);
+        let strain = if r2.is_nan() { f64::NAN } else { (r2.sqrt() - 1.0).max(0.0) };
+        return (Energy { kinetic, gravitational, elastic }, strain);
+    }
+    (Energy::of(cloth, state, g), max_structural_strain(cloth, &state.x, par))
+}
+
+/// Largest strain (l - l0) / l0 of the structural springs at positions `x`: how far the cloth itself is
+/// stretched (bending springs span two cells and stretch when the cloth folds, so they are left out).
+pub fn max_structural_strain(cloth: &Cloth, x: &[DVec3], par: Parallel) -> f64 {
+    use rayon::prelude::*;
+    let s = &cloth.springs;
+    if let Some(r2) = cloth.lattice.as_ref().and_then(|l| l.max_stretch2(x, true)) {
+        return if r2.is_nan() { f64::NAN } else { (r2.sqrt() - 1.0).max(0.0) };
+    }
+    // The largest (l / l0)^2, then one square root: strain = l / l0 - 1. NaN wins. The maximum of
+    // chunks is the same whatever the thread count.
+    let worse = |w: f64, r: f64| if r.is_nan() || r > w { r } else { w };
+    let chunk = |c: usize| {
+        (c * 16384..((c + 1) * 16384).min(s.len())).fold(0.0f64, |worst, i| {
+            let l0 = s.rest[i];
+            if s.kind[i] == crate::cloth::SpringKind::Structural && l0 > 0.0 {
+                worse(worst, x[s.a[i] as usize].distance_squared(x[s.b[i] as usize]) / (l0 * l0))
+            } else {
+                worst
+            }
+        })
+    };
+    let chunks = s.len().div_ceil(16384);
+    let worst = match par {
+        Parallel::Yes => (0..chunks).into_par_iter().map(chunk).reduce(|| 0.0, worse),
+        Parallel::No => (0..chunks).map(chunk).fold(0.0, worse),
+    };
+    if worst.is_nan() {
+        f64::NAN
+    } else {
+        (worst.sqrt() - 1.0).max(0.0)
     }
 }
 
@@ -978,5 +1028,24 @@ mod tests {
         assert!((all - max_strain(&cloth, &x)).abs() < 1e-12 && (all - strain(&|_| true)).abs() < 1e-12);
         x[5].x = f64::NAN;
         assert!(lat.max_stretch2(&x, false).unwrap().is_nan() && lat.max_stretch2(&x, true).unwrap().is_nan());
+    }
+
+    #[test]
+    fn energy_and_strain_in_one_pass_agree_with_each_alone() {
+        for stencil in [Stencil::Grid, Stencil::Triangles] {
+            let mesh = Mesh::grid([1.3, 0.9], [13, 9]);
+            let k = Stiffness { structural: 1000.0, shear: 800.0, bending: 300.0 };
+            let cloth = Cloth::build(&mesh, &mesh.vertices, 0.1, k, stencil);
+            let x: Vec<DVec3> =
+                mesh.vertices.iter().enumerate().map(|(i, p)| *p * (1.0 + 0.01 * (i as f64).sin())).collect();
+            let v = vec![DVec3::new(0.1, -0.2, 0.3); x.len()];
+            let state = State { x, v };
+            let g = DVec3::new(0.0, -9.81, 0.0);
+            let (e, strain) = energy_and_strain(&cloth, &state, g, Parallel::No);
+            let (e1, strain1) = (Energy::of(&cloth, &state, g), max_structural_strain(&cloth, &state.x, Parallel::No));
+            assert!((e.elastic - e1.elastic).abs() <= 1e-12 * e1.elastic, "{stencil:?}: {e:?} vs {e1:?}");
+            assert_eq!((e.kinetic, e.gravitational), (e1.kinetic, e1.gravitational));
+            assert!(strain > 0.0 && (strain - strain1).abs() < 1e-12, "{stencil:?}: {strain} vs {strain1}");
+        }
     }
 }

@@ -228,21 +228,9 @@ impl Lattice {
     /// task; it copies chunks of positions into component arrays and sums them in SIMD lanes of eight
     /// partial sums. Chunks and classes add up in order: the same bits on any number of threads.
     pub fn elastic_energy(&self, x: &[DVec3]) -> f64 {
-        self.per_class(
-            x,
-            |_| true,
-            0.0,
-            |sum, a, b, k, l0| {
-                #[cfg(target_arch = "x86_64")]
-                if std::arch::is_x86_feature_detected!("avx") {
-                    // SAFETY: the processor has AVX.
-                    return sum + unsafe { class_energy_avx(a, b, k, l0) };
-                }
-                sum + class_energy(a, b, k, l0)
-            },
-        )
-        .into_iter()
-        .fold(0.0, |s, e| s + e)
+        self.per_class(x, |_| true, 0.0, |sum, _, a, b, k, l0| sum + energy_of(a, b, k, l0))
+            .into_iter()
+            .fold(0.0, |s, e| s + e)
     }
 
     /// The largest (l / l0)^2 over the springs with l0 > 0 (only the structural ones when asked), NaN if any
@@ -252,48 +240,92 @@ impl Lattice {
             return None;
         }
         let wanted = |c: &Class| !structural_only || c.kind == Some(SpringKind::Structural);
-        let per_class = self.per_class(x, wanted, 0.0, |worst, a, b, _, l0| {
-            #[cfg(target_arch = "x86_64")]
-            if std::arch::is_x86_feature_detected!("avx") {
-                // SAFETY: the processor has AVX.
-                return worse(worst, unsafe { class_stretch2_avx(a, b, l0) });
-            }
-            worse(worst, class_stretch2(a, b, l0))
-        });
+        let per_class = self.per_class(x, wanted, 0.0, |worst, _, a, b, _, l0| worse(worst, stretch2_of(a, b, l0)));
         Some(per_class.into_iter().fold(0.0, worse))
+    }
+
+    /// [`Lattice::elastic_energy`] and the structural [`Lattice::max_stretch2`] in one pass over the
+    /// positions; `None` when a class mixes kinds.
+    pub fn elastic_and_stretch2(&self, x: &[DVec3]) -> Option<(f64, f64)> {
+        if self.classes.iter().any(|c| c.kind.is_none()) {
+            return None;
+        }
+        let per_class = self.per_class(
+            x,
+            |_| true,
+            (0.0, 0.0),
+            |(sum, worst), c, a, b, k, l0| {
+                let worst =
+                    if c.kind == Some(SpringKind::Structural) { worse(worst, stretch2_of(a, b, l0)) } else { worst };
+                (sum + energy_of(a, b, k, l0), worst)
+            },
+        );
+        let energy = per_class.iter().fold(0.0, |s, &(e, _)| s + e);
+        Some((energy, per_class.iter().fold(0.0, |w, &(_, r)| worse(w, r))))
     }
 
     /// `step` folded over the chunks of every class `wanted` (one rayon task per class), from `init`: the
     /// result of each class, in offset order. `step` gets the chunk's first and second nodes' positions
-    /// (component arrays) and its slots' stiffness and rest lengths.
+    /// (component arrays) and its slots' stiffness and rest lengths. The positions are copied into component
+    /// arrays once per call (buffers kept per thread), so a chunk is two windows of them.
     fn per_class<R, W, S>(&self, x: &[DVec3], wanted: W, init: R, step: S) -> Vec<R>
     where
         R: Copy + Send + Sync,
         W: Fn(&Class) -> bool + Sync,
-        S: Fn(R, [&[f64]; 3], [&[f64]; 3], &[f64], &[f64]) -> R + Sync,
+        S: Fn(R, &Class, [&[f64]; 3], [&[f64]; 3], &[f64], &[f64]) -> R + Sync,
     {
         use rayon::prelude::*;
+        thread_local! {
+            static SOA: std::cell::RefCell<[Vec<f64>; 3]> = const { std::cell::RefCell::new([Vec::new(), Vec::new(), Vec::new()]) };
+        }
         assert_eq!(x.len(), self.nodes, "positions of another cloth");
-        self.classes
-            .par_iter()
-            .filter(|c| wanted(c))
-            .map(|c| {
-                let (mut a, mut b) = ([[0.0; MEASURE_CHUNK]; 3], [[0.0; MEASURE_CHUNK]; 3]);
-                let mut acc = init;
-                for i0 in (0..c.rest.len()).step_by(MEASURE_CHUNK) {
-                    let m = MEASURE_CHUNK.min(c.rest.len() - i0);
-                    for t in 0..m {
-                        let (p, q) = (x[i0 + t], x[i0 + c.offset + t]);
-                        (a[0][t], a[1][t], a[2][t]) = (p.x, p.y, p.z);
-                        (b[0][t], b[1][t], b[2][t]) = (q.x, q.y, q.z);
+        SOA.with_borrow_mut(|soa| {
+            let [sx, sy, sz] = soa;
+            for comp in [&mut *sx, &mut *sy, &mut *sz] {
+                comp.resize(x.len(), 0.0);
+            }
+            for (i, p) in x.iter().enumerate() {
+                (sx[i], sy[i], sz[i]) = (p.x, p.y, p.z);
+            }
+            let xs = [&soa[0][..], &soa[1][..], &soa[2][..]];
+            self.classes
+                .par_iter()
+                .filter(|c| wanted(c))
+                .map(|c| {
+                    let mut acc = init;
+                    for i0 in (0..c.rest.len()).step_by(MEASURE_CHUNK) {
+                        let m = MEASURE_CHUNK.min(c.rest.len() - i0);
+                        let (j0, o) = (i0, i0 + c.offset);
+                        let (pa, pb) = (xs.map(|s| &s[j0..j0 + m]), xs.map(|s| &s[o..o + m]));
+                        acc = step(acc, c, pa, pb, &c.stiffness[i0..i0 + m], &c.rest[i0..i0 + m]);
                     }
-                    let (pa, pb) = ([0, 1, 2].map(|r| &a[r][..m]), [0, 1, 2].map(|r| &b[r][..m]));
-                    acc = step(acc, pa, pb, &c.stiffness[i0..i0 + m], &c.rest[i0..i0 + m]);
-                }
-                acc
-            })
-            .collect()
+                    acc
+                })
+                .collect()
+        })
     }
+}
+
+/// [`class_energy`], with AVX when the processor has it.
+#[inline(always)]
+fn energy_of(a: [&[f64]; 3], b: [&[f64]; 3], k: &[f64], l0: &[f64]) -> f64 {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx") {
+        // SAFETY: the processor has AVX.
+        return unsafe { class_energy_avx(a, b, k, l0) };
+    }
+    class_energy(a, b, k, l0)
+}
+
+/// [`class_stretch2`], with AVX when the processor has it.
+#[inline(always)]
+fn stretch2_of(a: [&[f64]; 3], b: [&[f64]; 3], l0: &[f64]) -> f64 {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx") {
+        // SAFETY: the processor has AVX.
+        return unsafe { class_stretch2_avx(a, b, l0) };
+    }
+    class_stretch2(a, b, l0)
 }
 
 /// The larger of two stretch ratios, NaN winning.
@@ -313,34 +345,51 @@ unsafe fn class_energy_avx(a: [&[f64]; 3], b: [&[f64]; 3], k: &[f64], l0: &[f64]
     class_energy(a, b, k, l0)
 }
 
-/// Eight lanes over a run of slots, `lanes[t % 8] = f(lanes[t % 8], t)`, as an array.
+/// The sum of `e`, four lanes (entry t into lane t % 4), then `(l0 + l1) + (l2 + l3)`: a fixed order the
+/// compiler can keep in one SIMD register.
 #[inline(always)]
-fn lanes(len: usize, init: f64, f: impl Fn(f64, usize) -> f64) -> [f64; 8] {
-    let mut lanes = [init; 8];
-    let whole = len / 8 * 8;
-    for t0 in (0..whole).step_by(8) {
-        for (j, lane) in lanes.iter_mut().enumerate() {
-            *lane = f(*lane, t0 + j);
-        }
+fn sum4(e: &[f64]) -> f64 {
+    let mut l = [0.0f64; 4];
+    let whole = e.chunks_exact(4);
+    let tail = whole.remainder();
+    for c in whole {
+        (l[0], l[1], l[2], l[3]) = (l[0] + c[0], l[1] + c[1], l[2] + c[2], l[3] + c[3]);
     }
-    for (j, t) in (whole..len).enumerate() {
-        lanes[j] = f(lanes[j], t);
+    for (j, &x) in tail.iter().enumerate() {
+        l[j] += x;
     }
-    lanes
+    (l[0] + l[1]) + (l[2] + l[3])
 }
 
-/// Energy of a run of slots (J), eight partial sums added in lane order.
+/// The largest of `r` (0 if empty or all smaller), NaN winning; four lanes as in [`sum4`].
+#[inline(always)]
+fn max4(r: &[f64]) -> f64 {
+    let mut l = [0.0f64; 4];
+    let whole = r.chunks_exact(4);
+    let tail = whole.remainder();
+    for c in whole {
+        l = [worse(l[0], c[0]), worse(l[1], c[1]), worse(l[2], c[2]), worse(l[3], c[3])];
+    }
+    for (j, &x) in tail.iter().enumerate() {
+        l[j] = worse(l[j], x);
+    }
+    worse(worse(l[0], l[1]), worse(l[2], l[3]))
+}
+
+/// Energy of a run of at most [`MEASURE_CHUNK`] slots (J): every slot's term first (SIMD), then [`sum4`].
 #[inline(always)]
 fn class_energy(a: [&[f64]; 3], b: [&[f64]; 3], k: &[f64], l0: &[f64]) -> f64 {
-    let len = k.len();
-    let (l0, [a0, a1, a2], [b0, b1, b2]) = (&l0[..len], a.map(|s| &s[..len]), b.map(|s| &s[..len]));
-    let sums = lanes(len, 0.0, |sum, t| {
+    let len = k.len().min(MEASURE_CHUNK);
+    let (k, l0, [a0, a1, a2], [b0, b1, b2]) = (&k[..len], &l0[..len], a.map(|s| &s[..len]), b.map(|s| &s[..len]));
+    let mut e = [0.0f64; MEASURE_CHUNK];
+    let e = &mut e[..len];
+    for t in 0..len {
         let (dx, dy, dz) = (a0[t] - b0[t], a1[t] - b1[t], a2[t] - b2[t]);
         let stretch = (dx * dx + dy * dy + dz * dz).sqrt() - l0[t];
         // Empty slots (l0 NaN) add +0.
-        sum + (0.5 * k[t] * (stretch * stretch)).keep(l0[t] == l0[t])
-    });
-    sums.iter().fold(0.0, |s, &e| s + e)
+        e[t] = (0.5 * k[t] * (stretch * stretch)).keep(l0[t] == l0[t]);
+    }
+    sum4(e)
 }
 
 /// [`class_stretch2`] compiled with AVX (the same operations, so the same bits).
@@ -350,17 +399,19 @@ unsafe fn class_stretch2_avx(a: [&[f64]; 3], b: [&[f64]; 3], l0: &[f64]) -> f64 
     class_stretch2(a, b, l0)
 }
 
-/// The largest (l / l0)^2 of a run of slots with l0 > 0 (0 if none), NaN winning.
+/// The largest (l / l0)^2 of a run of at most [`MEASURE_CHUNK`] slots with l0 > 0 (0 if none), NaN winning:
+/// every slot's ratio first (SIMD), then [`max4`].
 #[inline(always)]
 fn class_stretch2(a: [&[f64]; 3], b: [&[f64]; 3], l0: &[f64]) -> f64 {
-    let len = l0.len();
-    let ([a0, a1, a2], [b0, b1, b2]) = (a.map(|s| &s[..len]), b.map(|s| &s[..len]));
-    let worst = lanes(len, 0.0, |worst, t| {
+    let len = l0.len().min(MEASURE_CHUNK);
+    let (l0, [a0, a1, a2], [b0, b1, b2]) = (&l0[..len], a.map(|s| &s[..len]), b.map(|s| &s[..len]));
+    let mut r = [0.0f64; MEASURE_CHUNK];
+    let r = &mut r[..len];
+    for t in 0..len {
         let (dx, dy, dz) = (a0[t] - b0[t], a1[t] - b1[t], a2[t] - b2[t]);
-        let r = ((dx * dx + dy * dy + dz * dz) / (l0[t] * l0[t])).keep(l0[t] > 0.0);
-        worse(worst, r)
-    });
-    worst.into_iter().fold(0.0, worse)
+        r[t] = ((dx * dx + dy * dy + dz * dz) / (l0[t] * l0[t])).keep(l0[t] > 0.0);
+    }
+    max4(r)
 }
 
 /// The sweep of the module docs over state `(x, v)` with spring damping `d` (N s/m): `node(out, k, i, f_i)`

@@ -25,6 +25,7 @@ use crate::mesh::Mesh;
 use crate::scene::{MeshSource, Scene, SceneError};
 use crate::wind::Wind;
 use glam::DVec3;
+use std::sync::Arc;
 
 /// Why a run stopped early.
 #[derive(Clone, Debug, PartialEq)]
@@ -82,8 +83,8 @@ impl Stability {
 pub struct Simulation {
     /// The checked scene (parameters; never changed by stepping).
     pub scene: Scene,
-    /// Nodes and springs (fixed after build).
-    pub cloth: Cloth,
+    /// Nodes and springs (fixed after build; shared with the recorder's thread).
+    pub cloth: Arc<Cloth>,
     /// Positions and velocities (changes every step).
     pub state: State,
     /// Fixers with the nodes they hold.
@@ -234,7 +235,7 @@ impl Simulation {
             colliders: scene.colliders.clone(),
             wind: scene.wind.clone(),
             scene,
-            cloth,
+            cloth: Arc::new(cloth),
             state,
             fixers,
             integrator,
@@ -355,35 +356,7 @@ impl Simulation {
     /// Largest strain (l - l0) / l0 of the structural springs in the current state: how far the cloth itself
     /// is stretched (bending springs span two cells and stretch when the cloth folds, so they are left out).
     pub fn max_strain(&self) -> f64 {
-        use rayon::prelude::*;
-        let s = &self.cloth.springs;
-        let x = &self.state.x;
-        if let Some(r2) = self.cloth.lattice.as_ref().and_then(|l| l.max_stretch2(x, true)) {
-            return if r2.is_nan() { f64::NAN } else { (r2.sqrt() - 1.0).max(0.0) };
-        }
-        // The largest (l / l0)^2, then one square root: strain = l / l0 - 1. NaN wins. The maximum of
-        // chunks is the same whatever the thread count.
-        let worse = |w: f64, r: f64| if r.is_nan() || r > w { r } else { w };
-        let chunk = |c: usize| {
-            (c * 16384..((c + 1) * 16384).min(s.len())).fold(0.0f64, |worst, i| {
-                let l0 = s.rest[i];
-                if s.kind[i] == crate::cloth::SpringKind::Structural && l0 > 0.0 {
-                    worse(worst, x[s.a[i] as usize].distance_squared(x[s.b[i] as usize]) / (l0 * l0))
-                } else {
-                    worst
-                }
-            })
-        };
-        let chunks = s.len().div_ceil(16384);
-        let worst = match self.par {
-            Parallel::Yes => (0..chunks).into_par_iter().map(chunk).reduce(|| 0.0, worse),
-            Parallel::No => (0..chunks).map(chunk).fold(0.0, worse),
-        };
-        if worst.is_nan() {
-            f64::NAN
-        } else {
-            (worst.sqrt() - 1.0).max(0.0)
-        }
+        crate::forces::max_structural_strain(&self.cloth, &self.state.x, self.par)
     }
 
     /// Gershgorin bounds on the stiffest free node's frequency and damping rate.

@@ -132,6 +132,9 @@ pub fn simulate(
             )?;
         }
     }
+    if let Some(r) = rec.as_deref_mut() {
+        r.wait_frames()?;
+    }
     let energy = if diverged.is_some() {
         Energy { kinetic: f64::NAN, gravitational: f64::NAN, elastic: f64::NAN }
     } else {

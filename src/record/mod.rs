@@ -21,15 +21,17 @@
 //! data would shadow it).
 
 pub mod blueprint;
+pub mod frame;
 pub mod read;
 
 use crate::cloth::SpringKind;
 use crate::collider::Shape;
-use crate::forces::{map_into, Parallel};
 use crate::sim::{Event, Level, Simulation};
 use anyhow::{Context, Result};
+use frame::{FrameWriter, Scenery, Snapshot};
 use rerun::{RecordingStream, RecordingStreamBuilder};
 use std::path::PathBuf;
+use std::sync::mpsc;
 
 /// Application id of every drape recording.
 pub const APP_ID: &str = "drape";
@@ -126,89 +128,6 @@ pub fn close_stream(rec: RecordingStream) -> Result<()> {
     Ok(())
 }
 
-/// Logs one simulation's entities under a prefix. Buffers and entity paths are kept from frame to frame.
-pub struct Recorder {
-    rec: RecordingStream,
-    prefix: String,
-    springs: SpringLines,
-    normals: Vec<[f32; 3]>,
-    normal_sums: Vec<glam::DVec3>,
-    positions: Vec<[f32; 3]>,
-    wind_origin: [f32; 3],
-    /// Pinned nodes (fixed after build), found on the first frame.
-    pinned: Option<Vec<usize>>,
-    /// Springs of each kind, in order (fixed after build), found on the first frame.
-    kinds: Option<Vec<(SpringKind, String, Vec<usize>)>>,
-    paths: Paths,
-}
-
-/// Entity paths logged every frame, built once.
-struct Paths {
-    cloth: String,
-    pinned: String,
-    fixers: Vec<String>,
-    colliders: Vec<String>,
-    wind: String,
-    energy: [String; 4],
-    strain: String,
-    iterations: String,
-}
-
-impl Paths {
-    fn new(prefix: &str) -> Paths {
-        let p = |s: &str| format!("{prefix}{s}");
-        Paths {
-            cloth: p("world/cloth"),
-            pinned: p("world/cloth/pinned"),
-            fixers: Vec::new(),
-            colliders: Vec::new(),
-            wind: p("world/wind"),
-            energy: ["kinetic", "gravitational", "elastic", "total"].map(|e| p(&format!("metrics/energy/{e}"))),
-            strain: p("metrics/strain/max"),
-            iterations: p("metrics/solver/iterations"),
-        }
-    }
-}
-
-/// Area-weighted vertex normals, as [`crate::mesh::vertex_normals`] computes them (the same sums in the same
-/// order, so the same bits), into reused buffers: each triangle's normal (times twice its area) once, then
-/// each node sums its triangles in ascending order; both passes on rayon's pool for large meshes.
-fn normals_into(
-    cloth: &crate::cloth::Cloth,
-    x: &[glam::DVec3],
-    par: Parallel,
-    per_triangle: &mut Vec<glam::DVec3>,
-    out: &mut Vec<[f32; 3]>,
-) {
-    let tris = &cloth.triangles;
-    per_triangle.resize(tris.len(), glam::DVec3::ZERO);
-    map_into(par, per_triangle, |t, n| {
-        let [a, b, c] = tris[t].map(|i| x[i as usize]);
-        *n = (b - a).cross(c - a);
-    });
-    let per_triangle = &per_triangle[..];
-    out.resize(x.len(), [0.0; 3]);
-    map_into(par, out, |i, o| {
-        let mut sum = glam::DVec3::ZERO;
-        for &t in cloth.adjacency.triangles.of(i) {
-            sum += per_triangle[t as usize];
-        }
-        *o = sum.try_normalize().unwrap_or(glam::DVec3::Y).as_vec3().to_array();
-    });
-}
-
-/// A batch of 3-vectors as the Arrow array Rerun stores them (a fixed-size list of three f32), built from
-/// one flat copy.
-fn vec3_batch(v: &[[f32; 3]], descriptor: rerun::ComponentDescriptor) -> rerun::SerializedComponentBatch {
-    use rerun::external::arrow::array::{FixedSizeListArray, Float32Array};
-    use rerun::external::arrow::datatypes::{DataType, Field};
-    use std::sync::Arc;
-    let flat: Vec<f32> = v.as_flattened().to_vec();
-    let values = Float32Array::new(flat.into(), None);
-    let item = Arc::new(Field::new("item", DataType::Float32, false));
-    rerun::SerializedComponentBatch::new(Arc::new(FixedSizeListArray::new(item, 3, Arc::new(values), None)), descriptor)
-}
-
 /// sRGB for a strain: grey at rest, towards red when stretched, towards blue when compressed.
 pub fn strain_color(strain: f64) -> [u8; 3] {
     let t = (strain / 0.25).clamp(-1.0, 1.0) as f32;
@@ -218,21 +137,42 @@ pub fn strain_color(strain: f64) -> [u8; 3] {
     [0, 1, 2].map(|i| (grey[i] + (target[i] - grey[i]) * a) as u8)
 }
 
+/// Logs one simulation under a prefix: the static topology and styling, then frames and events.
+///
+/// Frames go through a worker thread: [`Recorder::log_frame`] copies the state into a [`Snapshot`] (buffers
+/// come back from the worker for reuse) and hands it over a channel of [`FRAMES_IN_FLIGHT`] slots, so the
+/// simulation steps on while the worker ([`frame::FrameWriter`], on a one-thread rayon pool of its own)
+/// converts, sums and logs the frame; a full channel makes the simulation wait, which keeps memory bounded.
+/// Static data and events are logged by the caller's thread. [`Recorder::finish`] (or
+/// [`Recorder::wait_frames`]) waits for the frames in flight.
+pub struct Recorder {
+    rec: RecordingStream,
+    prefix: String,
+    springs: SpringLines,
+    worker: Option<Worker>,
+}
+
+/// Frames handed to the worker and not yet logged, at most.
+pub const FRAMES_IN_FLIGHT: usize = 2;
+
+impl Drop for Recorder {
+    /// Never leaves frames behind: a recorder dropped without [`Recorder::finish`] still waits for them.
+    fn drop(&mut self) {
+        let _ = self.wait_frames();
+    }
+}
+
+/// The frame worker: its channel, the buffers it hands back, and its thread.
+struct Worker {
+    frames: mpsc::SyncSender<Snapshot>,
+    spare: mpsc::Receiver<Snapshot>,
+    thread: std::thread::JoinHandle<Result<()>>,
+}
+
 impl Recorder {
     /// A recorder writing to `rec` under `prefix` (empty, or ending in `/`).
     pub fn new(rec: RecordingStream, prefix: &str, springs: SpringLines) -> Recorder {
-        Recorder {
-            rec,
-            prefix: prefix.to_owned(),
-            springs,
-            normals: Vec::new(),
-            normal_sums: Vec::new(),
-            positions: Vec::new(),
-            wind_origin: [0.0; 3],
-            pinned: None,
-            kinds: None,
-            paths: Paths::new(prefix),
-        }
+        Recorder { rec, prefix: prefix.to_owned(), springs, worker: None }
     }
 
     /// The stream (to share it with other recorders in a comparison).
@@ -326,112 +266,75 @@ impl Recorder {
                 rec.log_static(self.path(&format!("metrics/{m}")), &rerun::SeriesLines::new().with_names([run]))?;
             }
         }
+        self.start_worker(sim)
+    }
+
+    /// Starts the frame worker for `sim` (once).
+    fn start_worker(&mut self, sim: &Simulation) -> Result<()> {
+        if self.worker.is_some() {
+            return Ok(());
+        }
         // The wind arrow starts above the cloth's centre.
         let (lo, hi) = bounds(sim);
         let centre = (lo + hi) * 0.5;
-        self.wind_origin = [centre.x as f32, (hi.y + 0.25 * size as f64) as f32, centre.z as f32];
+        let wind_origin = [centre.x as f32, (hi.y + 0.25 * extent(sim)) as f32, centre.z as f32];
+        let scenery = Scenery {
+            cloth: sim.cloth.clone(),
+            fixers: sim.fixers.clone(),
+            colliders: sim.colliders.clone(),
+            wind: sim.wind.clone(),
+            gravity: sim.scene.gravity,
+        };
+        let mut writer = FrameWriter::new(self.rec.clone(), &self.prefix, self.springs, scenery, wind_origin);
+        let (frames, inbox) = mpsc::sync_channel::<Snapshot>(FRAMES_IN_FLIGHT);
+        let (give_back, spare) = mpsc::channel::<Snapshot>();
+        let thread = std::thread::Builder::new()
+            .name("drape-recorder".into())
+            .spawn(move || {
+                let pool = rayon::ThreadPoolBuilder::new()
+                    .num_threads(1)
+                    .thread_name(|_| "drape-recorder-pool".into())
+                    .build()
+                    .context("cannot start the recorder's thread")?;
+                pool.install(|| {
+                    for snap in inbox {
+                        writer.log(&snap)?;
+                        let _ = give_back.send(snap);
+                    }
+                    Ok(())
+                })
+            })
+            .context("cannot start the recorder's thread")?;
+        self.worker = Some(Worker { frames, spare, thread });
         Ok(())
     }
 
-    /// Everything that changes, at the simulation's current frame.
+    /// Everything that changes, at the simulation's current frame: copied now, logged by the worker.
     pub fn log_frame(&mut self, sim: &Simulation) -> Result<()> {
-        self.set_time(sim.frame, sim.time());
-        let rec = &self.rec;
-        let x = &sim.state.x;
-        self.positions.clear();
-        self.positions.extend(x.iter().map(|p| p.as_vec3().to_array()));
-        normals_into(&sim.cloth, x, sim.par, &mut self.normal_sums, &mut self.normals);
-        let paths = &mut self.paths;
-        // Straight into Arrow arrays: Rerun's own serializer goes through an iterator per float.
-        rec.log(
-            paths.cloth.as_str(),
-            &[
-                vec3_batch(&self.positions, rerun::Mesh3D::descriptor_vertex_positions()),
-                vec3_batch(&self.normals, rerun::Mesh3D::descriptor_vertex_normals()),
-            ],
-        )?;
-        let cloth = &sim.cloth;
-        let pinned = self.pinned.get_or_insert_with(|| (0..cloth.nodes()).filter(|&i| cloth.is_pinned(i)).collect());
-        let positions = &self.positions;
-        rec.log(
-            paths.pinned.as_str(),
-            &rerun::Points3D::update_fields().with_positions(pinned.iter().map(|&i| positions[i])),
-        )?;
-        let s = &cloth.springs;
-        let prefix = &self.prefix;
-        let lines = self.springs;
-        let kinds = self.kinds.get_or_insert_with(|| {
-            SpringKind::ALL
-                .into_iter()
-                .filter(|&k| lines.draws(k) && s.count(k) > 0)
-                .map(|k| {
-                    let path = format!("{prefix}world/cloth/springs/{}", k.name());
-                    (k, path, (0..s.len()).filter(|&i| s.kind[i] == k).collect())
-                })
-                .collect()
-        });
-        for (_, path, springs) in kinds.iter() {
-            let strips = springs.iter().map(|&i| [positions[s.a[i] as usize], positions[s.b[i] as usize]]);
-            let colors = springs.iter().map(|&i| {
-                let (a, b) = (s.a[i] as usize, s.b[i] as usize);
-                let strain = if s.rest[i] > 0.0 { x[a].distance(x[b]) / s.rest[i] - 1.0 } else { 0.0 };
-                let [r, g, b] = strain_color(strain);
-                rerun::Color::from_rgb(r, g, b)
-            });
-            rec.log(path.as_str(), &rerun::LineStrips3D::update_fields().with_strips(strips).with_colors(colors))?;
-        }
-        let t = sim.time();
-        for (i, f) in sim.fixers.iter().enumerate() {
-            if paths.fixers.len() <= i {
-                paths.fixers.push(format!("{prefix}world/fixers/{i}"));
-            }
-            let pose = f.track.pose_at(t);
-            rec.log(
-                paths.fixers[i].as_str(),
-                &rerun::Boxes3D::update_fields()
-                    .with_centers([pose.center.as_vec3().to_array()])
-                    .with_quaternions([quat(pose.rotation)]),
-            )?;
-        }
-        for (i, col) in sim.colliders.iter().enumerate() {
-            if sim.frame > 0 && !col.track.moves() {
-                continue;
-            }
-            while paths.colliders.len() <= i {
-                paths.colliders.push(format!("{prefix}world/colliders/{}", paths.colliders.len()));
-            }
-            let pose = col.track.pose_at(t);
-            let mut rotation = pose.rotation;
-            if let Shape::Plane { normal } = col.shape {
-                // The thin box is drawn with its local Y along the plane's normal.
-                rotation = pose.rotation * glam::DQuat::from_rotation_arc(glam::DVec3::Y, normal);
-            }
-            let path = paths.colliders[i].as_str();
-            let (c, q) = (pose.center.as_vec3().to_array(), quat(rotation));
-            match col.shape {
-                Shape::Sphere { .. } => {
-                    rec.log(path, &rerun::Ellipsoids3D::update_fields().with_centers([c]).with_quaternions([q]))?
-                }
-                _ => rec.log(path, &rerun::Boxes3D::update_fields().with_centers([c]).with_quaternions([q]))?,
-            }
-        }
-        let wind = sim.wind.at(t);
-        let vectors: Vec<[f32; 3]> = if wind.enabled { vec![wind.velocity.as_vec3().to_array()] } else { vec![] };
-        let origins: Vec<[f32; 3]> = if wind.enabled { vec![self.wind_origin] } else { vec![] };
-        rec.log(
-            paths.wind.as_str(),
-            &rerun::Arrows3D::from_vectors(vectors).with_origins(origins).with_colors([[120u8, 220, 255]]),
-        )?;
-        let e = sim.energy();
-        for (path, value) in paths.energy.iter().zip([e.kinetic, e.gravitational, e.elastic, e.total()]) {
-            rec.log(path.as_str(), &rerun::Scalars::single(value))?;
-        }
-        rec.log(paths.strain.as_str(), &rerun::Scalars::single(sim.max_strain()))?;
-        if !sim.frame_iterations.is_empty() {
-            let mean = sim.frame_iterations.iter().map(|&i| i as f64).sum::<f64>() / sim.frame_iterations.len() as f64;
-            rec.log(paths.iterations.as_str(), &rerun::Scalars::single(mean))?;
+        self.start_worker(sim)?;
+        let worker = self.worker.as_ref().expect("started");
+        let mut snap = worker.spare.try_recv().unwrap_or_default();
+        snap.frame = sim.frame;
+        snap.time = sim.time();
+        snap.state.x.clone_from(&sim.state.x);
+        snap.state.v.clone_from(&sim.state.v);
+        snap.iterations.clone_from(&sim.frame_iterations);
+        if worker.frames.send(snap).is_err() {
+            // The worker stopped: it failed; its error says why.
+            return self.wait_frames().and(Err(anyhow::anyhow!("the recorder's thread stopped")));
         }
         Ok(())
+    }
+
+    /// Waits until every frame handed over is logged; the worker's error if it failed.
+    pub fn wait_frames(&mut self) -> Result<()> {
+        match self.worker.take() {
+            None => Ok(()),
+            Some(Worker { frames, spare, thread }) => {
+                drop((frames, spare));
+                thread.join().unwrap_or_else(|_| Err(anyhow::anyhow!("the recorder's thread panicked")))
+            }
+        }
     }
 
     /// Event lines at a frame.
@@ -448,15 +351,12 @@ impl Recorder {
         Ok(())
     }
 
-    /// Flushes and closes the stream.
-    pub fn finish(self) -> Result<()> {
-        close_stream(self.rec)
+    /// Waits for the frames in flight, then flushes and closes the stream.
+    pub fn finish(mut self) -> Result<()> {
+        let frames = self.wait_frames();
+        let closed = close_stream(self.rec.clone());
+        frames.and(closed)
     }
-}
-
-fn quat(q: glam::DQuat) -> rerun::Quaternion {
-    let q = q.as_quat();
-    rerun::Quaternion::from_xyzw([q.x, q.y, q.z, q.w])
 }
 
 /// Axis-aligned bounds of the cloth's current positions, m.
