@@ -985,7 +985,7 @@ mod tests {
                 let mut par = vec![DVec3::ZERO; x.len()];
                 let mut scratch = ForceScratch::default();
                 pool.install(|| total_forces(&cloth, &params, &x, &v, &mut scratch, &mut par, Parallel::Yes));
-                assert_eq!(scratch.lattice.len() + scratch.lattice32.len() > 0, true);
+                assert!(scratch.lattice.len() + scratch.lattice32.len() > 0);
                 assert_eq!(first_difference(&seq, &par), None, "{precision:?}, {threads} threads");
             }
         }

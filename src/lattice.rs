@@ -87,6 +87,8 @@ pub trait Real:
     fn arrays(c: &Class) -> (&[Self], &[Self]);
     /// `self` when `keep`, else +0 (a bit mask: no branch).
     fn keep(self, keep: bool) -> Self;
+    /// True for NaN.
+    fn is_nan(self) -> bool;
 }
 
 impl Real for f64 {
@@ -107,6 +109,10 @@ impl Real for f64 {
     }
     fn arrays(c: &Class) -> (&[f64], &[f64]) {
         (&c.stiffness, &c.rest)
+    }
+    #[inline(always)]
+    fn is_nan(self) -> bool {
+        f64::is_nan(self)
     }
     #[inline(always)]
     fn keep(self, keep: bool) -> f64 {
@@ -132,6 +138,10 @@ impl Real for f32 {
     }
     fn arrays(c: &Class) -> (&[f32], &[f32]) {
         (&c.stiffness32, &c.rest32)
+    }
+    #[inline(always)]
+    fn is_nan(self) -> bool {
+        f32::is_nan(self)
     }
     #[inline(always)]
     fn keep(self, keep: bool) -> f32 {
@@ -387,7 +397,7 @@ fn class_energy(a: [&[f64]; 3], b: [&[f64]; 3], k: &[f64], l0: &[f64]) -> f64 {
         let (dx, dy, dz) = (a0[t] - b0[t], a1[t] - b1[t], a2[t] - b2[t]);
         let stretch = (dx * dx + dy * dy + dz * dz).sqrt() - l0[t];
         // Empty slots (l0 NaN) add +0.
-        e[t] = (0.5 * k[t] * (stretch * stretch)).keep(l0[t] == l0[t]);
+        e[t] = (0.5 * k[t] * (stretch * stretch)).keep(!l0[t].is_nan());
     }
     sum4(e)
 }
@@ -942,7 +952,7 @@ unsafe fn class_forces_avx<T: Real>(
 /// spring) per slot, `d` the damping (N s/m). Exactly [`crate::forces::spring_force`], lane by lane:
 /// zero for no spring or a zero-length spring, NaN in, NaN out.
 #[inline(always)]
-#[allow(clippy::too_many_arguments)]
+#[allow(clippy::too_many_arguments, clippy::neg_cmp_op_on_partial_ord)]
 fn class_forces<T: Real>(
     xa: [&[T]; 3],
     va: [&[T]; 3],
@@ -967,7 +977,7 @@ fn class_forces<T: Real>(
         let c = -(k[t] * (l - l0[t]) + d * ((wx * dx + wy * dy + wz * dz) * inv)) * inv;
         // As spring_force: zero when l^2 <= MIN_POSITIVE (not when it is NaN); zero for an empty slot.
         // A bit mask rather than a branch, so that the compiler keeps every load unconditional.
-        let keep = !(l2 <= T::MIN_POSITIVE) & (l0[t] == l0[t]);
+        let keep = !(l2 <= T::MIN_POSITIVE) & !l0[t].is_nan();
         fx[t] = (c * dx).keep(keep);
         fy[t] = (c * dy).keep(keep);
         fz[t] = (c * dz).keep(keep);

@@ -132,7 +132,7 @@ pub fn simulate(
             )?;
         }
     }
-    if let Some(r) = rec.as_deref_mut() {
+    if let Some(r) = rec {
         r.wait_frames()?;
     }
     let energy = if diverged.is_some() {
