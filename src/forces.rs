@@ -13,6 +13,9 @@
 //! A zero-length spring exerts no force (its direction is undefined) and a zero-area triangle catches no
 //! wind, so degenerate geometry never produces NaN.
 //!
+//! On a cloth whose springs form a lattice (every generated grid) the spring pass is
+//! [`crate::lattice`]'s instead: the same force law, summed per node class by class. Otherwise:
+//!
 //! Forces are summed per node in one fixed order, ascending spring index (the order of
 //! [`crate::cloth::Adjacency::springs`]), so every bit of the result is the same on one thread or many, and
 //! no two threads ever add into the same node. Springs are sorted by their first node `a` (with `a < b`), so
@@ -249,26 +252,27 @@ where
     split(0..parts, n, parts, out, &mut pending[..parts * window], window, &body);
 }
 
-/// Runs parts `p` (of `parts` over `n` nodes) on rayon, halving the range and its outputs each time.
-fn split<O: NodeOut, B: Fn(Range<usize>, O, &mut [DVec3]) + Sync>(
+/// Runs parts `p` (of `parts` over `n` nodes) on rayon, halving the range, its outputs and its scratch
+/// (`per_part` items a part) each time: `body(nodes, out, scratch)` for every part. Also the lattice's.
+pub(crate) fn split<T: Send, O: NodeOut, B: Fn(Range<usize>, O, &mut [T]) + Sync>(
     p: Range<usize>,
     n: usize,
     parts: usize,
     out: O,
-    windows: &mut [DVec3],
-    window: usize,
+    scratch: &mut [T],
+    per_part: usize,
     body: &B,
 ) {
     let first = |q: usize| q * n / parts;
     if p.len() == 1 {
-        return body(first(p.start)..first(p.end), out, windows);
+        return body(first(p.start)..first(p.end), out, &mut scratch[..per_part]);
     }
     let mid = p.start + p.len() / 2;
     let (o0, o1) = out.split_at(first(mid) - first(p.start));
-    let (w0, w1) = windows.split_at_mut((mid - p.start) * window);
+    let (s0, s1) = scratch.split_at_mut((mid - p.start) * per_part);
     rayon::join(
-        || split(p.start..mid, n, parts, o0, w0, window, body),
-        || split(mid..p.end, n, parts, o1, w1, window, body),
+        || split(p.start..mid, n, parts, o0, s0, per_part, body),
+        || split(mid..p.end, n, parts, o1, s1, per_part, body),
     );
 }
 

@@ -26,7 +26,7 @@
 //! computes the springs arriving in it from the part before.
 
 use crate::cloth::{SpringKind, Springs};
-use crate::forces::{External, NodeOut, Parallel};
+use crate::forces::{split, External, NodeOut, Parallel};
 use glam::DVec3;
 
 /// At most this many offsets make a lattice (a grid stencil has six).
@@ -151,7 +151,7 @@ impl Real for f32 {
 
 impl Lattice {
     /// Groups `springs` (on `nodes` nodes, `a < b`) by offset, when that describes them well: at most
-    /// [`MAX_CLASSES`] offsets, at most one spring per slot, and at least half the slots used (so that the
+    /// `MAX_CLASSES` (8) offsets, at most one spring per slot, and at least half the slots used (so that the
     /// empty slots cost less than the indices they save). `None` otherwise.
     pub fn detect(nodes: usize, springs: &Springs) -> Option<Lattice> {
         let mut offsets: Vec<usize> = Vec::new();
@@ -212,8 +212,8 @@ impl Lattice {
         self.classes.iter().map(|c| c.offset).collect()
     }
 
-    /// Number of parts a sweep is cut into: one per thread, each at least eight reaches long (below that the
-    /// halo costs more than the thread gains).
+    /// Number of parts a sweep is cut into: one per thread, each at least eight reaches and two blocks long
+    /// (below that the halo and waking a thread cost more than the thread gains).
     fn parts(&self, par: Parallel) -> usize {
         match par {
             Parallel::No => 1,
@@ -424,9 +424,9 @@ fn class_stretch2(a: [&[f64]; 3], b: [&[f64]; 3], l0: &[f64]) -> f64 {
     max4(r)
 }
 
-/// The sweep of the module docs over state `(x, v)` with spring damping `d` (N s/m): `node(out, k, i, f_i)`
-/// receives every node's total force in node order within each part (`k` counts from the start of the part
-/// `out` covers). The total is `((m_i g + springs) + wind) - c_a (v_i - v_air)`, the order of
+/// The sweep of the module docs over state `(x, v)` with spring damping `d` (N s/m): `deliver` receives
+/// every node's total force, block by block in node order within each part (outputs counted from the start
+/// of the part `out` covers). The total is `((m_i g + springs) + wind) - c_a (v_i - v_air)`, the order of
 /// [`crate::forces::forces_with`]'s general path, with wind and drag from `ext`. `scratch` is reused.
 #[allow(clippy::too_many_arguments)]
 pub fn sweep<T: Real, O, D>(
@@ -552,29 +552,6 @@ where
     split(0..parts, n, parts, out, &mut scratch[..], per_part, &body);
 }
 
-/// Runs parts `p` (of `parts` over `n` nodes) on rayon, halving the range, its outputs and its scratch.
-fn split<T: Send, O: NodeOut, B: Fn(std::ops::Range<usize>, O, &mut [T]) + Sync>(
-    p: std::ops::Range<usize>,
-    n: usize,
-    parts: usize,
-    out: O,
-    buf: &mut [T],
-    per_part: usize,
-    body: &B,
-) {
-    let first = |q: usize| q * n / parts;
-    if p.len() == 1 {
-        return body(first(p.start)..first(p.end), out, &mut buf[..per_part]);
-    }
-    let mid = p.start + p.len() / 2;
-    let (o0, o1) = out.split_at(first(mid) - first(p.start));
-    let (b0, b1) = buf.split_at_mut((mid - p.start) * per_part);
-    rayon::join(
-        || split(p.start..mid, n, parts, o0, b0, per_part, body),
-        || split(mid..p.end, n, parts, o1, b1, per_part, body),
-    );
-}
-
 /// One part of a sweep: its halo, then its nodes, a block at a time.
 #[inline(always)]
 fn drive_part<T: Real, P: Pass<T>, O, D: Deliver<O>>(
@@ -657,7 +634,7 @@ fn drive_part<T: Real, P: Pass<T>, O, D: Deliver<O>>(
     }
 }
 
-/// The springs of a lattice linearised for an implicit step ([`crate::integrator::implicit`]), per class and
+/// The springs of a lattice linearised for an implicit step (the implicit integrator, `src/integrator/implicit.rs`), per class and
 /// slot: the unit vector `u = (x_a - x_b) / l`, the system-matrix block `C = alpha I + beta u u^T` and the
 /// stiffness block `K_aa = -(ka I + kb u u^T)`. Empty slots and zero-length springs are all zero.
 #[derive(Clone, Debug, Default)]
