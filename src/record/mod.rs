@@ -18,7 +18,8 @@
 //! ```
 //!
 //! Only topology and styling are logged static; everything that changes is logged on the timelines (static
-//! data would shadow it).
+//! data would shadow it). [`Recorder`] logs the static part and the events itself; frames go to a thread of
+//! their own ([`frame`]), from a snapshot of the state.
 
 pub mod blueprint;
 pub mod frame;
