@@ -233,10 +233,14 @@ impl Lattice {
 /// Slots per chunk of the per-frame measures ([`Lattice::elastic_energy`], [`Lattice::max_stretch2`]).
 const MEASURE_CHUNK: usize = 1024;
 
+/// Nodes per block of the per-frame measures: a block's positions (and the `reach` after them) fill about
+/// 60 KiB of component arrays.
+const MEASURE_BLOCK: usize = 2048;
+
 impl Lattice {
-    /// Elastic energy of the springs at positions `x`, J: sum of k (l - l0)^2 / 2. Each class is one rayon
-    /// task; it copies chunks of positions into component arrays and sums them in SIMD lanes of eight
-    /// partial sums. Chunks and classes add up in order: the same bits on any number of threads.
+    /// Elastic energy of the springs at positions `x`, J: sum of k (l - l0)^2 / 2. Blocks of nodes are rayon
+    /// tasks ([`Lattice::per_class`]); a chunk's terms add up in SIMD lanes of four partial sums, then chunks,
+    /// classes and blocks in order: the same bits on any number of threads.
     pub fn elastic_energy(&self, x: &[DVec3]) -> f64 {
         self.per_class(x, |_| true, 0.0, |sum, _, a, b, k, l0| sum + energy_of(a, b, k, l0))
             .into_iter()
@@ -274,10 +278,12 @@ impl Lattice {
         Some((energy, per_class.iter().fold(0.0, |w, &(_, r)| worse(w, r))))
     }
 
-    /// `step` folded over the chunks of every class `wanted` (one rayon task per class), from `init`: the
-    /// result of each class, in offset order. `step` gets the chunk's first and second nodes' positions
-    /// (component arrays) and its slots' stiffness and rest lengths. The positions are copied into component
-    /// arrays once per call (buffers kept per thread), so a chunk is two windows of them.
+    /// `step` folded over the slots of every class `wanted`, a block of [`MEASURE_BLOCK`] nodes at a time
+    /// (one rayon task per block), from `init`: one result per block and class, blocks in node order and
+    /// classes in offset order within each. A block copies its nodes' positions, and the `reach` after them,
+    /// into component arrays that stay in the processor's caches; `step` gets the first and second nodes'
+    /// positions of up to [`MEASURE_CHUNK`] slots (windows of those arrays) and their stiffness and rest
+    /// lengths. The blocks do not depend on the thread count, so neither do the results.
     fn per_class<R, W, S>(&self, x: &[DVec3], wanted: W, init: R, step: S) -> Vec<R>
     where
         R: Copy + Send + Sync,
@@ -285,34 +291,40 @@ impl Lattice {
         S: Fn(R, &Class, [&[f64]; 3], [&[f64]; 3], &[f64], &[f64]) -> R + Sync,
     {
         use rayon::prelude::*;
-        thread_local! {
-            static SOA: std::cell::RefCell<[Vec<f64>; 3]> = const { std::cell::RefCell::new([Vec::new(), Vec::new(), Vec::new()]) };
-        }
         assert_eq!(x.len(), self.nodes, "positions of another cloth");
-        SOA.with_borrow_mut(|soa| {
-            let [sx, sy, sz] = soa;
-            for comp in [&mut *sx, &mut *sy, &mut *sz] {
-                comp.resize(x.len(), 0.0);
+        let classes: Vec<&Class> = self.classes.iter().filter(|c| wanted(c)).collect();
+        let block = |soa: &mut [Vec<f64>; 3], b: usize| -> Vec<R> {
+            let (i0, i1) = (b * MEASURE_BLOCK, ((b + 1) * MEASURE_BLOCK).min(self.nodes));
+            let end = (i1 + self.reach).min(self.nodes);
+            for comp in soa.iter_mut() {
+                comp.resize(end - i0, 0.0);
             }
-            for (i, p) in x.iter().enumerate() {
-                (sx[i], sy[i], sz[i]) = (p.x, p.y, p.z);
+            let [sx, sy, sz] = soa;
+            for (k, p) in x[i0..end].iter().enumerate() {
+                (sx[k], sy[k], sz[k]) = (p.x, p.y, p.z);
             }
             let xs = [&soa[0][..], &soa[1][..], &soa[2][..]];
-            self.classes
-                .par_iter()
-                .filter(|c| wanted(c))
+            classes
+                .iter()
                 .map(|c| {
+                    // Slot j joins nodes j and j + offset: this block's slots are i0..i1, as far as the class has.
+                    let (s0, s1) = (i0.min(c.rest.len()), i1.min(c.rest.len()));
                     let mut acc = init;
-                    for i0 in (0..c.rest.len()).step_by(MEASURE_CHUNK) {
-                        let m = MEASURE_CHUNK.min(c.rest.len() - i0);
-                        let (j0, o) = (i0, i0 + c.offset);
-                        let (pa, pb) = (xs.map(|s| &s[j0..j0 + m]), xs.map(|s| &s[o..o + m]));
-                        acc = step(acc, c, pa, pb, &c.stiffness[i0..i0 + m], &c.rest[i0..i0 + m]);
+                    for j0 in (s0..s1).step_by(MEASURE_CHUNK) {
+                        let m = MEASURE_CHUNK.min(s1 - j0);
+                        let (qa, qb) = (j0 - i0, j0 - i0 + c.offset);
+                        let (pa, pb) = (xs.map(|s| &s[qa..qa + m]), xs.map(|s| &s[qb..qb + m]));
+                        acc = step(acc, c, pa, pb, &c.stiffness[j0..j0 + m], &c.rest[j0..j0 + m]);
                     }
                     acc
                 })
                 .collect()
-        })
+        };
+        let per_block: Vec<Vec<R>> = (0..self.nodes.div_ceil(MEASURE_BLOCK))
+            .into_par_iter()
+            .map_init(|| [Vec::new(), Vec::new(), Vec::new()], block)
+            .collect();
+        per_block.into_iter().flatten().collect()
     }
 }
 

@@ -59,6 +59,7 @@ pub fn bench(args: BenchArgs) -> Result<(), Failure> {
                 sim.scene.integrator,
                 crate::integrator::IntegratorKind::Implicit | crate::integrator::IntegratorKind::Xpbd
             )),
+            args.compress,
         )
         .map_err(Failure::Other)?;
         let mut r = Recorder::new(stream, "", lines);

@@ -46,18 +46,21 @@ pub fn compare(args: CompareArgs) -> Result<(), Failure> {
         &Sink::File(output.temp_path.clone()),
         &format!("{name}-compare"),
         record::blueprint::compare(&names),
+        args.compress,
     )
     .map_err(Failure::Other)?;
     let spacing = 1.4 * record::extent(&sims[0]);
     let (lo, hi) = record::bounds(&sims[0]);
     let offset = 0.5 * spacing * (kinds.len() as f64 - 1.0);
     let layout = || -> anyhow::Result<()> {
-        stream.log_static("/", &rerun::ViewCoordinates::RIGHT_HAND_Y_UP())?;
+        stream.rec.log_static("/", &rerun::ViewCoordinates::RIGHT_HAND_Y_UP())?;
         for (i, n) in names.iter().enumerate() {
             let dx = i as f64 * spacing - offset;
-            stream.log_static(format!("{n}/world"), &rerun::Transform3D::from_translation([dx as f32, 0.0, 0.0]))?;
+            stream
+                .rec
+                .log_static(format!("{n}/world"), &rerun::Transform3D::from_translation([dx as f32, 0.0, 0.0]))?;
             let top = [((lo.x + hi.x) / 2.0) as f32, (hi.y + 0.1 * spacing) as f32, ((lo.z + hi.z) / 2.0) as f32];
-            stream.log_static(
+            stream.rec.log_static(
                 format!("{n}/world/label"),
                 &rerun::Points3D::new([top]).with_labels([n.clone()]).with_radii([0.0f32]).with_show_labels(true),
             )?;

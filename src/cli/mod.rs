@@ -174,6 +174,10 @@ struct RunArgs {
     /// Springs drawn as lines: all, structural or none (default: all below 20,000 springs, none above).
     #[arg(long)]
     springs: Option<String>,
+    /// LZ4-compress the recording: about 45 % smaller, about 0.5 ms more CPU per frame at 128^2 nodes
+    /// (recordings are written uncompressed by default).
+    #[arg(long)]
+    compress: bool,
     /// No progress bar or summary line.
     #[arg(long, short)]
     quiet: bool,
@@ -205,6 +209,10 @@ struct CompareArgs {
     /// Springs drawn as lines: all, structural or none.
     #[arg(long)]
     springs: Option<String>,
+    /// LZ4-compress the recording: about 45 % smaller, about 0.5 ms more CPU per frame at 128^2 nodes
+    /// (recordings are written uncompressed by default).
+    #[arg(long)]
+    compress: bool,
     /// No progress output.
     #[arg(long, short)]
     quiet: bool,
@@ -231,6 +239,9 @@ struct BenchArgs {
     /// Springs drawn as lines when recording: all, structural or none.
     #[arg(long)]
     springs: Option<String>,
+    /// LZ4-compress the recording (with --record).
+    #[arg(long, requires = "record")]
+    compress: bool,
     /// Print JSON instead of text.
     #[arg(long)]
     json: bool,

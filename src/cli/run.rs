@@ -95,12 +95,17 @@ pub fn simulate(
         }
         match sim.advance_frame() {
             Ok(()) => {
-                max_strain = max_strain.max(sim.max_strain());
                 let events = sim.take_events(sim.time());
-                if let Some(r) = rec.as_deref_mut() {
-                    r.log_frame(sim)?;
-                    r.log_events(sim.frame, sim.time(), &events)?;
-                }
+                // A recorder measures the strain it logs; without one, the summary measures it.
+                let strain = match rec.as_deref_mut() {
+                    Some(r) => {
+                        let strain = r.log_frame(sim)?;
+                        r.log_events(sim.frame, sim.time(), &events)?;
+                        strain
+                    }
+                    None => sim.max_strain(),
+                };
+                max_strain = max_strain.max(strain);
             }
             Err(d) => {
                 if let Some(r) = rec.as_deref_mut() {
@@ -116,7 +121,7 @@ pub fn simulate(
         }
     }
     let recorded = if diverged.is_some() { sim.frame - 1 } else { sim.frame };
-    if let Some(r) = rec.as_deref_mut() {
+    if let Some(r) = rec {
         let text = if interrupted {
             format!("run interrupted at frame {recorded}")
         } else if diverged.is_some() {
@@ -131,9 +136,6 @@ pub fn simulate(
                 &[Event { time: 0.0, text, level: Level::Info }],
             )?;
         }
-    }
-    if let Some(r) = rec {
-        r.wait_frames()?;
     }
     let energy = if diverged.is_some() {
         Energy { kinetic: f64::NAN, gravitational: f64::NAN, elastic: f64::NAN }
@@ -178,6 +180,7 @@ fn run_one(
     mut sim: Simulation,
     sink: Sink,
     args_springs: &Option<String>,
+    compress: bool,
     quiet: bool,
     summary: Option<&Path>,
 ) -> Result<Outcome, Failure> {
@@ -203,6 +206,7 @@ fn run_one(
             sim.scene.integrator,
             crate::integrator::IntegratorKind::Implicit | crate::integrator::IntegratorKind::Xpbd
         )),
+        compress,
     )
     .map_err(|e| {
         if let Some(o) = &output {
@@ -282,7 +286,7 @@ pub fn run(args: RunArgs) -> Result<(), Failure> {
         Sink::File(args.save.clone().unwrap_or_else(|| PathBuf::from(format!("{}.rrd", sim.scene.name))))
     };
     let rate = sim.scene.frame_rate;
-    let outcome = run_one(sim, sink, &args.springs, args.quiet, args.summary.as_deref())?;
+    let outcome = run_one(sim, sink, &args.springs, args.compress, args.quiet, args.summary.as_deref())?;
     finish(&outcome, rate)
 }
 
@@ -329,7 +333,7 @@ fn run_all(args: &RunArgs, dir: &Path) -> Result<(), Failure> {
         let rec = out_dir.join(format!("{name}.rrd"));
         let summary = out_dir.join(format!("{name}.summary.json"));
         let integrator = sim.scene.integrator.name().to_owned();
-        match run_one(sim, Sink::File(rec.clone()), &args.springs, args.quiet, Some(&summary)) {
+        match run_one(sim, Sink::File(rec.clone()), &args.springs, args.compress, args.quiet, Some(&summary)) {
             Ok(o) => {
                 let status = if let Some(d) = &o.diverged {
                     worst = worst.max(3);

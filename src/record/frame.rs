@@ -1,60 +1,44 @@
-//! The per-frame half of the recorder: everything that changes, written from a [`Snapshot`] of the
-//! simulation on a thread of its own (see [`super::Recorder`]), so that the simulation steps on while a
-//! frame is converted to f32, its normals and energies computed, and its batches handed to Rerun.
+//! The per-frame half of the recorder: everything that changes, read from the simulation's state between
+//! two frames: positions in f32 and their normals ([`crate::normals`]), pinned nodes, poses, the wind, the
+//! energies and the largest strain, handed to Rerun as batches.
 //!
 //! ```text
 //! normals   n_i = normalize( sum over the triangles t of node i of (x_b - x_a) x (x_c - x_a) )   (area-weighted)
 //! energy    kinetic sum m v^2 / 2, gravitational sum -m g . x, elastic sum k (l - l0)^2 / 2          J
 //! strain    max over structural springs of l / l0 - 1
 //! ```
+//!
+//! It runs on the simulation's thread while the simulation waits, with three tasks side by side on the
+//! simulation's rayon pool: the normals, the energies and strain, and writing the previous frame's messages
+//! to the file ([`super::sink::Pump`]). The mesh goes to Rerun as a chunk of its own
+//! (`RecordingStream::send_columns`), whose Arrow arrays are the buffers the normals pass filled.
+//!
+//! Why not a thread of its own, overlapping the next steps: that works where a core is spare, but on a
+//! machine whose cores all simulate, such a thread (Rerun's file writer too) preempts a simulation thread
+//! in the middle of a step, every other thread then waits for it at the step's join, and a frame cost about
+//! twice its own CPU time. At 128^2 nodes on 2 cores that design added 48 % to a frame, this one about
+//! 17 % (BENCHMARKS.md).
 
-use crate::cloth::{Cloth, SpringKind, State};
-use crate::collider::{Collider, Shape};
-use crate::fixer::Fixer;
+use super::sink::Pump;
+use crate::cloth::SpringKind;
+use crate::collider::Shape;
 use crate::forces::{energy_and_strain, Parallel};
-use crate::wind::Wind;
+use crate::normals::Normals;
+use crate::sim::Simulation;
 use anyhow::Result;
+use rerun::external::arrow::buffer::ScalarBuffer;
 use rerun::RecordingStream;
-use std::sync::Arc;
 
 use super::{strain_color, SpringLines};
-
-/// What the frames of a run share: the cloth and what moves by keyframes, fixed after build.
-pub struct Scenery {
-    /// Nodes, springs, triangles.
-    pub cloth: Arc<Cloth>,
-    /// Fixers (their tracks).
-    pub fixers: Vec<Fixer>,
-    /// Obstacles (their tracks and shapes).
-    pub colliders: Vec<Collider>,
-    /// The wind over time.
-    pub wind: Wind,
-    /// m/s^2, for the gravitational energy.
-    pub gravity: glam::DVec3,
-}
-
-/// One frame's state, copied out of the simulation.
-#[derive(Default)]
-pub struct Snapshot {
-    /// Frame index.
-    pub frame: u64,
-    /// Simulated time, s.
-    pub time: f64,
-    /// Positions and velocities.
-    pub state: State,
-    /// Solver iterations of each step of the frame (implicit, xpbd).
-    pub iterations: Vec<u32>,
-}
 
 /// Logs frames under a prefix. Buffers and entity paths are kept from frame to frame.
 pub struct FrameWriter {
     rec: RecordingStream,
+    /// Writes the file's pending messages (the previous frame's), beside this frame's passes.
+    pump: Option<Pump>,
     prefix: String,
     springs: SpringLines,
-    scenery: Scenery,
-    normals: Vec<[f32; 3]>,
-    normal_sums: Vec<glam::Vec3>,
-    positions: Vec<[f32; 3]>,
+    shading: Normals,
     wind_origin: [f32; 3],
     /// Pinned nodes (fixed after build), found on the first frame.
     pinned: Option<Vec<usize>>,
@@ -64,22 +48,21 @@ pub struct FrameWriter {
 }
 
 impl FrameWriter {
-    /// A writer to `rec` under `prefix`, with the wind arrow starting at `wind_origin`.
+    /// A writer to `rec` under `prefix` for the frames of `sim`, with the wind arrow starting at `wind_origin`.
     pub fn new(
         rec: RecordingStream,
+        pump: Option<Pump>,
         prefix: &str,
         springs: SpringLines,
-        scenery: Scenery,
+        sim: &Simulation,
         wind_origin: [f32; 3],
     ) -> Self {
         FrameWriter {
             rec,
+            pump,
             prefix: prefix.to_owned(),
             springs,
-            scenery,
-            normals: Vec::new(),
-            normal_sums: Vec::new(),
-            positions: Vec::new(),
+            shading: Normals::new(sim.cloth.nodes(), &sim.cloth.triangles),
             wind_origin,
             pinned: None,
             kinds: None,
@@ -87,28 +70,47 @@ impl FrameWriter {
         }
     }
 
-    /// Everything that changes, at the snapshot's frame.
-    pub fn log(&mut self, snap: &Snapshot) -> Result<()> {
-        self.rec.set_time_sequence("frame", snap.frame as i64);
-        self.rec.set_duration_secs("sim_time", snap.time);
-        let sc = &self.scenery;
+    /// Everything that changes, at the simulation's current frame. Returns the largest structural strain
+    /// logged (so a run's summary need not measure it again).
+    pub fn log(&mut self, sim: &Simulation) -> Result<f64> {
+        let (frame, time) = (sim.frame, sim.time());
+        self.rec.set_time_sequence("frame", frame as i64);
+        self.rec.set_duration_secs("sim_time", time);
         let rec = &self.rec;
-        let x = &snap.state.x;
-        self.positions.clear();
-        self.positions.extend(x.iter().map(|p| p.as_vec3().to_array()));
-        normals_into(&sc.cloth, &self.positions, &mut self.normal_sums, &mut self.normals);
+        let x = &sim.state.x;
+        // The normals and the energies are independent passes: on a parallel simulation, side by side.
+        let (mut positions, mut normals) = (Vec::with_capacity(3 * x.len()), Vec::with_capacity(3 * x.len()));
+        let shading = &mut self.shading;
+        let mut mesh = || shading.compute(x, &mut positions, &mut normals, sim.par);
+        let metrics = || energy_and_strain(&sim.cloth, &sim.state, sim.scene.gravity, sim.par);
+        let pump = self.pump.as_ref();
+        let write = || pump.map_or(Ok(()), |p| p.write_pending());
+        let (written, ((), (e, strain))) = match sim.par {
+            Parallel::Yes => rayon::join(write, || rayon::join(mesh, metrics)),
+            Parallel::No => (write(), (mesh(), metrics())),
+        };
+        written?;
+        // The buffers become Rerun's Arrow arrays as they are (no copy); the positions are read back from
+        // them below.
+        let (positions, normals) = (ScalarBuffer::from(positions), ScalarBuffer::from(normals));
         let paths = &mut self.paths;
-        // Straight into Arrow arrays: Rerun's own serializer goes through an iterator per float.
-        rec.log(
+        // One row, sent as a chunk of its own: the batcher passes it on as it is, where it would copy a
+        // logged row's arrays into a chunk of its own.
+        let n = x.len();
+        rec.send_columns(
             paths.cloth.as_str(),
-            &[
-                vec3_batch(&self.positions, rerun::Mesh3D::descriptor_vertex_positions()),
-                vec3_batch(&self.normals, rerun::Mesh3D::descriptor_vertex_normals()),
+            [
+                rerun::TimeColumn::new_sequence("frame", [frame as i64]),
+                rerun::TimeColumn::new_duration_secs("sim_time", [time]),
+            ],
+            [
+                vec3_batch(positions.clone(), rerun::Mesh3D::descriptor_vertex_positions()).partitioned([n])?,
+                vec3_batch(normals, rerun::Mesh3D::descriptor_vertex_normals()).partitioned([n])?,
             ],
         )?;
-        let cloth = &sc.cloth;
+        let positions = positions.as_chunks::<3>().0;
+        let cloth = &sim.cloth;
         let pinned = self.pinned.get_or_insert_with(|| (0..cloth.nodes()).filter(|&i| cloth.is_pinned(i)).collect());
-        let positions = &self.positions;
         rec.log(
             paths.pinned.as_str(),
             &rerun::Points3D::update_fields().with_positions(pinned.iter().map(|&i| positions[i])),
@@ -136,8 +138,8 @@ impl FrameWriter {
             });
             rec.log(path.as_str(), &rerun::LineStrips3D::update_fields().with_strips(strips).with_colors(colors))?;
         }
-        let t = snap.time;
-        for (i, f) in sc.fixers.iter().enumerate() {
+        let t = time;
+        for (i, f) in sim.fixers.iter().enumerate() {
             if paths.fixers.len() <= i {
                 paths.fixers.push(format!("{prefix}world/fixers/{i}"));
             }
@@ -149,8 +151,8 @@ impl FrameWriter {
                     .with_quaternions([quat(pose.rotation)]),
             )?;
         }
-        for (i, col) in sc.colliders.iter().enumerate() {
-            if snap.frame > 0 && !col.track.moves() {
+        for (i, col) in sim.colliders.iter().enumerate() {
+            if frame > 0 && !col.track.moves() {
                 continue;
             }
             while paths.colliders.len() <= i {
@@ -171,23 +173,23 @@ impl FrameWriter {
                 _ => rec.log(path, &rerun::Boxes3D::update_fields().with_centers([c]).with_quaternions([q]))?,
             }
         }
-        let wind = sc.wind.at(t);
+        let wind = sim.wind.at(t);
         let vectors: Vec<[f32; 3]> = if wind.enabled { vec![wind.velocity.as_vec3().to_array()] } else { vec![] };
         let origins: Vec<[f32; 3]> = if wind.enabled { vec![self.wind_origin] } else { vec![] };
         rec.log(
             paths.wind.as_str(),
             &rerun::Arrows3D::from_vectors(vectors).with_origins(origins).with_colors([[120u8, 220, 255]]),
         )?;
-        let (e, strain) = energy_and_strain(&sc.cloth, &snap.state, sc.gravity, Parallel::Yes);
         for (path, value) in paths.energy.iter().zip([e.kinetic, e.gravitational, e.elastic, e.total()]) {
             rec.log(path.as_str(), &rerun::Scalars::single(value))?;
         }
         rec.log(paths.strain.as_str(), &rerun::Scalars::single(strain))?;
-        if !snap.iterations.is_empty() {
-            let mean = snap.iterations.iter().map(|&i| i as f64).sum::<f64>() / snap.iterations.len() as f64;
+        let iterations = &sim.frame_iterations;
+        if !iterations.is_empty() {
+            let mean = iterations.iter().map(|&i| i as f64).sum::<f64>() / iterations.len() as f64;
             rec.log(paths.iterations.as_str(), &rerun::Scalars::single(mean))?;
         }
-        Ok(())
+        Ok(strain)
     }
 }
 
@@ -219,39 +221,12 @@ impl Paths {
     }
 }
 
-/// Area-weighted vertex normals in f32, from the f32 positions that are recorded: each triangle's normal
-/// (times twice its area) once, then each node sums its triangles in ascending order (as
-/// [`crate::mesh::vertex_normals`] does in f64). Plain loops: this runs on the recorder's own thread.
-fn normals_into(
-    cloth: &crate::cloth::Cloth,
-    x: &[[f32; 3]],
-    per_triangle: &mut Vec<glam::Vec3>,
-    out: &mut Vec<[f32; 3]>,
-) {
-    per_triangle.clear();
-    per_triangle.extend(cloth.triangles.iter().map(|tri| {
-        let [a, b, c] = tri.map(|i| glam::Vec3::from_array(x[i as usize]));
-        (b - a).cross(c - a)
-    }));
-    let per_triangle = &per_triangle[..];
-    out.clear();
-    out.extend((0..x.len()).map(|i| {
-        let mut sum = glam::Vec3::ZERO;
-        for &t in cloth.adjacency.triangles.of(i) {
-            sum += per_triangle[t as usize];
-        }
-        sum.try_normalize().unwrap_or(glam::Vec3::Y).to_array()
-    }));
-}
-
-/// A batch of 3-vectors as the Arrow array Rerun stores them (a fixed-size list of three f32), built from
-/// one flat copy.
-fn vec3_batch(v: &[[f32; 3]], descriptor: rerun::ComponentDescriptor) -> rerun::SerializedComponentBatch {
+/// A batch of 3-vectors as the Arrow array Rerun stores them: a fixed-size list of three f32 over `flat`.
+fn vec3_batch(flat: ScalarBuffer<f32>, descriptor: rerun::ComponentDescriptor) -> rerun::SerializedComponentBatch {
     use rerun::external::arrow::array::{FixedSizeListArray, Float32Array};
     use rerun::external::arrow::datatypes::{DataType, Field};
     use std::sync::Arc;
-    let flat: Vec<f32> = v.as_flattened().to_vec();
-    let values = Float32Array::new(flat.into(), None);
+    let values = Float32Array::new(flat, None);
     let item = Arc::new(Field::new("item", DataType::Float32, false));
     rerun::SerializedComponentBatch::new(Arc::new(FixedSizeListArray::new(item, 3, Arc::new(values), None)), descriptor)
 }

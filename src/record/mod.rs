@@ -18,21 +18,21 @@
 //! ```
 //!
 //! Only topology and styling are logged static; everything that changes is logged on the timelines (static
-//! data would shadow it). [`Recorder`] logs the static part and the events itself; frames go to a thread of
-//! their own ([`frame`]), from a snapshot of the state.
+//! data would shadow it). [`Recorder`] logs the static part and the events itself, and each frame through
+//! [`frame::FrameWriter`], between two frames of the simulation. A file is written by [`sink::RrdFile`].
 
 pub mod blueprint;
 pub mod frame;
 pub mod read;
+pub mod sink;
 
 use crate::cloth::SpringKind;
 use crate::collider::Shape;
 use crate::sim::{Event, Level, Simulation};
 use anyhow::{Context, Result};
-use frame::{FrameWriter, Scenery, Snapshot};
+use frame::FrameWriter;
 use rerun::{RecordingStream, RecordingStreamBuilder};
 use std::path::PathBuf;
-use std::sync::mpsc;
 
 /// Application id of every drape recording.
 pub const APP_ID: &str = "drape";
@@ -99,18 +99,32 @@ pub fn file_batcher() -> rerun::log::ChunkBatcherConfig {
     config.apply_env().unwrap_or(config)
 }
 
+/// An open recording: Rerun's stream and, for a file, the [`sink::Pump`] that writes it.
+#[derive(Clone)]
+pub struct Stream {
+    /// Where everything is logged.
+    pub rec: RecordingStream,
+    /// Writes the file's pending messages (see [`sink`]); `None` for a viewer.
+    pub pump: Option<sink::Pump>,
+}
+
 /// Opens a recording stream to a sink, with drape's blueprint, the wall-clock timeline off and a recording id
-/// derived from `name` (so two runs of the same scene produce the same ids).
-pub fn open_stream(sink: &Sink, name: &str, bp: rerun::blueprint::Blueprint) -> Result<RecordingStream> {
+/// derived from `name` (so two runs of the same scene produce the same ids). A file is LZ4-compressed when
+/// `compress` says so (see [`sink`] for why it is not by default).
+pub fn open_stream(sink: &Sink, name: &str, bp: rerun::blueprint::Blueprint, compress: bool) -> Result<Stream> {
     let builder = RecordingStreamBuilder::new(APP_ID)
         .recording_id(format!("drape-{name}"))
         .recording_name(name)
         .with_blueprint(bp);
+    let mut pump = None;
     let rec = match sink {
-        Sink::File(path) => builder
-            .batcher_config(file_batcher())
-            .save(path)
-            .with_context(|| format!("cannot write {}", path.display()))?,
+        Sink::File(path) => {
+            let (file, writer) = sink::RrdFile::create(path, compress)?;
+            let rec = builder.batcher_config(file_batcher()).buffered()?;
+            rec.set_sink(Box::new(file));
+            pump = Some(writer);
+            rec
+        }
         Sink::Spawn => builder.spawn().context("cannot spawn the Rerun viewer (is `rerun` on PATH?)")?,
         Sink::Connect(None) => builder.connect_grpc().context("cannot connect to the Rerun viewer")?,
         Sink::Connect(Some(url)) => {
@@ -119,14 +133,19 @@ pub fn open_stream(sink: &Sink, name: &str, bp: rerun::blueprint::Blueprint) -> 
     };
     rec.set_log_time_enabled(false);
     rec.set_log_tick_enabled(false);
-    Ok(rec)
+    Ok(Stream { rec, pump })
 }
 
 /// Flushes and closes a stream so a file gets its footer.
-pub fn close_stream(rec: RecordingStream) -> Result<()> {
+pub fn close_stream(stream: Stream) -> Result<()> {
+    let Stream { rec, pump } = stream;
     rec.flush_blocking().context("cannot flush the recording")?;
     drop(rec);
-    Ok(())
+    // The file is finished when the last handle on its sink goes; a failure on the way shows here.
+    match pump {
+        Some(p) => p.write_pending(),
+        None => Ok(()),
+    }
 }
 
 /// sRGB for a strain: grey at rest, towards red when stretched, towards blue when compressed.
@@ -138,47 +157,20 @@ pub fn strain_color(strain: f64) -> [u8; 3] {
     [0, 1, 2].map(|i| (grey[i] + (target[i] - grey[i]) * a) as u8)
 }
 
-/// Logs one simulation under a prefix: the static topology and styling, then frames and events.
-///
-/// Frames go through a worker thread: [`Recorder::log_frame`] copies the state into a [`Snapshot`] (buffers
-/// come back from the worker for reuse) and hands it over a channel of [`FRAMES_IN_FLIGHT`] slots, so the
-/// simulation steps on while the worker ([`frame::FrameWriter`], on a one-thread rayon pool of its own)
-/// converts, sums and logs the frame; a full channel makes the simulation wait, which keeps memory bounded.
-/// Static data and events are logged by the caller's thread. [`Recorder::finish`] (or
-/// [`Recorder::wait_frames`]) waits for the frames in flight.
+/// Logs one simulation under a prefix: the static topology and styling, then frames and events, all from
+/// the caller's thread (frames through a [`FrameWriter`]).
 pub struct Recorder {
     rec: RecordingStream,
+    pump: Option<sink::Pump>,
     prefix: String,
     springs: SpringLines,
-    worker: Option<Worker>,
-}
-
-/// Frames handed to the worker and not yet logged, at most.
-pub const FRAMES_IN_FLIGHT: usize = 2;
-
-impl Drop for Recorder {
-    /// Never leaves frames behind: a recorder dropped without [`Recorder::finish`] still waits for them.
-    fn drop(&mut self) {
-        let _ = self.wait_frames();
-    }
-}
-
-/// The frame worker: its channel, the buffers it hands back, and its thread.
-struct Worker {
-    frames: mpsc::SyncSender<Snapshot>,
-    spare: mpsc::Receiver<Snapshot>,
-    thread: std::thread::JoinHandle<Result<()>>,
+    frames: Option<FrameWriter>,
 }
 
 impl Recorder {
-    /// A recorder writing to `rec` under `prefix` (empty, or ending in `/`).
-    pub fn new(rec: RecordingStream, prefix: &str, springs: SpringLines) -> Recorder {
-        Recorder { rec, prefix: prefix.to_owned(), springs, worker: None }
-    }
-
-    /// The stream (to share it with other recorders in a comparison).
-    pub fn stream(&self) -> &RecordingStream {
-        &self.rec
+    /// A recorder writing to `stream` under `prefix` (empty, or ending in `/`).
+    pub fn new(stream: Stream, prefix: &str, springs: SpringLines) -> Recorder {
+        Recorder { rec: stream.rec, pump: stream.pump, prefix: prefix.to_owned(), springs, frames: None }
     }
 
     fn path(&self, p: &str) -> String {
@@ -267,75 +259,25 @@ impl Recorder {
                 rec.log_static(self.path(&format!("metrics/{m}")), &rerun::SeriesLines::new().with_names([run]))?;
             }
         }
-        self.start_worker(sim)
+        self.frames = Some(self.frame_writer(sim));
+        Ok(())
     }
 
-    /// Starts the frame worker for `sim` (once).
-    fn start_worker(&mut self, sim: &Simulation) -> Result<()> {
-        if self.worker.is_some() {
-            return Ok(());
-        }
+    fn frame_writer(&self, sim: &Simulation) -> FrameWriter {
         // The wind arrow starts above the cloth's centre.
         let (lo, hi) = bounds(sim);
         let centre = (lo + hi) * 0.5;
         let wind_origin = [centre.x as f32, (hi.y + 0.25 * extent(sim)) as f32, centre.z as f32];
-        let scenery = Scenery {
-            cloth: sim.cloth.clone(),
-            fixers: sim.fixers.clone(),
-            colliders: sim.colliders.clone(),
-            wind: sim.wind.clone(),
-            gravity: sim.scene.gravity,
-        };
-        let mut writer = FrameWriter::new(self.rec.clone(), &self.prefix, self.springs, scenery, wind_origin);
-        let (frames, inbox) = mpsc::sync_channel::<Snapshot>(FRAMES_IN_FLIGHT);
-        let (give_back, spare) = mpsc::channel::<Snapshot>();
-        let thread = std::thread::Builder::new()
-            .name("drape-recorder".into())
-            .spawn(move || {
-                let pool = rayon::ThreadPoolBuilder::new()
-                    .num_threads(1)
-                    .thread_name(|_| "drape-recorder-pool".into())
-                    .build()
-                    .context("cannot start the recorder's thread")?;
-                pool.install(|| {
-                    for snap in inbox {
-                        writer.log(&snap)?;
-                        let _ = give_back.send(snap);
-                    }
-                    Ok(())
-                })
-            })
-            .context("cannot start the recorder's thread")?;
-        self.worker = Some(Worker { frames, spare, thread });
-        Ok(())
+        FrameWriter::new(self.rec.clone(), self.pump.clone(), &self.prefix, self.springs, sim, wind_origin)
     }
 
-    /// Everything that changes, at the simulation's current frame: copied now, logged by the worker.
-    pub fn log_frame(&mut self, sim: &Simulation) -> Result<()> {
-        self.start_worker(sim)?;
-        let worker = self.worker.as_ref().expect("started");
-        let mut snap = worker.spare.try_recv().unwrap_or_default();
-        snap.frame = sim.frame;
-        snap.time = sim.time();
-        snap.state.x.clone_from(&sim.state.x);
-        snap.state.v.clone_from(&sim.state.v);
-        snap.iterations.clone_from(&sim.frame_iterations);
-        if worker.frames.send(snap).is_err() {
-            // The worker stopped: it failed; its error says why.
-            return self.wait_frames().and(Err(anyhow::anyhow!("the recorder's thread stopped")));
+    /// Everything that changes, at the simulation's current frame. Returns the largest structural strain
+    /// (l - l0) / l0 it logged.
+    pub fn log_frame(&mut self, sim: &Simulation) -> Result<f64> {
+        if self.frames.is_none() {
+            self.frames = Some(self.frame_writer(sim));
         }
-        Ok(())
-    }
-
-    /// Waits until every frame handed over is logged; the worker's error if it failed.
-    pub fn wait_frames(&mut self) -> Result<()> {
-        match self.worker.take() {
-            None => Ok(()),
-            Some(Worker { frames, spare, thread }) => {
-                drop((frames, spare));
-                thread.join().unwrap_or_else(|_| Err(anyhow::anyhow!("the recorder's thread panicked")))
-            }
-        }
+        self.frames.as_mut().expect("just made").log(sim)
     }
 
     /// Event lines at a frame.
@@ -352,11 +294,9 @@ impl Recorder {
         Ok(())
     }
 
-    /// Waits for the frames in flight, then flushes and closes the stream.
-    pub fn finish(mut self) -> Result<()> {
-        let frames = self.wait_frames();
-        let closed = close_stream(self.rec.clone());
-        frames.and(closed)
+    /// Flushes and closes the stream.
+    pub fn finish(self) -> Result<()> {
+        close_stream(Stream { rec: self.rec, pump: self.pump })
     }
 }
 

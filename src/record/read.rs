@@ -199,7 +199,7 @@ pub fn copy_frame(src: &Path, dst: &Path, frame: i64, bp: rerun::blueprint::Blue
         .save(dst)
         .with_context(|| format!("cannot write {}", dst.display()))?;
     rec.send_chunks(chunks);
-    super::close_stream(rec)
+    super::close_stream(super::Stream { rec, pump: None })
 }
 
 fn flatten(array: &ArrayRef) -> Result<Values> {

@@ -155,3 +155,57 @@ fn check_prints_a_summary_for_every_shipped_scene() {
     assert!(out.contains("121 (11 pinned"), "{out}");
     assert!(out.contains("600 (320 structural, 280 bending)"), "{out}");
 }
+
+/// The recorded normals are the area-weighted normals of the recorded positions (grid scenes take the fast
+/// way, the OBJ skirt the general one), and `--compress` writes the same data in a smaller file.
+#[test]
+fn recorded_normals_are_the_meshes_and_compression_keeps_the_data() {
+    let dir = scratch("normals_compress");
+    for scene in ["hanging", "skirt"] {
+        let path = root().join(format!("scenes/{scene}.toml"));
+        let mut sizes = Vec::new();
+        let mut recordings = Vec::new();
+        for compress in [false, true] {
+            let out = dir.join(format!("{scene}-{compress}.rrd"));
+            let mut args =
+                vec!["run", path.to_str().unwrap(), "--duration", "0.5", "-q", "--save", out.to_str().unwrap()];
+            if compress {
+                args.push("--compress");
+            }
+            let o = run_in(&dir, &args);
+            assert!(o.status.success(), "{scene}: {}", stderr(&o));
+            sizes.push(std::fs::metadata(&out).unwrap().len());
+            recordings.push(Recording::read(&out).unwrap());
+        }
+        assert!(sizes[1] < sizes[0], "{scene}: compressed {} vs {} bytes", sizes[1], sizes[0]);
+        let triangles = Simulation::build(Scene::load(&path, &[]).unwrap()).unwrap().cloth.triangles.clone();
+        let [plain, packed] = [&recordings[0], &recordings[1]].map(|r| r.entity("world/cloth").unwrap());
+        for frame in [0, 10, 30] {
+            for component in [MESH_POS, "Mesh3D:vertex_normals"] {
+                assert_eq!(
+                    plain.at(frame, component).unwrap().numbers(),
+                    packed.at(frame, component).unwrap().numbers(),
+                    "{scene} frame {frame}: {component}"
+                );
+            }
+            let x: Vec<glam::DVec3> = plain
+                .at(frame, MESH_POS)
+                .unwrap()
+                .numbers()
+                .chunks(3)
+                .map(|p| glam::DVec3::new(p[0], p[1], p[2]))
+                .collect();
+            let mut expected = Vec::new();
+            drape::mesh::vertex_normals(&triangles, &x, &mut expected);
+            let got = plain.at(frame, "Mesh3D:vertex_normals").unwrap().numbers();
+            for (i, e) in expected.iter().enumerate() {
+                let g = glam::Vec3::new(got[3 * i] as f32, got[3 * i + 1] as f32, got[3 * i + 2] as f32);
+                assert!(
+                    (g - glam::Vec3::from_array(*e)).length() < 1e-5,
+                    "{scene} frame {frame} node {i}: {g} vs {e:?}"
+                );
+                assert!((g.length() - 1.0).abs() < 1e-5, "{scene} frame {frame} node {i}: {g}");
+            }
+        }
+    }
+}
