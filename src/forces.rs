@@ -722,8 +722,14 @@ pub fn max_strain(cloth: &Cloth, x: &[DVec3]) -> f64 {
 /// The energies and the largest structural strain of a state together (one pass over the springs on a
 /// lattice): `(Energy::of(..), max_structural_strain(..))`, to rounding.
 pub fn energy_and_strain(cloth: &Cloth, state: &State, g: DVec3, par: Parallel) -> (Energy, f64) {
-    if let Some((elastic, r2)) = cloth.lattice.as_ref().and_then(|l| l.elastic_and_stretch2(&state.x)) {
-        let (kinetic, gravitational) = Energy::of_nodes(cloth, state, g);
+    if let Some(lat) = cloth.lattice.as_ref().filter(|l| l.kinds_are_pure()) {
+        // The springs' pass and the nodes' sums are independent: side by side on rayon when parallel.
+        let springs = || lat.elastic_and_stretch2(&state.x).expect("pure kinds");
+        let nodes = || Energy::of_nodes(cloth, state, g);
+        let ((elastic, r2), (kinetic, gravitational)) = match par {
+            Parallel::Yes => rayon::join(springs, nodes),
+            Parallel::No => (springs(), nodes()),
+        };
         let strain = if r2.is_nan() { f64::NAN } else { (r2.sqrt() - 1.0).max(0.0) };
         return (Energy { kinetic, gravitational, elastic }, strain);
     }

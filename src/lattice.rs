@@ -28,6 +28,7 @@
 use crate::cloth::{SpringKind, Springs};
 use crate::forces::{split, External, NodeOut, Parallel};
 use glam::DVec3;
+use std::ops::Range;
 
 /// At most this many offsets make a lattice (a grid stencil has six).
 const MAX_CLASSES: usize = 8;
@@ -51,6 +52,8 @@ pub struct Class {
     stiffness: Vec<f64>,
     /// Rest length per slot, m; NaN where there is no spring.
     rest: Vec<f64>,
+    /// 1 / l0^2 per slot, 1/m^2; 0 where there is no spring or l0 = 0 (the stretch ratio without a division).
+    inv_rest2: Vec<f64>,
     /// The kind of every spring of the class, when they all have one.
     kind: Option<SpringKind>,
     /// The same in single precision, for [`Precision::F32`](crate::forces::Precision::F32).
@@ -175,6 +178,7 @@ impl Lattice {
                 offset: o,
                 stiffness: vec![0.0; nodes - o],
                 rest: vec![f64::NAN; nodes - o],
+                inv_rest2: Vec::new(),
                 ..Default::default()
             })
             .collect();
@@ -198,6 +202,7 @@ impl Lattice {
         for c in &mut classes {
             c.stiffness32 = c.stiffness.iter().map(|&k| k as f32).collect();
             c.rest32 = c.rest.iter().map(|&l| l as f32).collect();
+            c.inv_rest2 = c.rest.iter().map(|&l| if l > 0.0 { 1.0 / (l * l) } else { 0.0 }).collect();
         }
         Some(Lattice { nodes, reach: offsets.last().copied().unwrap_or(0), classes })
     }
@@ -242,7 +247,7 @@ impl Lattice {
     /// tasks ([`Lattice::per_class`]); a chunk's terms add up in SIMD lanes of four partial sums, then chunks,
     /// classes and blocks in order: the same bits on any number of threads.
     pub fn elastic_energy(&self, x: &[DVec3]) -> f64 {
-        self.per_class(x, |_| true, 0.0, |sum, _, a, b, k, l0| sum + energy_of(a, b, k, l0))
+        self.per_class(x, |_| true, 0.0, |sum, c, a, b, r| sum + energy_of(a, b, &c.stiffness[r.clone()], &c.rest[r]))
             .into_iter()
             .fold(0.0, |s, e| s + e)
     }
@@ -250,28 +255,37 @@ impl Lattice {
     /// The largest (l / l0)^2 over the springs with l0 > 0 (only the structural ones when asked), NaN if any
     /// is NaN; `None` when `structural_only` is asked and a class mixes kinds.
     pub fn max_stretch2(&self, x: &[DVec3], structural_only: bool) -> Option<f64> {
-        if structural_only && self.classes.iter().any(|c| c.kind.is_none()) {
+        if structural_only && !self.kinds_are_pure() {
             return None;
         }
         let wanted = |c: &Class| !structural_only || c.kind == Some(SpringKind::Structural);
-        let per_class = self.per_class(x, wanted, 0.0, |worst, _, a, b, _, l0| worse(worst, stretch2_of(a, b, l0)));
+        let per_class =
+            self.per_class(x, wanted, 0.0, |worst, c, a, b, r| worse(worst, stretch2_of(a, b, &c.inv_rest2[r])));
         Some(per_class.into_iter().fold(0.0, worse))
+    }
+
+    /// Whether every class holds springs of one kind (so structural springs can be told apart).
+    pub fn kinds_are_pure(&self) -> bool {
+        self.classes.iter().all(|c| c.kind.is_some())
     }
 
     /// [`Lattice::elastic_energy`] and the structural [`Lattice::max_stretch2`] in one pass over the
     /// positions; `None` when a class mixes kinds.
     pub fn elastic_and_stretch2(&self, x: &[DVec3]) -> Option<(f64, f64)> {
-        if self.classes.iter().any(|c| c.kind.is_none()) {
+        if !self.kinds_are_pure() {
             return None;
         }
         let per_class = self.per_class(
             x,
             |_| true,
             (0.0, 0.0),
-            |(sum, worst), c, a, b, k, l0| {
-                let worst =
-                    if c.kind == Some(SpringKind::Structural) { worse(worst, stretch2_of(a, b, l0)) } else { worst };
-                (sum + energy_of(a, b, k, l0), worst)
+            |(sum, worst), c, a, b, r| {
+                let worst = if c.kind == Some(SpringKind::Structural) {
+                    worse(worst, stretch2_of(a, b, &c.inv_rest2[r.clone()]))
+                } else {
+                    worst
+                };
+                (sum + energy_of(a, b, &c.stiffness[r.clone()], &c.rest[r]), worst)
             },
         );
         let energy = per_class.iter().fold(0.0, |s, &(e, _)| s + e);
@@ -282,13 +296,13 @@ impl Lattice {
     /// (one rayon task per block), from `init`: one result per block and class, blocks in node order and
     /// classes in offset order within each. A block copies its nodes' positions, and the `reach` after them,
     /// into component arrays that stay in the processor's caches; `step` gets the first and second nodes'
-    /// positions of up to [`MEASURE_CHUNK`] slots (windows of those arrays) and their stiffness and rest
-    /// lengths. The blocks do not depend on the thread count, so neither do the results.
+    /// positions of up to [`MEASURE_CHUNK`] slots (windows of those arrays) and the slots' range in the
+    /// class. The blocks do not depend on the thread count, so neither do the results.
     fn per_class<R, W, S>(&self, x: &[DVec3], wanted: W, init: R, step: S) -> Vec<R>
     where
         R: Copy + Send + Sync,
         W: Fn(&Class) -> bool + Sync,
-        S: Fn(R, &Class, [&[f64]; 3], [&[f64]; 3], &[f64], &[f64]) -> R + Sync,
+        S: Fn(R, &Class, [&[f64]; 3], [&[f64]; 3], Range<usize>) -> R + Sync,
     {
         use rayon::prelude::*;
         assert_eq!(x.len(), self.nodes, "positions of another cloth");
@@ -314,7 +328,7 @@ impl Lattice {
                         let m = MEASURE_CHUNK.min(s1 - j0);
                         let (qa, qb) = (j0 - i0, j0 - i0 + c.offset);
                         let (pa, pb) = (xs.map(|s| &s[qa..qa + m]), xs.map(|s| &s[qb..qb + m]));
-                        acc = step(acc, c, pa, pb, &c.stiffness[j0..j0 + m], &c.rest[j0..j0 + m]);
+                        acc = step(acc, c, pa, pb, j0..j0 + m);
                     }
                     acc
                 })
@@ -341,13 +355,13 @@ fn energy_of(a: [&[f64]; 3], b: [&[f64]; 3], k: &[f64], l0: &[f64]) -> f64 {
 
 /// [`class_stretch2`], with AVX when the processor has it.
 #[inline(always)]
-fn stretch2_of(a: [&[f64]; 3], b: [&[f64]; 3], l0: &[f64]) -> f64 {
+fn stretch2_of(a: [&[f64]; 3], b: [&[f64]; 3], inv_rest2: &[f64]) -> f64 {
     #[cfg(target_arch = "x86_64")]
     if std::arch::is_x86_feature_detected!("avx") {
         // SAFETY: the processor has AVX.
-        return unsafe { class_stretch2_avx(a, b, l0) };
+        return unsafe { class_stretch2_avx(a, b, inv_rest2) };
     }
-    class_stretch2(a, b, l0)
+    class_stretch2(a, b, inv_rest2)
 }
 
 /// The larger of two stretch ratios, NaN winning.
@@ -417,21 +431,21 @@ fn class_energy(a: [&[f64]; 3], b: [&[f64]; 3], k: &[f64], l0: &[f64]) -> f64 {
 /// [`class_stretch2`] compiled with AVX (the same operations, so the same bits).
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx")]
-unsafe fn class_stretch2_avx(a: [&[f64]; 3], b: [&[f64]; 3], l0: &[f64]) -> f64 {
-    class_stretch2(a, b, l0)
+unsafe fn class_stretch2_avx(a: [&[f64]; 3], b: [&[f64]; 3], inv_rest2: &[f64]) -> f64 {
+    class_stretch2(a, b, inv_rest2)
 }
 
 /// The largest (l / l0)^2 of a run of at most [`MEASURE_CHUNK`] slots with l0 > 0 (0 if none), NaN winning:
-/// every slot's ratio first (SIMD), then [`max4`].
+/// every slot's ratio first (SIMD, a product by 1 / l0^2: no division), then [`max4`].
 #[inline(always)]
-fn class_stretch2(a: [&[f64]; 3], b: [&[f64]; 3], l0: &[f64]) -> f64 {
-    let len = l0.len().min(MEASURE_CHUNK);
-    let (l0, [a0, a1, a2], [b0, b1, b2]) = (&l0[..len], a.map(|s| &s[..len]), b.map(|s| &s[..len]));
+fn class_stretch2(a: [&[f64]; 3], b: [&[f64]; 3], inv_rest2: &[f64]) -> f64 {
+    let len = inv_rest2.len().min(MEASURE_CHUNK);
+    let (inv, [a0, a1, a2], [b0, b1, b2]) = (&inv_rest2[..len], a.map(|s| &s[..len]), b.map(|s| &s[..len]));
     let mut r = [0.0f64; MEASURE_CHUNK];
     let r = &mut r[..len];
     for t in 0..len {
         let (dx, dy, dz) = (a0[t] - b0[t], a1[t] - b1[t], a2[t] - b2[t]);
-        r[t] = ((dx * dx + dy * dy + dz * dz) / (l0[t] * l0[t])).keep(l0[t] > 0.0);
+        r[t] = ((dx * dx + dy * dy + dz * dz) * inv[t]).keep(inv[t] != 0.0);
     }
     max4(r)
 }

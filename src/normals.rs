@@ -68,7 +68,8 @@ impl Normals {
     }
 
     /// The positions `x` in f32 into `positions`, and their normals into `normals`, both as `x y z` runs
-    /// (the layout Rerun stores, so the buffers become its arrays without a copy). The fast way runs its
+    /// (the layout Rerun stores, so the buffers become its arrays without a copy; their contents on entry do
+    /// not matter). The fast way runs its
     /// blocks on rayon when `par` says so; every node's sum is added in one order, so the result does not
     /// depend on it.
     pub fn compute(&mut self, x: &[DVec3], positions: &mut Vec<f32>, normals: &mut Vec<f32>, par: Parallel) {
@@ -172,9 +173,17 @@ fn fast(shapes: &[Shape], pad: usize, x: &[DVec3], positions: &mut [f32], normal
                 }
             }
         }
-        let [sx, sy, sz] = &w.s;
-        for (t, o) in out.as_chunks_mut::<3>().0.iter_mut().enumerate() {
-            *o = Vec3::new(sx[t], sy[t], sz[t]).try_normalize().unwrap_or(Vec3::Y).to_array();
+        // glam's `try_normalize` written out, in place on the component arrays so that it vectorises (the
+        // same operations, so the same bits), then interleaved.
+        let [sx, sy, sz] = &mut w.s;
+        for ((x, y), z) in sx.iter_mut().zip(sy.iter_mut()).zip(sz.iter_mut()) {
+            let rcp = 1.0 / (*x * *x + *y * *y + *z * *z).sqrt();
+            let ok = rcp.is_finite() && rcp > 0.0;
+            (*x, *y, *z) =
+                (if ok { *x * rcp } else { 0.0 }, if ok { *y * rcp } else { 1.0 }, if ok { *z * rcp } else { 0.0 });
+        }
+        for (((o, &x), &y), &z) in out.as_chunks_mut::<3>().0.iter_mut().zip(&*sx).zip(&*sy).zip(&*sz) {
+            *o = [x, y, z];
         }
     };
     let (pos, out) = (positions.par_chunks_mut(3 * BLOCK), normals.par_chunks_mut(3 * BLOCK));

@@ -31,19 +31,22 @@ use rerun::RecordingStream;
 
 use super::{strain_color, SpringLines};
 
-/// Logs frames under a prefix. Buffers and entity paths are kept from frame to frame.
+/// Logs frames under a prefix. Buffers, entity paths and what is fixed after build (pinned nodes, the
+/// springs drawn) are kept from frame to frame.
 pub struct FrameWriter {
     rec: RecordingStream,
     /// Writes the file's pending messages (the previous frame's), beside this frame's passes.
     pump: Option<Pump>,
-    prefix: String,
-    springs: SpringLines,
     shading: Normals,
+    scene: Fixed,
+}
+
+/// What the frames of a run share, found once.
+struct Fixed {
     wind_origin: [f32; 3],
-    /// Pinned nodes (fixed after build), found on the first frame.
-    pinned: Option<Vec<usize>>,
-    /// Springs of each kind, in order (fixed after build), found on the first frame.
-    kinds: Option<Vec<(SpringKind, String, Vec<usize>)>>,
+    pinned: Vec<usize>,
+    /// Springs drawn of each kind, in order, with their entity paths.
+    lines: Vec<(String, Vec<usize>)>,
     paths: Paths,
 }
 
@@ -57,140 +60,146 @@ impl FrameWriter {
         sim: &Simulation,
         wind_origin: [f32; 3],
     ) -> Self {
-        FrameWriter {
-            rec,
-            pump,
-            prefix: prefix.to_owned(),
-            springs,
-            shading: Normals::new(sim.cloth.nodes(), &sim.cloth.triangles),
+        let (cloth, s) = (&sim.cloth, &sim.cloth.springs);
+        let lines = SpringKind::ALL
+            .into_iter()
+            .filter(|&k| springs.draws(k) && s.count(k) > 0)
+            .map(|k| {
+                (
+                    format!("{prefix}world/cloth/springs/{}", k.name()),
+                    (0..s.len()).filter(|&i| s.kind[i] == k).collect(),
+                )
+            })
+            .collect();
+        let scene = Fixed {
             wind_origin,
-            pinned: None,
-            kinds: None,
-            paths: Paths::new(prefix),
-        }
+            pinned: (0..cloth.nodes()).filter(|&i| cloth.is_pinned(i)).collect(),
+            lines,
+            paths: Paths::new(prefix, sim.fixers.len(), sim.colliders.len()),
+        };
+        FrameWriter { rec, pump, shading: Normals::new(cloth.nodes(), &cloth.triangles), scene }
     }
 
     /// Everything that changes, at the simulation's current frame. Returns the largest structural strain
     /// logged (so a run's summary need not measure it again).
+    ///
+    /// Three tasks side by side when the simulation is parallel: writing the file's pending messages; the
+    /// normals, then the mesh and everything drawn; the energies and strain, then the plots. Each logs with
+    /// the frame's time set on its own thread (Rerun's time is per thread).
     pub fn log(&mut self, sim: &Simulation) -> Result<f64> {
-        let (frame, time) = (sim.frame, sim.time());
-        self.rec.set_time_sequence("frame", frame as i64);
-        self.rec.set_duration_secs("sim_time", time);
-        let rec = &self.rec;
-        let x = &sim.state.x;
-        // The normals and the energies are independent passes: on a parallel simulation, side by side.
-        let (mut positions, mut normals) = (Vec::with_capacity(3 * x.len()), Vec::with_capacity(3 * x.len()));
+        let (rec, scene) = (&self.rec, &self.scene);
         let shading = &mut self.shading;
-        let mut mesh = || shading.compute(x, &mut positions, &mut normals, sim.par);
-        let metrics = || energy_and_strain(&sim.cloth, &sim.state, sim.scene.gravity, sim.par);
+        let at_frame = || {
+            rec.set_time_sequence("frame", sim.frame as i64);
+            rec.set_duration_secs("sim_time", sim.time());
+        };
+        let mut drawn = || {
+            at_frame();
+            log_drawn(rec, scene, shading, sim)
+        };
+        let plotted = || {
+            at_frame();
+            log_plotted(rec, &scene.paths, sim)
+        };
         let pump = self.pump.as_ref();
         let write = || pump.map_or(Ok(()), |p| p.write_pending());
-        let (written, ((), (e, strain))) = match sim.par {
-            Parallel::Yes => rayon::join(write, || rayon::join(mesh, metrics)),
-            Parallel::No => (write(), (mesh(), metrics())),
+        let (written, (drawn, strain)) = match sim.par {
+            Parallel::Yes => rayon::join(write, || rayon::join(drawn, plotted)),
+            Parallel::No => (write(), (drawn(), plotted())),
         };
         written?;
-        // The buffers become Rerun's Arrow arrays as they are (no copy); the positions are read back from
-        // them below.
-        let (positions, normals) = (ScalarBuffer::from(positions), ScalarBuffer::from(normals));
-        let paths = &mut self.paths;
-        // One row, sent as a chunk of its own: the batcher passes it on as it is, where it would copy a
-        // logged row's arrays into a chunk of its own.
-        let n = x.len();
-        rec.send_columns(
-            paths.cloth.as_str(),
-            [
-                rerun::TimeColumn::new_sequence("frame", [frame as i64]),
-                rerun::TimeColumn::new_duration_secs("sim_time", [time]),
-            ],
-            [
-                vec3_batch(positions.clone(), rerun::Mesh3D::descriptor_vertex_positions()).partitioned([n])?,
-                vec3_batch(normals, rerun::Mesh3D::descriptor_vertex_normals()).partitioned([n])?,
-            ],
-        )?;
-        let positions = positions.as_chunks::<3>().0;
-        let cloth = &sim.cloth;
-        let pinned = self.pinned.get_or_insert_with(|| (0..cloth.nodes()).filter(|&i| cloth.is_pinned(i)).collect());
-        rec.log(
-            paths.pinned.as_str(),
-            &rerun::Points3D::update_fields().with_positions(pinned.iter().map(|&i| positions[i])),
-        )?;
-        let s = &cloth.springs;
-        let prefix = &self.prefix;
-        let lines = self.springs;
-        let kinds = self.kinds.get_or_insert_with(|| {
-            SpringKind::ALL
-                .into_iter()
-                .filter(|&k| lines.draws(k) && s.count(k) > 0)
-                .map(|k| {
-                    let path = format!("{prefix}world/cloth/springs/{}", k.name());
-                    (k, path, (0..s.len()).filter(|&i| s.kind[i] == k).collect())
-                })
-                .collect()
-        });
-        for (_, path, springs) in kinds.iter() {
-            let strips = springs.iter().map(|&i| [positions[s.a[i] as usize], positions[s.b[i] as usize]]);
-            let colors = springs.iter().map(|&i| {
-                let (a, b) = (s.a[i] as usize, s.b[i] as usize);
-                let strain = if s.rest[i] > 0.0 { x[a].distance(x[b]) / s.rest[i] - 1.0 } else { 0.0 };
-                let [r, g, b] = strain_color(strain);
-                rerun::Color::from_rgb(r, g, b)
-            });
-            rec.log(path.as_str(), &rerun::LineStrips3D::update_fields().with_strips(strips).with_colors(colors))?;
-        }
-        let t = time;
-        for (i, f) in sim.fixers.iter().enumerate() {
-            if paths.fixers.len() <= i {
-                paths.fixers.push(format!("{prefix}world/fixers/{i}"));
-            }
-            let pose = f.track.pose_at(t);
-            rec.log(
-                paths.fixers[i].as_str(),
-                &rerun::Boxes3D::update_fields()
-                    .with_centers([pose.center.as_vec3().to_array()])
-                    .with_quaternions([quat(pose.rotation)]),
-            )?;
-        }
-        for (i, col) in sim.colliders.iter().enumerate() {
-            if frame > 0 && !col.track.moves() {
-                continue;
-            }
-            while paths.colliders.len() <= i {
-                paths.colliders.push(format!("{prefix}world/colliders/{}", paths.colliders.len()));
-            }
-            let pose = col.track.pose_at(t);
-            let mut rotation = pose.rotation;
-            if let Shape::Plane { normal } = col.shape {
-                // The thin box is drawn with its local Y along the plane's normal.
-                rotation = pose.rotation * glam::DQuat::from_rotation_arc(glam::DVec3::Y, normal);
-            }
-            let path = paths.colliders[i].as_str();
-            let (c, q) = (pose.center.as_vec3().to_array(), quat(rotation));
-            match col.shape {
-                Shape::Sphere { .. } => {
-                    rec.log(path, &rerun::Ellipsoids3D::update_fields().with_centers([c]).with_quaternions([q]))?
-                }
-                _ => rec.log(path, &rerun::Boxes3D::update_fields().with_centers([c]).with_quaternions([q]))?,
-            }
-        }
-        let wind = sim.wind.at(t);
-        let vectors: Vec<[f32; 3]> = if wind.enabled { vec![wind.velocity.as_vec3().to_array()] } else { vec![] };
-        let origins: Vec<[f32; 3]> = if wind.enabled { vec![self.wind_origin] } else { vec![] };
-        rec.log(
-            paths.wind.as_str(),
-            &rerun::Arrows3D::from_vectors(vectors).with_origins(origins).with_colors([[120u8, 220, 255]]),
-        )?;
-        for (path, value) in paths.energy.iter().zip([e.kinetic, e.gravitational, e.elastic, e.total()]) {
-            rec.log(path.as_str(), &rerun::Scalars::single(value))?;
-        }
-        rec.log(paths.strain.as_str(), &rerun::Scalars::single(strain))?;
-        let iterations = &sim.frame_iterations;
-        if !iterations.is_empty() {
-            let mean = iterations.iter().map(|&i| i as f64).sum::<f64>() / iterations.len() as f64;
-            rec.log(paths.iterations.as_str(), &rerun::Scalars::single(mean))?;
-        }
-        Ok(strain)
+        drawn?;
+        strain
     }
+}
+
+/// The mesh (positions and normals), the pinned nodes, the springs drawn, the poses and the wind.
+fn log_drawn(rec: &RecordingStream, scene: &Fixed, shading: &mut Normals, sim: &Simulation) -> Result<()> {
+    let (frame, t, x) = (sim.frame, sim.time(), &sim.state.x);
+    let paths = &scene.paths;
+    let (mut positions, mut normals) = (Vec::new(), Vec::new());
+    shading.compute(x, &mut positions, &mut normals, sim.par);
+    // The buffers become Rerun's Arrow arrays as they are (no copy), sent as a chunk of one row: the
+    // batcher passes a chunk on as it is, where it would copy a logged row's arrays into a chunk of its own.
+    let (positions, normals) = (ScalarBuffer::from(positions), ScalarBuffer::from(normals));
+    let n = x.len();
+    rec.send_columns(
+        paths.cloth.as_str(),
+        [
+            rerun::TimeColumn::new_sequence("frame", [frame as i64]),
+            rerun::TimeColumn::new_duration_secs("sim_time", [t]),
+        ],
+        [
+            vec3_batch(positions.clone(), rerun::Mesh3D::descriptor_vertex_positions()).partitioned([n])?,
+            vec3_batch(normals, rerun::Mesh3D::descriptor_vertex_normals()).partitioned([n])?,
+        ],
+    )?;
+    let positions = positions.as_chunks::<3>().0;
+    rec.log(
+        paths.pinned.as_str(),
+        &rerun::Points3D::update_fields().with_positions(scene.pinned.iter().map(|&i| positions[i])),
+    )?;
+    let s = &sim.cloth.springs;
+    for (path, springs) in &scene.lines {
+        let strips = springs.iter().map(|&i| [positions[s.a[i] as usize], positions[s.b[i] as usize]]);
+        let colors = springs.iter().map(|&i| {
+            let (a, b) = (s.a[i] as usize, s.b[i] as usize);
+            let strain = if s.rest[i] > 0.0 { x[a].distance(x[b]) / s.rest[i] - 1.0 } else { 0.0 };
+            let [r, g, b] = strain_color(strain);
+            rerun::Color::from_rgb(r, g, b)
+        });
+        rec.log(path.as_str(), &rerun::LineStrips3D::update_fields().with_strips(strips).with_colors(colors))?;
+    }
+    for (f, path) in sim.fixers.iter().zip(&paths.fixers) {
+        let pose = f.track.pose_at(t);
+        rec.log(
+            path.as_str(),
+            &rerun::Boxes3D::update_fields()
+                .with_centers([pose.center.as_vec3().to_array()])
+                .with_quaternions([quat(pose.rotation)]),
+        )?;
+    }
+    for (col, path) in sim.colliders.iter().zip(&paths.colliders) {
+        if frame > 0 && !col.track.moves() {
+            continue;
+        }
+        let pose = col.track.pose_at(t);
+        let mut rotation = pose.rotation;
+        if let Shape::Plane { normal } = col.shape {
+            // The thin box is drawn with its local Y along the plane's normal.
+            rotation = pose.rotation * glam::DQuat::from_rotation_arc(glam::DVec3::Y, normal);
+        }
+        let (c, q) = (pose.center.as_vec3().to_array(), quat(rotation));
+        match col.shape {
+            Shape::Sphere { .. } => {
+                rec.log(path.as_str(), &rerun::Ellipsoids3D::update_fields().with_centers([c]).with_quaternions([q]))?
+            }
+            _ => rec.log(path.as_str(), &rerun::Boxes3D::update_fields().with_centers([c]).with_quaternions([q]))?,
+        }
+    }
+    let wind = sim.wind.at(t);
+    let vectors: Vec<[f32; 3]> = if wind.enabled { vec![wind.velocity.as_vec3().to_array()] } else { vec![] };
+    let origins: Vec<[f32; 3]> = if wind.enabled { vec![scene.wind_origin] } else { vec![] };
+    rec.log(
+        paths.wind.as_str(),
+        &rerun::Arrows3D::from_vectors(vectors).with_origins(origins).with_colors([[120u8, 220, 255]]),
+    )?;
+    Ok(())
+}
+
+/// The energies, the largest structural strain and the solver's iterations; returns the strain.
+fn log_plotted(rec: &RecordingStream, paths: &Paths, sim: &Simulation) -> Result<f64> {
+    let (e, strain) = energy_and_strain(&sim.cloth, &sim.state, sim.scene.gravity, sim.par);
+    for (path, value) in paths.energy.iter().zip([e.kinetic, e.gravitational, e.elastic, e.total()]) {
+        rec.log(path.as_str(), &rerun::Scalars::single(value))?;
+    }
+    rec.log(paths.strain.as_str(), &rerun::Scalars::single(strain))?;
+    let iterations = &sim.frame_iterations;
+    if !iterations.is_empty() {
+        let mean = iterations.iter().map(|&i| i as f64).sum::<f64>() / iterations.len() as f64;
+        rec.log(paths.iterations.as_str(), &rerun::Scalars::single(mean))?;
+    }
+    Ok(strain)
 }
 
 /// Entity paths logged every frame, built once.
@@ -206,13 +215,13 @@ struct Paths {
 }
 
 impl Paths {
-    fn new(prefix: &str) -> Paths {
+    fn new(prefix: &str, fixers: usize, colliders: usize) -> Paths {
         let p = |s: &str| format!("{prefix}{s}");
         Paths {
             cloth: p("world/cloth"),
             pinned: p("world/cloth/pinned"),
-            fixers: Vec::new(),
-            colliders: Vec::new(),
+            fixers: (0..fixers).map(|i| p(&format!("world/fixers/{i}"))).collect(),
+            colliders: (0..colliders).map(|i| p(&format!("world/colliders/{i}"))).collect(),
             wind: p("world/wind"),
             energy: ["kinetic", "gravitational", "elastic", "total"].map(|e| p(&format!("metrics/energy/{e}"))),
             strain: p("metrics/strain/max"),
