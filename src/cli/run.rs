@@ -136,6 +136,7 @@ pub fn simulate(
                 &[Event { time: 0.0, text, level: Level::Info }],
             )?;
         }
+        r.send_rows()?;
     }
     let energy = if diverged.is_some() {
         Energy { kinetic: f64::NAN, gravitational: f64::NAN, elastic: f64::NAN }

@@ -39,6 +39,67 @@ pub struct FrameWriter {
     pump: Option<Pump>,
     shading: Normals,
     scene: Fixed,
+    /// Rows of the small entities drawn (pinned nodes, poses, wind) and plotted, not sent yet.
+    drawn: Vec<Rows>,
+    plotted: Vec<Rows>,
+}
+
+/// Frames of small entities gathered before they are sent as columns.
+pub const ROWS_PER_SEND: usize = 16;
+
+/// Rows of one entity waiting to be sent as columns: one chunk for many frames, where logging each frame
+/// is a message through Rerun's batcher thread, waking it, per entity and frame.
+struct Rows {
+    path: String,
+    frames: Vec<i64>,
+    times: Vec<f64>,
+    rows: Vec<Vec<rerun::SerializedComponentBatch>>,
+}
+
+impl Rows {
+    fn new(path: &str) -> Rows {
+        Rows { path: path.to_owned(), frames: Vec::new(), times: Vec::new(), rows: Vec::new() }
+    }
+
+    /// Adds a row at `frame`, `time` (s); sends the rows once there are [`ROWS_PER_SEND`].
+    fn push(&mut self, rec: &RecordingStream, frame: u64, time: f64, row: &dyn rerun::AsComponents) -> Result<()> {
+        self.frames.push(frame as i64);
+        self.times.push(time);
+        self.rows.push(row.as_serialized_batches());
+        if self.rows.len() >= ROWS_PER_SEND {
+            self.send(rec)?;
+        }
+        Ok(())
+    }
+
+    /// Sends the rows gathered: per component, the rows' arrays joined, cut at the rows.
+    fn send(&mut self, rec: &RecordingStream) -> Result<()> {
+        use rerun::external::arrow::array::Array;
+        let Some(first) = self.rows.first() else { return Ok(()) };
+        let mut columns = Vec::with_capacity(first.len());
+        for component in first {
+            let arrays: Vec<&dyn Array> = self
+                .rows
+                .iter()
+                .map(|row| row.iter().find(|b| b.descriptor == component.descriptor).map(|b| b.array.as_ref()))
+                .collect::<Option<_>>()
+                .ok_or_else(|| anyhow::anyhow!("{}: rows with different components", self.path))?;
+            let lengths: Vec<usize> = arrays.iter().map(|a| a.len()).collect();
+            let joined = rerun::external::arrow::compute::concat(&arrays)?;
+            columns
+                .push(rerun::SerializedComponentBatch::new(joined, component.descriptor.clone()).partitioned(lengths)?);
+        }
+        rec.send_columns(
+            self.path.as_str(),
+            [
+                rerun::TimeColumn::new_sequence("frame", self.frames.drain(..)),
+                rerun::TimeColumn::new_duration_secs("sim_time", self.times.drain(..)),
+            ],
+            columns,
+        )?;
+        self.rows.clear();
+        Ok(())
+    }
 }
 
 /// What the frames of a run share, found once.
@@ -77,7 +138,16 @@ impl FrameWriter {
             lines,
             paths: Paths::new(prefix, sim.fixers.len(), sim.colliders.len()),
         };
-        FrameWriter { rec, pump, shading: Normals::new(cloth.nodes(), &cloth.triangles), scene }
+        let p = &scene.paths;
+        let drawn =
+            [&p.pinned, &p.wind].into_iter().chain(&p.fixers).chain(&p.colliders).map(|s| Rows::new(s)).collect();
+        let plotted = p.energy.iter().chain([&p.strain, &p.iterations]).map(|s| Rows::new(s)).collect();
+        FrameWriter { rec, pump, shading: Normals::new(cloth.nodes(), &cloth.triangles), scene, drawn, plotted }
+    }
+
+    /// Sends the rows of small entities gathered so far (at the end of a run: [`super::Recorder`] does).
+    pub fn send_rows(&mut self) -> Result<()> {
+        self.drawn.iter_mut().chain(&mut self.plotted).try_for_each(|r| r.send(&self.rec))
     }
 
     /// Everything that changes, at the simulation's current frame. Returns the largest structural strain
@@ -88,19 +158,16 @@ impl FrameWriter {
     /// the frame's time set on its own thread (Rerun's time is per thread).
     pub fn log(&mut self, sim: &Simulation) -> Result<f64> {
         let (rec, scene) = (&self.rec, &self.scene);
-        let shading = &mut self.shading;
+        let (shading, drawn_rows, plotted_rows) = (&mut self.shading, &mut self.drawn, &mut self.plotted);
         let at_frame = || {
             rec.set_time_sequence("frame", sim.frame as i64);
             rec.set_duration_secs("sim_time", sim.time());
         };
         let mut drawn = || {
             at_frame();
-            log_drawn(rec, scene, shading, sim)
+            log_drawn(rec, scene, shading, drawn_rows, sim)
         };
-        let plotted = || {
-            at_frame();
-            log_plotted(rec, &scene.paths, sim)
-        };
+        let mut plotted = || log_plotted(rec, plotted_rows, sim);
         let pump = self.pump.as_ref();
         let write = || pump.map_or(Ok(()), |p| p.write_pending());
         let (written, (drawn, strain)) = match sim.par {
@@ -113,8 +180,15 @@ impl FrameWriter {
     }
 }
 
-/// The mesh (positions and normals), the pinned nodes, the springs drawn, the poses and the wind.
-fn log_drawn(rec: &RecordingStream, scene: &Fixed, shading: &mut Normals, sim: &Simulation) -> Result<()> {
+/// The mesh (positions and normals) and the springs drawn, logged now; the pinned nodes, the poses and the
+/// wind, gathered into `rows` (in the order of [`FrameWriter::new`]: pinned, wind, fixers, colliders).
+fn log_drawn(
+    rec: &RecordingStream,
+    scene: &Fixed,
+    shading: &mut Normals,
+    rows: &mut [Rows],
+    sim: &Simulation,
+) -> Result<()> {
     let (frame, t, x) = (sim.frame, sim.time(), &sim.state.x);
     let paths = &scene.paths;
     let (mut positions, mut normals) = (Vec::new(), Vec::new());
@@ -135,8 +209,13 @@ fn log_drawn(rec: &RecordingStream, scene: &Fixed, shading: &mut Normals, sim: &
         ],
     )?;
     let positions = positions.as_chunks::<3>().0;
-    rec.log(
-        paths.pinned.as_str(),
+    let (pinned, rest) = rows.split_first_mut().expect("pinned rows");
+    let (wind_rows, rest) = rest.split_first_mut().expect("wind rows");
+    let (fixer_rows, collider_rows) = rest.split_at_mut(sim.fixers.len());
+    pinned.push(
+        rec,
+        frame,
+        t,
         &rerun::Points3D::update_fields().with_positions(scene.pinned.iter().map(|&i| positions[i])),
     )?;
     let s = &sim.cloth.springs;
@@ -150,16 +229,18 @@ fn log_drawn(rec: &RecordingStream, scene: &Fixed, shading: &mut Normals, sim: &
         });
         rec.log(path.as_str(), &rerun::LineStrips3D::update_fields().with_strips(strips).with_colors(colors))?;
     }
-    for (f, path) in sim.fixers.iter().zip(&paths.fixers) {
+    for (f, rows) in sim.fixers.iter().zip(fixer_rows) {
         let pose = f.track.pose_at(t);
-        rec.log(
-            path.as_str(),
+        rows.push(
+            rec,
+            frame,
+            t,
             &rerun::Boxes3D::update_fields()
                 .with_centers([pose.center.as_vec3().to_array()])
                 .with_quaternions([quat(pose.rotation)]),
         )?;
     }
-    for (col, path) in sim.colliders.iter().zip(&paths.colliders) {
+    for (col, rows) in sim.colliders.iter().zip(collider_rows) {
         if frame > 0 && !col.track.moves() {
             continue;
         }
@@ -172,32 +253,36 @@ fn log_drawn(rec: &RecordingStream, scene: &Fixed, shading: &mut Normals, sim: &
         let (c, q) = (pose.center.as_vec3().to_array(), quat(rotation));
         match col.shape {
             Shape::Sphere { .. } => {
-                rec.log(path.as_str(), &rerun::Ellipsoids3D::update_fields().with_centers([c]).with_quaternions([q]))?
+                rows.push(rec, frame, t, &rerun::Ellipsoids3D::update_fields().with_centers([c]).with_quaternions([q]))?
             }
-            _ => rec.log(path.as_str(), &rerun::Boxes3D::update_fields().with_centers([c]).with_quaternions([q]))?,
+            _ => rows.push(rec, frame, t, &rerun::Boxes3D::update_fields().with_centers([c]).with_quaternions([q]))?,
         }
     }
     let wind = sim.wind.at(t);
     let vectors: Vec<[f32; 3]> = if wind.enabled { vec![wind.velocity.as_vec3().to_array()] } else { vec![] };
     let origins: Vec<[f32; 3]> = if wind.enabled { vec![scene.wind_origin] } else { vec![] };
-    rec.log(
-        paths.wind.as_str(),
+    wind_rows.push(
+        rec,
+        frame,
+        t,
         &rerun::Arrows3D::from_vectors(vectors).with_origins(origins).with_colors([[120u8, 220, 255]]),
     )?;
     Ok(())
 }
 
-/// The energies, the largest structural strain and the solver's iterations; returns the strain.
-fn log_plotted(rec: &RecordingStream, paths: &Paths, sim: &Simulation) -> Result<f64> {
+/// The energies, the largest structural strain and the solver's iterations, gathered into `rows` (the four
+/// energies, the strain, the iterations); returns the strain.
+fn log_plotted(rec: &RecordingStream, rows: &mut [Rows], sim: &Simulation) -> Result<f64> {
+    let (frame, t) = (sim.frame, sim.time());
     let (e, strain) = energy_and_strain(&sim.cloth, &sim.state, sim.scene.gravity, sim.par);
-    for (path, value) in paths.energy.iter().zip([e.kinetic, e.gravitational, e.elastic, e.total()]) {
-        rec.log(path.as_str(), &rerun::Scalars::single(value))?;
+    let values = [e.kinetic, e.gravitational, e.elastic, e.total(), strain];
+    for (rows, value) in rows.iter_mut().zip(values) {
+        rows.push(rec, frame, t, &rerun::Scalars::single(value))?;
     }
-    rec.log(paths.strain.as_str(), &rerun::Scalars::single(strain))?;
     let iterations = &sim.frame_iterations;
     if !iterations.is_empty() {
         let mean = iterations.iter().map(|&i| i as f64).sum::<f64>() / iterations.len() as f64;
-        rec.log(paths.iterations.as_str(), &rerun::Scalars::single(mean))?;
+        rows[5].push(rec, frame, t, &rerun::Scalars::single(mean))?;
     }
     Ok(strain)
 }

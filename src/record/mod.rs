@@ -294,9 +294,20 @@ impl Recorder {
         Ok(())
     }
 
-    /// Flushes and closes the stream.
-    pub fn finish(self) -> Result<()> {
-        close_stream(Stream { rec: self.rec, pump: self.pump })
+    /// Sends the rows gathered (see [`frame::ROWS_PER_SEND`]), then flushes and closes the stream.
+    pub fn finish(mut self) -> Result<()> {
+        let rows = self.send_rows();
+        // The frame writer's handle on the stream goes first, so closing it finishes the file.
+        drop(self.frames.take());
+        let Recorder { rec, pump, .. } = self;
+        rows.and(close_stream(Stream { rec, pump }))
+    }
+
+    /// Sends the rows of small entities gathered so far (their frames are gathered and sent as columns,
+    /// [`frame::ROWS_PER_SEND`] at a time). [`Recorder::finish`] does; a recorder that shares its stream
+    /// (a comparison's) must before it goes.
+    pub fn send_rows(&mut self) -> Result<()> {
+        self.frames.as_mut().map_or(Ok(()), |f| f.send_rows())
     }
 }
 
