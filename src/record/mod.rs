@@ -260,6 +260,9 @@ impl Recorder {
             }
         }
         self.frames = Some(self.frame_writer(sim));
+        // Frames reach the sink as chunks of their own, around the batcher: the static part (the triangles
+        // above all) goes first, or a viewer reading the file meets positions before their triangles.
+        rec.flush_blocking().context("cannot flush the recording")?;
         Ok(())
     }
 

@@ -79,6 +79,9 @@ pub struct Recording {
     pub messages: usize,
     /// The recording id of the data store.
     pub recording_id: String,
+    /// For each entity and component, the index of the first message that holds it (the order a viewer
+    /// reading the file meets them in).
+    pub first_seen: BTreeMap<(String, String), usize>,
 }
 
 impl Recording {
@@ -99,6 +102,11 @@ impl Recording {
                 if store.is_blueprint() {
                     out.blueprint_entities.push(chunk.entity_path().to_string());
                 } else {
+                    let entity = chunk.entity_path().to_string().trim_start_matches('/').to_owned();
+                    for column in chunk.components().0.values() {
+                        let key = (entity.clone(), column.descriptor.component.to_string());
+                        out.first_seen.entry(key).or_insert(out.messages);
+                    }
                     out.add(&chunk)?;
                 }
             }

@@ -63,6 +63,10 @@ fn every_shipped_scene_runs_and_reads_back() {
         }
         let cloth = rec.entity("world/cloth").unwrap();
         assert!(cloth.statics.contains_key("Mesh3D:triangle_indices"), "{name}: indices static");
+        // A viewer reading the file meets the triangles before any positions (which reach the file around
+        // the batcher); otherwise it reports the mesh as broken until they come.
+        let first = |c: &str| rec.first_seen[&("world/cloth".to_owned(), c.to_owned())];
+        assert!(first("Mesh3D:triangle_indices") < first(MESH_POS), "{name}: triangles first");
         assert_eq!(cloth.frames_with(MESH_POS), (0..=last).collect::<Vec<_>>(), "{name}: one mesh per frame");
         assert_eq!(cloth.frames_with("Mesh3D:vertex_normals").len() as i64, last + 1);
         for (i, _) in scene.fixers.iter().enumerate() {
