@@ -67,15 +67,16 @@ impl Normals {
         self.shapes.is_some()
     }
 
-    /// The positions `x` in f32 into `positions`, and their normals into `normals`, both as `x y z` runs
-    /// (the layout Rerun stores, so the buffers become its arrays without a copy; their contents on entry do
-    /// not matter). The fast way runs its
-    /// blocks on rayon when `par` says so; every node's sum is added in one order, so the result does not
-    /// depend on it.
+    /// Appends the positions `x` in f32 to `positions`, and their normals to `normals`, both as `x y z`
+    /// runs (the layout Rerun stores, so the buffers become its arrays without a copy; several frames may
+    /// follow one another in them). The fast way runs its blocks on rayon when `par` says so; every node's
+    /// sum is added in one order, so the result does not depend on it.
     pub fn compute(&mut self, x: &[DVec3], positions: &mut Vec<f32>, normals: &mut Vec<f32>, par: Parallel) {
         assert_eq!(x.len(), self.nodes, "positions of another mesh");
-        positions.resize(3 * self.nodes, 0.0);
-        normals.resize(3 * self.nodes, 0.0);
+        let (p0, n0) = (positions.len(), normals.len());
+        positions.resize(p0 + 3 * self.nodes, 0.0);
+        normals.resize(n0 + 3 * self.nodes, 0.0);
+        let (positions, normals) = (&mut positions[p0..], &mut normals[n0..]);
         match &self.shapes {
             Some(shapes) => fast(shapes, self.pad, x, positions, normals, par),
             None => {
@@ -263,8 +264,13 @@ mod tests {
             assert!(normals.is_fast(), "{cells:?}");
             let (mut pos, mut out, mut reference) = (vec![], vec![], vec![]);
             normals.compute(&x, &mut pos, &mut out, Parallel::Yes);
+            // A second frame follows the first in the same buffers.
+            normals.compute(&x, &mut pos, &mut out, Parallel::No);
+            let half = out.len() / 2;
+            assert_eq!(out[..half], out[half..]);
+            let (pos, out) = (&pos[..half], &out[..half]);
             vertex_normals(&mesh.triangles, &x, &mut reference);
-            assert_close(&out, &reference, 2e-6);
+            assert_close(out, &reference, 2e-6);
             assert_eq!(pos[9..12], x[3].as_vec3().to_array());
             for n in out.as_chunks::<3>().0 {
                 assert!((Vec3::from_array(*n).length() - 1.0).abs() < 1e-6);
@@ -287,7 +293,7 @@ mod tests {
         }
         let (mut pos, mut a, mut b) = (vec![], vec![], vec![]);
         fast.compute(&x, &mut pos, &mut a, Parallel::No);
-        general.compute(&x, &mut pos, &mut b, Parallel::No);
+        general.compute(&x, &mut vec![], &mut b, Parallel::No);
         assert_close(&a, b.as_chunks::<3>().0, 2e-6);
     }
 
@@ -305,6 +311,7 @@ mod tests {
         let (mut pos, mut out) = (vec![], vec![]);
         n.compute(&x, &mut pos, &mut out, Parallel::No);
         assert_eq!(out, [0.0, 1.0, 0.0].repeat(4));
+        (pos, out) = (vec![], vec![]);
         // A degenerate (zero-area) triangle: its nodes fall back to +Y too, on both ways.
         let x = [DVec3::ZERO, DVec3::X, 2.0 * DVec3::X];
         let mut n = Normals::new(3, &[[0, 1, 2]]);

@@ -39,13 +39,70 @@ pub struct FrameWriter {
     pump: Option<Pump>,
     shading: Normals,
     scene: Fixed,
+    /// Frames of the mesh not sent yet.
+    mesh: MeshRows,
     /// Rows of the small entities drawn (pinned nodes, poses, wind) and plotted, not sent yet.
     drawn: Vec<Rows>,
     plotted: Vec<Rows>,
 }
 
+/// Bytes of positions and normals the mesh gathers before they are sent, about (and at most 8 frames).
+pub const MESH_BYTES_PER_SEND: usize = 1 << 20;
+
+/// Frames of the mesh waiting to be sent as one chunk. Every chunk costs the file's footer (its manifest,
+/// kept in memory until the end) about 2 KiB, so a chunk per frame of a small mesh would make memory grow
+/// with the run; frames are gathered up to [`MESH_BYTES_PER_SEND`]. Positions and normals go straight into
+/// one buffer each, which becomes the chunk's Arrow array without a copy.
+struct MeshRows {
+    path: String,
+    nodes: usize,
+    per_send: usize,
+    frames: Vec<i64>,
+    times: Vec<f64>,
+    positions: Vec<f32>,
+    normals: Vec<f32>,
+}
+
+impl MeshRows {
+    fn new(path: &str, nodes: usize) -> MeshRows {
+        let per_send = (MESH_BYTES_PER_SEND / (24 * nodes.max(1))).clamp(1, 8);
+        MeshRows {
+            path: path.to_owned(),
+            nodes,
+            per_send,
+            frames: Vec::new(),
+            times: Vec::new(),
+            positions: Vec::new(),
+            normals: Vec::new(),
+        }
+    }
+
+    /// Sends the frames gathered.
+    fn send(&mut self, rec: &RecordingStream) -> Result<()> {
+        if self.frames.is_empty() {
+            return Ok(());
+        }
+        let rows = vec![self.nodes; self.frames.len()];
+        let capacity = 3 * self.nodes * self.per_send;
+        let positions = ScalarBuffer::from(std::mem::replace(&mut self.positions, Vec::with_capacity(capacity)));
+        let normals = ScalarBuffer::from(std::mem::replace(&mut self.normals, Vec::with_capacity(capacity)));
+        rec.send_columns(
+            self.path.as_str(),
+            [
+                rerun::TimeColumn::new_sequence("frame", self.frames.drain(..)),
+                rerun::TimeColumn::new_duration_secs("sim_time", self.times.drain(..)),
+            ],
+            [
+                vec3_batch(positions, rerun::Mesh3D::descriptor_vertex_positions()).partitioned(rows.clone())?,
+                vec3_batch(normals, rerun::Mesh3D::descriptor_vertex_normals()).partitioned(rows)?,
+            ],
+        )?;
+        Ok(())
+    }
+}
+
 /// Frames of small entities gathered before they are sent as columns.
-pub const ROWS_PER_SEND: usize = 16;
+pub const ROWS_PER_SEND: usize = 32;
 
 /// Rows of one entity waiting to be sent as columns: one chunk for many frames, where logging each frame
 /// is a message through Rerun's batcher thread, waking it, per entity and frame.
@@ -142,35 +199,40 @@ impl FrameWriter {
         let drawn =
             [&p.pinned, &p.wind].into_iter().chain(&p.fixers).chain(&p.colliders).map(|s| Rows::new(s)).collect();
         let plotted = p.energy.iter().chain([&p.strain, &p.iterations]).map(|s| Rows::new(s)).collect();
-        FrameWriter { rec, pump, shading: Normals::new(cloth.nodes(), &cloth.triangles), scene, drawn, plotted }
+        let mesh = MeshRows::new(&p.cloth, cloth.nodes());
+        FrameWriter { rec, pump, shading: Normals::new(cloth.nodes(), &cloth.triangles), scene, mesh, drawn, plotted }
     }
 
     /// Sends the rows of small entities gathered so far (at the end of a run: [`super::Recorder`] does).
     pub fn send_rows(&mut self) -> Result<()> {
+        self.mesh.send(&self.rec)?;
         self.drawn.iter_mut().chain(&mut self.plotted).try_for_each(|r| r.send(&self.rec))
     }
 
     /// Everything that changes, at the simulation's current frame. Returns the largest structural strain
     /// logged (so a run's summary need not measure it again).
     ///
-    /// Three tasks side by side when the simulation is parallel: writing the file's pending messages; the
-    /// normals, then the mesh and everything drawn; the energies and strain, then the plots. Each logs with
-    /// the frame's time set on its own thread (Rerun's time is per thread).
+    /// Three tasks side by side on rayon's pool when it has more than one thread (whether or not the
+    /// simulation's own passes use them): writing the file's pending messages; the normals, then the mesh
+    /// and everything drawn; the energies and strain, then the plots. Each logs with the frame's time set
+    /// on its own thread (Rerun's time is per thread).
     pub fn log(&mut self, sim: &Simulation) -> Result<f64> {
+        let par = if rayon::current_num_threads() > 1 { Parallel::Yes } else { Parallel::No };
         let (rec, scene) = (&self.rec, &self.scene);
-        let (shading, drawn_rows, plotted_rows) = (&mut self.shading, &mut self.drawn, &mut self.plotted);
+        let (shading, mesh, drawn_rows, plotted_rows) =
+            (&mut self.shading, &mut self.mesh, &mut self.drawn, &mut self.plotted);
         let at_frame = || {
             rec.set_time_sequence("frame", sim.frame as i64);
             rec.set_duration_secs("sim_time", sim.time());
         };
         let mut drawn = || {
             at_frame();
-            log_drawn(rec, scene, shading, drawn_rows, sim)
+            log_drawn(rec, scene, shading, mesh, drawn_rows, sim, par)
         };
-        let mut plotted = || log_plotted(rec, plotted_rows, sim);
+        let mut plotted = || log_plotted(rec, plotted_rows, sim, par);
         let pump = self.pump.as_ref();
         let write = || pump.map_or(Ok(()), |p| p.write_pending());
-        let (written, (drawn, strain)) = match sim.par {
+        let (written, (drawn, strain)) = match par {
             Parallel::Yes => rayon::join(write, || rayon::join(drawn, plotted)),
             Parallel::No => (write(), (drawn(), plotted())),
         };
@@ -180,35 +242,24 @@ impl FrameWriter {
     }
 }
 
-/// The mesh (positions and normals) and the springs drawn, logged now; the pinned nodes, the poses and the
-/// wind, gathered into `rows` (in the order of [`FrameWriter::new`]: pinned, wind, fixers, colliders).
+/// The mesh (positions and normals), gathered into `mesh`; the springs drawn, logged now; the pinned nodes,
+/// the poses and the wind, gathered into `rows` (in the order of [`FrameWriter::new`]: pinned, wind,
+/// fixers, colliders).
 fn log_drawn(
     rec: &RecordingStream,
     scene: &Fixed,
     shading: &mut Normals,
+    mesh: &mut MeshRows,
     rows: &mut [Rows],
     sim: &Simulation,
+    par: Parallel,
 ) -> Result<()> {
     let (frame, t, x) = (sim.frame, sim.time(), &sim.state.x);
-    let paths = &scene.paths;
-    let (mut positions, mut normals) = (Vec::new(), Vec::new());
-    shading.compute(x, &mut positions, &mut normals, sim.par);
-    // The buffers become Rerun's Arrow arrays as they are (no copy), sent as a chunk of one row: the
-    // batcher passes a chunk on as it is, where it would copy a logged row's arrays into a chunk of its own.
-    let (positions, normals) = (ScalarBuffer::from(positions), ScalarBuffer::from(normals));
-    let n = x.len();
-    rec.send_columns(
-        paths.cloth.as_str(),
-        [
-            rerun::TimeColumn::new_sequence("frame", [frame as i64]),
-            rerun::TimeColumn::new_duration_secs("sim_time", [t]),
-        ],
-        [
-            vec3_batch(positions.clone(), rerun::Mesh3D::descriptor_vertex_positions()).partitioned([n])?,
-            vec3_batch(normals, rerun::Mesh3D::descriptor_vertex_normals()).partitioned([n])?,
-        ],
-    )?;
-    let positions = positions.as_chunks::<3>().0;
+    let start = mesh.positions.len();
+    shading.compute(x, &mut mesh.positions, &mut mesh.normals, par);
+    mesh.frames.push(frame as i64);
+    mesh.times.push(t);
+    let positions = mesh.positions[start..].as_chunks::<3>().0;
     let (pinned, rest) = rows.split_first_mut().expect("pinned rows");
     let (wind_rows, rest) = rest.split_first_mut().expect("wind rows");
     let (fixer_rows, collider_rows) = rest.split_at_mut(sim.fixers.len());
@@ -267,14 +318,17 @@ fn log_drawn(
         t,
         &rerun::Arrows3D::from_vectors(vectors).with_origins(origins).with_colors([[120u8, 220, 255]]),
     )?;
+    if mesh.frames.len() >= mesh.per_send {
+        mesh.send(rec)?;
+    }
     Ok(())
 }
 
 /// The energies, the largest structural strain and the solver's iterations, gathered into `rows` (the four
 /// energies, the strain, the iterations); returns the strain.
-fn log_plotted(rec: &RecordingStream, rows: &mut [Rows], sim: &Simulation) -> Result<f64> {
+fn log_plotted(rec: &RecordingStream, rows: &mut [Rows], sim: &Simulation, par: Parallel) -> Result<f64> {
     let (frame, t) = (sim.frame, sim.time());
-    let (e, strain) = energy_and_strain(&sim.cloth, &sim.state, sim.scene.gravity, sim.par);
+    let (e, strain) = energy_and_strain(&sim.cloth, &sim.state, sim.scene.gravity, par);
     let values = [e.kinetic, e.gravitational, e.elastic, e.total(), strain];
     for (rows, value) in rows.iter_mut().zip(values) {
         rows.push(rec, frame, t, &rerun::Scalars::single(value))?;

@@ -3,12 +3,13 @@
 //!
 //! Rerun's `FileSink` LZ4-compresses every message's Arrow payload, on a writer thread of its own. Both cost
 //! a run whose cores all simulate. On a cloth's positions and normals (f32 vectors that change every frame)
-//! compression saves about 40 % of the file at 128^2 nodes for about 0.3 ms of CPU per frame; and a writer
-//! thread that wakes every frame preempts a simulation thread in the middle of a step, where every other
-//! thread then waits for it at the step's join. So [`RrdFile`] keeps the messages Rerun's batcher hands it
-//! and writes them when [`Pump::write_pending`] is called: the recorder calls it once a frame, as a task
-//! beside its own passes, while the simulation waits anyway. A flush writes what is pending too, and so
-//! does [`LogSink::send`] itself when more than [`PENDING_BYTES`] wait (nobody pumping), so memory stays
+//! compression makes the file about 45 % smaller at 128^2 nodes (42.7 against 23.9 MB for 100 frames) for
+//! about 0.6 ms of CPU per frame (writing a frame takes 0.34 ms uncompressed, 0.94 ms compressed). And a
+//! writer thread that wakes every frame preempts a simulation thread in the middle of a step, where every
+//! other thread then waits for it at the step's join. So [`RrdFile`] keeps the messages Rerun hands it and
+//! writes them when [`Pump::write_pending`] is called: the recorder calls it once a frame, as a task beside
+//! its own passes, while the simulation waits anyway. A flush writes what is pending too, and so does
+//! [`LogSink::send`] itself when more than [`PENDING_BYTES`] wait (nobody pumping), so memory stays
 //! bounded. The file is the same stream `FileSink` writes (header, messages, footer with the chunk
 //! manifest), compressed or not; Rerun reads both.
 //!
