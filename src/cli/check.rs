@@ -6,10 +6,11 @@ use crate::integrator::IntegratorKind;
 use crate::record::SpringLines;
 use crate::sim::Simulation;
 
-/// Bytes a recording of `sim` is expected to take: per frame, f32 positions and normals of every node, the
-/// pinned points, the drawn springs (two points and a colour each), and about 150 bytes of framing for each
-/// entity, times 0.6 for Rerun's LZ4 compression (measured: the hanging scene writes 4.5 MB for an estimate
-/// of 4.5 MiB; the 128^2 benchmark cloth without spring lines lands within 30 %).
+/// Bytes a recording of `sim` is expected to take, uncompressed (the default): per frame, f32 positions and
+/// normals of every node, the pinned points, the drawn springs (two points and a colour each), and about 150
+/// bytes of framing for each entity. Measured: the hanging scene writes 9.0 MB for an estimate of 7.9 MB,
+/// the 128^2 benchmark cloth 51 MB for 48 MB. `--compress` writes about 0.6 times as much
+/// ([`COMPRESSED`]: 5.5 MB and 29 MB).
 pub fn expected_recording_bytes(sim: &Simulation, lines: SpringLines) -> u64 {
     let nodes = sim.cloth.nodes() as u64;
     let drawn = match lines {
@@ -20,8 +21,11 @@ pub fn expected_recording_bytes(sim: &Simulation, lines: SpringLines) -> u64 {
     let entities = 8 + sim.fixers.len() as u64 + 3;
     let per_frame = 24 * nodes + 12 * sim.cloth.pinned_count() as u64 + 28 * drawn + 150 * entities;
     let frames = sim.last_frame() + 1;
-    (frames * per_frame) * 6 / 10 + 12 * sim.cloth.triangles.len() as u64
+    frames * per_frame + 12 * sim.cloth.triangles.len() as u64
 }
+
+/// What LZ4 (`--compress`) leaves of a recording, about.
+pub const COMPRESSED: f64 = 0.6;
 
 /// Human-readable byte count.
 pub fn bytes(n: u64) -> String {
@@ -80,7 +84,13 @@ pub fn check(args: CheckArgs) -> Result<(), Failure> {
         outln!("  {mark} {:<11} {limit}", kind.name());
     }
     let lines = spring_lines(&None, c.springs.len(), true)?;
-    outln!("recording    about {} (springs drawn: {:?})", bytes(expected_recording_bytes(&sim, lines)), lines);
+    let size = expected_recording_bytes(&sim, lines);
+    outln!(
+        "recording    about {} ({} with --compress; springs drawn: {:?})",
+        bytes(size),
+        bytes((size as f64 * COMPRESSED) as u64),
+        lines
+    );
     for w in &sim.warnings {
         outln!("warning      {w}");
     }

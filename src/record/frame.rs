@@ -39,6 +39,9 @@ pub struct FrameWriter {
     pump: Option<Pump>,
     shading: Normals,
     scene: Fixed,
+    /// A thread for the file's writes when the simulation's pool leaves a core spare (`--threads 1` on a
+    /// machine with more): they then overlap the frame's passes there.
+    spare: Option<rayon::ThreadPool>,
     /// Frames of the mesh not sent yet.
     mesh: MeshRows,
     /// Rows of the small entities drawn (pinned nodes, poses, wind) and plotted, not sent yet.
@@ -200,7 +203,14 @@ impl FrameWriter {
             [&p.pinned, &p.wind].into_iter().chain(&p.fixers).chain(&p.colliders).map(|s| Rows::new(s)).collect();
         let plotted = p.energy.iter().chain([&p.strain, &p.iterations]).map(|s| Rows::new(s)).collect();
         let mesh = MeshRows::new(&p.cloth, cloth.nodes());
-        FrameWriter { rec, pump, shading: Normals::new(cloth.nodes(), &cloth.triangles), scene, mesh, drawn, plotted }
+        let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+        let spare = (pump.is_some() && rayon::current_num_threads() < cores)
+            .then(|| {
+                rayon::ThreadPoolBuilder::new().num_threads(1).thread_name(|_| "drape-rrd-writer".into()).build().ok()
+            })
+            .flatten();
+        let shading = Normals::new(cloth.nodes(), &cloth.triangles);
+        FrameWriter { rec, pump, shading, scene, spare, mesh, drawn, plotted }
     }
 
     /// Sends the rows of small entities gathered so far (at the end of a run: [`super::Recorder`] does).
@@ -214,8 +224,9 @@ impl FrameWriter {
     ///
     /// Three tasks side by side on rayon's pool when it has more than one thread (whether or not the
     /// simulation's own passes use them): writing the file's pending messages; the normals, then the mesh
-    /// and everything drawn; the energies and strain, then the plots. Each logs with the frame's time set
-    /// on its own thread (Rerun's time is per thread).
+    /// and everything drawn; the energies and strain, then the plots. When the pool leaves a core spare,
+    /// the writes go to a thread of their own there. Each logs with the frame's time set on its own thread
+    /// (Rerun's time is per thread).
     pub fn log(&mut self, sim: &Simulation) -> Result<f64> {
         let par = if rayon::current_num_threads() > 1 { Parallel::Yes } else { Parallel::No };
         let (rec, scene) = (&self.rec, &self.scene);
@@ -232,9 +243,21 @@ impl FrameWriter {
         let mut plotted = || log_plotted(rec, plotted_rows, sim, par);
         let pump = self.pump.as_ref();
         let write = || pump.map_or(Ok(()), |p| p.write_pending());
-        let (written, (drawn, strain)) = match par {
-            Parallel::Yes => rayon::join(write, || rayon::join(drawn, plotted)),
-            Parallel::No => (write(), (drawn(), plotted())),
+        let passes = || match par {
+            Parallel::Yes => rayon::join(drawn, plotted),
+            Parallel::No => (drawn(), plotted()),
+        };
+        let (written, (drawn, strain)) = match (&self.spare, par) {
+            (Some(pool), _) => {
+                let mut written = Ok(());
+                let passes = pool.in_place_scope(|s| {
+                    s.spawn(|_| written = write());
+                    passes()
+                });
+                (written, passes)
+            }
+            (None, Parallel::Yes) => rayon::join(write, passes),
+            (None, Parallel::No) => (write(), passes()),
         };
         written?;
         drawn?;
