@@ -244,7 +244,7 @@ const MEASURE_BLOCK: usize = 2048;
 
 impl Lattice {
     /// Elastic energy of the springs at positions `x`, J: sum of k (l - l0)^2 / 2. Blocks of nodes are rayon
-    /// tasks ([`Lattice::per_class`]); a chunk's terms add up in SIMD lanes of four partial sums, then chunks,
+    /// tasks (`Lattice::per_class`); a chunk's terms add up in SIMD lanes of four partial sums, then chunks,
     /// classes and blocks in order: the same bits on any number of threads.
     pub fn elastic_energy(&self, x: &[DVec3]) -> f64 {
         self.per_class(x, |_| true, 0.0, |sum, c, a, b, r| sum + energy_of(a, b, &c.stiffness[r.clone()], &c.rest[r]))

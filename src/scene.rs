@@ -8,7 +8,7 @@
 //! scenes/flag.toml:12: cloth.stiffness: must be zero or positive, got -3
 //! ```
 //!
-//! [`Scene::build`] then turns a checked scene into a [`crate::sim::Simulation`].
+//! [`crate::sim::Simulation::build`] then turns a checked scene into a simulation.
 
 use crate::cloth::Stencil;
 use crate::collider::{Collider, Shape};

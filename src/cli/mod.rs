@@ -174,7 +174,7 @@ struct RunArgs {
     /// Springs drawn as lines: all, structural or none (default: all below 20,000 springs, none above).
     #[arg(long)]
     springs: Option<String>,
-    /// LZ4-compress the recording: about 45 % smaller, about 0.5 ms more CPU per frame at 128^2 nodes
+    /// LZ4-compress the recording: about 45 % smaller, about 0.6 ms more CPU per frame at 128^2 nodes
     /// (recordings are written uncompressed by default).
     #[arg(long)]
     compress: bool,
@@ -209,7 +209,7 @@ struct CompareArgs {
     /// Springs drawn as lines: all, structural or none.
     #[arg(long)]
     springs: Option<String>,
-    /// LZ4-compress the recording: about 45 % smaller, about 0.5 ms more CPU per frame at 128^2 nodes
+    /// LZ4-compress the recording: about 45 % smaller, about 0.6 ms more CPU per frame at 128^2 nodes
     /// (recordings are written uncompressed by default).
     #[arg(long)]
     compress: bool,

@@ -10,14 +10,15 @@
 //!
 //! It runs on the simulation's thread while the simulation waits, with three tasks side by side on the
 //! simulation's rayon pool: the normals, the energies and strain, and writing the previous frame's messages
-//! to the file ([`super::sink::Pump`]). The mesh goes to Rerun as a chunk of its own
-//! (`RecordingStream::send_columns`), whose Arrow arrays are the buffers the normals pass filled.
+//! to the file ([`super::sink::Pump`]). The mesh goes to Rerun in chunks of its own
+//! (`RecordingStream::send_columns`, a few frames each), whose Arrow arrays are the buffers the normals pass
+//! filled; the small entities go as columns of [`ROWS_PER_SEND`] frames.
 //!
 //! Why not a thread of its own, overlapping the next steps: that works where a core is spare, but on a
 //! machine whose cores all simulate, such a thread (Rerun's file writer too) preempts a simulation thread
 //! in the middle of a step, every other thread then waits for it at the step's join, and a frame cost about
 //! twice its own CPU time. At 128^2 nodes on 2 cores that design added 48 % to a frame, this one about
-//! 17 % (BENCHMARKS.md).
+//! 15 % (BENCHMARKS.md).
 
 use super::sink::Pump;
 use crate::cloth::SpringKind;
