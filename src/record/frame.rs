@@ -12,13 +12,14 @@
 //! simulation's rayon pool: the normals, the energies and strain, and writing the previous frame's messages
 //! to the file ([`super::sink::Pump`]). The mesh goes to Rerun in chunks of its own
 //! (`RecordingStream::send_columns`, a few frames each), whose Arrow arrays are the buffers the normals pass
-//! filled; the small entities go as columns of [`ROWS_PER_SEND`] frames.
+//! filled; the small entities go as columns of [`ROWS_PER_SEND`] frames (to a file; a viewer gets every
+//! frame as it comes).
 //!
 //! Why not a thread of its own, overlapping the next steps: that works where a core is spare, but on a
 //! machine whose cores all simulate, such a thread (Rerun's file writer too) preempts a simulation thread
 //! in the middle of a step, every other thread then waits for it at the step's join, and a frame cost about
-//! twice its own CPU time. At 128^2 nodes on 2 cores that design added 48 % to a frame, this one about
-//! 15 % (BENCHMARKS.md).
+//! twice its own CPU time. At 128^2 nodes on 2 cores that design added 48 % to a run, this one about
+//! 17 % (BENCHMARKS.md).
 
 use super::sink::Pump;
 use crate::cloth::SpringKind;
@@ -50,12 +51,13 @@ pub struct FrameWriter {
     plotted: Vec<Rows>,
 }
 
-/// Bytes of positions and normals the mesh gathers before they are sent, about (and at most 8 frames).
-pub const MESH_BYTES_PER_SEND: usize = 1 << 20;
+/// Bytes of positions and normals the mesh gathers before they are sent to a file, about (and at most 32
+/// frames). A viewer gets every frame as it comes.
+pub const MESH_BYTES_PER_SEND: usize = 2 << 20;
 
 /// Frames of the mesh waiting to be sent as one chunk. Every chunk costs the file's footer (its manifest,
-/// kept in memory until the end) about 2 KiB, so a chunk per frame of a small mesh would make memory grow
-/// with the run; frames are gathered up to [`MESH_BYTES_PER_SEND`]. Positions and normals go straight into
+/// kept in memory until the end) about 2.5 KiB, so a chunk per frame of a small mesh would make memory
+/// grow with the run; frames are gathered up to [`MESH_BYTES_PER_SEND`]. Positions and normals go straight into
 /// one buffer each, which becomes the chunk's Arrow array without a copy.
 struct MeshRows {
     path: String,
@@ -68,8 +70,8 @@ struct MeshRows {
 }
 
 impl MeshRows {
-    fn new(path: &str, nodes: usize) -> MeshRows {
-        let per_send = (MESH_BYTES_PER_SEND / (24 * nodes.max(1))).clamp(1, 8);
+    fn new(path: &str, nodes: usize, file: bool) -> MeshRows {
+        let per_send = if file { (MESH_BYTES_PER_SEND / (24 * nodes.max(1))).clamp(1, 32) } else { 1 };
         MeshRows {
             path: path.to_owned(),
             nodes,
@@ -105,29 +107,32 @@ impl MeshRows {
     }
 }
 
-/// Frames of small entities gathered before they are sent as columns.
-pub const ROWS_PER_SEND: usize = 32;
+/// Frames of small entities gathered before they are sent as columns to a file. A viewer gets every frame
+/// as it comes.
+pub const ROWS_PER_SEND: usize = 128;
 
 /// Rows of one entity waiting to be sent as columns: one chunk for many frames, where logging each frame
 /// is a message through Rerun's batcher thread, waking it, per entity and frame.
 struct Rows {
     path: String,
+    per_send: usize,
     frames: Vec<i64>,
     times: Vec<f64>,
     rows: Vec<Vec<rerun::SerializedComponentBatch>>,
 }
 
 impl Rows {
-    fn new(path: &str) -> Rows {
-        Rows { path: path.to_owned(), frames: Vec::new(), times: Vec::new(), rows: Vec::new() }
+    fn new(path: &str, file: bool) -> Rows {
+        let per_send = if file { ROWS_PER_SEND } else { 1 };
+        Rows { path: path.to_owned(), per_send, frames: Vec::new(), times: Vec::new(), rows: Vec::new() }
     }
 
-    /// Adds a row at `frame`, `time` (s); sends the rows once there are [`ROWS_PER_SEND`].
+    /// Adds a row at `frame`, `time` (s); sends the rows once there are enough ([`ROWS_PER_SEND`] for a file).
     fn push(&mut self, rec: &RecordingStream, frame: u64, time: f64, row: &dyn rerun::AsComponents) -> Result<()> {
         self.frames.push(frame as i64);
         self.times.push(time);
         self.rows.push(row.as_serialized_batches());
-        if self.rows.len() >= ROWS_PER_SEND {
+        if self.rows.len() >= self.per_send {
             self.send(rec)?;
         }
         Ok(())
@@ -183,6 +188,8 @@ impl FrameWriter {
         wind_origin: [f32; 3],
     ) -> Self {
         let (cloth, s) = (&sim.cloth, &sim.cloth.springs);
+        // Frames are gathered into chunks for a file (whose footer indexes every chunk), not for a viewer.
+        let file = pump.is_some();
         let lines = SpringKind::ALL
             .into_iter()
             .filter(|&k| springs.draws(k) && s.count(k) > 0)
@@ -201,9 +208,9 @@ impl FrameWriter {
         };
         let p = &scene.paths;
         let drawn =
-            [&p.pinned, &p.wind].into_iter().chain(&p.fixers).chain(&p.colliders).map(|s| Rows::new(s)).collect();
-        let plotted = p.energy.iter().chain([&p.strain, &p.iterations]).map(|s| Rows::new(s)).collect();
-        let mesh = MeshRows::new(&p.cloth, cloth.nodes());
+            [&p.pinned, &p.wind].into_iter().chain(&p.fixers).chain(&p.colliders).map(|s| Rows::new(s, file)).collect();
+        let plotted = p.energy.iter().chain([&p.strain, &p.iterations]).map(|s| Rows::new(s, file)).collect();
+        let mesh = MeshRows::new(&p.cloth, cloth.nodes(), file);
         let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
         let spare = (pump.is_some() && rayon::current_num_threads() < cores)
             .then(|| {
