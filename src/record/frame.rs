@@ -37,7 +37,7 @@ use super::{strain_color, SpringLines};
 /// springs drawn) are kept from frame to frame.
 pub struct FrameWriter {
     rec: RecordingStream,
-    /// Writes the file's pending messages (the previous frame's), beside this frame's passes.
+    /// Writes the messages waiting for the file, beside this frame's passes.
     pump: Option<Pump>,
     shading: Normals,
     scene: Fixed,
@@ -57,8 +57,8 @@ pub const MESH_BYTES_PER_SEND: usize = 2 << 20;
 
 /// Frames of the mesh waiting to be sent as one chunk. Every chunk costs the file's footer (its manifest,
 /// kept in memory until the end) about 2.5 KiB, so a chunk per frame of a small mesh would make memory
-/// grow with the run; frames are gathered up to [`MESH_BYTES_PER_SEND`]. Positions and normals go straight into
-/// one buffer each, which becomes the chunk's Arrow array without a copy.
+/// grow with the run; frames are gathered up to [`MESH_BYTES_PER_SEND`]. Positions and normals go
+/// straight into one buffer each, which becomes the chunk's Arrow array without a copy.
 struct MeshRows {
     path: String,
     nodes: usize,
