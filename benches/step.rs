@@ -11,8 +11,8 @@
 //! reaches a shared dependency is serde's "alloc", which drape's own Cargo.toml asks for too.
 
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
-use drape::forces::Parallel;
 use drape::integrator::IntegratorKind;
+use drape::parallel::Parallel;
 use drape::record::{self, Recorder, Sink, SpringLines};
 use drape::scene::Scene;
 use drape::sim::Simulation;

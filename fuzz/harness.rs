@@ -10,12 +10,14 @@
 
 #![allow(dead_code)] // each target uses one half
 
-use drape::cloth::{Cloth, State, Stencil, Stiffness};
-use drape::forces::{ForceParams, Parallel, WindNow};
+use drape::cloth::{Cloth, SpringPattern, State, Stiffness};
+use drape::forces::{ForceParams, WindNow};
 use drape::integrator::{Integrator, IntegratorKind, IntegratorSettings, System};
 use drape::mesh::Mesh;
+use drape::parallel::Parallel;
 use drape::scene::{MeshSource, Scene};
 use drape::sim::Simulation;
+use drape::springs::Sweep;
 use glam::DVec3;
 use std::path::Path;
 
@@ -68,8 +70,8 @@ pub fn scene(data: &[u8]) {
         IntegratorKind::Xpbd => 1 + sim.scene.settings.xpbd.iterations as u64,
         _ => 1,
     };
-    let limiter = sim.scene.max_strain.map_or(0, |_| sim.scene.strain_passes as u64);
-    let per_frame = sim.scene.substeps as u64 * per_step * (solver + limiter + sim.colliders.len() as u64);
+    let limiter = sim.scene.strain_limit.map_or(0, |_| sim.scene.strain_passes as u64);
+    let per_frame = sim.scene.substeps as u64 * per_step * (solver + limiter + sim.scene.colliders.len() as u64);
     let frames = (MAX_WORK / per_frame.max(1)).min(3).min(sim.last_frame());
     for _ in 0..frames {
         if sim.advance_frame().is_err() {
@@ -120,7 +122,7 @@ pub fn obj(data: &[u8]) {
 /// must stay finite when `finite` is asked for.
 fn step_cloth(mesh: &Mesh, finite: bool) {
     let k = Stiffness { structural: 100.0, shear: 100.0, bending: 10.0 };
-    let mut cloth = Cloth::build(mesh, &mesh.vertices, 1.0, k, Stencil::Triangles);
+    let mut cloth = Cloth::build(mesh, &mesh.vertices, 1.0, k, SpringPattern::Triangles);
     cloth.pin(0, 0);
     let forces = ForceParams {
         gravity: DVec3::new(0.0, -9.81, 0.0),
@@ -130,8 +132,9 @@ fn step_cloth(mesh: &Mesh, finite: bool) {
         precision: Default::default(),
     };
     for kind in [IntegratorKind::Symplectic, IntegratorKind::Implicit] {
-        let mut integrator = Integrator::new(kind, IntegratorSettings::default(), &cloth);
-        let sys = System { cloth: &cloth, forces, par: Parallel::No };
+        let sweep = Sweep::of(&cloth);
+        let mut integrator = Integrator::new(kind, IntegratorSettings::default(), &cloth, &sweep);
+        let sys = System { cloth: &cloth, sweep: &sweep, forces, par: Parallel::No };
         let n = cloth.nodes();
         let mut state = State { x: mesh.vertices.clone(), v: vec![DVec3::ZERO; n] };
         for _ in 0..3 {

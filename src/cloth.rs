@@ -17,11 +17,10 @@
 //!
 //! Because springs are sorted by their first node `a` (and `a < b`), the springs *leaving* node `i`
 //! (`a == i`) are one contiguous run, and every spring *arriving* at `i` (`b == i`) has a smaller index than
-//! all of them and comes from at most a bandwidth of nodes back. [`SpringLayout`] keeps both, so a sweep over
-//! the nodes in order can compute each spring once and sum it at both nodes in ascending spring order (see
-//! [`crate::forces`]).
+//! all of them and comes from at most a bandwidth of nodes back, so a sweep over the nodes in order can
+//! compute each spring once and sum it at both nodes in ascending spring order (see
+//! [`crate::springs::list`]). The cloth is data only: how its springs are swept is [`crate::springs::Sweep`].
 
-use crate::lattice::Lattice;
 use crate::mesh::{Mesh, Topology};
 use glam::DVec3;
 
@@ -50,14 +49,15 @@ impl SpringKind {
     }
 }
 
-/// How springs are laid out on a grid mesh.
+/// Which springs a grid mesh gets (the scene's `springs` key: `"triangles"` or `"stencil"`).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
-pub enum Stencil {
+pub enum SpringPattern {
     /// The seed's layout: one spring per triangle edge, bending springs across shared edges.
     #[default]
     Triangles,
-    /// Provot 1995: axis neighbours (structural), both cell diagonals (shear), axis neighbours two apart (bending).
-    Grid,
+    /// Provot 1995 (`springs = "stencil"`): axis neighbours (structural), both cell diagonals (shear), axis
+    /// neighbours two apart (bending).
+    Stencil,
 }
 
 /// Springs as a structure of arrays. Spring `s` joins nodes `a[s]` and `b[s]`.
@@ -135,89 +135,6 @@ pub struct Adjacency {
     pub triangles: Csr,
 }
 
-/// The springs laid out for the force sweep of [`crate::forces`]: built and checked once, then only read.
-///
-/// Springs are sorted by their first node `a` (with `a <= b`), so the springs *leaving* node `i` are the
-/// run `from[i]..from[i + 1]`, and every spring arriving at `i` comes from at most `bandwidth` nodes back.
-/// A sweep over the nodes in blocks of [`SWEEP_BLOCK`] keeps the forces pending on the nodes ahead of it in
-/// a window of [`SpringLayout::window`] nodes (slot `node & (window - 1)`).
-///
-/// The fields are private and checked at build (`b < nodes`, offsets within bounds), so the sweep may index
-/// without bounds checks once it has checked that the state has `nodes` entries.
-#[derive(Clone, Debug, Default)]
-pub struct SpringLayout {
-    nodes: usize,
-    from: Vec<u32>,
-    b: Vec<u32>,
-    stiffness: Vec<f64>,
-    rest: Vec<f64>,
-    bandwidth: usize,
-}
-
-/// Nodes per block of a force sweep: the springs leaving a block are computed in one pass, then the block's
-/// nodes are handed on.
-pub const SWEEP_BLOCK: usize = 64;
-
-impl SpringLayout {
-    /// Builds the layout of `springs` (sorted by `a`, `a <= b < nodes`).
-    fn new(nodes: usize, springs: &Springs) -> SpringLayout {
-        let (a, b) = (&springs.a, &springs.b);
-        assert!(a.windows(2).all(|w| w[0] <= w[1]), "springs must be sorted by their first node");
-        assert!(a.iter().zip(b).all(|(&a, &b)| a <= b && (b as usize) < nodes), "spring nodes out of range");
-        assert!(springs.len() < u32::MAX as usize, "too many springs");
-        let mut from = vec![0u32; nodes + 1];
-        for &a in a {
-            from[a as usize + 1] += 1;
-        }
-        for i in 0..nodes {
-            from[i + 1] += from[i];
-        }
-        SpringLayout {
-            nodes,
-            from,
-            b: b.clone(),
-            stiffness: springs.stiffness.clone(),
-            rest: springs.rest.clone(),
-            bandwidth: a.iter().zip(b).map(|(&a, &b)| (b - a) as usize).max().unwrap_or(0),
-        }
-    }
-
-    /// Number of nodes.
-    pub fn nodes(&self) -> usize {
-        self.nodes
-    }
-
-    /// Largest `b - a`: how far back a part of a parallel sweep must start to see every spring arriving in it.
-    pub fn bandwidth(&self) -> usize {
-        self.bandwidth
-    }
-
-    /// Nodes a sweep keeps pending forces for: a power of two above the bandwidth plus a block, so that the
-    /// nodes a block's springs reach never share a slot with the block's own nodes.
-    pub fn window(&self) -> usize {
-        (self.bandwidth + SWEEP_BLOCK + 1).next_power_of_two()
-    }
-
-    /// The springs leaving node `i`.
-    #[inline]
-    pub fn leaving(&self, i: usize) -> std::ops::Range<usize> {
-        self.from[i] as usize..self.from[i + 1] as usize
-    }
-
-    /// Second node, stiffness (N/m) and rest length (m) of every spring.
-    #[inline]
-    pub fn springs(&self) -> (&[u32], &[f64], &[f64]) {
-        (&self.b, &self.stiffness, &self.rest)
-    }
-
-    /// Raw views for the sweep's unchecked loops: `from` (nodes + 1 offsets, non-decreasing, last = springs),
-    /// and per spring `b` (< nodes), stiffness and rest length.
-    #[inline]
-    pub(crate) fn raw(&self) -> (&[u32], &[u32], &[f64], &[f64]) {
-        (&self.from, &self.b, &self.stiffness, &self.rest)
-    }
-}
-
 /// Everything about the cloth that is fixed after build.
 #[derive(Clone, Debug, Default)]
 pub struct Cloth {
@@ -233,11 +150,6 @@ pub struct Cloth {
     pub triangles: Vec<[u32; 3]>,
     /// Per-node spring and triangle lists for deterministic gathering.
     pub adjacency: Adjacency,
-    /// The springs laid out for the force sweep.
-    pub layout: SpringLayout,
-    /// The springs grouped by index offset, when the mesh is numbered regularly (the fast path of the
-    /// force sweep); `None` otherwise.
-    pub lattice: Option<Lattice>,
     /// Edges used by more than two triangles (they get no bending spring).
     pub non_manifold_edges: usize,
 }
@@ -265,12 +177,12 @@ pub struct Stiffness {
 impl Cloth {
     /// Builds nodes and springs from a mesh whose vertices are already placed in the world.
     /// Rest lengths are the distances in `positions`.
-    pub fn build(mesh: &Mesh, positions: &[DVec3], node_mass: f64, k: Stiffness, stencil: Stencil) -> Cloth {
+    pub fn build(mesh: &Mesh, positions: &[DVec3], node_mass: f64, k: Stiffness, stencil: SpringPattern) -> Cloth {
         let n = positions.len();
         let mut list: Vec<(u32, u32, SpringKind)> = Vec::new();
         let mut non_manifold = 0;
         match (stencil, mesh.grid) {
-            (Stencil::Grid, Some((nx, nz))) => list = grid_stencil(nx, nz),
+            (SpringPattern::Stencil, Some((nx, nz))) => list = grid_stencil(nx, nz),
             _ => {
                 let Topology { edges, bending, non_manifold: nm } = mesh.topology();
                 non_manifold = nm.len();
@@ -323,8 +235,6 @@ impl Cloth {
         let spring_pairs = springs.a.iter().zip(&springs.b).enumerate();
         let spring_csr = Csr::build(n, spring_pairs.flat_map(|(s, (&a, &b))| [(a, s as u32), (b, s as u32)]));
         let tri_csr = Csr::build(n, triangles.iter().enumerate().flat_map(|(t, tri)| tri.map(|i| (i, t as u32))));
-        let layout = SpringLayout::new(n, &springs);
-        let lattice = Lattice::detect(n, &springs);
         Cloth {
             inv_mass: mass.iter().map(|m| 1.0 / m).collect(),
             mass,
@@ -332,8 +242,6 @@ impl Cloth {
             springs,
             triangles,
             adjacency: Adjacency { springs: spring_csr, triangles: tri_csr },
-            layout,
-            lattice,
             non_manifold_edges: 0,
         }
     }
@@ -403,7 +311,7 @@ mod tests {
     fn stencil_counts_match_provot_layout() {
         for n in [3usize, 4, 7, 16] {
             let mesh = Mesh::grid([1.0, 1.0], [n - 1, n - 1]);
-            let cloth = Cloth::build(&mesh, &mesh.vertices, 1.0, K, Stencil::Grid);
+            let cloth = Cloth::build(&mesh, &mesh.vertices, 1.0, K, SpringPattern::Stencil);
             let s = &cloth.springs;
             assert_eq!(s.count(SpringKind::Structural), 2 * n * (n - 1), "n = {n}");
             assert_eq!(s.count(SpringKind::Shear), 2 * (n - 1) * (n - 1), "n = {n}");
@@ -414,7 +322,7 @@ mod tests {
     #[test]
     fn springs_are_sorted_with_rest_lengths_and_stiffness_by_kind() {
         let mesh = Mesh::grid([2.0, 2.0], [2, 2]);
-        let cloth = Cloth::build(&mesh, &mesh.vertices, 0.5, K, Stencil::Grid);
+        let cloth = Cloth::build(&mesh, &mesh.vertices, 0.5, K, SpringPattern::Stencil);
         let s = &cloth.springs;
         assert!(s.a.windows(2).all(|w| w[0] <= w[1]));
         for i in 0..s.len() {
@@ -433,7 +341,7 @@ mod tests {
     #[test]
     fn adjacency_lists_every_spring_twice_and_every_triangle_thrice() {
         let mesh = Mesh::grid([1.0, 1.0], [3, 3]);
-        let cloth = Cloth::build(&mesh, &mesh.vertices, 1.0, K, Stencil::Triangles);
+        let cloth = Cloth::build(&mesh, &mesh.vertices, 1.0, K, SpringPattern::Triangles);
         assert_eq!(cloth.adjacency.springs.items.len(), 2 * cloth.springs.len());
         assert_eq!(cloth.adjacency.triangles.items.len(), 3 * cloth.triangles.len());
         for i in 0..cloth.nodes() {

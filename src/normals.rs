@@ -16,7 +16,7 @@
 //! vectorises, about ten times faster than the general way at 128^2 nodes. [`Normals::new`] finds the
 //! shapes once; the two ways agree to f32 rounding (the sums are added in another order).
 
-use crate::forces::Parallel;
+use crate::parallel::Parallel;
 use glam::{DVec3, Vec3};
 
 /// At most this many shapes take the fast way.
@@ -305,12 +305,13 @@ mod tests {
         // Five shapes.
         let tris = [[0, 1, 2], [0, 2, 3], [0, 3, 5], [0, 4, 5], [0, 5, 6]];
         assert!(!Normals::new(7, &tris).is_fast());
-        // A node no triangle uses gets +Y; a flat triangle's nodes get its normal.
-        let x = [DVec3::ZERO, DVec3::Z, DVec3::X, DVec3::splat(5.0)];
+        // A flat triangle's nodes get its normal (+Z here: X x Y), and a node no triangle uses gets the
+        // fallback +Y, which no triangle of this mesh points along.
+        let x = [DVec3::ZERO, DVec3::X, DVec3::Y, DVec3::splat(5.0)];
         let mut n = Normals::new(4, &[[0, 1, 2]]);
         let (mut pos, mut out) = (vec![], vec![]);
         n.compute(&x, &mut pos, &mut out, Parallel::No);
-        assert_eq!(out, [0.0, 1.0, 0.0].repeat(4));
+        assert_eq!(out, [[0.0, 0.0, 1.0].repeat(3), vec![0.0, 1.0, 0.0]].concat());
         (pos, out) = (vec![], vec![]);
         // A degenerate (zero-area) triangle: its nodes fall back to +Y too, on both ways.
         let x = [DVec3::ZERO, DVec3::X, 2.0 * DVec3::X];

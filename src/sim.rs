@@ -7,23 +7,27 @@
 //! ```
 //!
 //! One step, from t_n to t_{n+1}:
-//! 1. the integrator advances the free nodes under the forces at t_n (wind as it blows at t_n);
-//! 2. every pinned node is placed where its fixer holds it at t_{n+1}; its velocity is the box's motion,
-//!    (x(t_{n+1}) - x(t_n)) / h;
-//! 3. the stretch limiter (when `max_strain` is set) shortens over-stretched springs (Provot 1995);
-//! 4. colliders push nodes out and apply friction.
+//! 1. the integrator advances the free nodes under the forces at t_n (wind as it blows at t_n), seen through
+//!    the force pipeline ([`crate::forces`]) and the cloth's spring engine ([`crate::springs::Sweep`]);
+//! 2. the corrections run in their listed order ([`crate::corrections`]): pinned nodes placed where their
+//!    fixer holds them at t_{n+1} (velocity (x(t_{n+1}) - x(t_n)) / h), the stretch limiter (when
+//!    `max_strain` is set; Provot 1995), colliders with friction.
 //!
 //! After every frame the state is checked: a position or velocity that is not finite, or a spring longer
 //! than `divergence_stretch` times its rest length, is a [`Divergence`].
 
 use crate::cloth::{Cloth, State, Stiffness};
-use crate::collider::Collider;
-use crate::fixer::Fixer;
-use crate::forces::{max_strain, Energy, ForceParams, Parallel};
+use crate::corrections::fixer::Fixer;
+use crate::corrections::{self, Corrections};
+use crate::forces::ForceParams;
 use crate::integrator::{Integrator, IntegratorKind, System};
+use crate::measure::{max_spring_strain, max_structural_strain, Energy};
+use crate::memory::{available_memory, human_bytes, BYTES_PER_NODE};
 use crate::mesh::Mesh;
+use crate::parallel::Parallel;
 use crate::scene::{MeshSource, Scene, SceneError};
-use crate::wind::Wind;
+use crate::springs::Sweep;
+pub use crate::stability::Stability;
 use glam::DVec3;
 use std::sync::Arc;
 
@@ -60,39 +64,18 @@ pub enum Level {
     Error,
 }
 
-/// What the stability estimate found.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Stability {
-    /// Gershgorin bound on the largest angular frequency, rad/s: w^2 <= max_i 2 sum_j k_ij / m_i.
-    pub omega_max: f64,
-    /// Bound on the damping rate, 1/s: max_i 2 sum_j d / m_i.
-    pub damping_rate: f64,
-}
-
-impl Stability {
-    /// The largest stable step for a scheme, s (`None`: unconditionally stable; `Some(0)`: never stable).
-    pub fn limit(&self, kind: IntegratorKind) -> Option<f64> {
-        if self.omega_max == 0.0 {
-            return None;
-        }
-        kind.step_limit(self.omega_max, self.damping_rate)
-    }
-}
-
 /// A cloth simulation built from a scene.
 pub struct Simulation {
-    /// The checked scene (parameters; never changed by stepping).
+    /// The checked scene (parameters, colliders and wind included; never changed by stepping).
     pub scene: Scene,
-    /// Nodes and springs (fixed after build; shared with the recorder's thread).
+    /// Nodes and springs (fixed after build).
     pub cloth: Arc<Cloth>,
+    /// How the cloth's springs are swept: the lattice or the list (fixed after build).
+    pub sweep: Sweep,
     /// Positions and velocities (changes every step).
     pub state: State,
     /// Fixers with the nodes they hold.
     pub fixers: Vec<Fixer>,
-    /// Obstacles.
-    pub colliders: Vec<Collider>,
-    /// The wind over time.
-    pub wind: Wind,
     /// The scheme and its buffers.
     pub integrator: Integrator,
     /// Step length, s.
@@ -107,8 +90,8 @@ pub struct Simulation {
     pub frame_iterations: Vec<u32>,
     /// Events scheduled by the scene, sorted by time, not yet emitted.
     pub schedule: Vec<Event>,
-    /// Warnings found while building (mesh problems, stability).
-    pub warnings: Vec<String>,
+    /// Warnings found while building (mesh problems); see [`Simulation::warnings`] for all of them.
+    pub build_warnings: Vec<String>,
     /// Nodes in contact with a collider after the last step.
     pub contacts: usize,
 }
@@ -145,7 +128,7 @@ impl Simulation {
             MeshSource::Obj { path, weld } => {
                 let mesh = Mesh::load_obj(path, *weld)
                     .map_err(|m| fail("cloth.mesh.obj", format!("{}: {m}", path.display())))?;
-                (mesh, crate::cloth::Stencil::Triangles)
+                (mesh, crate::cloth::SpringPattern::Triangles)
             }
         };
         let positions: Vec<DVec3> = mesh.vertices.iter().map(|v| scene.position + scene.rotation * *v).collect();
@@ -206,7 +189,8 @@ impl Simulation {
         }
         let n = positions.len();
         let state = State { x: positions, v: vec![DVec3::ZERO; n] };
-        let integrator = Integrator::new(scene.integrator, scene.settings, &cloth);
+        let sweep = Sweep::of(&cloth);
+        let integrator = Integrator::new(scene.integrator, scene.settings, &cloth, &sweep);
         let mut schedule: Vec<Event> = Vec::new();
         for (time, text) in scene.wind.describe() {
             schedule.push(Event { time, text, level: Level::Info });
@@ -231,11 +215,10 @@ impl Simulation {
             Parallel::No
         };
         let h = scene.step();
-        let mut sim = Simulation {
-            colliders: scene.colliders.clone(),
-            wind: scene.wind.clone(),
+        Ok(Simulation {
             scene,
             cloth: Arc::new(cloth),
+            sweep,
             state,
             fixers,
             integrator,
@@ -245,13 +228,15 @@ impl Simulation {
             par,
             frame_iterations: Vec::new(),
             schedule,
-            warnings,
+            build_warnings: warnings,
             contacts: 0,
-        };
-        if let Some(w) = sim.stability_warning() {
-            sim.warnings.push(w);
-        }
-        Ok(sim)
+        })
+    }
+
+    /// Every warning about this run: the build's (mesh problems), then the stability estimate's for the
+    /// integrator in use.
+    pub fn warnings(&self) -> Vec<String> {
+        self.build_warnings.iter().cloned().chain(self.stability_warning()).collect()
     }
 
     /// Simulated time of the current state, s.
@@ -270,7 +255,7 @@ impl Simulation {
             gravity: self.scene.gravity,
             damping: self.scene.damping,
             air_drag: self.scene.air_drag,
-            wind: self.wind.at(t),
+            wind: self.scene.wind.at(t),
             precision: self.scene.precision,
         }
     }
@@ -278,11 +263,7 @@ impl Simulation {
     /// Switches the integrator (keeping the state), e.g. for `--integrator`.
     pub fn set_integrator(&mut self, kind: IntegratorKind) {
         self.scene.integrator = kind;
-        self.integrator = Integrator::new(kind, self.scene.settings, &self.cloth);
-        self.warnings.retain(|w| !w.contains("above the estimated stability limit"));
-        if let Some(w) = self.stability_warning() {
-            self.warnings.push(w);
-        }
+        self.integrator = Integrator::new(kind, self.scene.settings, &self.cloth, &self.sweep);
     }
 
     /// One step of length h.
@@ -290,25 +271,18 @@ impl Simulation {
         let t0 = self.time();
         let t1 = (self.steps + 1) as f64 * self.h;
         let h = self.h;
-        let sys = System { cloth: &self.cloth, forces: self.force_params(t0), par: self.par };
+        let sys = System { cloth: &self.cloth, sweep: &self.sweep, forces: self.force_params(t0), par: self.par };
         let report = self.integrator.step(&sys, &mut self.state, h);
         if let Some(it) = report.iterations {
             self.frame_iterations.push(it);
         }
-        let (x, v) = (&mut self.state.x, &mut self.state.v);
-        for fixer in &self.fixers {
-            fixer.place(t1, |i, p| {
-                v[i] = (p - x[i]) / h;
-                x[i] = p;
-            });
-        }
-        if let Some(ms) = self.scene.max_strain {
-            limit_strain(&self.cloth, ms, self.scene.strain_passes, h, x, v);
-        }
-        self.contacts = 0;
-        for c in &self.colliders {
-            self.contacts += c.resolve(t0, h, x, v, &self.cloth.inv_mass);
-        }
+        let corrections = Corrections {
+            cloth: &self.cloth,
+            fixers: &self.fixers,
+            stretch_limit: self.scene.strain_limit.map(|limit| (limit, self.scene.strain_passes)),
+            colliders: &self.scene.colliders,
+        };
+        self.contacts = corrections::apply(&corrections, t0, t1, h, &mut self.state).contacts;
         self.steps += 1;
     }
 
@@ -331,7 +305,7 @@ impl Simulation {
         if let Some(i) = self.state.v.iter().position(|p| !p.is_finite()) {
             return Err(bad(format!("the velocity of node {i} is not finite")));
         }
-        let strain = max_strain(&self.cloth, &self.state.x);
+        let strain = max_spring_strain(&self.cloth, &self.sweep, &self.state.x);
         let limit = self.scene.divergence_stretch;
         if !(strain + 1.0 <= limit) {
             return Err(bad(format!(
@@ -350,37 +324,18 @@ impl Simulation {
 
     /// Energies of the current state, J.
     pub fn energy(&self) -> Energy {
-        Energy::of(&self.cloth, &self.state, self.scene.gravity)
+        Energy::of(&self.cloth, &self.sweep, &self.state, self.scene.gravity)
     }
 
     /// Largest strain (l - l0) / l0 of the structural springs in the current state: how far the cloth itself
     /// is stretched (bending springs span two cells and stretch when the cloth folds, so they are left out).
-    pub fn max_strain(&self) -> f64 {
-        crate::forces::max_structural_strain(&self.cloth, &self.state.x, self.par)
+    pub fn structural_strain(&self) -> f64 {
+        max_structural_strain(&self.cloth, &self.sweep, &self.state.x, self.par)
     }
 
     /// Gershgorin bounds on the stiffest free node's frequency and damping rate.
     pub fn stability(&self) -> Stability {
-        let s = &self.cloth.springs;
-        let mut k_sum = vec![0.0f64; self.cloth.nodes()];
-        let mut springs_at = vec![0u32; self.cloth.nodes()];
-        for i in 0..s.len() {
-            for n in [s.a[i], s.b[i]] {
-                k_sum[n as usize] += s.stiffness[i];
-                springs_at[n as usize] += 1;
-            }
-        }
-        let mut omega2 = 0.0f64;
-        let mut rate = 0.0f64;
-        for i in 0..self.cloth.nodes() {
-            if self.cloth.is_pinned(i) {
-                continue;
-            }
-            let m = self.cloth.mass[i];
-            omega2 = omega2.max(2.0 * k_sum[i] / m);
-            rate = rate.max((2.0 * springs_at[i] as f64 * self.scene.damping + self.scene.air_drag) / m);
-        }
-        Stability { omega_max: omega2.sqrt(), damping_rate: rate }
+        Stability::estimate(&self.cloth, self.scene.damping, self.scene.air_drag)
     }
 
     /// The substeps that would bring the step under the stability limit of `kind`, if the current step is
@@ -414,70 +369,10 @@ impl Simulation {
     }
 }
 
-/// Memory a node costs, bytes, all buffers included: state, masses, adjacency, about six springs with their
-/// scratch, two triangles, the largest integrator's buffers (implicit) and the recorder's. Measured peak RSS
-/// on the 256 x 256 benchmark grid is below this.
-pub const BYTES_PER_NODE: u64 = 2500;
-
-/// Memory the machine can still give, bytes (`MemAvailable` on Linux; 16 GiB assumed elsewhere).
-pub fn available_memory() -> u64 {
-    proc_bytes("/proc/meminfo", "MemAvailable:").unwrap_or(16 << 30)
-}
-
-/// A `key: N kB` line of a Linux /proc file (`/proc/meminfo`, `/proc/self/status`), in bytes.
-pub fn proc_bytes(file: &str, key: &str) -> Option<u64> {
-    let text = std::fs::read_to_string(file).ok()?;
-    let line = text.lines().find(|l| l.starts_with(key))?;
-    line.split_whitespace().nth(1)?.parse::<u64>().ok().map(|kb| kb * 1024)
-}
-
-fn human_bytes(n: u128) -> String {
-    let gib = n as f64 / (1u64 << 30) as f64;
-    if gib >= 1024.0 {
-        format!("{:.1} TiB", gib / 1024.0)
-    } else if gib >= 1.0 {
-        format!("{gib:.1} GiB")
-    } else {
-        format!("{:.0} MiB", n as f64 / (1u64 << 20) as f64)
-    }
-}
-
-/// Provot's stretch limiter: for `passes` sweeps, every spring longer than (1 + max_strain) l0 has its free
-/// endpoints moved back to that length (split by inverse mass), and their velocities corrected by dx / h.
-pub fn limit_strain(cloth: &Cloth, max_strain: f64, passes: u32, h: f64, x: &mut [DVec3], v: &mut [DVec3]) {
-    let s = &cloth.springs;
-    let w = &cloth.inv_mass;
-    for _ in 0..passes {
-        let mut worst = 0.0f64;
-        for i in 0..s.len() {
-            let (a, b) = (s.a[i] as usize, s.b[i] as usize);
-            let wsum = w[a] + w[b];
-            if wsum == 0.0 {
-                continue;
-            }
-            let d = x[a] - x[b];
-            let l = d.length();
-            let max_l = (1.0 + max_strain) * s.rest[i];
-            if l <= max_l || l == 0.0 {
-                continue;
-            }
-            worst = worst.max(l / s.rest[i] - 1.0);
-            let corr = (l - max_l) / l * d;
-            let (da, db) = (-corr * (w[a] / wsum), corr * (w[b] / wsum));
-            x[a] += da;
-            x[b] += db;
-            v[a] += da / h;
-            v[b] += db / h;
-        }
-        if worst <= max_strain {
-            break;
-        }
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::cloth::SpringKind;
 
     fn sim(text: &str) -> Simulation {
         Simulation::build(Scene::parse(text, "t.toml", std::path::Path::new("."), "t", &[]).unwrap()).unwrap()
@@ -536,7 +431,7 @@ mod tests {
         for _ in 0..120 {
             for _ in 0..s.scene.substeps {
                 s.step();
-                let strain = s.max_strain();
+                let strain = s.structural_strain();
                 assert!(strain <= 0.1 + 1e-3, "strain {strain} at t = {}", s.time());
                 limited |= strain > 0.09;
             }
@@ -545,14 +440,23 @@ mod tests {
     }
 
     #[test]
-    fn stability_estimate_for_a_single_spring() {
-        // Two nodes, one pinned: w^2 = k / m exactly; Gershgorin gives 2 k / m.
-        let s = sim("[cloth]\nmesh = { grid = { size = [1.0, 1.0], cells = [1, 1] } }\nstiffness = 100.0\n\
-                     bending_stiffness = 0.0\ndamping = 0.0\n");
-        let st = s.stability();
-        // The corner node has 2 edge springs, 1 diagonal maybe; check the bound is at least the true k/m.
-        assert!(st.omega_max >= (100.0f64).sqrt());
+    fn stability_estimate_is_the_gershgorin_bound_of_each_free_node() {
+        // A chain 0 - 1 - 2 with node 0 pinned: node 1 has two springs (k1 + k2), node 2 one (k2), so the
+        // bound is max(2 (k1 + k2) / m1, 2 k2 / m2) and the damping rate max((2 n d + c_a) / m).
+        let x = [DVec3::ZERO, DVec3::X, 2.0 * DVec3::X];
+        let (k1, k2, m1, m2) = (100.0, 300.0, 0.5, 0.25);
+        let springs = vec![(0, 1, SpringKind::Structural, k1), (1, 2, SpringKind::Structural, k2)];
+        let mut cloth = Cloth::from_parts(vec![1.0, m1, m2], springs, &x, vec![]);
+        cloth.pin(0, 0);
+        let (d, c_a) = (0.2, 0.05);
+        let st = Stability::estimate(&cloth, d, c_a);
+        let omega2: f64 = (2.0 * (k1 + k2) / m1).max(2.0 * k2 / m2);
+        assert_eq!(st.omega_max, omega2.sqrt());
+        assert_eq!(st.damping_rate, ((2.0 * 2.0 * d + c_a) / m1).max((2.0 * d + c_a) / m2));
+        // Symplectic Euler's limit is 2 / w_max (the damping limit 2 / rate is far above it here).
+        assert_eq!(st.limit(IntegratorKind::Symplectic), Some(2.0 / omega2.sqrt()));
         assert_eq!(st.limit(IntegratorKind::Implicit), None);
-        assert_eq!(st.limit(IntegratorKind::Explicit), Some(0.0));
+        // Without damping, explicit Euler is never stable.
+        assert_eq!(Stability::estimate(&cloth, 0.0, 0.0).limit(IntegratorKind::Explicit), Some(0.0));
     }
 }

@@ -2,10 +2,36 @@
 //!
 //! Wind keys are events, not ramps: from a key's `time` (s) on, the fields it gives take its values and the
 //! others keep theirs. That is what the seed did by hand at run time (toggle the wind, re-aim it), here on a
-//! schedule. The force law itself is in [`crate::forces::wind_force`].
+//! schedule. The force law itself is in [`crate::forces::wind::wind_force`].
 
-use crate::forces::WindNow;
 use glam::DVec3;
+
+/// Wind as it blows at one instant.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct WindNow {
+    /// Air velocity, m/s.
+    pub velocity: DVec3,
+    /// Friction coefficient c_w, kg/(m^2 s).
+    pub friction: f64,
+    /// Whether it blows.
+    pub enabled: bool,
+}
+
+impl WindNow {
+    /// The air velocity seen by the cloth: zero when the wind is off.
+    pub fn air_velocity(&self) -> DVec3 {
+        if self.enabled {
+            self.velocity
+        } else {
+            DVec3::ZERO
+        }
+    }
+
+    /// True when the wind exerts a force on the cloth.
+    pub fn blows(&self) -> bool {
+        self.enabled && self.friction != 0.0
+    }
+}
 
 /// One change to the wind.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]

@@ -2,8 +2,8 @@
 //!
 //! After `--warmup` untimed frames, each of `--frames` frames is timed (stepping, and logging when
 //! `--record` is given). Reports min / median / max milliseconds per frame, nanoseconds per spring update
-//! (median frame time / (springs x substeps)), the process's peak resident memory (VmHWM), the CPU time the
-//! process used during the timed frames (all threads, from /proc/self/stat) and the load average before the
+//! (median frame time / (springs x substeps)), the process's peak resident memory, the CPU time the
+//! process used during the timed frames (all threads; both from getrusage) and the load average before the
 //! run, so a busy machine shows in the report.
 
 use super::output::Output;
@@ -14,22 +14,14 @@ use crate::sim::Simulation;
 use serde_json::json;
 use std::time::Instant;
 
-/// Peak resident set size of this process, bytes (Linux; 0 elsewhere).
+/// Peak resident set size of this process, bytes (from `getrusage`; 0 where it fails).
 pub fn peak_rss() -> u64 {
-    crate::sim::proc_bytes("/proc/self/status", "VmHWM:").unwrap_or(0)
+    crate::memory::usage().0
 }
 
-/// CPU time this process has used, all threads, s (Linux, in clock ticks of 1/100 s; 0 elsewhere).
+/// CPU time this process has used, all threads, s (from `getrusage`; 0 where it fails).
 pub fn cpu_seconds() -> f64 {
-    std::fs::read_to_string("/proc/self/stat")
-        .ok()
-        .and_then(|s| {
-            // The command name (field 2) may hold spaces; the fields after its closing parenthesis are fixed.
-            let rest = s.rsplit_once(')')?.1;
-            let f: Vec<&str> = rest.split_whitespace().collect();
-            Some((f.get(11)?.parse::<f64>().ok()? + f.get(12)?.parse::<f64>().ok()?) / 100.0)
-        })
-        .unwrap_or(0.0)
+    crate::memory::usage().1
 }
 
 /// The one-minute load average (Linux; 0 elsewhere).
@@ -111,7 +103,7 @@ pub fn bench(args: BenchArgs) -> Result<(), Failure> {
     let ns_per_spring = median * 1e6 / (springs * sim.scene.substeps as f64);
     let rss = peak_rss();
     let iterations: Vec<u32> = sim.frame_iterations.clone();
-    let threads_used = if sim.par == crate::forces::Parallel::Yes { rayon::current_num_threads() } else { 1 };
+    let threads_used = if sim.par == crate::parallel::Parallel::Yes { rayon::current_num_threads() } else { 1 };
     let mean = if ms.is_empty() { 0.0 } else { ms.iter().sum::<f64>() / ms.len() as f64 };
     let report = json!({
         "scene": sim.scene.name,
@@ -120,7 +112,7 @@ pub fn bench(args: BenchArgs) -> Result<(), Failure> {
         "springs": sim.cloth.springs.len(),
         "substeps": sim.scene.substeps,
         "threads": threads_used,
-        "parallel": sim.par == crate::forces::Parallel::Yes,
+        "parallel": sim.par == crate::parallel::Parallel::Yes,
         "frames": args.frames,
         "record": args.record,
         "ms_per_frame": { "min": ms.first().copied().unwrap_or(0.0), "median": median, "mean": mean, "max": ms.last().copied().unwrap_or(0.0) },

@@ -51,7 +51,7 @@ pub fn check(args: CheckArgs) -> Result<(), Failure> {
         .map(|k| format!("{} {}", c.springs.count(*k), k.name()))
         .collect();
     outln!("springs      {} ({})", c.springs.len(), kinds.join(", "));
-    outln!("colliders    {}", sim.colliders.len());
+    outln!("colliders    {}", sim.scene.colliders.len());
     outln!(
         "time         {} frames at {} fps, {} substeps: h = {:.4e} s, {} steps",
         s.last_frame(),
@@ -91,7 +91,7 @@ pub fn check(args: CheckArgs) -> Result<(), Failure> {
         bytes((size as f64 * COMPRESSED) as u64),
         lines
     );
-    for w in &sim.warnings {
+    for w in &sim.warnings() {
         outln!("warning      {w}");
     }
     Ok(())

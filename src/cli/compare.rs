@@ -8,6 +8,7 @@ use super::output::{write_json, Output};
 use super::run::{apply_threads, simulate, Outcome};
 use super::{spring_lines, CompareArgs, Failure};
 use crate::integrator::IntegratorKind;
+use crate::record::layout::Entity;
 use crate::record::{self, Recorder, Sink};
 use crate::sim::Simulation;
 use serde_json::json;
@@ -56,12 +57,13 @@ pub fn compare(args: CompareArgs) -> Result<(), Failure> {
         stream.rec.log_static("/", &rerun::ViewCoordinates::RIGHT_HAND_Y_UP())?;
         for (i, n) in names.iter().enumerate() {
             let dx = i as f64 * spacing - offset;
-            stream
-                .rec
-                .log_static(format!("{n}/world"), &rerun::Transform3D::from_translation([dx as f32, 0.0, 0.0]))?;
+            stream.rec.log_static(
+                Entity::World.under(&format!("{n}/")),
+                &rerun::Transform3D::from_translation([dx as f32, 0.0, 0.0]),
+            )?;
             let top = [((lo.x + hi.x) / 2.0) as f32, (hi.y + 0.1 * spacing) as f32, ((lo.z + hi.z) / 2.0) as f32];
             stream.rec.log_static(
-                format!("{n}/world/label"),
+                Entity::Label.under(&format!("{n}/")),
                 &rerun::Points3D::new([top]).with_labels([n.clone()]).with_radii([0.0f32]).with_show_labels(true),
             )?;
         }

@@ -137,13 +137,11 @@ impl SceneArgs {
         })
     }
 
-    /// Configures rayon's pool; returns the threads asked for.
+    /// The threads asked for, checked (rayon's one pool is sized with them in [`main`], before its first
+    /// use).
     fn configure_threads(&self) -> Result<Option<usize>, Failure> {
-        if let Some(n) = self.threads {
-            if n == 0 {
-                return Err(Failure::Input("--threads: must be at least 1".into()));
-            }
-            let _ = rayon::ThreadPoolBuilder::new().num_threads(n).build_global();
+        if self.threads == Some(0) {
+            return Err(Failure::Input("--threads: must be at least 1".into()));
         }
         Ok(self.threads)
     }

@@ -2,7 +2,8 @@
 
 use super::output::{write_json, Output};
 use super::{spring_lines, stop_requested, Failure, RunArgs};
-use crate::forces::{Energy, Parallel};
+use crate::measure::Energy;
+use crate::parallel::Parallel;
 use crate::record::{self, Recorder, Sink};
 use crate::sim::{Divergence, Event, Level, Simulation};
 use indicatif::{ProgressBar, ProgressStyle};
@@ -74,12 +75,12 @@ pub fn simulate(
 ) -> anyhow::Result<Outcome> {
     let start = Instant::now();
     let last = sim.last_frame();
-    let mut max_strain = sim.max_strain();
+    let mut max_strain = sim.structural_strain();
     if let Some(r) = rec.as_deref_mut() {
         r.log_static(sim)?;
         r.log_frame(sim)?;
         let mut events: Vec<Event> = sim
-            .warnings
+            .warnings()
             .iter()
             .map(|w| Event { time: 0.0, text: format!("warning: {w}"), level: Level::Warn })
             .collect();
@@ -103,7 +104,7 @@ pub fn simulate(
                         r.log_events(sim.frame, sim.time(), &events)?;
                         strain
                     }
-                    None => sim.max_strain(),
+                    None => sim.structural_strain(),
                 };
                 max_strain = max_strain.max(strain);
             }
@@ -193,7 +194,7 @@ fn run_one(
     if let Some(s) = summary {
         super::output::check_writable(s)?;
     }
-    for w in &sim.warnings {
+    for w in &sim.warnings() {
         eprintln!("warning: {}: {w}", sim.scene.file);
     }
     let stream_sink = match &output {

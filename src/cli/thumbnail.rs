@@ -6,6 +6,7 @@
 
 use super::{Failure, ThumbnailArgs};
 use crate::record::blueprint::{self, Start};
+use crate::record::layout::Entity;
 use crate::record::read::Recording;
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -18,11 +19,11 @@ pub fn render(rrd: &Path, png: &Path, frame: Option<i64>) -> Result<(), Failure>
     let runs: Vec<String> = rec
         .entities
         .keys()
-        .filter_map(|k| k.strip_suffix("/world/cloth").map(str::to_owned))
+        .filter_map(|k| k.strip_suffix(&format!("/{}", Entity::Cloth.path())).map(str::to_owned))
         .filter(|k| !k.contains('/'))
         .collect();
     let bp = if runs.is_empty() {
-        blueprint::single_from(rec.entities.contains_key("metrics/solver/iterations"), Start::AtEnd)
+        blueprint::single_from(rec.entities.contains_key(&Entity::Iterations.path()), Start::AtEnd)
     } else {
         blueprint::compare_from(&runs, Start::AtEnd)
     };

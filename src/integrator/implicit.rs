@@ -24,16 +24,19 @@
 //! of Baraff & Witkin (their rows and columns projected out, dv = 0), then moved with their fixer.
 //! Iteration stops when |r| <= tolerance |b| (preconditioned norms) or after `max_iterations`.
 //!
-//! On a cloth with a lattice ([`crate::lattice`]) the blocks are kept per offset class and the products run
-//! in SIMD over the classes ([`crate::lattice::Lattice::product`]); otherwise per spring, with the per-node
-//! sweep of [`crate::forces`]. Same formulas; the two differ only in the order a node adds its springs.
+//! On a cloth with a lattice ([`crate::springs::lattice`]) the blocks are kept per offset class and the
+//! products run in SIMD over the classes ([`crate::springs::lattice::Lattice::product`]); otherwise per
+//! spring, with the general sweep of [`crate::springs::list`]. Same formulas; the two differ only in the order a node adds its springs.
 //!
 //! Stability: unconditional for the linear problem; the price is numerical damping that grows with h.
 
 use super::{StepReport, System};
 use crate::cloth::{Cloth, State};
-use crate::forces::{each_spring, map_into, sweep, ForceScratch, Parallel};
-use crate::lattice::{self, Jacobian};
+use crate::forces::ForceScratch;
+use crate::parallel::{map_into, Parallel};
+use crate::springs::lattice::{self, Jacobian};
+use crate::springs::list::{each_spring, sweep};
+use crate::springs::Sweep;
 use glam::{DMat3, DVec3};
 use rayon::prelude::*;
 
@@ -54,7 +57,7 @@ impl Default for ImplicitSettings {
 
 /// Per-spring linearisation: C_s = alpha I + beta u u^T, and the spring's stiffness block for K v.
 #[derive(Clone, Copy, Debug, Default)]
-struct Block {
+struct Linearised {
     u: DVec3,
     alpha: f64,
     beta: f64,
@@ -75,7 +78,7 @@ pub struct Implicit {
     q: Vec<DVec3>,
     s: Vec<DVec3>,
     precond: Vec<DMat3>,
-    blocks: Vec<Block>,
+    blocks: Vec<Linearised>,
     /// The same blocks in lattice order, for cloths with a lattice.
     jacobian: Jacobian,
     partial: Vec<f64>,
@@ -125,7 +128,7 @@ fn dot(par: Parallel, partial: &mut Vec<f64>, a: &[DVec3], b: &[DVec3]) -> f64 {
 
 impl Implicit {
     /// Buffers for the cloth.
-    pub fn new(cloth: &Cloth, settings: ImplicitSettings) -> Self {
+    pub fn new(cloth: &Cloth, springs: &Sweep, settings: ImplicitSettings) -> Self {
         let n = cloth.nodes();
         let z = vec![DVec3::ZERO; n];
         Implicit {
@@ -138,7 +141,11 @@ impl Implicit {
             q: z.clone(),
             s: z,
             precond: vec![DMat3::IDENTITY; n],
-            blocks: if cloth.lattice.is_some() { Vec::new() } else { vec![Block::default(); cloth.springs.len()] },
+            blocks: if springs.lattice().is_some() {
+                Vec::new()
+            } else {
+                vec![Linearised::default(); cloth.springs.len()]
+            },
             jacobian: Jacobian::default(),
             partial: Vec::new(),
             scratch: ForceScratch::default(),
@@ -153,16 +160,16 @@ impl Implicit {
         let d = sys.forces.damping;
         let (x, v) = (&st.x, &st.v);
         // Forces and per-spring Jacobians at the start of the step.
-        crate::forces::total_forces(cloth, &sys.forces, x, v, &mut self.scratch, &mut self.f, par);
+        crate::forces::total_forces(cloth, sys.sweep, &sys.forces, x, v, &mut self.scratch, &mut self.f, par);
         let w = &cloth.inv_mass;
         let diag_extra = h * sys.forces.air_drag;
-        if let Some(lat) = &cloth.lattice {
+        if let Sweep::Lattice(lat) = sys.sweep {
             // The same blocks and products, spring by spring, over the lattice's classes (SIMD).
             lat.jacobian(x, h, d, &mut self.jacobian);
             let f = &self.f;
             lat.product(
                 &self.jacobian,
-                lattice::Block::Stiffness,
+                lattice::Matrix::Stiffness,
                 v,
                 |_| DVec3::ZERO,
                 par,
@@ -179,32 +186,32 @@ impl Implicit {
                         .inverse()
                 };
             });
-        } else {
-            self.blocks.resize(sp.len(), Block::default());
+        } else if let Sweep::List(list) = sys.sweep {
+            self.blocks.resize(sp.len(), Linearised::default());
             map_into(par, &mut self.blocks, |s, bl| {
                 let delta = x[sp.a[s] as usize] - x[sp.b[s] as usize];
                 let l = delta.length();
                 let k = sp.stiffness[s];
                 if l <= f64::MIN_POSITIVE {
                     // Direction undefined: a zero-length spring is treated as isotropic with stiffness k c = 0.
-                    *bl = Block::default();
+                    *bl = Linearised::default();
                     return;
                 }
                 let u = delta / l;
                 let c = (1.0 - sp.rest[s] / l).max(0.0);
                 let (ka, kb) = (k * c, k * (1.0 - c));
-                *bl = Block { u, alpha: h * h * ka, beta: h * d + h * h * kb, ka, kb };
+                *bl = Linearised { u, alpha: h * h * ka, beta: h * d + h * h * kb, ka, kb };
             });
             // b = h (f0 + h K v0), filtered; K v gathered per node from K_aa (v_a - v_b) per spring.
             let blocks = &self.blocks;
             let f = &self.f;
             sweep(
-                cloth,
+                list,
                 par,
                 &mut self.scratch.pending,
                 &mut self.b[..],
                 |nodes, pending, kv| {
-                    each_spring(cloth, nodes, pending, kv, |s, a, b| {
+                    each_spring(list, nodes, pending, kv, |s, a, b| {
                         let dvel = v[a] - v[b];
                         let bl = blocks[s];
                         -(bl.ka * dvel + bl.kb * bl.u.dot(dvel) * bl.u)
@@ -245,7 +252,17 @@ impl Implicit {
         let tol2 = self.settings.tolerance * self.settings.tolerance;
         let mut iterations = 0;
         while delta_new > tol2 * delta0 && iterations < self.settings.max_iterations && delta0 > 0.0 {
-            apply(cloth, &self.blocks, &self.jacobian, diag_extra, par, &self.c, &mut self.scratch, &mut self.q);
+            apply(
+                cloth,
+                sys.sweep,
+                &self.blocks,
+                &self.jacobian,
+                diag_extra,
+                par,
+                &self.c,
+                &mut self.scratch,
+                &mut self.q,
+            );
             let (c, q) = (&self.c, &self.q);
             let cq = dot(par, &mut self.partial, c, q);
             if cq <= 0.0 || !cq.is_finite() {
@@ -329,7 +346,8 @@ fn fused_update(
 #[allow(clippy::too_many_arguments)]
 fn apply(
     cloth: &Cloth,
-    blocks: &[Block],
+    springs: &Sweep,
+    blocks: &[Linearised],
     jacobian: &Jacobian,
     diag_extra: f64,
     par: Parallel,
@@ -339,19 +357,23 @@ fn apply(
 ) {
     let w = &cloth.inv_mass;
     let m = &cloth.mass;
-    if let Some(lat) = &cloth.lattice {
-        let filter =
-            |q: &mut &mut [DVec3], k: usize, i: usize, acc: DVec3| q[k] = if w[i] == 0.0 { DVec3::ZERO } else { acc };
-        let init = |i: usize| (m[i] + diag_extra) * p[i];
-        return lat.product(jacobian, lattice::Block::System, p, init, par, &mut scratch.lattice, q, filter);
-    }
+    let list = match springs {
+        Sweep::Lattice(lat) => {
+            let filter = |q: &mut &mut [DVec3], k: usize, i: usize, acc: DVec3| {
+                q[k] = if w[i] == 0.0 { DVec3::ZERO } else { acc }
+            };
+            let init = |i: usize| (m[i] + diag_extra) * p[i];
+            return lat.product(jacobian, lattice::Matrix::System, p, init, par, &mut scratch.lattice, q, filter);
+        }
+        Sweep::List(list) => list,
+    };
     sweep(
-        cloth,
+        list,
         par,
         &mut scratch.pending,
         q,
         |nodes, pending, y| {
-            each_spring(cloth, nodes, pending, y, |s, a, b| {
+            each_spring(list, nodes, pending, y, |s, a, b| {
                 let d = p[a] - p[b];
                 let bl = blocks[s];
                 bl.alpha * d + bl.beta * bl.u.dot(d) * bl.u

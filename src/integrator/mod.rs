@@ -35,7 +35,9 @@ pub use verlet::Verlet;
 pub use xpbd::{Xpbd, XpbdSettings};
 
 use crate::cloth::{Cloth, State};
-use crate::forces::{map_into, total_forces, ForceParams, ForceScratch, Parallel};
+use crate::forces::{total_forces, ForceParams, ForceScratch};
+use crate::parallel::{map_into, Parallel};
+use crate::springs::Sweep;
 use glam::DVec3;
 
 /// The names a scene or `--integrator` may use.
@@ -87,14 +89,14 @@ impl IntegratorKind {
     }
 
     /// The largest stable step estimate, s, given the largest angular frequency `omega_max` (rad/s) and the
-    /// damping rate bound `zeta_max` (1/s); `None` when the scheme is unconditionally stable, `Some(0.0)` when
+    /// damping rate bound `damping_rate` (1/s); `None` when the scheme is unconditionally stable, `Some(0.0)` when
     /// it is unstable at any step without damping.
     pub fn step_limit(self, omega_max: f64, damping_rate: f64) -> Option<f64> {
         let damping_limit = if damping_rate > 0.0 { 2.0 / damping_rate } else { f64::INFINITY };
         match self {
             IntegratorKind::Explicit => {
                 if damping_rate > 0.0 {
-                    // Forward Euler on a damped oscillator is stable while h < 2 zeta / w^2 (rate d/m).
+                    // Forward Euler on x'' + c x' + w^2 x = 0 is stable while h < c / w^2 (c the damping rate, 1/s).
                     Some((damping_rate / (omega_max * omega_max)).min(damping_limit))
                 } else {
                     Some(0.0)
@@ -122,11 +124,13 @@ pub struct IntegratorSettings {
     pub xpbd: XpbdSettings,
 }
 
-/// What a scheme sees of the simulation during one step: the cloth, the force parameters (held over the
-/// step) and whether to run passes in parallel.
+/// What a scheme sees of the simulation during one step: the cloth and its spring engine, the force
+/// parameters (held over the step) and whether to run passes in parallel.
 pub struct System<'a> {
     /// Nodes and springs.
     pub cloth: &'a Cloth,
+    /// How its springs are swept.
+    pub sweep: &'a Sweep,
     /// Gravity, damping, drag and wind.
     pub forces: ForceParams,
     /// Thread use.
@@ -136,7 +140,7 @@ pub struct System<'a> {
 impl System<'_> {
     /// Accelerations `a_i = f_i / m_i` (zero for pinned nodes) into `a`, m/s^2.
     pub fn accelerations(&self, x: &[DVec3], v: &[DVec3], scratch: &mut ForceScratch, a: &mut [DVec3]) {
-        total_forces(self.cloth, &self.forces, x, v, scratch, a, self.par);
+        total_forces(self.cloth, self.sweep, &self.forces, x, v, scratch, a, self.par);
         let w = &self.cloth.inv_mass;
         map_into(self.par, a, |i, ai| *ai *= w[i]);
     }
@@ -168,14 +172,14 @@ pub enum Integrator {
 
 impl Integrator {
     /// A scheme with buffers for `n` nodes.
-    pub fn new(kind: IntegratorKind, settings: IntegratorSettings, cloth: &Cloth) -> Integrator {
+    pub fn new(kind: IntegratorKind, settings: IntegratorSettings, cloth: &Cloth, sweep: &Sweep) -> Integrator {
         let n = cloth.nodes();
         match kind {
             IntegratorKind::Explicit => Integrator::Explicit(Explicit::new(n)),
             IntegratorKind::Symplectic => Integrator::Symplectic(Symplectic::new(n)),
             IntegratorKind::Verlet => Integrator::Verlet(Verlet::new(n)),
             IntegratorKind::Rk4 => Integrator::Rk4(Rk4::new(n)),
-            IntegratorKind::Implicit => Integrator::Implicit(Implicit::new(cloth, settings.implicit)),
+            IntegratorKind::Implicit => Integrator::Implicit(Implicit::new(cloth, sweep, settings.implicit)),
             IntegratorKind::Xpbd => Integrator::Xpbd(Xpbd::new(cloth, settings.xpbd)),
         }
     }

@@ -61,6 +61,7 @@ impl Rk4 {
             let out = ((&mut sum_x[..], &mut sum_v[..]), (&mut next_x[..], &mut next_v[..]));
             forces_by_block(
                 sys.cloth,
+                sys.sweep,
                 &sys.forces,
                 xk,
                 vk,

@@ -41,6 +41,7 @@ impl Symplectic {
         let out = (&mut self.x[..], &mut self.v[..]);
         forces_by_block(
             sys.cloth,
+            sys.sweep,
             &sys.forces,
             x,
             v,

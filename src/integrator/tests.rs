@@ -3,8 +3,9 @@
 
 use super::*;
 use crate::cloth::{Cloth, SpringKind, State};
-use crate::forces::Precision;
-use crate::forces::{ForceParams, Parallel, WindNow};
+use crate::forces::{ForceParams, Precision, WindNow};
+use crate::parallel::Parallel;
+use crate::springs::Sweep;
 
 const G: f64 = 9.81;
 
@@ -23,8 +24,9 @@ fn free_fall(kind: IntegratorKind, steps: usize, h: f64) -> Vec<f64> {
     let x = vec![DVec3::new(0.0, 10.0, 0.0)];
     let cloth = Cloth::from_parts(vec![2.0], vec![], &x, vec![]);
     let mut state = State { x, v: vec![DVec3::ZERO] };
-    let mut integ = Integrator::new(kind, IntegratorSettings::default(), &cloth);
-    let sys = System { cloth: &cloth, forces: params(G, 0.0), par: Parallel::No };
+    let sweep = Sweep::of(&cloth);
+    let mut integ = Integrator::new(kind, IntegratorSettings::default(), &cloth, &sweep);
+    let sys = System { cloth: &cloth, sweep: &sweep, forces: params(G, 0.0), par: Parallel::No };
     let mut ys = vec![state.x[0].y];
     for _ in 0..steps {
         integ.step(&sys, &mut state, h);
@@ -55,11 +57,10 @@ fn free_fall_matches_each_schemes_exact_discrete_answer() {
 }
 
 /// A node of mass m on a spring of stiffness k to a pinned node, displaced by `amp` along X, no gravity.
-fn oscillator(k: f64, m: f64, amp: f64, damping: f64) -> (Cloth, State) {
+fn oscillator(k: f64, m: f64, amp: f64) -> (Cloth, State) {
     let x = vec![DVec3::ZERO, DVec3::new(1.0, 0.0, 0.0)];
     let mut cloth = Cloth::from_parts(vec![1.0, m], vec![(0, 1, SpringKind::Structural, k)], &x, vec![]);
     cloth.pin(0, 0);
-    let _ = damping;
     let state = State { x: vec![DVec3::ZERO, DVec3::new(1.0 + amp, 0.0, 0.0)], v: vec![DVec3::ZERO; 2] };
     (cloth, state)
 }
@@ -70,9 +71,10 @@ fn energy(k: f64, m: f64, s: &State) -> f64 {
 
 /// Times of upward zero crossings of the displacement, linearly interpolated.
 fn measured_period(kind: IntegratorKind, k: f64, m: f64, h: f64, periods: f64) -> f64 {
-    let (cloth, mut state) = oscillator(k, m, 0.01, 0.0);
-    let mut integ = Integrator::new(kind, IntegratorSettings::default(), &cloth);
-    let sys = System { cloth: &cloth, forces: params(0.0, 0.0), par: Parallel::No };
+    let (cloth, mut state) = oscillator(k, m, 0.01);
+    let sweep = Sweep::of(&cloth);
+    let mut integ = Integrator::new(kind, IntegratorSettings::default(), &cloth, &sweep);
+    let sys = System { cloth: &cloth, sweep: &sweep, forces: params(0.0, 0.0), par: Parallel::No };
     let t_end = periods * 2.0 * std::f64::consts::PI * (m / k).sqrt();
     let steps = (t_end / h) as usize;
     let mut crossings = Vec::new();
@@ -108,10 +110,11 @@ fn undamped_energy_drift_after_many_periods() {
     let h = period / 40.0;
     let periods = 50.0;
     for kind in IntegratorKind::ALL {
-        let (cloth, mut state) = oscillator(k, m, 0.1, 0.0);
+        let (cloth, mut state) = oscillator(k, m, 0.1);
         let e0 = energy(k, m, &state);
-        let mut integ = Integrator::new(kind, IntegratorSettings::default(), &cloth);
-        let sys = System { cloth: &cloth, forces: params(0.0, 0.0), par: Parallel::No };
+        let sweep = Sweep::of(&cloth);
+        let mut integ = Integrator::new(kind, IntegratorSettings::default(), &cloth, &sweep);
+        let sys = System { cloth: &cloth, sweep: &sweep, forces: params(0.0, 0.0), par: Parallel::No };
         let (mut lo, mut hi) = (1.0f64, 1.0f64);
         for _ in 0..(periods * period / h) as usize {
             integ.step(&sys, &mut state, h);
@@ -134,12 +137,46 @@ fn undamped_energy_drift_after_many_periods() {
     }
 }
 
+/// A damped spring-mass decays as exp(-gamma t), gamma = d / (2 m): the spring damping acts along the
+/// spring with coefficient d (N s/m). At a small step every scheme's decay per period matches the analytic
+/// one, exp(-gamma T_d) with T_d = 2 pi / sqrt(k / m - gamma^2), to a few per cent.
+#[test]
+fn damped_oscillator_decays_at_the_analytic_rate() {
+    let (k, m, d) = (100.0f64, 0.5f64, 0.5f64);
+    let gamma = d / (2.0 * m);
+    let period = 2.0 * std::f64::consts::PI / (k / m - gamma * gamma).sqrt();
+    let h = period / 2000.0;
+    for kind in IntegratorKind::ALL {
+        let (cloth, mut state) = oscillator(k, m, 0.05);
+        let sweep = Sweep::of(&cloth);
+        let mut integ = Integrator::new(kind, IntegratorSettings::default(), &cloth, &sweep);
+        let sys = System { cloth: &cloth, sweep: &sweep, forces: params(0.0, d), par: Parallel::No };
+        // Displacement maxima, one per period.
+        let mut peaks = Vec::new();
+        let (mut prev2, mut prev) = (f64::NAN, state.x[1].x - 1.0);
+        for _ in 0..(4.5 * period / h) as usize {
+            integ.step(&sys, &mut state, h);
+            let x = state.x[1].x - 1.0;
+            if prev > prev2 && prev >= x && prev > 0.0 {
+                peaks.push(prev);
+            }
+            (prev2, prev) = (prev, x);
+        }
+        assert!(peaks.len() >= 4, "{kind}: {} peaks", peaks.len());
+        let measured = -(peaks[peaks.len() - 1] / peaks[0]).ln() / (peaks.len() - 1) as f64;
+        let expected = gamma * period;
+        let rel = (measured - expected).abs() / expected;
+        assert!(rel < 0.05, "{kind}: decay per period {measured:.5} vs analytic {expected:.5} ({:.1} %)", rel * 100.0);
+    }
+}
+
 #[test]
 fn pinned_nodes_never_move_under_any_scheme() {
     for kind in IntegratorKind::ALL {
-        let (cloth, mut state) = oscillator(500.0, 0.1, 0.3, 1.0);
-        let mut integ = Integrator::new(kind, IntegratorSettings::default(), &cloth);
-        let sys = System { cloth: &cloth, forces: params(G, 1.0), par: Parallel::No };
+        let (cloth, mut state) = oscillator(500.0, 0.1, 0.3);
+        let sweep = Sweep::of(&cloth);
+        let mut integ = Integrator::new(kind, IntegratorSettings::default(), &cloth, &sweep);
+        let sys = System { cloth: &cloth, sweep: &sweep, forces: params(G, 1.0), par: Parallel::No };
         for _ in 0..500 {
             integ.step(&sys, &mut state, 1e-3);
             assert_eq!(state.x[0], DVec3::ZERO, "{kind}");
@@ -151,9 +188,10 @@ fn pinned_nodes_never_move_under_any_scheme() {
 
 #[test]
 fn implicit_reports_cg_iterations_and_converges() {
-    let (cloth, mut state) = oscillator(1e5, 0.01, 0.2, 0.0);
-    let mut integ = Integrator::new(IntegratorKind::Implicit, IntegratorSettings::default(), &cloth);
-    let sys = System { cloth: &cloth, forces: params(G, 0.0), par: Parallel::No };
+    let (cloth, mut state) = oscillator(1e5, 0.01, 0.2);
+    let sweep = Sweep::of(&cloth);
+    let mut integ = Integrator::new(IntegratorKind::Implicit, IntegratorSettings::default(), &cloth, &sweep);
+    let sys = System { cloth: &cloth, sweep: &sweep, forces: params(G, 0.0), par: Parallel::No };
     let report = integ.step(&sys, &mut state, 1.0 / 60.0);
     let it = report.iterations.unwrap();
     assert!((1..=10).contains(&it), "one free node: CG converges in a few iterations, took {it}");
@@ -175,21 +213,20 @@ fn names_round_trip_and_unknown_names_list_the_valid_ones() {
 fn every_integrator_agrees_on_a_lattice_and_on_the_spring_list() {
     // A grid cloth with a pinned corner, swinging: the lattice path (grouped by offset, SIMD) and the
     // per-node sweep over the spring list differ only in the order each node adds its springs.
-    use crate::cloth::{Stencil, Stiffness};
+    use crate::cloth::{SpringPattern, Stiffness};
     use crate::mesh::Mesh;
     let mesh = Mesh::grid([1.2, 0.8], [12, 8]);
     let k = Stiffness { structural: 800.0, shear: 400.0, bending: 100.0 };
-    let mut lattice = Cloth::build(&mesh, &mesh.vertices, 0.05, k, Stencil::Grid);
-    lattice.pin(0, 0);
-    assert!(lattice.lattice.is_some());
-    let mut list = lattice.clone();
-    list.lattice = None;
+    let mut cloth = Cloth::build(&mesh, &mesh.vertices, 0.05, k, SpringPattern::Stencil);
+    cloth.pin(0, 0);
+    let (lattice, list) = (Sweep::of(&cloth), Sweep::list(&cloth));
+    assert!(lattice.lattice().is_some());
     let x: Vec<DVec3> = mesh.vertices.iter().enumerate().map(|(i, p)| *p + 0.002 * (i as f64).sin()).collect();
     for kind in IntegratorKind::ALL {
-        let run = |cloth: &Cloth| {
+        let run = |sweep: &Sweep| {
             let mut state = State { x: x.clone(), v: vec![DVec3::ZERO; x.len()] };
-            let mut integ = Integrator::new(kind, IntegratorSettings::default(), cloth);
-            let sys = System { cloth, forces: params(G, 2.0), par: Parallel::No };
+            let mut integ = Integrator::new(kind, IntegratorSettings::default(), &cloth, sweep);
+            let sys = System { cloth: &cloth, sweep, forces: params(G, 2.0), par: Parallel::No };
             for _ in 0..50 {
                 integ.step(&sys, &mut state, 1e-3);
             }

@@ -59,6 +59,7 @@ impl Verlet {
         let out = ((&mut self.x[..], &mut self.v[..]), &mut self.a[..]);
         forces_by_block(
             sys.cloth,
+            sys.sweep,
             &sys.forces,
             x,
             v,

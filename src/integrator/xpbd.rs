@@ -21,7 +21,7 @@
 
 use super::{StepReport, System};
 use crate::cloth::{Cloth, State};
-use crate::forces::{external_forces, ForceScratch};
+use crate::forces::{node_forces, ForceScratch};
 use glam::DVec3;
 
 /// XPBD settings.
@@ -63,7 +63,7 @@ impl Xpbd {
     pub fn step(&mut self, sys: &System, st: &mut State, h: f64) -> StepReport {
         let cloth = sys.cloth;
         let w = &cloth.inv_mass;
-        external_forces(cloth, &sys.forces, &st.x, &st.v, &mut self.scratch, &mut self.a, sys.par);
+        node_forces(cloth, &sys.forces, &st.x, &st.v, &mut self.scratch, &mut self.a, sys.par);
         for i in 0..st.x.len() {
             // Pinned nodes are predicted along their fixer's velocity; they are placed exactly after the step.
             let v = st.v[i] + h * w[i] * self.a[i];

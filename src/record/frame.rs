@@ -23,14 +23,16 @@
 
 use super::sink::Pump;
 use crate::cloth::SpringKind;
-use crate::collider::Shape;
-use crate::forces::{energy_and_strain, Parallel};
+use crate::corrections::collider::Shape;
+use crate::measure::energy_and_strain;
 use crate::normals::Normals;
+use crate::parallel::Parallel;
 use crate::sim::Simulation;
 use anyhow::Result;
 use rerun::external::arrow::buffer::ScalarBuffer;
 use rerun::RecordingStream;
 
+use super::layout::{EnergyTerm, Entity};
 use super::{strain_color, SpringLines};
 
 /// Logs frames under a prefix. Buffers, entity paths and what is fixed after build (pinned nodes, the
@@ -47,8 +49,8 @@ pub struct FrameWriter {
     /// Frames of the mesh not sent yet.
     mesh: MeshRows,
     /// Rows of the small entities drawn (pinned nodes, poses, wind) and plotted, not sent yet.
-    drawn: Vec<Rows>,
-    plotted: Vec<Rows>,
+    drawn: Drawn,
+    plotted: Plotted,
 }
 
 /// Bytes of positions and normals the mesh gathers before they are sent to a file, about (and at most 32
@@ -193,23 +195,26 @@ impl FrameWriter {
         let lines = SpringKind::ALL
             .into_iter()
             .filter(|&k| springs.draws(k) && s.count(k) > 0)
-            .map(|k| {
-                (
-                    format!("{prefix}world/cloth/springs/{}", k.name()),
-                    (0..s.len()).filter(|&i| s.kind[i] == k).collect(),
-                )
-            })
+            .map(|k| (Entity::Springs(k).under(prefix), (0..s.len()).filter(|&i| s.kind[i] == k).collect()))
             .collect();
         let scene = Fixed {
             wind_origin,
             pinned: (0..cloth.nodes()).filter(|&i| cloth.is_pinned(i)).collect(),
             lines,
-            paths: Paths::new(prefix, sim.fixers.len(), sim.colliders.len()),
+            paths: Paths::new(prefix, sim.fixers.len(), sim.scene.colliders.len()),
         };
         let p = &scene.paths;
-        let drawn =
-            [&p.pinned, &p.wind].into_iter().chain(&p.fixers).chain(&p.colliders).map(|s| Rows::new(s, file)).collect();
-        let plotted = p.energy.iter().chain([&p.strain, &p.iterations]).map(|s| Rows::new(s, file)).collect();
+        let drawn = Drawn {
+            pinned: Rows::new(&p.pinned, file),
+            wind: Rows::new(&p.wind, file),
+            fixers: p.fixers.iter().map(|s| Rows::new(s, file)).collect(),
+            colliders: p.colliders.iter().map(|s| Rows::new(s, file)).collect(),
+        };
+        let plotted = Plotted {
+            energy: p.energy.each_ref().map(|s| Rows::new(s, file)),
+            strain: Rows::new(&p.strain, file),
+            iterations: Rows::new(&p.iterations, file),
+        };
         let mesh = MeshRows::new(&p.cloth, cloth.nodes(), file);
         let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
         let spare = (pump.is_some() && rayon::current_num_threads() < cores)
@@ -224,7 +229,16 @@ impl FrameWriter {
     /// Sends the rows of small entities gathered so far (at the end of a run: [`super::Recorder`] does).
     pub fn send_rows(&mut self) -> Result<()> {
         self.mesh.send(&self.rec)?;
-        self.drawn.iter_mut().chain(&mut self.plotted).try_for_each(|r| r.send(&self.rec))
+        let Plotted { energy, strain, iterations } = &mut self.plotted;
+        let Drawn { pinned, wind, fixers, colliders } = &mut self.drawn;
+        // In the order they were logged: what is drawn, then the plots.
+        [pinned, wind]
+            .into_iter()
+            .chain(fixers)
+            .chain(colliders)
+            .chain(energy)
+            .chain([strain, iterations])
+            .try_for_each(|r| r.send(&self.rec))
     }
 
     /// Everything that changes, at the simulation's current frame. Returns the largest structural strain
@@ -274,14 +288,13 @@ impl FrameWriter {
 }
 
 /// The mesh (positions and normals), gathered into `mesh`; the springs drawn, logged now; the pinned nodes,
-/// the poses and the wind, gathered into `rows` (in the order of [`FrameWriter::new`]: pinned, wind,
-/// fixers, colliders).
+/// the poses and the wind, gathered into `rows`.
 fn log_drawn(
     rec: &RecordingStream,
     scene: &Fixed,
     shading: &mut Normals,
     mesh: &mut MeshRows,
-    rows: &mut [Rows],
+    rows: &mut Drawn,
     sim: &Simulation,
     par: Parallel,
 ) -> Result<()> {
@@ -291,9 +304,7 @@ fn log_drawn(
     mesh.frames.push(frame as i64);
     mesh.times.push(t);
     let positions = mesh.positions[start..].as_chunks::<3>().0;
-    let (pinned, rest) = rows.split_first_mut().expect("pinned rows");
-    let (wind_rows, rest) = rest.split_first_mut().expect("wind rows");
-    let (fixer_rows, collider_rows) = rest.split_at_mut(sim.fixers.len());
+    let Drawn { pinned, wind: wind_rows, fixers: fixer_rows, colliders: collider_rows } = rows;
     pinned.push(
         rec,
         frame,
@@ -322,7 +333,7 @@ fn log_drawn(
                 .with_quaternions([quat(pose.rotation)]),
         )?;
     }
-    for (col, rows) in sim.colliders.iter().zip(collider_rows) {
+    for (col, rows) in sim.scene.colliders.iter().zip(collider_rows) {
         if frame > 0 && !col.track.moves() {
             continue;
         }
@@ -337,10 +348,12 @@ fn log_drawn(
             Shape::Sphere { .. } => {
                 rows.push(rec, frame, t, &rerun::Ellipsoids3D::update_fields().with_centers([c]).with_quaternions([q]))?
             }
-            _ => rows.push(rec, frame, t, &rerun::Boxes3D::update_fields().with_centers([c]).with_quaternions([q]))?,
+            Shape::Plane { .. } | Shape::Box { .. } => {
+                rows.push(rec, frame, t, &rerun::Boxes3D::update_fields().with_centers([c]).with_quaternions([q]))?
+            }
         }
     }
-    let wind = sim.wind.at(t);
+    let wind = sim.scene.wind.at(t);
     let vectors: Vec<[f32; 3]> = if wind.enabled { vec![wind.velocity.as_vec3().to_array()] } else { vec![] };
     let origins: Vec<[f32; 3]> = if wind.enabled { vec![scene.wind_origin] } else { vec![] };
     wind_rows.push(
@@ -355,19 +368,43 @@ fn log_drawn(
     Ok(())
 }
 
-/// The energies, the largest structural strain and the solver's iterations, gathered into `rows` (the four
-/// energies, the strain, the iterations); returns the strain.
-fn log_plotted(rec: &RecordingStream, rows: &mut [Rows], sim: &Simulation, par: Parallel) -> Result<f64> {
+/// The rows of the small entities drawn, by name.
+struct Drawn {
+    pinned: Rows,
+    wind: Rows,
+    /// One per fixer, in order.
+    fixers: Vec<Rows>,
+    /// One per collider, in order.
+    colliders: Vec<Rows>,
+}
+
+/// The rows of the plotted entities, by name.
+struct Plotted {
+    /// One per [`EnergyTerm`], in its order.
+    energy: [Rows; 4],
+    strain: Rows,
+    iterations: Rows,
+}
+
+/// The energies, the largest structural strain and the solver's iterations, gathered into `rows`; returns
+/// the strain.
+fn log_plotted(rec: &RecordingStream, rows: &mut Plotted, sim: &Simulation, par: Parallel) -> Result<f64> {
     let (frame, t) = (sim.frame, sim.time());
-    let (e, strain) = energy_and_strain(&sim.cloth, &sim.state, sim.scene.gravity, par);
-    let values = [e.kinetic, e.gravitational, e.elastic, e.total(), strain];
-    for (rows, value) in rows.iter_mut().zip(values) {
+    let (e, strain) = energy_and_strain(&sim.cloth, &sim.sweep, &sim.state, sim.scene.gravity, par);
+    for (term, rows) in EnergyTerm::ALL.into_iter().zip(&mut rows.energy) {
+        let value = match term {
+            EnergyTerm::Kinetic => e.kinetic,
+            EnergyTerm::Gravitational => e.gravitational,
+            EnergyTerm::Elastic => e.elastic,
+            EnergyTerm::Total => e.total(),
+        };
         rows.push(rec, frame, t, &rerun::Scalars::single(value))?;
     }
+    rows.strain.push(rec, frame, t, &rerun::Scalars::single(strain))?;
     let iterations = &sim.frame_iterations;
     if !iterations.is_empty() {
         let mean = iterations.iter().map(|&i| i as f64).sum::<f64>() / iterations.len() as f64;
-        rows[5].push(rec, frame, t, &rerun::Scalars::single(mean))?;
+        rows.iterations.push(rec, frame, t, &rerun::Scalars::single(mean))?;
     }
     Ok(strain)
 }
@@ -386,16 +423,16 @@ struct Paths {
 
 impl Paths {
     fn new(prefix: &str, fixers: usize, colliders: usize) -> Paths {
-        let p = |s: &str| format!("{prefix}{s}");
+        let p = |e: Entity| e.under(prefix);
         Paths {
-            cloth: p("world/cloth"),
-            pinned: p("world/cloth/pinned"),
-            fixers: (0..fixers).map(|i| p(&format!("world/fixers/{i}"))).collect(),
-            colliders: (0..colliders).map(|i| p(&format!("world/colliders/{i}"))).collect(),
-            wind: p("world/wind"),
-            energy: ["kinetic", "gravitational", "elastic", "total"].map(|e| p(&format!("metrics/energy/{e}"))),
-            strain: p("metrics/strain/max"),
-            iterations: p("metrics/solver/iterations"),
+            cloth: p(Entity::Cloth),
+            pinned: p(Entity::Pinned),
+            fixers: (0..fixers).map(|i| p(Entity::Fixer(i))).collect(),
+            colliders: (0..colliders).map(|i| p(Entity::Collider(i))).collect(),
+            wind: p(Entity::Wind),
+            energy: EnergyTerm::ALL.map(|e| p(Entity::Energy(e))),
+            strain: p(Entity::Strain),
+            iterations: p(Entity::Iterations),
         }
     }
 }

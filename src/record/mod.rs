@@ -1,21 +1,8 @@
 //! Recording to Rerun: the only module that speaks Rerun. It reads a [`Simulation`] and logs entities.
 //!
 //! Timelines: `frame` (sequence) and `sim_time` (seconds); no wall-clock timeline, so the same run gives the
-//! same data. The entity layout is part of drape's interface (`<prefix>` is empty for a single run and
-//! `<integrator>/` in a comparison):
-//!
-//! ```text
-//! <prefix>world/cloth                       Mesh3D: indices, colour static; positions, normals per frame
-//! <prefix>world/cloth/springs/<kind>        LineStrips3D per frame, coloured by strain
-//! <prefix>world/cloth/pinned                Points3D per frame
-//! <prefix>world/fixers/<i>                  Boxes3D, pose per frame
-//! <prefix>world/colliders/<i>               Boxes3D (plane, box) or Ellipsoids3D (sphere)
-//! <prefix>world/wind                        Arrows3D per frame, empty while the wind is off
-//! <prefix>metrics/energy/{kinetic,gravitational,elastic,total}   Scalars, J
-//! <prefix>metrics/strain/max                Scalars
-//! <prefix>metrics/solver/iterations         Scalars (implicit, xpbd): mean iterations per step in the frame
-//! <prefix>events                            TextLog
-//! ```
+//! same data. The entity layout is part of drape's interface: one table in [`layout`], which every part of
+//! the recorder, the blueprints and the reader take their paths from.
 //!
 //! Only topology and styling are logged static; everything that changes is logged on the timelines (static
 //! data would shadow it). [`Recorder`] logs the static part and the events itself, and each frame through
@@ -23,14 +10,16 @@
 
 pub mod blueprint;
 pub mod frame;
+pub mod layout;
 pub mod read;
 pub mod sink;
 
 use crate::cloth::SpringKind;
-use crate::collider::Shape;
+use crate::corrections::collider::Shape;
 use crate::sim::{Event, Level, Simulation};
 use anyhow::{Context, Result};
 use frame::FrameWriter;
+use layout::Entity;
 use rerun::{RecordingStream, RecordingStreamBuilder};
 use std::path::PathBuf;
 
@@ -173,8 +162,8 @@ impl Recorder {
         Recorder { rec: stream.rec, pump: stream.pump, prefix: prefix.to_owned(), springs, frames: None }
     }
 
-    fn path(&self, p: &str) -> String {
-        format!("{}{p}", self.prefix)
+    fn path(&self, e: Entity) -> String {
+        e.under(&self.prefix)
     }
 
     fn set_time(&self, frame: u64, t: f64) {
@@ -186,31 +175,31 @@ impl Recorder {
     pub fn log_static(&mut self, sim: &Simulation) -> Result<()> {
         let rec = &self.rec;
         if self.prefix.is_empty() {
-            rec.log_static("world", &rerun::ViewCoordinates::RIGHT_HAND_Y_UP())?;
+            rec.log_static(Entity::World.path(), &rerun::ViewCoordinates::RIGHT_HAND_Y_UP())?;
         }
         let c = sim.scene.color;
         rec.log_static(
-            self.path("world/cloth"),
+            self.path(Entity::Cloth),
             &rerun::Mesh3D::update_fields()
                 .with_triangle_indices(sim.cloth.triangles.iter().map(|t| rerun::TriangleIndices::from(*t)))
                 .with_albedo_factor(rerun::Rgba32::from_rgb(c[0], c[1], c[2]))
                 .with_face_rendering(rerun::components::MeshFaceRendering::DoubleSided),
         )?;
         rec.log_static(
-            self.path("world/cloth/pinned"),
+            self.path(Entity::Pinned),
             &rerun::Points3D::update_fields().with_radii([0.008 * extent(sim) as f32]).with_colors([[255u8, 200, 40]]),
         )?;
         for kind in SpringKind::ALL {
             if self.springs.draws(kind) && sim.cloth.springs.count(kind) > 0 {
                 rec.log_static(
-                    self.path(&format!("world/cloth/springs/{}", kind.name())),
+                    self.path(Entity::Springs(kind)),
                     &rerun::LineStrips3D::update_fields().with_radii([rerun::Radius::new_ui_points(1.0)]),
                 )?;
             }
         }
         for (i, f) in sim.fixers.iter().enumerate() {
             rec.log_static(
-                self.path(&format!("world/fixers/{i}")),
+                self.path(Entity::Fixer(i)),
                 &rerun::Boxes3D::update_fields()
                     .with_half_sizes([f.half_extents.as_vec3().to_array()])
                     .with_colors([[240u8, 160, 40]])
@@ -218,8 +207,8 @@ impl Recorder {
             )?;
         }
         let size = extent(sim) as f32;
-        for (i, col) in sim.colliders.iter().enumerate() {
-            let path = self.path(&format!("world/colliders/{i}"));
+        for (i, col) in sim.scene.colliders.iter().enumerate() {
+            let path = self.path(Entity::Collider(i));
             let colour = [[150u8, 150, 150]];
             match col.shape {
                 Shape::Plane { .. } => rec.log_static(
@@ -248,15 +237,8 @@ impl Recorder {
         // In a comparison, every metric's series is named by its integrator so overlaid plots tell them apart.
         let run = self.prefix.trim_end_matches('/');
         if !run.is_empty() {
-            for m in [
-                "energy/kinetic",
-                "energy/gravitational",
-                "energy/elastic",
-                "energy/total",
-                "strain/max",
-                "solver/iterations",
-            ] {
-                rec.log_static(self.path(&format!("metrics/{m}")), &rerun::SeriesLines::new().with_names([run]))?;
+            for m in Entity::metrics() {
+                rec.log_static(self.path(m), &rerun::SeriesLines::new().with_names([run]))?;
             }
         }
         self.frames = Some(self.frame_writer(sim));
@@ -292,7 +274,7 @@ impl Recorder {
                 Level::Warn => rerun::TextLogLevel::WARN,
                 Level::Error => rerun::TextLogLevel::ERROR,
             };
-            self.rec.log(self.path("events"), &rerun::TextLog::new(e.text.clone()).with_level(level))?;
+            self.rec.log(self.path(Entity::Events), &rerun::TextLog::new(e.text.clone()).with_level(level))?;
         }
         Ok(())
     }

@@ -3,7 +3,7 @@
 //! what BENCHMARKS.md quotes. No timing is asserted.
 
 use super::common::*;
-use drape::forces::Parallel;
+use drape::parallel::Parallel;
 use drape::scene::Scene;
 use drape::sim::Simulation;
 

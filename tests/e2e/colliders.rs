@@ -23,7 +23,7 @@ fn tablecloth(overrides: &[&str]) -> Simulation {
 fn deepest(sim: &Simulation) -> (f64, usize, usize) {
     let t = sim.time();
     let mut worst = (f64::NEG_INFINITY, 0, 0);
-    for (c, col) in sim.colliders.iter().enumerate() {
+    for (c, col) in sim.scene.colliders.iter().enumerate() {
         let pose = col.track.pose_at(t);
         for (i, &p) in sim.state.x.iter().enumerate() {
             let depth = col.thickness - col.distance(&pose, p).0;
@@ -50,7 +50,7 @@ fn run_checking_every_step(sim: &mut Simulation) {
 
 /// Nodes within `slack` of collider `c`'s margin.
 fn touching(sim: &Simulation, c: usize, slack: f64) -> usize {
-    let col = &sim.colliders[c];
+    let col = &sim.scene.colliders[c];
     let pose = col.track.pose_at(sim.time());
     sim.state.x.iter().filter(|&&p| col.distance(&pose, p).0 < col.thickness + slack).count()
 }
@@ -60,7 +60,7 @@ fn tablecloth_drapes_over_the_ball_and_no_node_ends_a_step_inside_a_collider() {
     let mut sim = tablecloth(&[]);
     run_checking_every_step(&mut sim);
     // It drapes: resting on the ball, hanging below its equator, its corners on the ground, and settled.
-    let ball = sim.colliders[1].track.pose_at(0.0).center;
+    let ball = sim.scene.colliders[1].track.pose_at(0.0).center;
     let lowest = sim.state.x.iter().map(|p| p.y).fold(f64::INFINITY, f64::min);
     assert!(touching(&sim, 1, 1e-3) > 200, "{} nodes on the ball", touching(&sim, 1, 1e-3));
     assert!(touching(&sim, 0, 1e-3) > 0, "the cloth reaches the ground");
@@ -71,7 +71,7 @@ fn tablecloth_drapes_over_the_ball_and_no_node_ends_a_step_inside_a_collider() {
 #[test]
 fn tablecloth_no_node_ends_a_step_inside_a_moving_ball() {
     let mut sim = tablecloth(&[MOVING_BALL]);
-    assert!(sim.colliders[1].track.moves());
+    assert!(sim.scene.colliders[1].track.moves());
     run_checking_every_step(&mut sim);
     // The ball lifted the cloth and carried it sideways.
     let n = sim.state.x.len() as f64;

@@ -149,7 +149,7 @@ fn obj_zero_area_and_repeated_index_triangles_are_dropped_not_simulated() {
     let sim = build("dropped", "{ obj = \"mesh.obj\" }", "", "", Some(obj));
     assert_eq!(sim.cloth.triangles.len(), 1);
     assert_eq!(sim.cloth.nodes(), 3, "the vertex only the sliver used is gone");
-    assert!(sim.warnings.iter().any(|w| w.contains("dropped 2 degenerate")), "{:?}", sim.warnings);
+    assert!(sim.warnings().iter().any(|w| w.contains("dropped 2 degenerate")), "{:?}", sim.warnings());
 }
 
 /// Two quads that touch along a seam without sharing vertices: the seam's vertices are coincident pairs.

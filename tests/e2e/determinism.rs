@@ -8,8 +8,8 @@
 //! a change that reorders floating-point sums changes them legitimately; see the failure message.
 
 use super::common::*;
-use drape::forces::Parallel;
 use drape::integrator::IntegratorKind;
+use drape::parallel::Parallel;
 use drape::record::read::{Recording, Values};
 use drape::scene::Scene;
 use drape::sim::Simulation;

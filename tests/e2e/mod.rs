@@ -9,6 +9,7 @@ mod determinism;
 mod divergence;
 mod fuzz_corpus;
 mod obj;
+mod paths;
 mod random;
 mod run;
 mod signals;

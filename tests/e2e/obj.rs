@@ -47,7 +47,7 @@ fn obj_with_a_quad_a_non_manifold_edge_and_a_degenerate_triangle() {
     // Edges 12 23 13 34 14 (quad), 25 35 26 36 (fin): 9 structural; only diagonal 1-3 joins two triangles.
     assert_eq!((s.count(SpringKind::Structural), s.count(SpringKind::Bending)), (9, 1));
     assert_eq!(sim.cloth.non_manifold_edges, 1);
-    let w = &sim.warnings;
+    let w = &sim.warnings();
     assert_eq!(w.iter().filter(|w| w.contains("degenerate")).count(), 1, "{w:?}");
     assert_eq!(w.iter().filter(|w| w.contains("non-manifold")).count(), 1, "{w:?}");
     assert!(w.iter().any(|w| w.contains("dropped 1 degenerate")), "{w:?}");
@@ -67,7 +67,7 @@ fn skirt_obj_is_welded_into_a_closed_band_held_at_its_waist() {
     assert_eq!(welded.cloth.triangles.len(), 2 * around * (rings - 1));
     assert_eq!(border_edges(&welded.cloth.triangles), 2 * around, "waist and hem only");
     assert_eq!(welded.cloth.non_manifold_edges, 0);
-    assert!(welded.warnings.is_empty(), "{:?}", welded.warnings);
+    assert!(welded.warnings().is_empty(), "{:?}", welded.warnings());
     assert_eq!(welded.fixers[0].nodes.len(), around, "the waist ring");
     let split = Simulation::build(Scene::load(&path, &["cloth.mesh.weld=false".into()]).unwrap()).unwrap();
     assert_eq!(split.cloth.nodes(), (around + 1) * rings);

@@ -1,0 +1,86 @@
+//! What runs after every step, whatever the integrator: the corrections, in one listed order.
+//!
+//! | order | correction        | file                 | what it does                                              |
+//! |-------|-------------------|----------------------|-----------------------------------------------------------|
+//! | 1     | fixers            | [`fixer`]            | pinned nodes placed where their box holds them at t + h   |
+//! | 2     | stretch limiter   | [`stretch_limit`]    | springs over `max_strain` shortened (Provot 1995)         |
+//! | 3     | colliders         | [`collider`]         | nodes pushed out of planes, spheres, boxes; friction      |
+//!
+//! Every integrator's step is followed by [`apply`], which runs [`Correction::ORDER`]. Each correction
+//! moves positions and sets velocities so the step's motion stays consistent (`v` follows `dx / h`).
+//!
+//! **Adding a correction:** a file in this folder (its formula, units and source), a variant of
+//! [`Correction`] placed in [`Correction::ORDER`], and its arm in [`apply`] (the `match` asks for it).
+
+pub mod collider;
+pub mod fixer;
+pub mod stretch_limit;
+
+use crate::cloth::{Cloth, State};
+use collider::Collider;
+use fixer::Fixer;
+
+/// One correction applied after a step.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Correction {
+    /// Pinned nodes follow their fixer ([`fixer`]).
+    Fixers,
+    /// Over-stretched springs are shortened ([`stretch_limit`]), when the scene sets `max_strain`.
+    StretchLimit,
+    /// Nodes are pushed out of colliders, with friction ([`collider`]).
+    Colliders,
+}
+
+impl Correction {
+    /// The order corrections run in after every step.
+    pub const ORDER: [Correction; 3] = [Correction::Fixers, Correction::StretchLimit, Correction::Colliders];
+}
+
+/// Everything the corrections need besides the state: the step's times and the scene's objects.
+pub struct Corrections<'a> {
+    /// The cloth (inverse masses; springs for the limiter).
+    pub cloth: &'a Cloth,
+    /// The fixers with the nodes they hold.
+    pub fixers: &'a [Fixer],
+    /// The stretch limit, a strain, and the limiter's passes per step; `None`: no limiter.
+    pub stretch_limit: Option<(f64, u32)>,
+    /// The obstacles.
+    pub colliders: &'a [Collider],
+}
+
+/// What the corrections found in one step.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct CorrectionReport {
+    /// Nodes in contact with a collider after the step.
+    pub contacts: usize,
+}
+
+/// Runs every correction, in [`Correction::ORDER`], on the state after the step of `h` (s) from `t0` to
+/// `t1` (both computed from the step count by the caller, never accumulated).
+pub fn apply(c: &Corrections, t0: f64, t1: f64, h: f64, state: &mut State) -> CorrectionReport {
+    let (x, v) = (&mut state.x, &mut state.v);
+    let mut report = CorrectionReport::default();
+    for correction in Correction::ORDER {
+        match correction {
+            Correction::Fixers => {
+                for fixer in c.fixers {
+                    fixer.place(t1, |i, p| {
+                        v[i] = (p - x[i]) / h;
+                        x[i] = p;
+                    });
+                }
+            }
+            Correction::StretchLimit => {
+                if let Some((limit, passes)) = c.stretch_limit {
+                    stretch_limit::limit_strain(c.cloth, limit, passes, h, x, v);
+                }
+            }
+            Correction::Colliders => {
+                for collider in c.colliders {
+                    report.contacts += collider.resolve(t0, h, x, v, &c.cloth.inv_mass);
+                }
+            }
+        }
+    }
+    report
+}

@@ -1,0 +1,289 @@
+//! The force pipeline: every force on a node, from one place, for both spring engines.
+//!
+//! | force     | law in        | acts on           | unit |
+//! |-----------|---------------|-------------------|------|
+//! | gravity   | [`gravity`]   | each node         | N    |
+//! | springs   | [`spring`]    | each spring's ends| N    |
+//! | wind      | [`wind`]      | each triangle     | N    |
+//! | air drag  | [`drag`]      | each node         | N    |
+//!
+//! A node's total is built in one fixed order:
+//!
+//! ```text
+//! f_i = finish_i( start_i + springs_i )
+//! start_i  = m_i g                                          (NodeForces::start)
+//! springs_i = sum of its springs, in the engine's order     (crate::springs: the lattice or the list)
+//! finish_i(f) = drag_i( wind_i(f) )                         (NodeForces::finish)
+//! ```
+//!
+//! The spring engines ([`crate::springs::Sweep`]) only sweep springs; both take the start value and the
+//! finish from [`NodeForces`], so a force added here acts on grid cloths and OBJ cloths alike.
+//!
+//! **Adding a force:** its law in a file of its own in this folder (formula, units, source), a field for its
+//! parameters in [`ForceParams`], and one line in [`NodeForces::finish`] (or, for a force that acts on
+//! triangles like the wind, a per-triangle pass in [`NodeForces::new`] beside the wind's). Corrections
+//! applied after a step (fixers, the stretch limiter, colliders) are not forces: see [`crate::corrections`].
+//!
+//! Determinism: every node's total is summed in one fixed order whatever the thread count (see
+//! [`crate::parallel`]).
+
+pub mod drag;
+pub mod gravity;
+pub mod spring;
+pub mod wind;
+
+pub use spring::spring_force;
+pub use wind::{wind_force, WindNow};
+
+use crate::cloth::{Cloth, Csr};
+use crate::parallel::{map_into, ByBlock, Deliver, EachNode, NodeOut, Parallel};
+use crate::springs::kernel::Real;
+use crate::springs::lattice::BLOCK;
+use crate::springs::{lattice, list, NodeEnds, Sweep};
+use glam::DVec3;
+use std::ops::Range;
+
+/// The parameters of the force laws at one instant.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ForceParams {
+    /// Gravitational acceleration, m/s^2.
+    pub gravity: DVec3,
+    /// Spring damping d, N*s/m, along each spring.
+    pub damping: f64,
+    /// Air drag c_a per node, N*s/m.
+    pub air_drag: f64,
+    /// The wind.
+    pub wind: WindNow,
+    /// The precision of the spring pass on a lattice cloth ([`crate::springs::lattice`]).
+    pub precision: Precision,
+}
+
+/// The float type spring forces are computed in. The state and its integration are always f64.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Precision {
+    /// Double precision (the default).
+    #[default]
+    F64,
+    /// Single precision, on lattice cloths: positions rounded to f32 before the springs are computed, as
+    /// Warp does; about twice as fast. Elsewhere spring forces stay f64.
+    F32,
+}
+
+/// Scratch space for force evaluations: the pending forces of the general sweep (a window per part), the
+/// lattice's component arrays and windows, and the wind force per triangle. Sized on first use, then
+/// reused: no step allocates.
+#[derive(Clone, Debug, Default)]
+pub struct ForceScratch {
+    /// Pending forces of [`list::sweep`], one window per part.
+    pub pending: Vec<DVec3>,
+    /// Component arrays and force windows of [`lattice::sweep`] in double precision.
+    pub lattice: Vec<f64>,
+    /// The same for [`Precision::F32`].
+    pub lattice32: Vec<f32>,
+    /// Wind force per triangle, a third of it (N).
+    pub triangle: Vec<DVec3>,
+}
+
+/// The forces on single nodes and triangles at one state: where each node's sum starts (gravity) and how
+/// it is finished (wind on its triangles, air drag). The one place a node's force is finished, for both
+/// spring engines.
+pub struct NodeForces<'a> {
+    mass: &'a [f64],
+    gravity: DVec3,
+    v: &'a [DVec3],
+    triangles_of: &'a Csr,
+    triangle: Option<&'a [DVec3]>,
+    air: DVec3,
+    drag: f64,
+}
+
+impl<'a> NodeForces<'a> {
+    /// Computes the wind force of every triangle (a third of it per node) when the wind blows.
+    pub fn new(
+        cloth: &'a Cloth,
+        p: &ForceParams,
+        x: &[DVec3],
+        v: &'a [DVec3],
+        triangle: &'a mut Vec<DVec3>,
+        par: Parallel,
+    ) -> Self {
+        let wind_on = p.wind.blows();
+        if wind_on {
+            triangle.resize(cloth.triangles.len(), DVec3::ZERO);
+            map_into(par, triangle, |t, f| {
+                let tri = cloth.triangles[t];
+                let pos = tri.map(|i| x[i as usize]);
+                let vel = tri.map(|i| v[i as usize]);
+                *f = wind_force(pos, vel, &p.wind) / 3.0;
+            });
+        }
+        NodeForces {
+            mass: &cloth.mass,
+            gravity: p.gravity,
+            v,
+            triangles_of: &cloth.adjacency.triangles,
+            triangle: wind_on.then_some(&triangle[..]),
+            air: p.wind.air_velocity(),
+            drag: p.air_drag,
+        }
+    }
+
+    /// `f` plus the wind on node `i`'s triangles, in their order.
+    #[inline(always)]
+    fn add_wind(&self, i: usize, mut f: DVec3) -> DVec3 {
+        if let Some(tri_f) = self.triangle {
+            for &t in self.triangles_of.of(i) {
+                f += tri_f[t as usize];
+            }
+        }
+        f
+    }
+}
+
+impl NodeEnds for NodeForces<'_> {
+    #[inline(always)]
+    fn start(&self, i: usize) -> DVec3 {
+        gravity::gravity(self.mass[i], self.gravity)
+    }
+
+    /// The forces that act on nodes after their springs, in this order (a new one is one line here, and
+    /// its "is it on" in [`NodeEnds::finishes`]).
+    #[inline(always)]
+    fn finish(&self, i: usize, f: DVec3) -> DVec3 {
+        let f = self.add_wind(i, f);
+        drag::add_drag(f, self.drag, self.v[i], self.air)
+    }
+
+    #[inline(always)]
+    fn finishes(&self) -> bool {
+        self.triangle.is_some() || self.drag != 0.0
+    }
+
+    /// Gravity plus the springs a block at a time, component by component (vectorised): the bits of
+    /// [`gravity::gravity`] plus the springs, node by node.
+    #[inline(always)]
+    fn start_block<T: Real>(&self, i0: usize, springs: [&[T]; 3], total: &mut [[f64; BLOCK]; 3], r: Range<usize>) {
+        let m = &self.mass[i0 + r.start..i0 + r.end];
+        for ((a, out), g) in springs.iter().zip(total.iter_mut()).zip([self.gravity.x, self.gravity.y, self.gravity.z])
+        {
+            let (a, out) = (&a[r.clone()], &mut out[r.clone()]);
+            for t in 0..a.len() {
+                out[t] = m[t] * g + a[t].wide();
+            }
+        }
+    }
+}
+
+/// Runs the force pipeline on `(x, v)` and calls `node(out, k, i, f_i)` with the total force on every node
+/// (N), in node order within each part. Pinned nodes get their force too; integrators ignore it.
+#[allow(clippy::too_many_arguments)]
+pub fn forces_with<O, N>(
+    cloth: &Cloth,
+    sweep: &Sweep,
+    p: &ForceParams,
+    x: &[DVec3],
+    v: &[DVec3],
+    scratch: &mut ForceScratch,
+    par: Parallel,
+    out: O,
+    node: N,
+) where
+    O: NodeOut,
+    N: Fn(&mut O, usize, usize, DVec3) + Sync,
+{
+    forces_delivered(cloth, sweep, p, x, v, scratch, par, out, EachNode(node))
+}
+
+/// [`forces_with`] a block of nodes at a time: `block(out, k0, i0, [f_x, f_y, f_z])` gets the totals of
+/// nodes `i0..` (outputs from `out[k0]`), so that an integrator's update is one tight loop. The blocks are
+/// consecutive runs of nodes (a single node on cloths without a lattice); the bits are those of
+/// [`forces_with`].
+#[allow(clippy::too_many_arguments)]
+pub fn forces_by_block<O, B>(
+    cloth: &Cloth,
+    sweep: &Sweep,
+    p: &ForceParams,
+    x: &[DVec3],
+    v: &[DVec3],
+    scratch: &mut ForceScratch,
+    par: Parallel,
+    out: O,
+    block: B,
+) where
+    O: NodeOut,
+    B: Fn(&mut O, usize, usize, [&[f64]; 3]) + Sync,
+{
+    forces_delivered(cloth, sweep, p, x, v, scratch, par, out, ByBlock(block))
+}
+
+/// The pipeline, handing its totals to `deliver`: the node forces, then the cloth's spring engine.
+#[allow(clippy::too_many_arguments)]
+fn forces_delivered<O: NodeOut, D: Deliver<O>>(
+    cloth: &Cloth,
+    sweep: &Sweep,
+    p: &ForceParams,
+    x: &[DVec3],
+    v: &[DVec3],
+    scratch: &mut ForceScratch,
+    par: Parallel,
+    out: O,
+    deliver: D,
+) {
+    let n = cloth.nodes();
+    assert!(x.len() == n && v.len() == n, "state of {} / {} nodes for a cloth of {n}", x.len(), v.len());
+    assert_eq!(sweep.nodes(), n, "the spring engine belongs to another cloth");
+    let ForceScratch { pending, lattice, lattice32, triangle } = scratch;
+    let ends = NodeForces::new(cloth, p, x, v, triangle, par);
+    let d = p.damping;
+    match sweep {
+        Sweep::Lattice(lat) => match p.precision {
+            Precision::F64 => lattice::sweep(lat, x, v, d, par, lattice, &ends, out, deliver),
+            Precision::F32 => lattice::sweep(lat, x, v, d, par, lattice32, &ends, out, deliver),
+        },
+        Sweep::List(springs) => list::sweep(
+            springs,
+            par,
+            pending,
+            out,
+            |nodes, pending, f| list::spring_forces(springs, x, v, d, nodes, pending, f),
+            |i| ends.start(i),
+            |out, k, i, f| {
+                let f = ends.finish(i, f);
+                deliver.deliver(out, k, i, [&[f.x], &[f.y], &[f.z]])
+            },
+        ),
+    }
+}
+
+/// Total force on every node into `out` (N). Pinned nodes get their force too; integrators ignore it.
+#[allow(clippy::too_many_arguments)]
+pub fn total_forces(
+    cloth: &Cloth,
+    sweep: &Sweep,
+    p: &ForceParams,
+    x: &[DVec3],
+    v: &[DVec3],
+    scratch: &mut ForceScratch,
+    out: &mut [DVec3],
+    par: Parallel,
+) {
+    forces_with(cloth, sweep, p, x, v, scratch, par, out, |out, k, _, f| out[k] = f);
+}
+
+/// Every force but the springs (for schemes that treat springs as constraints), N: the pipeline's start
+/// value finished, for every node.
+pub fn node_forces(
+    cloth: &Cloth,
+    p: &ForceParams,
+    x: &[DVec3],
+    v: &[DVec3],
+    scratch: &mut ForceScratch,
+    out: &mut [DVec3],
+    par: Parallel,
+) {
+    let ends = NodeForces::new(cloth, p, x, v, &mut scratch.triangle, par);
+    map_into(par, out, |i, f| *f = ends.finish(i, ends.start(i)));
+}
+
+#[cfg(test)]
+pub(crate) mod tests;

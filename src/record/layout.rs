@@ -1,0 +1,152 @@
+//! The entity layout of a recording, in one place: every path drape logs, what is logged there and when.
+//! The recorder, the frame writer, the blueprints, `compare`, `thumbnail` and the reader all take their paths
+//! from [`Entity`]; this table is part of drape's interface (`<prefix>` is empty for a single run and
+//! `<variant>/` in a comparison).
+//!
+//! ```text
+//! entity                                  path                                       archetype, timing
+//! World                                   <prefix>world                              ViewCoordinates (static), or the
+//!                                                                                    variant's Transform3D in a comparison
+//! Cloth                                   <prefix>world/cloth                        Mesh3D: indices, colour static;
+//!                                                                                    positions, normals per frame
+//! Springs(kind)                           <prefix>world/cloth/springs/<kind>         LineStrips3D per frame, by strain
+//! Pinned                                  <prefix>world/cloth/pinned                 Points3D per frame
+//! Fixer(i)                                <prefix>world/fixers/<i>                   Boxes3D, pose per frame
+//! Collider(i)                             <prefix>world/colliders/<i>                Boxes3D (plane, box) or
+//!                                                                                    Ellipsoids3D (sphere)
+//! Wind                                    <prefix>world/wind                         Arrows3D per frame
+//! Label                                   <prefix>world/label                        Points3D label (comparisons)
+//! Energy(term)                            <prefix>metrics/energy/<term>              Scalars, J
+//! Strain                                  <prefix>metrics/strain/max                 Scalars
+//! Iterations                              <prefix>metrics/solver/iterations          Scalars (implicit, xpbd)
+//! Events                                  <prefix>events                             TextLog
+//! ```
+//!
+//! The groups [`Group`] are the folders the blueprint's plots take as origins (`metrics/energy`, ...).
+
+use crate::cloth::SpringKind;
+
+/// One entity of the layout (see the module docs for paths, archetypes and timing).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Entity {
+    /// The 3D world of a run.
+    World,
+    /// The cloth's mesh.
+    Cloth,
+    /// The springs of one kind, as lines.
+    Springs(SpringKind),
+    /// The pinned nodes.
+    Pinned,
+    /// A fixer's box.
+    Fixer(usize),
+    /// A collider.
+    Collider(usize),
+    /// The wind's arrow.
+    Wind,
+    /// A variant's label in a comparison.
+    Label,
+    /// One energy plot.
+    Energy(EnergyTerm),
+    /// The largest structural strain.
+    Strain,
+    /// Solver iterations per step.
+    Iterations,
+    /// The event log.
+    Events,
+}
+
+/// The energies plotted, in order.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum EnergyTerm {
+    /// Sum of m v^2 / 2.
+    Kinetic,
+    /// Sum of -m g . x.
+    Gravitational,
+    /// Sum of k (l - l0)^2 / 2.
+    Elastic,
+    /// Their sum.
+    Total,
+}
+
+impl EnergyTerm {
+    /// Every term, in plotting order.
+    pub const ALL: [EnergyTerm; 4] =
+        [EnergyTerm::Kinetic, EnergyTerm::Gravitational, EnergyTerm::Elastic, EnergyTerm::Total];
+
+    /// The path's last part.
+    pub fn name(self) -> &'static str {
+        match self {
+            EnergyTerm::Kinetic => "kinetic",
+            EnergyTerm::Gravitational => "gravitational",
+            EnergyTerm::Elastic => "elastic",
+            EnergyTerm::Total => "total",
+        }
+    }
+}
+
+/// The folders plots take as their origin.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Group {
+    /// `metrics/energy`.
+    Energy,
+    /// `metrics/strain`.
+    Strain,
+    /// `metrics/solver`.
+    Solver,
+}
+
+impl Group {
+    /// The folder's path.
+    pub fn path(self) -> &'static str {
+        match self {
+            Group::Energy => "metrics/energy",
+            Group::Strain => "metrics/strain",
+            Group::Solver => "metrics/solver",
+        }
+    }
+}
+
+impl Entity {
+    /// The path without a prefix.
+    pub fn path(self) -> String {
+        match self {
+            Entity::World => "world".into(),
+            Entity::Cloth => "world/cloth".into(),
+            Entity::Springs(kind) => format!("world/cloth/springs/{}", kind.name()),
+            Entity::Pinned => "world/cloth/pinned".into(),
+            Entity::Fixer(i) => format!("world/fixers/{i}"),
+            Entity::Collider(i) => format!("world/colliders/{i}"),
+            Entity::Wind => "world/wind".into(),
+            Entity::Label => "world/label".into(),
+            Entity::Energy(term) => format!("{}/{}", Group::Energy.path(), term.name()),
+            Entity::Strain => format!("{}/max", Group::Strain.path()),
+            Entity::Iterations => format!("{}/iterations", Group::Solver.path()),
+            Entity::Events => "events".into(),
+        }
+    }
+
+    /// The path under `prefix` (empty, or ending in `/`).
+    pub fn under(self, prefix: &str) -> String {
+        format!("{prefix}{}", self.path())
+    }
+
+    /// The metrics a run plots, in order.
+    pub fn metrics() -> Vec<Entity> {
+        EnergyTerm::ALL.into_iter().map(Entity::Energy).chain([Entity::Strain, Entity::Iterations]).collect()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn paths_are_the_documented_ones() {
+        assert_eq!(Entity::Cloth.under("rk4/"), "rk4/world/cloth");
+        assert_eq!(Entity::Springs(SpringKind::Shear).path(), "world/cloth/springs/shear");
+        assert_eq!(Entity::Energy(EnergyTerm::Total).path(), "metrics/energy/total");
+        assert_eq!(Entity::Strain.path(), "metrics/strain/max");
+        assert_eq!(Entity::Iterations.path(), "metrics/solver/iterations");
+        assert_eq!(Entity::Collider(2).under(""), "world/colliders/2");
+    }
+}

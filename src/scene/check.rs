@@ -1,0 +1,427 @@
+//! The checks a scene passes on its way from the file ([`super::schema`]) to a [`Scene`]: one function per
+//! section of the file, each failing with the file, the key and its line. Values that pass are always valid
+//! for the simulation: finite numbers, positive rates and masses, keyframes in time order.
+
+use super::schema::{ClothSection, ColliderSection, FixerSection, PoseKey, SceneFile, SimulationSection, WindSection};
+use super::{locate::line_of_key, FixerSpec, MeshSource, Scene, SceneError};
+use crate::cloth::SpringPattern;
+use crate::corrections::collider::{Collider, Shape};
+use crate::forces::Precision;
+use crate::integrator::{ImplicitSettings, IntegratorKind, IntegratorSettings, XpbdSettings};
+use crate::track::{rotation_from_degrees, Pose, Track};
+use crate::wind::{Wind, WindKey, WindNow};
+use glam::DVec3;
+use std::path::Path;
+
+/// Calls `fail(key, text)` for the first float that is NaN or infinite.
+pub fn check_finite(
+    v: &toml::Value,
+    path: &str,
+    fail: &mut dyn FnMut(&str, &str) -> Result<(), SceneError>,
+) -> Result<(), SceneError> {
+    match v {
+        toml::Value::Float(f) if !f.is_finite() => fail(path, &f.to_string()),
+        toml::Value::Table(t) => {
+            for (k, v) in t {
+                let p = if path.is_empty() { k.clone() } else { format!("{path}.{k}") };
+                check_finite(v, &p, fail)?;
+            }
+            Ok(())
+        }
+        toml::Value::Array(a) => {
+            for (i, v) in a.iter().enumerate() {
+                let p = if matches!(v, toml::Value::Table(_)) { format!("{path}[{i}]") } else { path.to_owned() };
+                check_finite(v, &p, fail)?;
+            }
+            Ok(())
+        }
+        _ => Ok(()),
+    }
+}
+
+/// Checks values against their rules; every failure names the file, the key and its line.
+pub struct Checker<'a> {
+    /// The scene's text.
+    pub source: &'a str,
+    /// The file, as given.
+    pub file: &'a str,
+}
+
+impl Checker<'_> {
+    pub fn fail<T>(&self, key: &str, message: impl Into<String>) -> Result<T, SceneError> {
+        Err(SceneError {
+            file: self.file.to_owned(),
+            line: line_of_key(self.source, key),
+            key: key.to_owned(),
+            message: message.into(),
+        })
+    }
+    pub fn positive(&self, key: &str, v: f64) -> Result<f64, SceneError> {
+        if v > 0.0 {
+            Ok(v)
+        } else {
+            self.fail(key, format!("must be greater than zero, got {v}"))
+        }
+    }
+    pub fn non_negative(&self, key: &str, v: f64) -> Result<f64, SceneError> {
+        if v >= 0.0 {
+            Ok(v)
+        } else {
+            self.fail(key, format!("must be zero or positive, got {v}"))
+        }
+    }
+    pub fn count(&self, key: &str, v: i64, max: i64) -> Result<u32, SceneError> {
+        if v < 1 {
+            self.fail(key, format!("must be a whole number of at least 1, got {v}"))
+        } else if v > max {
+            self.fail(key, format!("must be at most {max}, got {v}"))
+        } else {
+            Ok(v as u32)
+        }
+    }
+    pub fn track(
+        &self,
+        key: &str,
+        center: [f64; 3],
+        rotation: [f64; 3],
+        keys: &[PoseKey],
+    ) -> Result<Track, SceneError> {
+        let mut pose = Pose { center: DVec3::from(center), rotation: rotation_from_degrees(rotation) };
+        let mut out = vec![(0.0, pose)];
+        let mut last = 0.0;
+        for (i, k) in keys.iter().enumerate() {
+            let kk = format!("{key}.keyframes[{i}].time");
+            if k.time < 0.0 {
+                return self.fail(&kk, format!("keyframe times start at 0 s, got {}", k.time));
+            }
+            if k.time <= last && !(i == 0 && k.time == 0.0) {
+                return self.fail(
+                    &kk,
+                    format!("keyframes must be in increasing time order: {} s does not come after {} s", k.time, last),
+                );
+            }
+            if let Some(c) = k.center {
+                pose.center = DVec3::from(c);
+            }
+            if let Some(r) = k.rotation {
+                pose.rotation = rotation_from_degrees(r);
+            }
+            if k.time == 0.0 {
+                out[0].1 = pose;
+            } else {
+                out.push((k.time, pose));
+            }
+            last = k.time;
+        }
+        Ok(Track { keys: out })
+    }
+}
+
+/// The `[simulation]` table, checked.
+struct SimulationPart {
+    integrator: IntegratorKind,
+    settings: IntegratorSettings,
+    frame_rate: f64,
+    substeps: u32,
+    duration: f64,
+    gravity: DVec3,
+    divergence_stretch: f64,
+    precision: Precision,
+}
+
+/// The `[cloth]` table, checked.
+struct ClothPart {
+    mesh: MeshSource,
+    node_mass: f64,
+    stiffness: f64,
+    shear_stiffness: f64,
+    bending_stiffness: f64,
+    damping: f64,
+    air_drag: f64,
+    strain_limit: Option<f64>,
+    strain_passes: u32,
+}
+
+/// Checks a whole scene file into a [`Scene`], section by section.
+pub fn check(raw: SceneFile, source: &str, file: &str, base: &Path, stem: &str) -> Result<Scene, SceneError> {
+    let c = Checker { source, file };
+    let s = check_simulation(&c, &raw.simulation)?;
+    let cl = check_cloth(&c, &raw.cloth, base)?;
+    let fixers = check_fixers(&c, &raw.fixers)?;
+    let (wind, has_wind) = check_wind(&c, raw.wind.as_ref())?;
+    let colliders = check_colliders(&c, &raw.colliders)?;
+    let name = check_name(&c, raw.name.as_deref(), stem)?;
+    Ok(Scene {
+        file: file.to_owned(),
+        source: source.to_owned(),
+        name,
+        integrator: s.integrator,
+        settings: s.settings,
+        frame_rate: s.frame_rate,
+        substeps: s.substeps,
+        duration: s.duration,
+        gravity: s.gravity,
+        divergence_stretch: s.divergence_stretch,
+        precision: s.precision,
+        mesh: cl.mesh,
+        position: DVec3::from(raw.cloth.position),
+        rotation: rotation_from_degrees(raw.cloth.rotation),
+        node_mass: cl.node_mass,
+        stiffness: cl.stiffness,
+        shear_stiffness: cl.shear_stiffness,
+        bending_stiffness: cl.bending_stiffness,
+        damping: cl.damping,
+        air_drag: cl.air_drag,
+        strain_limit: cl.strain_limit,
+        strain_passes: cl.strain_passes,
+        color: raw.cloth.color,
+        fixers,
+        wind,
+        has_wind,
+        colliders,
+    })
+}
+
+/// `[simulation]`: the scheme, its settings, the clock and the divergence threshold.
+fn check_simulation(c: &Checker, s: &SimulationSection) -> Result<SimulationPart, SceneError> {
+    let integrator = match IntegratorKind::parse(&s.integrator) {
+        Ok(k) => k,
+        Err(m) => return c.fail("simulation.integrator", m),
+    };
+    let precision = match s.precision.as_str() {
+        "f64" => Precision::F64,
+        "f32" => Precision::F32,
+        other => {
+            return c.fail("simulation.precision", format!("unknown precision \"{other}\": use \"f64\" or \"f32\""))
+        }
+    };
+    let frame_rate = c.positive("simulation.frame_rate", s.frame_rate)?;
+    if frame_rate > 100_000.0 {
+        return c.fail("simulation.frame_rate", format!("must be at most 100000 frames per second, got {frame_rate}"));
+    }
+    let substeps = c.count("simulation.substeps", s.substeps, 100_000)?;
+    let duration = c.positive("simulation.duration", s.duration)?;
+    if duration * frame_rate > 10_000_000.0 {
+        return c.fail(
+            "simulation.duration",
+            format!("{duration} s at {frame_rate} frames/s is more than 10 million frames"),
+        );
+    }
+    let divergence_stretch = c.positive("simulation.divergence_stretch", s.divergence_stretch)?;
+    if divergence_stretch <= 1.0 {
+        return c.fail("simulation.divergence_stretch", format!("must be greater than 1, got {divergence_stretch}"));
+    }
+    let tolerance = c.positive("simulation.cg_tolerance", s.cg_tolerance)?;
+    let max_iterations = c.count("simulation.cg_max_iterations", s.cg_max_iterations, 1_000_000)?;
+    let xpbd_iterations = c.count("simulation.xpbd_iterations", s.xpbd_iterations, 10_000)?;
+
+    Ok(SimulationPart {
+        integrator,
+        settings: IntegratorSettings {
+            implicit: ImplicitSettings { tolerance, max_iterations },
+            xpbd: XpbdSettings { iterations: xpbd_iterations },
+        },
+        frame_rate,
+        substeps,
+        duration,
+        gravity: DVec3::from(s.gravity),
+        divergence_stretch,
+        precision,
+    })
+}
+
+/// `[cloth]`: the mesh and the material (per node and per spring).
+fn check_cloth(c: &Checker, cl: &ClothSection, base: &Path) -> Result<ClothPart, SceneError> {
+    let mesh = match (&cl.mesh.grid, &cl.mesh.obj) {
+        (Some(g), None) => {
+            let size = [c.positive("cloth.mesh.grid.size", g.size[0])?, c.positive("cloth.mesh.grid.size", g.size[1])?];
+            let max_cells = 1 << 20;
+            let cells = [
+                c.count("cloth.mesh.grid.cells", g.cells[0], max_cells)? as usize,
+                c.count("cloth.mesh.grid.cells", g.cells[1], max_cells)? as usize,
+            ];
+            let stencil = match g.springs.as_str() {
+                "triangles" => SpringPattern::Triangles,
+                "stencil" => SpringPattern::Stencil,
+                other => {
+                    return c.fail(
+                        "cloth.mesh.grid.springs",
+                        format!("unknown spring layout \"{other}\": use \"triangles\" or \"stencil\""),
+                    )
+                }
+            };
+            if cl.mesh.weld {
+                return c.fail("cloth.mesh.weld", "only applies to OBJ meshes; a grid has no duplicate vertices");
+            }
+            MeshSource::Grid { size, cells, stencil }
+        }
+        (None, Some(obj)) => MeshSource::Obj { path: base.join(obj), weld: cl.mesh.weld },
+        (Some(_), Some(_)) => return c.fail("cloth.mesh", "give either `grid` or `obj`, not both"),
+        (None, None) => {
+            return c.fail("cloth.mesh", "needs `grid = { size = [x, z], cells = [nx, nz] }` or `obj = \"file.obj\"`")
+        }
+    };
+    let node_mass = c.positive("cloth.node_mass", cl.node_mass)?;
+    let stiffness = c.non_negative("cloth.stiffness", cl.stiffness)?;
+    let shear_stiffness = match cl.shear_stiffness {
+        Some(k) => c.non_negative("cloth.shear_stiffness", k)?,
+        None => stiffness,
+    };
+    let bending_stiffness = c.non_negative("cloth.bending_stiffness", cl.bending_stiffness)?;
+    let damping = c.non_negative("cloth.damping", cl.damping)?;
+    let air_drag = c.non_negative("cloth.air_drag", cl.air_drag)?;
+    let strain_limit = match cl.max_strain {
+        Some(m) => Some(c.non_negative("cloth.max_strain", m)?),
+        None => None,
+    };
+    let strain_passes = c.count("cloth.strain_passes", cl.strain_passes, 1000)?;
+
+    Ok(ClothPart {
+        mesh,
+        node_mass,
+        stiffness,
+        shear_stiffness,
+        bending_stiffness,
+        damping,
+        air_drag,
+        strain_limit,
+        strain_passes,
+    })
+}
+
+/// `[[fixers]]`: boxes with their keyframed poses.
+fn check_fixers(c: &Checker, raw: &[FixerSection]) -> Result<Vec<FixerSpec>, SceneError> {
+    let mut fixers = Vec::new();
+    for (i, f) in raw.iter().enumerate() {
+        let key = format!("fixers[{i}]");
+        for (axis, h) in f.half_extents.iter().enumerate() {
+            if *h < 0.0 {
+                return c
+                    .fail(&format!("{key}.half_extents"), format!("must be zero or positive, got {h} on axis {axis}"));
+            }
+        }
+        fixers.push(FixerSpec {
+            half_extents: DVec3::from(f.half_extents),
+            track: c.track(&key, f.center, f.rotation, &f.keyframes)?,
+        });
+    }
+
+    Ok(fixers)
+}
+
+/// `[wind]`: the air's velocity and friction, with keyframes; off when the table is absent.
+fn check_wind(c: &Checker, raw: Option<&WindSection>) -> Result<(Wind, bool), SceneError> {
+    Ok(match raw {
+        None => (Wind::default(), false),
+        Some(w) => {
+            let friction = c.non_negative("wind.friction", w.friction)?;
+            let mut keys = Vec::new();
+            let mut last = 0.0;
+            for (i, k) in w.keyframes.iter().enumerate() {
+                let kk = format!("wind.keyframes[{i}].time");
+                if k.time < 0.0 {
+                    return c.fail(&kk, format!("keyframe times start at 0 s, got {}", k.time));
+                }
+                if i > 0 && k.time <= last {
+                    return c.fail(
+                        &kk,
+                        format!(
+                            "keyframes must be in increasing time order: {} s does not come after {} s",
+                            k.time, last
+                        ),
+                    );
+                }
+                if let Some(f) = k.friction {
+                    c.non_negative(&format!("wind.keyframes[{i}].friction"), f)?;
+                }
+                last = k.time;
+                keys.push(WindKey {
+                    time: k.time,
+                    velocity: k.velocity.map(DVec3::from),
+                    friction: k.friction,
+                    enabled: k.enabled,
+                });
+            }
+            let initial = WindNow { velocity: DVec3::from(w.velocity), friction, enabled: w.enabled };
+            (Wind { initial, keys }, true)
+        }
+    })
+}
+
+/// `[[colliders]]`: planes, spheres and boxes, each with the keys its shape takes.
+fn check_colliders(c: &Checker, raw: &[ColliderSection]) -> Result<Vec<Collider>, SceneError> {
+    let mut colliders = Vec::new();
+    for (i, col) in raw.iter().enumerate() {
+        let key = format!("colliders[{i}]");
+        let need3 = |name: &str, v: Option<[f64; 3]>| -> Result<[f64; 3], SceneError> {
+            v.map_or_else(|| c.fail(&key, format!("a {} collider needs `{name}`", col.shape)), Ok)
+        };
+        let given = [
+            ("point", col.point.is_some()),
+            ("normal", col.normal.is_some()),
+            ("center", col.center.is_some()),
+            ("radius", col.radius.is_some()),
+            ("half_extents", col.half_extents.is_some()),
+        ];
+        let allowed: &[&str] = match col.shape.as_str() {
+            "plane" => &["point", "normal"],
+            "sphere" => &["center", "radius"],
+            "box" => &["center", "half_extents"],
+            _ => &["point", "normal", "center", "radius", "half_extents"],
+        };
+        if let Some((name, _)) = given.iter().find(|(name, set)| *set && !allowed.contains(name)) {
+            return c.fail(
+                &format!("{key}.{name}"),
+                format!("does not apply to a {} collider, which takes {}", col.shape, allowed.join(" and ")),
+            );
+        }
+        let friction = c.non_negative(&format!("{key}.friction"), col.friction)?;
+        let thickness = c.non_negative(&format!("{key}.thickness"), col.thickness)?;
+        let (shape, center) = match col.shape.as_str() {
+            "plane" => {
+                let n = DVec3::from(need3("normal", col.normal)?);
+                // A length that overflows ([1e200, 1e200, 0]) or underflows ([1e-320, 0, 0]) is normalised
+                // after scaling by the largest component (exact: a division by it gives 1 there).
+                let n = if n.length().is_finite() && n.length() >= f64::MIN_POSITIVE {
+                    n
+                } else {
+                    n / n.abs().max_element()
+                };
+                if !(n.length() > 0.0) {
+                    return c.fail(&format!("{key}.normal"), "must not be the zero vector");
+                }
+                (Shape::Plane { normal: n.normalize() }, need3("point", col.point)?)
+            }
+            "sphere" => {
+                let r = col.radius.map_or_else(|| c.fail(&key, "a sphere collider needs `radius`"), Ok)?;
+                (Shape::Sphere { radius: c.positive(&format!("{key}.radius"), r)? }, need3("center", col.center)?)
+            }
+            "box" => {
+                let h = DVec3::from(need3("half_extents", col.half_extents)?);
+                if h.min_element() <= 0.0 {
+                    return c.fail(&format!("{key}.half_extents"), "must be greater than zero on every axis");
+                }
+                (Shape::Box { half_extents: h }, need3("center", col.center)?)
+            }
+            other => {
+                return c.fail(
+                    &format!("{key}.shape"),
+                    format!("unknown collider shape \"{other}\": use \"plane\", \"sphere\" or \"box\""),
+                )
+            }
+        };
+        let track = c.track(&key, center, col.rotation, &col.keyframes)?;
+        colliders.push(Collider { shape, track, friction, thickness });
+    }
+
+    Ok(colliders)
+}
+
+/// `name`: the scene's name (default: the file's), which names its outputs.
+fn check_name(c: &Checker, name: Option<&str>, stem: &str) -> Result<String, SceneError> {
+    let name = name.map_or_else(|| stem.to_owned(), str::to_owned);
+    if name.is_empty() || name.contains(['/', '\\']) {
+        return c.fail("name", format!("must be a non-empty name without slashes, got \"{name}\""));
+    }
+    Ok(name)
+}

@@ -1,0 +1,320 @@
+//! The scene file format (TOML, read with serde) and its checks.
+//!
+//! A scene file is read into [`SceneFile`] (the shape of the file, every key with its unit and default), then
+//! checked once into [`Scene`], whose values are always valid: finite numbers, positive rates and masses,
+//! keyframes in time order. Every error names the file, the key path and, where it is known, the line:
+//!
+//! ```text
+//! scenes/flag.toml:12: cloth.stiffness: must be zero or positive, got -3
+//! ```
+//!
+//! [`crate::sim::Simulation::build`] then turns a checked scene into a simulation.
+//!
+//! | file           | what it holds                                                              |
+//! |----------------|----------------------------------------------------------------------------|
+//! | `schema.rs`    | the file as written: tables and keys with units and defaults (serde)       |
+//! | `overrides.rs` | `--set key.path=value`, applied to the TOML before it is checked            |
+//! | `locate.rs`    | lines of keys and offsets; readable serde messages                          |
+//! | `check.rs`     | one check function per section, into the checked [`Scene`]                  |
+//!
+//! **Adding a key:** its field in `schema.rs` (with unit and default), its check in the section's function
+//! in `check.rs`, its field in [`Scene`], and a line in the README's scene reference.
+
+mod check;
+mod locate;
+mod overrides;
+pub mod schema;
+
+pub use locate::{edit_distance, line_of_key, line_of_offset};
+
+use crate::cloth::SpringPattern;
+use crate::corrections::collider::Collider;
+use crate::forces::Precision;
+use crate::integrator::{IntegratorKind, IntegratorSettings};
+use crate::track::Track;
+use crate::wind::Wind;
+use glam::DVec3;
+use locate::explain_serde;
+use overrides::apply_override;
+use schema::SceneFile;
+use std::fmt;
+use std::path::{Path, PathBuf};
+
+/// The built-in default scene, compiled into the binary.
+pub const DEFAULT_SCENE: &str = include_str!("../../scenes/hanging.toml");
+/// The name the default scene is reported under.
+pub const DEFAULT_SCENE_PATH: &str = "<built-in hanging.toml>";
+
+/// A problem with a scene: where it is and what is allowed.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SceneError {
+    /// The file, as given.
+    pub file: String,
+    /// 1-based line, when known.
+    pub line: Option<usize>,
+    /// Dotted key path, e.g. `cloth.mesh.grid.cells`; empty for the whole file.
+    pub key: String,
+    /// What is wrong and what is allowed.
+    pub message: String,
+}
+
+impl fmt::Display for SceneError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "{}", self.file)?;
+        if let Some(line) = self.line {
+            write!(f, ":{line}")?;
+        }
+        if !self.key.is_empty() {
+            write!(f, ": {}", self.key)?;
+        }
+        write!(f, ": {}", self.message)
+    }
+}
+
+impl std::error::Error for SceneError {}
+
+/// How the cloth's mesh is made.
+#[derive(Clone, Debug, PartialEq)]
+pub enum MeshSource {
+    /// A generated grid: size (m), cells, spring layout.
+    Grid { size: [f64; 2], cells: [usize; 2], stencil: SpringPattern },
+    /// An OBJ file (resolved path).
+    Obj { path: PathBuf, weld: bool },
+}
+
+/// A checked fixer.
+#[derive(Clone, Debug, PartialEq)]
+pub struct FixerSpec {
+    /// Half size, m.
+    pub half_extents: DVec3,
+    /// Pose over time.
+    pub track: Track,
+}
+
+/// A checked scene: every value valid.
+#[derive(Clone, Debug)]
+pub struct Scene {
+    /// Where it was read from.
+    pub file: String,
+    /// The source text (for line lookups in later errors).
+    pub source: String,
+    /// Name of the scene.
+    pub name: String,
+    /// Integration scheme.
+    pub integrator: IntegratorKind,
+    /// Solver settings.
+    pub settings: IntegratorSettings,
+    /// Recorded frames per second.
+    pub frame_rate: f64,
+    /// Steps per frame.
+    pub substeps: u32,
+    /// Simulated time, s.
+    pub duration: f64,
+    /// m/s^2.
+    pub gravity: DVec3,
+    /// Divergence threshold on l / l0.
+    pub divergence_stretch: f64,
+    /// Float type of the spring pass.
+    pub precision: Precision,
+    /// The mesh.
+    pub mesh: MeshSource,
+    /// Cloth placement.
+    pub position: DVec3,
+    /// Cloth orientation.
+    pub rotation: glam::DQuat,
+    /// kg.
+    pub node_mass: f64,
+    /// N/m.
+    pub stiffness: f64,
+    /// N/m.
+    pub shear_stiffness: f64,
+    /// N/m.
+    pub bending_stiffness: f64,
+    /// N*s/m.
+    pub damping: f64,
+    /// N*s/m.
+    pub air_drag: f64,
+    /// Stretch limit (the scene's `cloth.max_strain`, a strain), if any.
+    pub strain_limit: Option<f64>,
+    /// Limiter passes.
+    pub strain_passes: u32,
+    /// sRGB.
+    pub color: [u8; 3],
+    /// Fixers.
+    pub fixers: Vec<FixerSpec>,
+    /// Wind over time (off when the scene has none).
+    pub wind: Wind,
+    /// True when the scene has a `[wind]` table.
+    pub has_wind: bool,
+    /// Obstacles.
+    pub colliders: Vec<Collider>,
+}
+
+impl Scene {
+    /// The step, s: 1 / (frame_rate * substeps).
+    pub fn step(&self) -> f64 {
+        1.0 / (self.frame_rate * self.substeps as f64)
+    }
+
+    /// The last frame index: floor(duration * frame_rate).
+    pub fn last_frame(&self) -> u64 {
+        (self.duration * self.frame_rate + 1e-9).floor() as u64
+    }
+
+    /// Reads and checks a scene file, applying `--set` overrides (`key.path=value`) first.
+    pub fn load(path: &Path, overrides: &[String]) -> Result<Scene, SceneError> {
+        let file = path.display().to_string();
+        let source = std::fs::read_to_string(path).map_err(|e| SceneError {
+            file: file.clone(),
+            line: None,
+            key: String::new(),
+            message: format!("cannot read the scene file: {e}"),
+        })?;
+        let base = path.parent().map(Path::to_path_buf).unwrap_or_default();
+        let stem = path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "scene".into());
+        Scene::parse(&source, &file, &base, &stem, overrides)
+    }
+
+    /// The built-in default scene.
+    pub fn default_scene(overrides: &[String]) -> Result<Scene, SceneError> {
+        Scene::parse(DEFAULT_SCENE, DEFAULT_SCENE_PATH, Path::new("scenes"), "hanging", overrides)
+    }
+
+    /// Parses and checks scene text. `file` names it in errors, `base` resolves OBJ paths, `stem` is the
+    /// default name.
+    pub fn parse(source: &str, file: &str, base: &Path, stem: &str, overrides: &[String]) -> Result<Scene, SceneError> {
+        let err = |line: Option<usize>, key: &str, message: String| SceneError {
+            file: file.to_owned(),
+            line,
+            key: key.to_owned(),
+            message,
+        };
+        let mut value: toml::Table = toml::from_str(source).map_err(|e: toml::de::Error| {
+            let line = e.span().map(|s| line_of_offset(source, s.start));
+            let message: Vec<&str> = e.message().lines().map(str::trim).filter(|l| !l.is_empty()).collect();
+            err(line, "", format!("not valid TOML: {}", message.join("; ")))
+        })?;
+        let mut set_keys = Vec::new();
+        for o in overrides {
+            let key = apply_override(&mut value, o).map_err(|m| err(None, "", m))?;
+            set_keys.push(key);
+        }
+        check::check_finite(&toml::Value::Table(value.clone()), "", &mut |key, what| {
+            Err(err(line_of_key(source, key), key, format!("must be a finite number, got {what}")))
+        })?;
+        let text = toml::to_string(&value).unwrap_or_default();
+        let de = toml::Deserializer::new(&text);
+        let raw: SceneFile = serde_path_to_error::deserialize(de).map_err(|e| {
+            let path = e.path().to_string();
+            let inner = e.into_inner();
+            let message =
+                inner.message().lines().map(str::trim).filter(|l| !l.is_empty()).collect::<Vec<_>>().join("; ");
+            let (key, message) = explain_serde(&path, &message);
+            let from_set = set_keys
+                .iter()
+                .find(|s| **s == key || key.starts_with(&format!("{s}.")) || s.starts_with(&format!("{key}.")));
+            if let Some(set) = from_set {
+                if message.starts_with("unknown key") {
+                    return err(None, set, format!("--set names a key that does not exist: {message}"));
+                }
+                return err(None, &key, format!("(from --set {set}) {message}"));
+            }
+            // A missing key has no line of its own; the table that lacks it has.
+            let parent = key.rsplit_once('.').map(|(p, _)| p);
+            let line = line_of_key(source, &key).or_else(|| parent.and_then(|p| line_of_key(source, p)));
+            err(line, &key, message)
+        })?;
+        check::check(raw, source, file, base, stem)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn parse(text: &str) -> Result<Scene, SceneError> {
+        Scene::parse(text, "test.toml", Path::new("."), "test", &[])
+    }
+
+    const MINIMAL: &str = "[cloth]\nmesh = { grid = { size = [1.0, 1.0], cells = [2, 2] } }\n";
+
+    #[test]
+    fn default_scene_loads() {
+        let scene = Scene::default_scene(&[]).unwrap();
+        assert_eq!(scene.name, "hanging");
+        assert_eq!(scene.last_frame(), (scene.duration * scene.frame_rate) as u64);
+    }
+
+    #[test]
+    fn defaults_fill_missing_keys() {
+        let s = parse(MINIMAL).unwrap();
+        assert_eq!((s.frame_rate, s.substeps, s.integrator), (60.0, 10, IntegratorKind::Symplectic));
+        assert_eq!((s.node_mass, s.stiffness, s.bending_stiffness, s.damping), (1.0, 400.0, 40.0, 0.5));
+        assert_eq!(s.name, "test");
+        assert!((s.step() - 1.0 / 600.0).abs() < 1e-15);
+    }
+
+    #[test]
+    fn unknown_key_names_line_and_suggests() {
+        let e = parse(&format!("{MINIMAL}stifness = 3.0\n")).unwrap_err();
+        assert_eq!(e.key, "cloth.stifness");
+        assert!(e.message.contains("did you mean `stiffness`"), "{e}");
+        assert_eq!(e.line, Some(3), "{e}");
+    }
+
+    #[test]
+    fn negative_value_names_key_and_line() {
+        let e = parse(&format!("{MINIMAL}damping = -1.0\n")).unwrap_err();
+        assert_eq!((e.key.as_str(), e.line), ("cloth.damping", Some(3)));
+        assert!(e.to_string().starts_with("test.toml:3: cloth.damping: must be zero or positive"), "{e}");
+    }
+
+    #[test]
+    fn nan_is_refused() {
+        let e = parse(&format!("{MINIMAL}stiffness = nan\n")).unwrap_err();
+        assert_eq!(e.key, "cloth.stiffness");
+        assert!(e.message.contains("finite"), "{e}");
+    }
+
+    #[test]
+    fn keyframes_out_of_order_are_refused() {
+        let text = format!(
+            "{MINIMAL}[[fixers]]\ncenter = [0.0, 0.0, 0.0]\nhalf_extents = [1.0, 1.0, 1.0]\n\
+             keyframes = [{{ time = 2.0 }}, {{ time = 1.0 }}]\n"
+        );
+        let e = parse(&text).unwrap_err();
+        assert_eq!(e.key, "fixers[0].keyframes[1].time");
+        assert_eq!(e.line, Some(6), "{e}");
+    }
+
+    /// Found by fuzzing (LeakSanitizer): each lookup through an array of tables leaked a copy of the table.
+    #[test]
+    fn line_of_key_finds_keys_inside_arrays_of_tables() {
+        let text = format!(
+            "{MINIMAL}[[fixers]]\ncenter = [0.0, 0.0, 0.0]\n[[fixers]]\ncenter = [1.0, 0.0, 0.0]\n\
+             keyframes = [{{ time = 1.0 }},\n  {{ time = 2.0 }}]\n"
+        );
+        assert_eq!(line_of_key(&text, "fixers[1]"), Some(5));
+        assert_eq!(line_of_key(&text, "fixers[1].center"), Some(6));
+        assert_eq!(line_of_key(&text, "fixers[1].keyframes[1].time"), Some(8));
+        assert_eq!(line_of_key(&text, "fixers[2].center"), None);
+    }
+
+    #[test]
+    fn set_overrides_and_rejects_unknown_keys() {
+        let s = Scene::parse(MINIMAL, "t.toml", Path::new("."), "t", &["cloth.stiffness=800".into()]).unwrap();
+        assert_eq!(s.stiffness, 800.0);
+        let s = Scene::parse(MINIMAL, "t.toml", Path::new("."), "t", &["simulation.integrator=rk4".into()]).unwrap();
+        assert_eq!(s.integrator, IntegratorKind::Rk4);
+        let e = Scene::parse(MINIMAL, "t.toml", Path::new("."), "t", &["cloth.stifness=800".into()]).unwrap_err();
+        assert!(e.message.contains("does not exist") || e.message.contains("--set"), "{e}");
+        assert!(e.message.contains("did you mean `stiffness`"), "{e}");
+    }
+
+    #[test]
+    fn integrator_name_lists_valid_ones() {
+        let e = parse(&format!("[simulation]\nintegrator = \"rk5\"\n{MINIMAL}")).unwrap_err();
+        assert_eq!((e.key.as_str(), e.line), ("simulation.integrator", Some(2)));
+        assert!(e.message.contains("\"rk4\"") && e.message.contains("\"implicit\""), "{e}");
+    }
+}

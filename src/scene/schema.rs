@@ -1,0 +1,292 @@
+//! The scene file as written: every table and key with its unit and default, read by serde. Nothing here
+//! is checked beyond types; [`super::check`] turns it into a [`super::Scene`].
+
+use crate::integrator::{ImplicitSettings, XpbdSettings};
+use serde::Deserialize;
+
+/// A whole scene file.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SceneFile {
+    /// Name of the scene; names the output `<name>.rrd`. Default: the file's stem.
+    pub name: Option<String>,
+    /// Time stepping. Default: all defaults.
+    #[serde(default)]
+    pub simulation: SimulationSection,
+    /// The cloth. Required.
+    pub cloth: ClothSection,
+    /// Boxes that pin the cloth. Default: none.
+    #[serde(default)]
+    pub fixers: Vec<FixerSection>,
+    /// Wind. Default: none.
+    pub wind: Option<WindSection>,
+    /// Obstacles. Default: none.
+    #[serde(default)]
+    pub colliders: Vec<ColliderSection>,
+}
+
+/// `[simulation]`: how time advances.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SimulationSection {
+    /// `explicit`, `symplectic`, `verlet`, `rk4`, `implicit` or `xpbd` (default `"symplectic"`).
+    pub integrator: String,
+    /// Recorded frames per simulated second, 1/s (default `60`).
+    pub frame_rate: f64,
+    /// Steps per recorded frame (default `10`); the step is h = 1 / (frame_rate * substeps).
+    pub substeps: i64,
+    /// Simulated time, s (default `5.0`).
+    pub duration: f64,
+    /// Gravitational acceleration, m/s^2 (default `[0, -9.81, 0]`).
+    #[serde(deserialize_with = "exact::array")]
+    pub gravity: [f64; 3],
+    /// A spring longer than this many times its rest length means the run diverged (default `10`).
+    pub divergence_stretch: f64,
+    /// Relative CG residual for `implicit` (default `1e-6`).
+    pub cg_tolerance: f64,
+    /// CG iteration cap per step for `implicit` (default `200`).
+    pub cg_max_iterations: i64,
+    /// Gauss-Seidel sweeps per step for `xpbd` (default `10`).
+    pub xpbd_iterations: i64,
+    /// Float type of the spring forces on grid-numbered cloths: `"f64"` (default) or `"f32"` (twice as
+    /// fast, Warp's precision); the state is always f64.
+    pub precision: String,
+}
+
+impl Default for SimulationSection {
+    fn default() -> Self {
+        SimulationSection {
+            integrator: "symplectic".into(),
+            frame_rate: 60.0,
+            substeps: 10,
+            duration: 5.0,
+            gravity: [0.0, -9.81, 0.0],
+            divergence_stretch: 10.0,
+            cg_tolerance: ImplicitSettings::default().tolerance,
+            cg_max_iterations: ImplicitSettings::default().max_iterations as i64,
+            xpbd_iterations: XpbdSettings::default().iterations as i64,
+            precision: "f64".into(),
+        }
+    }
+}
+
+/// `[cloth]`: the mesh and its material.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ClothSection {
+    /// `{ grid = { size, cells, springs } }` or `{ obj = "path.obj", weld = false }`. Required.
+    pub mesh: MeshSection,
+    /// Where the mesh's origin is placed, m (default `[0, 0, 0]`).
+    #[serde(default, deserialize_with = "exact::array")]
+    pub position: [f64; 3],
+    /// Mesh orientation, degrees about X, Y, Z applied Z, X, Y like Unity (default `[0, 0, 0]`).
+    #[serde(default, deserialize_with = "exact::array")]
+    pub rotation: [f64; 3],
+    /// Mass of every node, kg (default `1.0`).
+    #[serde(default = "one")]
+    pub node_mass: f64,
+    /// Structural spring stiffness, N/m (default `400`).
+    #[serde(default = "default_stiffness")]
+    pub stiffness: f64,
+    /// Shear spring stiffness for the grid stencil, N/m (default: `stiffness`).
+    pub shear_stiffness: Option<f64>,
+    /// Bending spring stiffness, N/m (default `40`).
+    #[serde(default = "default_bending")]
+    pub bending_stiffness: f64,
+    /// Damping along each spring, N*s/m (default `0.5`).
+    #[serde(default = "default_damping")]
+    pub damping: f64,
+    /// Air drag per node, N*s/m, relative to the wind when it blows (default `0`).
+    #[serde(default)]
+    pub air_drag: f64,
+    /// Stretch limit (Provot 1995): springs are kept below (1 + max_strain) x rest length (default: off).
+    pub max_strain: Option<f64>,
+    /// Passes of the stretch limiter per step (default `4`).
+    #[serde(default = "default_strain_passes")]
+    pub strain_passes: i64,
+    /// Display colour, sRGB 0-255 (default `[70, 130, 220]`).
+    #[serde(default = "default_color", deserialize_with = "exact::array")]
+    pub color: [u8; 3],
+}
+
+fn one() -> f64 {
+    1.0
+}
+fn default_stiffness() -> f64 {
+    400.0
+}
+fn default_bending() -> f64 {
+    40.0
+}
+fn default_damping() -> f64 {
+    0.5
+}
+fn default_strain_passes() -> i64 {
+    4
+}
+fn default_color() -> [u8; 3] {
+    [70, 130, 220]
+}
+fn yes() -> bool {
+    true
+}
+
+/// `cloth.mesh`: exactly one of `grid` and `obj`.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MeshSection {
+    /// A generated grid.
+    pub grid: Option<GridSection>,
+    /// An OBJ file, relative to the scene file.
+    pub obj: Option<String>,
+    /// Merge OBJ vertices with identical positions into one node (default `false`).
+    #[serde(default)]
+    pub weld: bool,
+}
+
+/// `cloth.mesh.grid`: a flat grid in the local XZ plane, centred, like Unity's Plane.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct GridSection {
+    /// Size along local X and Z, m. Required.
+    #[serde(deserialize_with = "exact::array")]
+    pub size: [f64; 2],
+    /// Cells along X and Z. Required.
+    #[serde(deserialize_with = "exact::array")]
+    pub cells: [i64; 2],
+    /// `"triangles"` (one spring per triangle edge, the seed's layout) or `"stencil"` (Provot 1995).
+    #[serde(default = "default_springs")]
+    pub springs: String,
+}
+
+fn default_springs() -> String {
+    "triangles".into()
+}
+
+/// `[[fixers]]`: a box that pins the nodes inside it at t = 0.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FixerSection {
+    /// Centre at t = 0, m. Required.
+    #[serde(deserialize_with = "exact::array")]
+    pub center: [f64; 3],
+    /// Half size along the box's axes, m. Required.
+    #[serde(deserialize_with = "exact::array")]
+    pub half_extents: [f64; 3],
+    /// Orientation at t = 0, degrees (default `[0, 0, 0]`).
+    #[serde(default, deserialize_with = "exact::array")]
+    pub rotation: [f64; 3],
+    /// Poses over time (default: none, the box stays put).
+    #[serde(default)]
+    pub keyframes: Vec<PoseKey>,
+}
+
+/// A pose keyframe; omitted fields keep the previous key's value.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PoseKey {
+    /// s, after the previous key.
+    pub time: f64,
+    /// m.
+    #[serde(default, deserialize_with = "exact::option")]
+    pub center: Option<[f64; 3]>,
+    /// degrees.
+    #[serde(default, deserialize_with = "exact::option")]
+    pub rotation: Option<[f64; 3]>,
+}
+
+/// `[wind]`.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct WindSection {
+    /// Air velocity, m/s. Required.
+    #[serde(deserialize_with = "exact::array")]
+    pub velocity: [f64; 3],
+    /// Friction coefficient, kg/(m^2 s) (default `1.0`).
+    #[serde(default = "one")]
+    pub friction: f64,
+    /// Whether it blows at t = 0 (default `true`).
+    #[serde(default = "yes")]
+    pub enabled: bool,
+    /// Changes over time (default: none).
+    #[serde(default)]
+    pub keyframes: Vec<WindKeySection>,
+}
+
+/// A wind keyframe: from `time` on, the given fields take these values.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct WindKeySection {
+    /// s.
+    pub time: f64,
+    /// m/s.
+    #[serde(default, deserialize_with = "exact::option")]
+    pub velocity: Option<[f64; 3]>,
+    /// kg/(m^2 s).
+    pub friction: Option<f64>,
+    /// on or off.
+    pub enabled: Option<bool>,
+}
+
+/// `[[colliders]]`: an obstacle the cloth cannot enter.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ColliderSection {
+    /// `"plane"`, `"sphere"` or `"box"`. Required.
+    pub shape: String,
+    /// Plane: a point on it, m.
+    #[serde(default, deserialize_with = "exact::option")]
+    pub point: Option<[f64; 3]>,
+    /// Plane: its normal (need not be unit).
+    #[serde(default, deserialize_with = "exact::option")]
+    pub normal: Option<[f64; 3]>,
+    /// Sphere or box: centre at t = 0, m.
+    #[serde(default, deserialize_with = "exact::option")]
+    pub center: Option<[f64; 3]>,
+    /// Sphere: radius, m.
+    pub radius: Option<f64>,
+    /// Box: half size, m.
+    #[serde(default, deserialize_with = "exact::option")]
+    pub half_extents: Option<[f64; 3]>,
+    /// Box (or plane): orientation at t = 0, degrees (default `[0, 0, 0]`).
+    #[serde(default, deserialize_with = "exact::array")]
+    pub rotation: [f64; 3],
+    /// Coulomb friction coefficient (default `0.5`).
+    #[serde(default = "half")]
+    pub friction: f64,
+    /// Collision margin, m: nodes closer than this are pushed out (default `0.02`).
+    #[serde(default = "default_thickness")]
+    pub thickness: f64,
+    /// Poses over time, as for fixers (default: none).
+    #[serde(default)]
+    pub keyframes: Vec<PoseKey>,
+}
+
+fn half() -> f64 {
+    0.5
+}
+fn default_thickness() -> f64 {
+    0.02
+}
+
+/// Fixed-length lists (`[x, y, z]`). The toml deserializer hands serde's `[T; N]` a sequence and never checks
+/// that it ended, so `position = [1, 2, 3, 4]` would silently lose its last number; read a list, then check
+/// its length.
+mod exact {
+    use serde::de::{Deserialize, Deserializer, Error};
+
+    pub fn array<'de, D: Deserializer<'de>, T: Deserialize<'de>, const N: usize>(d: D) -> Result<[T; N], D::Error> {
+        let list = Vec::<T>::deserialize(d)?;
+        let len = list.len();
+        list.try_into().map_err(|_| D::Error::invalid_length(len, &format!("an array of length {N}").as_str()))
+    }
+
+    pub fn option<'de, D: Deserializer<'de>, T: Deserialize<'de>, const N: usize>(
+        d: D,
+    ) -> Result<Option<[T; N]>, D::Error> {
+        array(d).map(Some)
+    }
+}
+
+// ---------------------------------------------------------------------------------------------------------
+// Errors.

@@ -1,0 +1,219 @@
+//! The per-frame measures of a lattice: the springs' elastic energy and their largest stretch, a block of
+//! nodes at a time in SIMD lanes, summed in a fixed order (the same bits on any number of threads).
+//!
+//! ```text
+//! elastic energy   E = sum over springs of k (l - l0)^2 / 2                J
+//! stretch          r^2 = max over springs with l0 > 0 of l^2 (1 / l0^2)    (the strain is r - 1)
+//! ```
+
+use super::{Class, Lattice};
+use crate::cloth::SpringKind;
+use crate::springs::kernel::Real;
+use crate::springs::worse;
+use glam::DVec3;
+use std::ops::Range;
+
+/// Slots per chunk of the per-frame measures ([`Lattice::elastic_energy`], [`Lattice::max_stretch2`]).
+const MEASURE_CHUNK: usize = 1024;
+
+/// Nodes per block of the per-frame measures: a block's positions (and the `reach` after them) fill about
+/// 60 KiB of component arrays.
+const MEASURE_BLOCK: usize = 2048;
+
+impl Lattice {
+    /// Elastic energy of the springs at positions `x`, J: sum of k (l - l0)^2 / 2. Blocks of nodes are rayon
+    /// tasks (`Lattice::per_class`); a chunk's terms add up in SIMD lanes of four partial sums, then chunks,
+    /// classes and blocks in order: the same bits on any number of threads.
+    pub fn elastic_energy(&self, x: &[DVec3]) -> f64 {
+        self.per_class(x, |_| true, 0.0, |sum, c, a, b, r| sum + energy_of(a, b, &c.stiffness[r.clone()], &c.rest[r]))
+            .into_iter()
+            .fold(0.0, |s, e| s + e)
+    }
+
+    /// The largest (l / l0)^2 over the springs with l0 > 0 (only the structural ones when asked), NaN if any
+    /// is NaN; `None` when `structural_only` is asked and a class mixes kinds.
+    pub fn max_stretch2(&self, x: &[DVec3], structural_only: bool) -> Option<f64> {
+        if structural_only && !self.kinds_are_pure() {
+            return None;
+        }
+        let wanted = |c: &Class| !structural_only || c.kind == Some(SpringKind::Structural);
+        let per_class =
+            self.per_class(x, wanted, 0.0, |worst, c, a, b, r| worse(worst, stretch2_of(a, b, &c.inv_rest2[r])));
+        Some(per_class.into_iter().fold(0.0, worse))
+    }
+
+    /// Whether every class holds springs of one kind (so structural springs can be told apart).
+    pub fn kinds_are_pure(&self) -> bool {
+        self.classes.iter().all(|c| c.kind.is_some())
+    }
+
+    /// [`Lattice::elastic_energy`] and the structural [`Lattice::max_stretch2`] in one pass over the
+    /// positions; `None` when a class mixes kinds.
+    pub fn elastic_and_stretch2(&self, x: &[DVec3]) -> Option<(f64, f64)> {
+        if !self.kinds_are_pure() {
+            return None;
+        }
+        let per_class = self.per_class(
+            x,
+            |_| true,
+            (0.0, 0.0),
+            |(sum, worst), c, a, b, r| {
+                let worst = if c.kind == Some(SpringKind::Structural) {
+                    worse(worst, stretch2_of(a, b, &c.inv_rest2[r.clone()]))
+                } else {
+                    worst
+                };
+                (sum + energy_of(a, b, &c.stiffness[r.clone()], &c.rest[r]), worst)
+            },
+        );
+        let energy = per_class.iter().fold(0.0, |s, &(e, _)| s + e);
+        Some((energy, per_class.iter().fold(0.0, |w, &(_, r)| worse(w, r))))
+    }
+
+    /// `step` folded over the slots of every class `wanted`, a block of [`MEASURE_BLOCK`] nodes at a time
+    /// (one rayon task per block), from `init`: one result per block and class, blocks in node order and
+    /// classes in offset order within each. A block copies its nodes' positions, and the `reach` after them,
+    /// into component arrays that stay in the processor's caches; `step` gets the first and second nodes'
+    /// positions of up to [`MEASURE_CHUNK`] slots (windows of those arrays) and the slots' range in the
+    /// class. The blocks do not depend on the thread count, so neither do the results.
+    fn per_class<R, W, S>(&self, x: &[DVec3], wanted: W, init: R, step: S) -> Vec<R>
+    where
+        R: Copy + Send + Sync,
+        W: Fn(&Class) -> bool + Sync,
+        S: Fn(R, &Class, [&[f64]; 3], [&[f64]; 3], Range<usize>) -> R + Sync,
+    {
+        use rayon::prelude::*;
+        assert_eq!(x.len(), self.nodes, "positions of another cloth");
+        let classes: Vec<&Class> = self.classes.iter().filter(|c| wanted(c)).collect();
+        let block = |soa: &mut [Vec<f64>; 3], b: usize| -> Vec<R> {
+            let (i0, i1) = (b * MEASURE_BLOCK, ((b + 1) * MEASURE_BLOCK).min(self.nodes));
+            let end = (i1 + self.reach).min(self.nodes);
+            for comp in soa.iter_mut() {
+                comp.resize(end - i0, 0.0);
+            }
+            let [sx, sy, sz] = soa;
+            for (k, p) in x[i0..end].iter().enumerate() {
+                (sx[k], sy[k], sz[k]) = (p.x, p.y, p.z);
+            }
+            let xs = [&soa[0][..], &soa[1][..], &soa[2][..]];
+            classes
+                .iter()
+                .map(|c| {
+                    // Slot j joins nodes j and j + offset: this block's slots are i0..i1, as far as the class has.
+                    let (s0, s1) = (i0.min(c.rest.len()), i1.min(c.rest.len()));
+                    let mut acc = init;
+                    for j0 in (s0..s1).step_by(MEASURE_CHUNK) {
+                        let m = MEASURE_CHUNK.min(s1 - j0);
+                        let (qa, qb) = (j0 - i0, j0 - i0 + c.offset);
+                        let (pa, pb) = (xs.map(|s| &s[qa..qa + m]), xs.map(|s| &s[qb..qb + m]));
+                        acc = step(acc, c, pa, pb, j0..j0 + m);
+                    }
+                    acc
+                })
+                .collect()
+        };
+        let per_block: Vec<Vec<R>> = (0..self.nodes.div_ceil(MEASURE_BLOCK))
+            .into_par_iter()
+            .map_init(|| [Vec::new(), Vec::new(), Vec::new()], block)
+            .collect();
+        per_block.into_iter().flatten().collect()
+    }
+}
+
+/// [`class_energy`], with AVX when the processor has it.
+#[inline(always)]
+fn energy_of(a: [&[f64]; 3], b: [&[f64]; 3], k: &[f64], l0: &[f64]) -> f64 {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx") {
+        // SAFETY: the processor has AVX.
+        return unsafe { class_energy_avx(a, b, k, l0) };
+    }
+    class_energy(a, b, k, l0)
+}
+
+/// [`class_stretch2`], with AVX when the processor has it.
+#[inline(always)]
+fn stretch2_of(a: [&[f64]; 3], b: [&[f64]; 3], inv_rest2: &[f64]) -> f64 {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx") {
+        // SAFETY: the processor has AVX.
+        return unsafe { class_stretch2_avx(a, b, inv_rest2) };
+    }
+    class_stretch2(a, b, inv_rest2)
+}
+
+/// [`class_energy`] compiled with AVX (the same operations, so the same bits).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx")]
+unsafe fn class_energy_avx(a: [&[f64]; 3], b: [&[f64]; 3], k: &[f64], l0: &[f64]) -> f64 {
+    class_energy(a, b, k, l0)
+}
+
+/// The sum of `e`, four lanes (entry t into lane t % 4), then `(l0 + l1) + (l2 + l3)`: a fixed order the
+/// compiler can keep in one SIMD register.
+#[inline(always)]
+fn sum4(e: &[f64]) -> f64 {
+    let mut l = [0.0f64; 4];
+    let whole = e.chunks_exact(4);
+    let tail = whole.remainder();
+    for c in whole {
+        (l[0], l[1], l[2], l[3]) = (l[0] + c[0], l[1] + c[1], l[2] + c[2], l[3] + c[3]);
+    }
+    for (j, &x) in tail.iter().enumerate() {
+        l[j] += x;
+    }
+    (l[0] + l[1]) + (l[2] + l[3])
+}
+
+/// The largest of `r` (0 if empty or all smaller), NaN winning; four lanes as in [`sum4`].
+#[inline(always)]
+fn max4(r: &[f64]) -> f64 {
+    let mut l = [0.0f64; 4];
+    let whole = r.chunks_exact(4);
+    let tail = whole.remainder();
+    for c in whole {
+        l = [worse(l[0], c[0]), worse(l[1], c[1]), worse(l[2], c[2]), worse(l[3], c[3])];
+    }
+    for (j, &x) in tail.iter().enumerate() {
+        l[j] = worse(l[j], x);
+    }
+    worse(worse(l[0], l[1]), worse(l[2], l[3]))
+}
+
+/// Energy of a run of at most [`MEASURE_CHUNK`] slots (J): every slot's term first (SIMD), then [`sum4`].
+#[inline(always)]
+fn class_energy(a: [&[f64]; 3], b: [&[f64]; 3], k: &[f64], l0: &[f64]) -> f64 {
+    let len = k.len().min(MEASURE_CHUNK);
+    let (k, l0, [a0, a1, a2], [b0, b1, b2]) = (&k[..len], &l0[..len], a.map(|s| &s[..len]), b.map(|s| &s[..len]));
+    let mut e = [0.0f64; MEASURE_CHUNK];
+    let e = &mut e[..len];
+    for t in 0..len {
+        let (dx, dy, dz) = (a0[t] - b0[t], a1[t] - b1[t], a2[t] - b2[t]);
+        let stretch = (dx * dx + dy * dy + dz * dz).sqrt() - l0[t];
+        // Empty slots (l0 NaN) add +0.
+        e[t] = (0.5 * k[t] * (stretch * stretch)).keep(!l0[t].is_nan());
+    }
+    sum4(e)
+}
+
+/// [`class_stretch2`] compiled with AVX (the same operations, so the same bits).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx")]
+unsafe fn class_stretch2_avx(a: [&[f64]; 3], b: [&[f64]; 3], inv_rest2: &[f64]) -> f64 {
+    class_stretch2(a, b, inv_rest2)
+}
+
+/// The largest (l / l0)^2 of a run of at most [`MEASURE_CHUNK`] slots with l0 > 0 (0 if none), NaN winning:
+/// every slot's ratio first (SIMD, a product by 1 / l0^2: no division), then [`max4`].
+#[inline(always)]
+fn class_stretch2(a: [&[f64]; 3], b: [&[f64]; 3], inv_rest2: &[f64]) -> f64 {
+    let len = inv_rest2.len().min(MEASURE_CHUNK);
+    let (inv, [a0, a1, a2], [b0, b1, b2]) = (&inv_rest2[..len], a.map(|s| &s[..len]), b.map(|s| &s[..len]));
+    let mut r = [0.0f64; MEASURE_CHUNK];
+    let r = &mut r[..len];
+    for t in 0..len {
+        let (dx, dy, dz) = (a0[t] - b0[t], a1[t] - b1[t], a2[t] - b2[t]);
+        r[t] = ((dx * dx + dy * dy + dz * dz) * inv[t]).keep(inv[t] != 0.0);
+    }
+    max4(r)
+}

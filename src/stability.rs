@@ -1,0 +1,58 @@
+//! The stability estimate: how large a step each explicit scheme can take on a cloth, found before running.
+//!
+//! ```text
+//! w_max^2 <= max over free nodes i of 2 sum_j k_ij / m_i      (Gershgorin: rad^2/s^2, k N/m, m kg)
+//! rate    <= max over free nodes i of (2 n_i d + c_a) / m_i   (1/s; n_i springs at i, d damping N s/m,
+//!                                                              c_a air drag N s/m)
+//! ```
+//!
+//! Each scheme turns the two bounds into a step limit ([`IntegratorKind::step_limit`]); `drape check` prints
+//! them and a run warns once when its step is above its scheme's.
+
+use crate::cloth::Cloth;
+use crate::integrator::IntegratorKind;
+
+/// What the stability estimate found.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Stability {
+    /// Gershgorin bound on the largest angular frequency, rad/s: w^2 <= max_i 2 sum_j k_ij / m_i.
+    pub omega_max: f64,
+    /// Bound on the damping rate, 1/s: max_i 2 sum_j d / m_i.
+    pub damping_rate: f64,
+}
+
+impl Stability {
+    /// The largest stable step for a scheme, s (`None`: unconditionally stable; `Some(0)`: never stable).
+    pub fn limit(&self, kind: IntegratorKind) -> Option<f64> {
+        if self.omega_max == 0.0 {
+            return None;
+        }
+        kind.step_limit(self.omega_max, self.damping_rate)
+    }
+}
+
+impl Stability {
+    /// The bounds for `cloth` with spring damping `damping` (N s/m) and air drag `air_drag` (N s/m).
+    pub fn estimate(cloth: &Cloth, damping: f64, air_drag: f64) -> Stability {
+        let s = &cloth.springs;
+        let mut k_sum = vec![0.0f64; cloth.nodes()];
+        let mut springs_at = vec![0u32; cloth.nodes()];
+        for i in 0..s.len() {
+            for n in [s.a[i], s.b[i]] {
+                k_sum[n as usize] += s.stiffness[i];
+                springs_at[n as usize] += 1;
+            }
+        }
+        let mut omega2 = 0.0f64;
+        let mut rate = 0.0f64;
+        for i in 0..cloth.nodes() {
+            if cloth.is_pinned(i) {
+                continue;
+            }
+            let m = cloth.mass[i];
+            omega2 = omega2.max(2.0 * k_sum[i] / m);
+            rate = rate.max((2.0 * springs_at[i] as f64 * damping + air_drag) / m);
+        }
+        Stability { omega_max: omega2.sqrt(), damping_rate: rate }
+    }
+}
