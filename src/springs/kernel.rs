@@ -8,10 +8,12 @@
 //! ```
 //!
 //! The same IEEE operations in the same order as [`crate::forces::spring::spring_force`], so every lane has
-//! that function's bits. The body is written once, generic over the float type ([`Real`]: f64, or f32 for
-//! `precision = "f32"`), as plain loops the compiler vectorises; [`spring_lanes`] runs it compiled for AVX
-//! when the processor has it and for the x86-64 baseline (SSE2) or any other CPU otherwise. The tests run
-//! both bodies on every machine and compare them with the scalar law bit for bit.
+//! that function's bits. The body is written once ([`spring_lane`]), generic over the float type ([`Real`]:
+//! f64, or f32 for `precision = "f32"`) and branch-free. The lattice runs it over runs of slots
+//! ([`spring_lanes`]: plain loops the compiler vectorises, compiled for AVX when the processor has it and for
+//! the x86-64 baseline or any other CPU otherwise); the general sweep runs it on two springs of a node at
+//! a time, which the compiler packs into SSE2 lanes. The tests run every form on every machine and compare
+//! them with the scalar law bit for bit.
 
 /// The float type the spring pass computes in: `f64`, or `f32` (twice the SIMD lanes).
 pub trait Real:
@@ -139,7 +141,7 @@ pub(crate) unsafe fn spring_lanes_avx<T: Real>(
 
 /// The kernel's one body, for the baseline of the target (what every CPU runs when it has no AVX).
 #[inline(always)]
-#[allow(clippy::too_many_arguments, clippy::neg_cmp_op_on_partial_ord)]
+#[allow(clippy::too_many_arguments)]
 pub(crate) fn spring_lanes_plain<T: Real>(
     xa: [&[T]; 3],
     va: [&[T]; 3],
@@ -156,19 +158,28 @@ pub(crate) fn spring_lanes_plain<T: Real>(
     let (l0, [xa0, xa1, xa2], [va0, va1, va2]) = (&l0[..len], xa.map(|s| &s[..len]), va.map(|s| &s[..len]));
     let ([xb0, xb1, xb2], [vb0, vb1, vb2]) = (xb.map(|s| &s[..len]), vb.map(|s| &s[..len]));
     for t in 0..len {
-        let (dx, dy, dz) = (xa0[t] - xb0[t], xa1[t] - xb1[t], xa2[t] - xb2[t]);
-        let (wx, wy, wz) = (va0[t] - vb0[t], va1[t] - vb1[t], va2[t] - vb2[t]);
-        let l2 = dx * dx + dy * dy + dz * dz;
-        let l = l2.sqrt();
-        let inv = l * (T::ONE / l2);
-        let c = -(k[t] * (l - l0[t]) + d * ((wx * dx + wy * dy + wz * dz) * inv)) * inv;
-        // As spring_force: zero when l^2 <= MIN_POSITIVE (not when it is NaN); zero for an empty slot.
-        // A bit mask rather than a branch, so that the compiler keeps every load unconditional.
-        let keep = !(l2 <= T::MIN_POSITIVE) & !l0[t].is_nan();
-        fx[t] = (c * dx).keep(keep);
-        fy[t] = (c * dy).keep(keep);
-        fz[t] = (c * dz).keep(keep);
+        let delta = [xa0[t] - xb0[t], xa1[t] - xb1[t], xa2[t] - xb2[t]];
+        let w = [va0[t] - vb0[t], va1[t] - vb1[t], va2[t] - vb2[t]];
+        [fx[t], fy[t], fz[t]] = spring_lane(delta, w, k[t], l0[t], d);
     }
+}
+
+/// The kernel's body for one lane: the force on the first node (N) from `delta = x_a - x_b` (m),
+/// `w = v_a - v_b` (m/s), stiffness `k` (N/m), rest length `l0` (m; NaN for no spring) and damping `d`
+/// (N s/m). Branch-free, so that a loop over lanes vectorises and independent lanes overlap.
+#[inline(always)]
+#[allow(clippy::neg_cmp_op_on_partial_ord)]
+pub fn spring_lane<T: Real>(delta: [T; 3], w: [T; 3], k: T, l0: T, d: T) -> [T; 3] {
+    let [dx, dy, dz] = delta;
+    let [wx, wy, wz] = w;
+    let l2 = dx * dx + dy * dy + dz * dz;
+    let l = l2.sqrt();
+    let inv = l * (T::ONE / l2);
+    let c = -(k * (l - l0) + d * ((wx * dx + wy * dy + wz * dz) * inv)) * inv;
+    // As spring_force: zero when l^2 <= MIN_POSITIVE (not when it is NaN); zero for an empty slot.
+    // A bit mask rather than a branch, so that the compiler keeps every load unconditional.
+    let keep = !(l2 <= T::MIN_POSITIVE) & !l0.is_nan();
+    [(c * dx).keep(keep), (c * dy).keep(keep), (c * dz).keep(keep)]
 }
 
 #[cfg(test)]

@@ -9,15 +9,14 @@
 //! pending[j] = start(j)                       for the nodes j ahead of the sweep, within the window
 //!                                             (start: what the force pipeline begins a node with, m_j g)
 //! for each block of nodes, in order:
-//!     F_s for every spring s leaving the block (the kernel, a run of lanes at a time)
-//!     for each node i of the block, for each spring s leaving i, ascending:
-//!         f_i = pending[i] + ... + F_s;   pending[b_s] -= F_s
+//!     for each node i of the block, for each spring s leaving i, ascending (two at a time):
+//!         F_s = the kernel's body;   f_i = pending[i] + ... + F_s;   pending[b_s] -= F_s
 //!     the caller finishes f_i (the pipeline adds wind, drag, ...) and uses it; its slot starts a node ahead
 //! ```
 //!
 //! Every spring arriving at `i` comes from a node before it, so `pending[i]` holds its start value minus
 //! all of them (ascending) before the leaving ones are added: the seed's order. Each spring force is
-//! computed once, by [`super::kernel::spring_lanes`] (the lattice's kernel: the same bits as the scalar law),
+//! computed once, by the kernel's body [`super::kernel::spring_lane`] (the same bits as the scalar law),
 //! and the window ([`SpringList::window`], a bandwidth plus a block of nodes) stays in the first-level cache.
 //!
 //! With [`Parallel::Yes`] the nodes are cut into contiguous parts, one per thread. A part first sweeps the
@@ -25,7 +24,7 @@
 //! Forces depend only on the state passed in, so a halo spring gets the same bits in both parts; the sweep
 //! reads one state and writes another (callers that integrate double-buffer it).
 
-use super::kernel::spring_lanes;
+use super::kernel::spring_lane;
 use crate::cloth::Springs;
 use crate::parallel::{split, NodeOut, Parallel};
 use glam::DVec3;
@@ -50,10 +49,6 @@ pub struct SpringList {
 /// Nodes per block of the general sweep: the springs leaving a block are computed, then the block's nodes
 /// are handed on.
 pub const SWEEP_BLOCK: usize = 64;
-
-/// Springs per run of the kernel's lanes in the general sweep (the component arrays of a run stay on the
-/// stack: 14 arrays of this many f64).
-const LANES: usize = 64;
 
 impl SpringList {
     /// Builds the layout of `springs` (sorted by `a`, `a <= b < nodes`).
@@ -106,13 +101,6 @@ impl SpringList {
     pub fn springs(&self) -> (&[u32], &[f64], &[f64]) {
         (&self.b, &self.stiffness, &self.rest)
     }
-
-    /// Raw views for the sweep's unchecked loops: `from` (nodes + 1 offsets, non-decreasing, last = springs),
-    /// and per spring `b` (< nodes), stiffness and rest length.
-    #[inline]
-    pub(crate) fn raw(&self) -> (&[u32], &[u32], &[f64], &[f64]) {
-        (&self.from, &self.b, &self.stiffness, &self.rest)
-    }
 }
 
 /// The smallest part worth a thread, in bandwidths: below it the halo costs more than the thread gains.
@@ -139,13 +127,15 @@ impl Pending<'_> {
     /// What node `i` has gathered so far (its start value minus the springs arriving at it).
     #[inline(always)]
     pub fn get(&self, i: usize) -> DVec3 {
-        self.acc[i & self.mask]
+        // SAFETY: the window has mask + 1 entries (made so in `sweep`, the only place a Pending is built).
+        unsafe { *self.acc.get_unchecked(i & self.mask) }
     }
 
     /// Subtracts a spring's force on its first node from its second node `b`.
     #[inline(always)]
     pub fn sub(&mut self, b: usize, f: DVec3) {
-        self.acc[b & self.mask] -= f;
+        // SAFETY: as in `get`.
+        unsafe { *self.acc.get_unchecked_mut(b & self.mask) -= f }
     }
 }
 
@@ -176,6 +166,7 @@ pub fn sweep<O, S, I, N>(
     let window = list.window();
     pending.resize(parts * window, DVec3::ZERO);
     let body = |nodes: Range<usize>, mut out: O, acc: &mut [DVec3]| {
+        assert_eq!(acc.len(), window, "a window per part");
         sweep_part(list, Pending { acc, mask: window - 1 }, nodes, &mut out, &springs, &init, &node)
     };
     split(0..parts, n, parts, out, &mut pending[..parts * window], window, &body);
@@ -246,9 +237,9 @@ pub fn each_spring(
     }
 }
 
-/// [`sweep`]'s `springs` for the spring force: the springs leaving `nodes` go through the kernel
-/// ([`spring_lanes`]) [`LANES`] at a time, then every node adds its own, ascending, and hands each on to its
-/// second node: [`each_spring`] with [`crate::forces::spring::spring_force`], bit for bit.
+/// [`sweep`]'s `springs` for the spring force: [`each_spring`] with the kernel's body
+/// ([`spring_lane`], the bits of [`crate::forces::spring::spring_force`]), two springs of a node at a time
+/// so that their square roots and divisions overlap (packed into SIMD lanes where the compiler can).
 #[inline(always)]
 pub fn spring_forces(
     list: &SpringList,
@@ -261,63 +252,33 @@ pub fn spring_forces(
 ) {
     let n = list.nodes;
     assert!(x.len() == n && v.len() == n && nodes.end <= n && f.len() >= nodes.len());
-    let (from, b, k, rest) = list.raw();
-    let (first, last) = (from[nodes.start] as usize, from[nodes.end] as usize);
-    // The node whose springs are being added, and what it has so far.
-    let mut i = nodes.start;
-    let mut acc = pending.get(i);
-    let mut s0 = first;
-    loop {
-        // Nodes whose leaving springs are all added (or that have none) are done.
-        while i < nodes.end && from[i + 1] as usize <= s0 {
-            f[i - nodes.start] = acc;
-            i += 1;
-            if i < nodes.end {
-                acc = pending.get(i);
-            }
+    let (from, b, k, rest) = (&list.from, &list.b, &list.stiffness, &list.rest);
+    let force = |xa: DVec3, va: DVec3, s: usize, bs: usize| {
+        // SAFETY: every spring's nodes are below `nodes` (checked when the list was built), x and v have
+        // `nodes` entries (checked above), and s is a spring of the list.
+        let (xb, vb, k, l0) =
+            unsafe { (*x.get_unchecked(bs), *v.get_unchecked(bs), *k.get_unchecked(s), *rest.get_unchecked(s)) };
+        DVec3::from_array(spring_lane((xa - xb).to_array(), (va - vb).to_array(), k, l0, d))
+    };
+    for (j, i) in nodes.enumerate() {
+        let (xa, va) = (x[i], v[i]);
+        let mut acc = pending.get(i);
+        let (mut s, end) = (from[i] as usize, from[i + 1] as usize);
+        while s + 1 < end {
+            let (b0, b1) = (b[s] as usize, b[s + 1] as usize);
+            let (f0, f1) = (force(xa, va, s, b0), force(xa, va, s + 1, b1));
+            acc += f0;
+            pending.sub(b0, f0);
+            acc += f1;
+            pending.sub(b1, f1);
+            s += 2;
         }
-        if s0 >= last {
-            break;
+        if s < end {
+            let b0 = b[s] as usize;
+            let f0 = force(xa, va, s, b0);
+            acc += f0;
+            pending.sub(b0, f0);
         }
-        let s1 = (s0 + LANES).min(last);
-        let m = s1 - s0;
-        let mut soa = [[0.0f64; LANES]; 12];
-        let mut fs = [[0.0f64; LANES]; 3];
-        let mut a = i;
-        for (t, s) in (s0..s1).enumerate() {
-            while from[a + 1] as usize <= s {
-                a += 1;
-            }
-            let bs = b[s] as usize;
-            let (pa, qa, pb, qb) = (x[a], v[a], x[bs], v[bs]);
-            for (c, value) in
-                [pa.x, pa.y, pa.z, qa.x, qa.y, qa.z, pb.x, pb.y, pb.z, qb.x, qb.y, qb.z].into_iter().enumerate()
-            {
-                soa[c][t] = value;
-            }
-        }
-        let [xa0, xa1, xa2, va0, va1, va2, xb0, xb1, xb2, vb0, vb1, vb2] = &soa;
-        let [fx, fy, fz] = &mut fs;
-        spring_lanes(
-            [&xa0[..m], &xa1[..m], &xa2[..m]],
-            [&va0[..m], &va1[..m], &va2[..m]],
-            [&xb0[..m], &xb1[..m], &xb2[..m]],
-            [&vb0[..m], &vb1[..m], &vb2[..m]],
-            &k[s0..s1],
-            &rest[s0..s1],
-            d,
-            [&mut fx[..m], &mut fy[..m], &mut fz[..m]],
-        );
-        for (t, s) in (s0..s1).enumerate() {
-            while from[i + 1] as usize <= s {
-                f[i - nodes.start] = acc;
-                i += 1;
-                acc = pending.get(i);
-            }
-            let force = DVec3::new(fs[0][t], fs[1][t], fs[2][t]);
-            acc += force;
-            pending.sub(b[s] as usize, force);
-        }
-        s0 = s1;
+        f[j] = acc;
     }
 }
