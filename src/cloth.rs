@@ -222,7 +222,7 @@ impl Cloth {
         }
         // Sort by first node so a pass over springs walks positions forward; the kind breaks ties so a
         // bending and structural spring between the same two nodes (possible on tiny meshes) both stay.
-        list.sort_unstable_by(|x, y| (x.0, x.1, x.2).cmp(&(y.0, y.1, y.2)));
+        list.sort_unstable_by_key(|s| (s.0, s.1, s.2));
         list.dedup_by(|x, y| (x.0, x.1, x.2) == (y.0, y.1, y.2));
         let mut springs = Springs::default();
         for (a, b, kind, k) in list {

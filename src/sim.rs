@@ -307,7 +307,8 @@ impl Simulation {
         }
         let strain = max_spring_strain(&self.cloth, &self.sweep, &self.state.x);
         let limit = self.scene.divergence_stretch;
-        if !(strain + 1.0 <= limit) {
+        // NaN counts as over the limit.
+        if (strain + 1.0).is_nan() || strain + 1.0 > limit {
             return Err(bad(format!(
                 "a spring is stretched to {:.1} times its rest length (limit {limit}, simulation.divergence_stretch)",
                 strain + 1.0

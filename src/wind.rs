@@ -111,8 +111,8 @@ mod tests {
                 },
             ],
         };
-        assert_eq!(wind.at(2.99).enabled, true);
-        assert_eq!(wind.at(3.0).enabled, false);
+        assert!(wind.at(2.99).enabled);
+        assert!(!wind.at(3.0).enabled);
         assert_eq!(wind.at(3.0).velocity, DVec3::Z * 4.0);
         let late = wind.at(10.0);
         assert!(late.enabled && late.velocity == DVec3::new(3.0, 0.0, 3.0) && late.friction == 0.8);

@@ -70,7 +70,7 @@ pub fn check(args: CheckArgs) -> Result<(), Failure> {
     for kind in IntegratorKind::ALL {
         let limit = match st.limit(kind) {
             None => "unconditionally stable".to_owned(),
-            Some(l) if l == 0.0 => "unstable at any step (gains energy without damping)".to_owned(),
+            Some(0.0) => "unstable at any step (gains energy without damping)".to_owned(),
             Some(l) => {
                 let verdict = if sim.h <= l {
                     "ok".to_owned()

@@ -281,6 +281,7 @@ impl Implicit {
             iterations += 1;
         }
         let w = &cloth.inv_mass;
+        #[allow(clippy::needless_range_loop)] // three arrays indexed alike
         for i in 0..st.x.len() {
             if w[i] != 0.0 {
                 st.v[i] += self.dv[i];
@@ -306,7 +307,8 @@ fn fused_update(
 ) -> f64 {
     let n = dv.len();
     partial.resize(n.div_ceil(CH), 0.0);
-    let chunk = |(ch, (((dv, r), s), p)): (usize, (((&mut [DVec3], &mut [DVec3]), &mut [DVec3]), &mut f64))| {
+    type Chunk<'a> = (usize, (((&'a mut [DVec3], &'a mut [DVec3]), &'a mut [DVec3]), &'a mut f64));
+    let chunk = |(ch, (((dv, r), s), p)): Chunk| {
         let i0 = ch * CH;
         // Four partial sums (node k into sums[k % 4]), added in order: no chain of dependent additions.
         let mut sums = [0.0f64; 4];

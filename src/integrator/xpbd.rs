@@ -64,6 +64,7 @@ impl Xpbd {
         let cloth = sys.cloth;
         let w = &cloth.inv_mass;
         node_forces(cloth, &sys.forces, &st.x, &st.v, &mut self.scratch, &mut self.a, sys.par);
+        #[allow(clippy::needless_range_loop)] // several arrays indexed alike
         for i in 0..st.x.len() {
             // Pinned nodes are predicted along their fixer's velocity; they are placed exactly after the step.
             let v = st.v[i] + h * w[i] * self.a[i];
@@ -96,6 +97,7 @@ impl Xpbd {
                 self.lambda[s] += dl;
             }
         }
+        #[allow(clippy::needless_range_loop)] // several arrays indexed alike
         for i in 0..st.x.len() {
             if w[i] != 0.0 {
                 st.v[i] = (self.p[i] - st.x[i]) / h;

@@ -387,7 +387,7 @@ fn check_colliders(c: &Checker, raw: &[ColliderSection]) -> Result<Vec<Collider>
                 } else {
                     n / n.abs().max_element()
                 };
-                if !(n.length() > 0.0) {
+                if n.length().is_nan() || n.length() == 0.0 {
                     return c.fail(&format!("{key}.normal"), "must not be the zero vector");
                 }
                 (Shape::Plane { normal: n.normalize() }, need3("point", col.point)?)

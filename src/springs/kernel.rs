@@ -188,8 +188,11 @@ mod tests {
     use crate::forces::spring::spring_force;
     use glam::DVec3;
 
+    /// One spring: both ends' positions and velocities, stiffness and rest length.
+    type Lane = (DVec3, DVec3, DVec3, DVec3, f64, f64);
+
     /// Springs of every sort: stretched, compressed, damped, zero-length, tiny, huge, NaN, and empty lanes.
-    fn lanes() -> Vec<(DVec3, DVec3, DVec3, DVec3, f64, f64)> {
+    fn lanes() -> Vec<Lane> {
         let mut out = Vec::new();
         for i in 0..67 {
             let t = i as f64;
@@ -210,7 +213,7 @@ mod tests {
         body: impl Fn([&[f64]; 3], [&[f64]; 3], [&[f64]; 3], [&[f64]; 3], &[f64], &[f64], [&mut [f64]; 3]),
     ) -> Vec<DVec3> {
         let l = lanes();
-        let comp = |f: &dyn Fn(&(DVec3, DVec3, DVec3, DVec3, f64, f64)) -> DVec3| -> [Vec<f64>; 3] {
+        let comp = |f: &dyn Fn(&Lane) -> DVec3| -> [Vec<f64>; 3] {
             [l.iter().map(|s| f(s).x).collect(), l.iter().map(|s| f(s).y).collect(), l.iter().map(|s| f(s).z).collect()]
         };
         let (xa, xb, va, vb) = (comp(&|s| s.0), comp(&|s| s.1), comp(&|s| s.2), comp(&|s| s.3));
@@ -245,7 +248,7 @@ mod tests {
             let avx = run(|xa, va, xb, vb, k, l0, f| unsafe { spring_lanes_avx(xa, va, xb, vb, k, l0, d, f) });
             assert_eq!(bits(&avx), bits(&scalar), "AVX body vs spring_force");
         }
-        assert!(scalar.iter().any(|f| f.is_nan()) && scalar.iter().any(|f| *f == DVec3::ZERO));
+        assert!(scalar.iter().any(|f| f.is_nan()) && scalar.contains(&DVec3::ZERO));
     }
 
     #[test]

@@ -96,7 +96,7 @@ f 2 5 3
 fn zero_length_springs_stay_finite() {
     let check = |sim: &Simulation| {
         let s = &sim.cloth.springs;
-        assert!(s.rest.iter().any(|&l| l == 0.0), "a spring of rest length 0: {:?}", s.rest);
+        assert!(s.rest.contains(&0.0), "a spring of rest length 0: {:?}", s.rest);
     };
     let mesh = "{ obj = \"mesh.obj\" }";
     every_integrator_stays_finite("zero_length", mesh, ("", ""), Some(FOLDED), Expect::Whole, check);

@@ -56,5 +56,5 @@ fn implicit_stays_finite_on_the_stiff_case_for_the_whole_duration() {
     }
     let it = rec.entity("metrics/solver/iterations").unwrap();
     let n = it.at(100, "Scalars:scalars").unwrap().numbers()[0];
-    assert!(n >= 1.0 && n <= 200.0, "CG iterations per step recorded: {n}");
+    assert!((1.0..=200.0).contains(&n), "CG iterations per step recorded: {n}");
 }
