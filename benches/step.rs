@@ -13,6 +13,7 @@
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
 use drape::integrator::IntegratorKind;
 use drape::parallel::Parallel;
+use drape::record::identity::Identity;
 use drape::record::{self, Recorder, Sink, SpringLines};
 use drape::scene::Scene;
 use drape::sim::Simulation;
@@ -56,8 +57,13 @@ fn recording(c: &mut Criterion) {
         let dir = std::env::temp_dir().join(format!("drape-bench-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
         let path = dir.join("record.rrd");
-        let stream =
-            record::open_stream(&Sink::File(path.clone()), "bench", record::blueprint::single(false), false).unwrap();
+        let stream = record::open_stream(
+            &Sink::File(path.clone()),
+            &Identity::of_run(&sim, None),
+            record::blueprint::single(false),
+            false,
+        )
+        .unwrap();
         let mut recorder = Recorder::new(stream, "", lines);
         recorder.log_static(&sim).unwrap();
         group.throughput(Throughput::Elements(sim.cloth.nodes() as u64));

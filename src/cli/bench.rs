@@ -46,7 +46,7 @@ pub fn bench(args: BenchArgs) -> Result<(), Failure> {
         let out = Output::prepare(&path)?;
         let stream = record::open_stream(
             &Sink::File(out.temp_path.clone()),
-            &sim.scene.name,
+            &crate::record::identity::Identity::of_run(&sim, None),
             record::blueprint::single(matches!(
                 sim.scene.integrator,
                 crate::integrator::IntegratorKind::Implicit | crate::integrator::IntegratorKind::Xpbd

@@ -8,7 +8,7 @@ use super::output::{write_json, Output};
 use super::run::{apply_threads, simulate, Outcome};
 use super::{spring_lines, CompareArgs, Failure};
 use crate::integrator::IntegratorKind;
-use crate::record::layout::Entity;
+use crate::record::layout::{variant_colour, Entity};
 use crate::record::{self, Recorder, Sink};
 use crate::sim::Simulation;
 use serde_json::json;
@@ -43,9 +43,14 @@ pub fn compare(args: CompareArgs) -> Result<(), Failure> {
     }
     let lines = spring_lines(&args.springs, sims[0].cloth.springs.len(), args.quiet)?;
     let names: Vec<String> = kinds.iter().map(|k| k.name().to_owned()).collect();
+    let identity = crate::record::identity::Identity::of_comparison(
+        &sims.iter().collect::<Vec<_>>(),
+        &names,
+        args.name.as_deref(),
+    );
     let stream = record::open_stream(
         &Sink::File(output.temp_path.clone()),
-        &format!("{name}-compare"),
+        &identity,
         record::blueprint::compare(&names),
         args.compress,
     )
@@ -62,9 +67,14 @@ pub fn compare(args: CompareArgs) -> Result<(), Failure> {
                 &rerun::Transform3D::from_translation([dx as f32, 0.0, 0.0]),
             )?;
             let top = [((lo.x + hi.x) / 2.0) as f32, (hi.y + 0.1 * spacing) as f32, ((lo.z + hi.z) / 2.0) as f32];
+            let [r, g, b] = variant_colour(i);
             stream.rec.log_static(
                 Entity::Label.under(&format!("{n}/")),
-                &rerun::Points3D::new([top]).with_labels([n.clone()]).with_radii([0.0f32]).with_show_labels(true),
+                &rerun::Points3D::new([top])
+                    .with_labels([n.clone()])
+                    .with_colors([rerun::Color::from_rgb(r, g, b)])
+                    .with_radii([0.0f32])
+                    .with_show_labels(true),
             )?;
         }
         Ok(())
@@ -73,11 +83,12 @@ pub fn compare(args: CompareArgs) -> Result<(), Failure> {
     let results: Vec<anyhow::Result<(Outcome, Simulation)>> = std::thread::scope(|scope| {
         let handles: Vec<_> = sims
             .into_iter()
-            .map(|mut sim| {
+            .enumerate()
+            .map(|(i, mut sim)| {
                 let stream = stream.clone();
                 scope.spawn(move || {
                     let prefix = format!("{}/", sim.scene.integrator.name());
-                    let mut rec = Recorder::new(stream, &prefix, lines);
+                    let mut rec = Recorder::new(stream, &prefix, lines).tinted(variant_colour(i));
                     let outcome = simulate(&mut sim, Some(&mut rec), None)?;
                     Ok((outcome, sim))
                 })

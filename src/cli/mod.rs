@@ -160,6 +160,9 @@ struct RunArgs {
     /// Stream to a running Rerun viewer (default URL: the local viewer).
     #[arg(long, num_args = 0..=1, value_name = "URL", conflicts_with = "save")]
     connect: Option<Option<String>>,
+    /// The recording's name in the viewer (default: the scene's name, the integrator and every --set).
+    #[arg(long, conflicts_with = "all")]
+    name: Option<String>,
     /// Write a JSON summary of the run here.
     #[arg(long)]
     summary: Option<PathBuf>,
@@ -201,6 +204,9 @@ struct CompareArgs {
     /// Where to write the recording (default: `<scene name>-compare.rrd`).
     #[arg(long)]
     save: Option<PathBuf>,
+    /// The recording's name in the viewer (default: `<scene> compare` and every --set).
+    #[arg(long)]
+    name: Option<String>,
     /// Write the result table as JSON here.
     #[arg(long)]
     summary: Option<PathBuf>,

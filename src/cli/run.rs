@@ -185,6 +185,7 @@ fn run_one(
     compress: bool,
     quiet: bool,
     summary: Option<&Path>,
+    name: Option<&str>,
 ) -> Result<Outcome, Failure> {
     let lines = spring_lines(args_springs, sim.cloth.springs.len(), quiet)?;
     let output = match &sink {
@@ -201,9 +202,10 @@ fn run_one(
         Some(o) => Sink::File(o.temp_path.clone()),
         None => sink.clone(),
     };
+    let identity = crate::record::identity::Identity::of_run(&sim, name);
     let stream = record::open_stream(
         &stream_sink,
-        &sim.scene.name,
+        &identity,
         record::blueprint::single(matches!(
             sim.scene.integrator,
             crate::integrator::IntegratorKind::Implicit | crate::integrator::IntegratorKind::Xpbd
@@ -220,7 +222,11 @@ fn run_one(
     let bar = progress(sim.last_frame(), &sim.scene.name, quiet);
     let result = simulate(&mut sim, Some(&mut recorder), Some(&bar));
     bar.finish_and_clear();
-    let closed = recorder.finish();
+    let summarised = match &result {
+        Ok(o) => recorder.send_summary(&o.to_json(&sim, None)),
+        Err(_) => Ok(()),
+    };
+    let closed = summarised.and(recorder.finish());
     let outcome = match (result, closed) {
         (Ok(o), Ok(())) => o,
         (Err(e), _) | (_, Err(e)) => {
@@ -288,7 +294,8 @@ pub fn run(args: RunArgs) -> Result<(), Failure> {
         Sink::File(args.save.clone().unwrap_or_else(|| PathBuf::from(format!("{}.rrd", sim.scene.name))))
     };
     let rate = sim.scene.frame_rate;
-    let outcome = run_one(sim, sink, &args.springs, args.compress, args.quiet, args.summary.as_deref())?;
+    let outcome =
+        run_one(sim, sink, &args.springs, args.compress, args.quiet, args.summary.as_deref(), args.name.as_deref())?;
     finish(&outcome, rate)
 }
 
@@ -335,7 +342,7 @@ fn run_all(args: &RunArgs, dir: &Path) -> Result<(), Failure> {
         let rec = out_dir.join(format!("{name}.rrd"));
         let summary = out_dir.join(format!("{name}.summary.json"));
         let integrator = sim.scene.integrator.name().to_owned();
-        match run_one(sim, Sink::File(rec.clone()), &args.springs, args.compress, args.quiet, Some(&summary)) {
+        match run_one(sim, Sink::File(rec.clone()), &args.springs, args.compress, args.quiet, Some(&summary), None) {
             Ok(o) => {
                 let status = if let Some(d) = &o.diverged {
                     worst = worst.max(3);

@@ -136,6 +136,46 @@ impl Entity {
     }
 }
 
+/// The colours of a comparison's variants, in order (Okabe & Ito's palette for colour-blind readers, 2008),
+/// then again.
+pub const PALETTE: [[u8; 3]; 7] = [
+    [230, 159, 0],   // orange
+    [86, 180, 233],  // sky blue
+    [0, 158, 115],   // bluish green
+    [240, 228, 66],  // yellow
+    [0, 114, 178],   // blue
+    [213, 94, 0],    // vermillion
+    [204, 121, 167], // reddish purple
+];
+
+/// Variant `i`'s colour.
+pub fn variant_colour(i: usize) -> [u8; 3] {
+    PALETTE[i % PALETTE.len()]
+}
+
+/// A plotted entity's series name in a single run.
+pub fn series_name(e: Entity) -> String {
+    match e {
+        Entity::Energy(term) => term.name().to_owned(),
+        Entity::Strain => "max strain".to_owned(),
+        Entity::Iterations => "iterations".to_owned(),
+        other => other.path(),
+    }
+}
+
+/// A plotted entity's colour in a single run: one per quantity, the same in every recording.
+pub fn series_colour(e: Entity) -> [u8; 3] {
+    match e {
+        Entity::Energy(EnergyTerm::Kinetic) => PALETTE[5],
+        Entity::Energy(EnergyTerm::Gravitational) => PALETTE[4],
+        Entity::Energy(EnergyTerm::Elastic) => PALETTE[2],
+        Entity::Energy(EnergyTerm::Total) => [230, 230, 230],
+        Entity::Strain => PALETTE[0],
+        Entity::Iterations => PALETTE[6],
+        _ => [200, 200, 200],
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -10,6 +10,7 @@
 
 pub mod blueprint;
 pub mod frame;
+pub mod identity;
 pub mod layout;
 pub mod read;
 pub mod sink;
@@ -97,13 +98,21 @@ pub struct Stream {
     pub pump: Option<sink::Pump>,
 }
 
-/// Opens a recording stream to a sink, with drape's blueprint, the wall-clock timeline off and a recording id
-/// derived from `name` (so two runs of the same scene produce the same ids). A file is LZ4-compressed when
-/// `compress` says so (see [`sink`] for why it is not by default).
-pub fn open_stream(sink: &Sink, name: &str, bp: rerun::blueprint::Blueprint, compress: bool) -> Result<Stream> {
+/// Opens a recording stream to a sink, with drape's blueprint, the wall-clock timeline off, and the recording
+/// id, name and `scene` property of `identity` ([`identity`]: the same run gives the same id, different
+/// runs different ones). A file is LZ4-compressed when `compress` says so (see [`sink`] for why it is not by
+/// default).
+pub fn open_stream(
+    sink: &Sink,
+    identity: &identity::Identity,
+    bp: rerun::blueprint::Blueprint,
+    compress: bool,
+) -> Result<Stream> {
+    // A recording id turns the automatic properties off: ask for them (the name) again.
     let builder = RecordingStreamBuilder::new(APP_ID)
-        .recording_id(format!("drape-{name}"))
-        .recording_name(name)
+        .recording_id(identity.id.clone())
+        .recording_name(identity.name.clone())
+        .send_properties(true)
         .with_blueprint(bp);
     let mut pump = None;
     let rec = match sink {
@@ -122,6 +131,7 @@ pub fn open_stream(sink: &Sink, name: &str, bp: rerun::blueprint::Blueprint, com
     };
     rec.set_log_time_enabled(false);
     rec.set_log_tick_enabled(false);
+    rec.send_property("scene", &text_values(&identity.scene)).context("cannot write the recording's properties")?;
     Ok(Stream { rec, pump })
 }
 
@@ -135,6 +145,14 @@ pub fn close_stream(stream: Stream) -> Result<()> {
         Some(p) => p.write_pending(),
         None => Ok(()),
     }
+}
+
+/// Text values as one property: a component per key.
+pub fn text_values(values: &[(String, String)]) -> rerun::AnyValues {
+    values.iter().fold(rerun::AnyValues::default(), |any, (k, v)| match rerun::ComponentIdentifier::try_new(k) {
+        Ok(field) => any.with_component::<rerun::components::Text>(field, [rerun::components::Text::from(v.as_str())]),
+        Err(_) => any, // an empty key names nothing
+    })
 }
 
 /// sRGB for a strain: grey at rest, towards red when stretched, towards blue when compressed.
@@ -154,12 +172,20 @@ pub struct Recorder {
     prefix: String,
     springs: SpringLines,
     frames: Option<FrameWriter>,
+    /// A comparison variant's colour (see [`Recorder::tinted`]).
+    colour: Option<[u8; 3]>,
 }
 
 impl Recorder {
     /// A recorder writing to `stream` under `prefix` (empty, or ending in `/`).
     pub fn new(stream: Stream, prefix: &str, springs: SpringLines) -> Recorder {
-        Recorder { rec: stream.rec, pump: stream.pump, prefix: prefix.to_owned(), springs, frames: None }
+        Recorder { rec: stream.rec, pump: stream.pump, prefix: prefix.to_owned(), springs, frames: None, colour: None }
+    }
+
+    /// The same, for one variant of a comparison: its cloth and every plot series in `colour` (sRGB).
+    pub fn tinted(mut self, colour: [u8; 3]) -> Recorder {
+        self.colour = Some(colour);
+        self
     }
 
     fn path(&self, e: Entity) -> String {
@@ -177,7 +203,7 @@ impl Recorder {
         if self.prefix.is_empty() {
             rec.log_static(Entity::World.path(), &rerun::ViewCoordinates::RIGHT_HAND_Y_UP())?;
         }
-        let c = sim.scene.color;
+        let c = self.colour.unwrap_or(sim.scene.color);
         rec.log_static(
             self.path(Entity::Cloth),
             &rerun::Mesh3D::update_fields()
@@ -234,12 +260,18 @@ impl Recorder {
                 )?,
             }
         }
-        // In a comparison, every metric's series is named by its integrator so overlaid plots tell them apart.
+        // Every series gets a fixed name and colour (the viewer's default colour is a hash of the path, which
+        // gives two variants one colour and one variant several). In a comparison each is named by its
+        // variant and drawn in the variant's colour, so overlaid plots tell them apart; in a single run each
+        // quantity has a colour of its own.
         let run = self.prefix.trim_end_matches('/');
-        if !run.is_empty() {
-            for m in Entity::metrics() {
-                rec.log_static(self.path(m), &rerun::SeriesLines::new().with_names([run]))?;
-            }
+        for m in Entity::metrics() {
+            let (name, [r, g, b]) = match self.colour {
+                Some(c) if !run.is_empty() => (run.to_owned(), c),
+                _ => (layout::series_name(m), layout::series_colour(m)),
+            };
+            let series = rerun::SeriesLines::new().with_names([name]).with_colors([rerun::Color::from_rgb(r, g, b)]);
+            rec.log_static(self.path(m), &series)?;
         }
         self.frames = Some(self.frame_writer(sim));
         // Frames reach the sink as chunks of their own, around the batcher: the static part (the triangles
@@ -277,6 +309,18 @@ impl Recorder {
             self.rec.log(self.path(Entity::Events), &rerun::TextLog::new(e.text.clone()).with_level(level))?;
         }
         Ok(())
+    }
+
+    /// Records the run's summary as the recording's `summary` property (the fields of its JSON object,
+    /// as text).
+    pub fn send_summary(&self, summary: &serde_json::Value) -> Result<()> {
+        let fields: Vec<(String, String)> = match summary.as_object() {
+            Some(map) => {
+                map.iter().map(|(k, v)| (k.clone(), v.as_str().map_or_else(|| v.to_string(), str::to_owned))).collect()
+            }
+            None => vec![("summary".into(), summary.to_string())],
+        };
+        self.rec.send_property("summary", &text_values(&fields)).context("cannot write the recording's summary")
     }
 
     /// Sends the rows gathered (see [`frame::ROWS_PER_SEND`]), then flushes and closes the stream.

@@ -154,6 +154,8 @@ pub fn check(raw: SceneFile, source: &str, file: &str, base: &Path, stem: &str) 
     Ok(Scene {
         file: file.to_owned(),
         source: source.to_owned(),
+        resolved: String::new(),
+        overrides: Vec::new(),
         name,
         integrator: s.integrator,
         settings: s.settings,

@@ -98,6 +98,11 @@ pub struct Scene {
     pub file: String,
     /// The source text (for line lookups in later errors).
     pub source: String,
+    /// The scene as run: the file's TOML with every `--set` applied, written out again (what a recording
+    /// id is derived from).
+    pub resolved: String,
+    /// The `--set` overrides, as given (`key=value`), in order.
+    pub overrides: Vec<String>,
     /// Name of the scene.
     pub name: String,
     /// Integration scheme.
@@ -224,7 +229,10 @@ impl Scene {
             let line = line_of_key(source, &key).or_else(|| parent.and_then(|p| line_of_key(source, p)));
             err(line, &key, message)
         })?;
-        check::check(raw, source, file, base, stem)
+        let mut scene = check::check(raw, source, file, base, stem)?;
+        scene.overrides = overrides.to_vec();
+        scene.resolved = text;
+        Ok(scene)
     }
 }
 

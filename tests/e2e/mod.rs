@@ -8,6 +8,7 @@ mod degenerate;
 mod determinism;
 mod divergence;
 mod fuzz_corpus;
+mod identity;
 mod obj;
 mod paths;
 mod random;
