@@ -108,7 +108,8 @@ impl Csr {
             start[node as usize + 1] += 1;
         }
         for i in 0..nodes {
-            start[i + 1] += start[i];
+            // u32 offsets: the scene's node limit (mesh::MAX_NODES) keeps the sums in range; never wrap.
+            start[i + 1] = start[i + 1].checked_add(start[i]).expect("per-node lists fit u32 offsets");
         }
         let mut fill = start.clone();
         let mut items = vec![0u32; start[nodes] as usize];
@@ -363,7 +364,7 @@ impl Cloth {
 
 /// Provot's stencil on an `nx x nz` node grid (vertex `(i, j)` has index `j * nx + i`).
 fn grid_stencil(nx: usize, nz: usize) -> Vec<(u32, u32, SpringKind)> {
-    let id = |i: usize, j: usize| (j * nx + i) as u32;
+    let id = |i: usize, j: usize| crate::mesh::node_id(j * nx + i);
     let mut out = Vec::new();
     for j in 0..nz {
         for i in 0..nx {

@@ -40,6 +40,15 @@ pub struct Topology {
     pub non_manifold: Vec<(u32, u32)>,
 }
 
+/// The most nodes a cloth may have: node ids are u32, and so are the per-node spring lists' offsets, which
+/// sum two entries per spring (about 12 per node on Provot's stencil).
+pub const MAX_NODES: usize = 100_000_000;
+
+/// A node index as the u32 meshes and springs store; [`MAX_NODES`] (checked with the scene) keeps it in range.
+pub fn node_id(i: usize) -> u32 {
+    u32::try_from(i).unwrap_or_else(|_| panic!("node {i} does not fit a u32 id (at most {MAX_NODES} nodes)"))
+}
+
 impl Mesh {
     /// A flat grid in the local XZ plane, centred on the origin, like Unity's `Plane`:
     /// `size = [sx, sz]` metres split into `cells = [nx, nz]` cells, two triangles per cell, normals +Y.
@@ -53,7 +62,7 @@ impl Mesh {
                 vertices.push(DVec3::new(-0.5 * size[0] + i as f64 * dx, 0.0, -0.5 * size[1] + j as f64 * dz));
             }
         }
-        let id = |i: usize, j: usize| (j * (nx + 1) + i) as u32;
+        let id = |i: usize, j: usize| node_id(j * (nx + 1) + i);
         let mut triangles = Vec::with_capacity(2 * nx * nz);
         for j in 0..nz {
             for i in 0..nx {
@@ -91,7 +100,7 @@ impl Mesh {
         let mut vertices = Vec::new();
         let mut triangles = Vec::new();
         for model in &models {
-            let base = vertices.len() as u32;
+            let base = node_id(vertices.len());
             let m = &model.mesh;
             for p in m.positions.chunks_exact(3) {
                 vertices.push(DVec3::new(p[0] as f64, p[1] as f64, p[2] as f64));

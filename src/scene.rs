@@ -477,6 +477,18 @@ impl Scene {
         check_finite(&toml::Value::Table(value.clone()), "", &mut |key, what| {
             Err(err(line_of_key(source, key), key, format!("must be a finite number, got {what}")))
         })?;
+        // A key set by `--set` names `--set` as its source, not a line of the file (`fixers.0.center` is
+        // `fixers[0].center` in the checks' keys).
+        let from_set = |key: &str| {
+            set_keys.iter().rev().find_map(|s: &String| {
+                let k =
+                    s.split('.').map(|p| if p.parse::<usize>().is_ok() { format!("[{p}]") } else { format!(".{p}") });
+                let k = k.collect::<String>().trim_start_matches('.').to_owned();
+                let hit = k == key || key.starts_with(&format!("{k}.")) || k.starts_with(&format!("{key}."));
+                let hit = hit || key.starts_with(&format!("{k}[")) || k.starts_with(&format!("{key}["));
+                hit.then(|| s.clone())
+            })
+        };
         let text = toml::to_string(&value).unwrap_or_default();
         let de = toml::Deserializer::new(&text);
         let raw: SceneFile = serde_path_to_error::deserialize(de).map_err(|e| {
@@ -485,12 +497,9 @@ impl Scene {
             let message =
                 inner.message().lines().map(str::trim).filter(|l| !l.is_empty()).collect::<Vec<_>>().join("; ");
             let (key, message) = explain_serde(&path, &message);
-            let from_set = set_keys
-                .iter()
-                .find(|s| **s == key || key.starts_with(&format!("{s}.")) || s.starts_with(&format!("{key}.")));
-            if let Some(set) = from_set {
+            if let Some(set) = from_set(&key) {
                 if message.starts_with("unknown key") {
-                    return err(None, set, format!("--set names a key that does not exist: {message}"));
+                    return err(None, &set, format!("--set names a key that does not exist: {message}"));
                 }
                 return err(None, &key, format!("(from --set {set}) {message}"));
             }
@@ -499,7 +508,13 @@ impl Scene {
             let line = line_of_key(source, &key).or_else(|| parent.and_then(|p| line_of_key(source, p)));
             err(line, &key, message)
         })?;
-        check(raw, source, file, base, stem)
+        check(raw, source, file, base, stem).map_err(|mut e| {
+            if let Some(set) = from_set(&e.key).filter(|_| !e.message.starts_with("(from --set")) {
+                e.line = None;
+                e.message = format!("(from --set {set}) {}", e.message);
+            }
+            e
+        })
     }
 }
 
@@ -590,9 +605,10 @@ fn apply_override(root: &mut toml::Table, text: &str) -> Result<String, String> 
                     .map_err(|_| format!("--set {text}: `{part}` is a list; give an index, e.g. {part}.0"))?;
                 let len = arr.len();
                 i += 1;
-                let item = arr
-                    .get_mut(idx)
-                    .ok_or_else(|| format!("--set {text}: `{part}` has {len} entries, index {idx} is out of range"))?;
+                let item = arr.get_mut(idx).ok_or_else(|| {
+                    let entries = if len == 1 { "entry" } else { "entries" };
+                    format!("--set {text}: `{part}` has {len} {entries}, index {idx} is out of range")
+                })?;
                 if i + 1 == parts.len() {
                     *item = value;
                     return Ok(key.to_owned());
@@ -632,6 +648,19 @@ fn check_finite(
             Ok(())
         }
         _ => Ok(()),
+    }
+}
+
+/// A number as a person writes it: `1e300` rather than its 301 digits.
+struct Shown(f64);
+
+impl std::fmt::Display for Shown {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        if self.0.abs() >= 1e16 || (self.0 != 0.0 && self.0.abs() < 1e-6) {
+            write!(f, "{:e}", self.0)
+        } else {
+            write!(f, "{}", self.0)
+        }
     }
 }
 
@@ -790,7 +819,7 @@ fn check(raw: SceneFile, source: &str, file: &str, base: &Path, stem: &str) -> R
     if duration * frame_rate > 10_000_000.0 {
         return c.fail(
             "simulation.duration",
-            format!("{duration} s at {frame_rate} frames/s is more than 10 million frames"),
+            format!("{} s at {frame_rate} frames/s is more than 10 million frames", Shown(duration)),
         );
     }
     let divergence_stretch = c.positive("simulation.divergence_stretch", s.divergence_stretch)?;
@@ -810,6 +839,14 @@ fn check(raw: SceneFile, source: &str, file: &str, base: &Path, stem: &str) -> R
                 c.count("cloth.mesh.grid.cells", g.cells[0], max_cells)? as usize,
                 c.count("cloth.mesh.grid.cells", g.cells[1], max_cells)? as usize,
             ];
+            let nodes = (cells[0] + 1) * (cells[1] + 1);
+            if nodes > crate::mesh::MAX_NODES {
+                let most = crate::mesh::MAX_NODES;
+                return c.fail(
+                    "cloth.mesh.grid.cells",
+                    format!("{nodes} nodes is more than drape handles ({most}: node and spring ids are 32-bit)"),
+                );
+            }
             let stencil = match g.springs.as_str() {
                 "triangles" => Stencil::Triangles,
                 "stencil" => Stencil::Grid,
@@ -832,6 +869,10 @@ fn check(raw: SceneFile, source: &str, file: &str, base: &Path, stem: &str) -> R
         }
     };
     let node_mass = c.positive("cloth.node_mass", cl.node_mass)?;
+    if (1.0 / node_mass).is_infinite() {
+        let m = Shown(node_mass);
+        return c.fail("cloth.node_mass", format!("{m} kg is too small: its inverse overflows (use at least 1e-300)"));
+    }
     let stiffness = c.non_negative("cloth.stiffness", cl.stiffness)?;
     let shear_stiffness = match cl.shear_stiffness {
         Some(k) => c.non_negative("cloth.shear_stiffness", k)?,
@@ -927,10 +968,12 @@ fn check(raw: SceneFile, source: &str, file: &str, base: &Path, stem: &str) -> R
         let (shape, center) = match col.shape.as_str() {
             "plane" => {
                 let n = DVec3::from(need3("normal", col.normal)?);
-                if n.length() == 0.0 {
+                if n == DVec3::ZERO {
                     return c.fail(&format!("{key}.normal"), "must not be the zero vector");
                 }
-                (Shape::Plane { normal: n.normalize() }, need3("point", col.point)?)
+                // Scaled by its largest component first, so [1e200, 1e200, 0] does not overflow its length
+                // and [1e-320, 0, 0] does not underflow it.
+                (Shape::Plane { normal: (n / n.abs().max_element()).normalize() }, need3("point", col.point)?)
             }
             "sphere" => {
                 let r = col.radius.map_or_else(|| c.fail(&key, "a sphere collider needs `radius`"), Ok)?;

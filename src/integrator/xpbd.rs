@@ -88,6 +88,11 @@ impl Xpbd {
                 let u = delta / l;
                 let c = l - sp.rest[s];
                 let alpha_t = 1.0 / (k * h * h);
+                if alpha_t.is_infinite() {
+                    // k h^2 underflowed (a subnormal k): infinite compliance, a constraint that does nothing,
+                    // as k = 0.
+                    continue;
+                }
                 let gamma = d / (k * h);
                 let moved = u.dot((self.p[a] - st.x[a]) - (self.p[b] - st.x[b]));
                 let dl = (-c - alpha_t * self.lambda[s] - gamma * moved) / ((1.0 + gamma) * wsum + alpha_t);

@@ -303,7 +303,10 @@ impl Recorder {
         // The frame writer's handle on the stream goes first, so closing it finishes the file.
         drop(self.frames.take());
         let Recorder { rec, pump, .. } = self;
-        rows.and(close_stream(Stream { rec, pump }))
+        match (rows, close_stream(Stream { rec, pump })) {
+            (Err(sent), Err(closed)) => Err(anyhow::anyhow!("{sent:#}; closing the recording failed too: {closed:#}")),
+            (rows, closed) => rows.and(closed),
+        }
     }
 
     /// Sends the rows of small entities gathered so far (their frames are gathered and sent as columns,

@@ -242,7 +242,12 @@ fn flatten_into(a: &dyn Array, numbers: &mut Vec<f64>, texts: &mut Vec<String>) 
             let values = l.values().slice(offsets[0] as usize, (offsets[l.len()] - offsets[0]) as usize);
             flatten_into(values.as_ref(), numbers, texts)?
         }
-        DataType::LargeList(_) => flatten_into(a.as_list::<i64>().values().as_ref(), numbers, texts)?,
+        DataType::LargeList(_) => {
+            let l = a.as_list::<i64>();
+            let offsets = l.value_offsets();
+            let values = l.values().slice(offsets[0] as usize, (offsets[l.len()] - offsets[0]) as usize);
+            flatten_into(values.as_ref(), numbers, texts)?
+        }
         DataType::Struct(_) => {
             for c in a.as_struct().columns() {
                 flatten_into(c.as_ref(), numbers, texts)?;
