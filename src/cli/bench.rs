@@ -37,7 +37,17 @@ fn load_average() -> f64 {
     std::fs::read_to_string("/proc/loadavg").ok().and_then(|s| s.split_whitespace().next()?.parse().ok()).unwrap_or(0.0)
 }
 
+/// The most frames `--frames` and `--warmup` may ask for (the timings of 10 million frames take 80 MB).
+pub const MAX_FRAMES: u64 = 10_000_000;
+
 pub fn bench(args: BenchArgs) -> Result<(), Failure> {
+    args.scene_args.refuse("bench", false, true, false)?;
+    if !(1..=MAX_FRAMES).contains(&args.frames) {
+        return Err(Failure::Input(format!("--frames: must be between 1 and {MAX_FRAMES}, got {}", args.frames)));
+    }
+    if args.warmup > MAX_FRAMES {
+        return Err(Failure::Input(format!("--warmup: must be between 0 and {MAX_FRAMES}, got {}", args.warmup)));
+    }
     let load = load_average();
     let threads = args.scene_args.configure_threads()?;
     let scene = args.scene_args.load(args.scene.as_ref())?;
@@ -53,7 +63,7 @@ pub fn bench(args: BenchArgs) -> Result<(), Failure> {
             .unwrap_or_else(|| std::env::temp_dir().join(format!("drape-bench-{}.rrd", std::process::id())));
         let out = Output::prepare(&path)?;
         let stream = record::open_stream(
-            &Sink::File(out.temp_path.clone()),
+            &Sink::File(out.temp_path().to_path_buf()),
             &sim.scene.name,
             record::blueprint::single(matches!(
                 sim.scene.integrator,
@@ -66,6 +76,7 @@ pub fn bench(args: BenchArgs) -> Result<(), Failure> {
         r.log_static(&sim).map_err(Failure::Other)?;
         r.log_frame(&sim).map_err(Failure::Other)?;
         recorder = Some(r);
+        // Dropped on any early return (a divergence below), the output removes its temporary file.
         output = Some((out, args.save.is_none()));
     }
     let diverged = |d: crate::sim::Divergence| {
@@ -98,11 +109,9 @@ pub fn bench(args: BenchArgs) -> Result<(), Failure> {
     let cpu = cpu_seconds() - cpu0;
     let mut bytes = 0;
     if let Some((out, temporary)) = output {
-        bytes = std::fs::metadata(&out.temp_path).map(|m| m.len()).unwrap_or(0);
-        if temporary {
-            out.discard()
-        } else {
-            out.commit()?
+        bytes = std::fs::metadata(out.temp_path()).map(|m| m.len()).unwrap_or(0);
+        if !temporary {
+            out.commit()?;
         }
     }
     ms.sort_by(f64::total_cmp);

@@ -38,6 +38,7 @@ pub fn bytes(n: u64) -> String {
 }
 
 pub fn check(args: CheckArgs) -> Result<(), Failure> {
+    args.scene_args.refuse("check", false, false, true)?;
     let scene = args.scene_args.load(args.scene.as_ref())?;
     let sim = Simulation::build(scene)?;
     let s = &sim.scene;

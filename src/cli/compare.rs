@@ -14,6 +14,7 @@ use serde_json::json;
 use std::path::PathBuf;
 
 pub fn compare(args: CompareArgs) -> Result<(), Failure> {
+    args.scene_args.refuse("compare", true, false, false)?;
     let threads = args.scene_args.configure_threads()?;
     let mut kinds = Vec::new();
     for name in &args.integrators {
@@ -36,14 +37,25 @@ pub fn compare(args: CompareArgs) -> Result<(), Failure> {
     }
     let name = scene.name.clone();
     let path = args.save.clone().unwrap_or_else(|| PathBuf::from(format!("{name}-compare.rrd")));
+    // Dropped on any early return, the output removes its temporary file.
     let output = Output::prepare(&path)?;
     if let Some(s) = &args.summary {
         super::output::check_writable(s)?;
     }
     let lines = spring_lines(&args.springs, sims[0].cloth.springs.len(), args.quiet)?;
+    // The warnings every run shares once, then each integrator's own (its stability limit).
+    let mut warned: Vec<&String> = Vec::new();
+    for sim in &sims {
+        for w in &sim.warnings {
+            if !warned.contains(&w) {
+                warned.push(w);
+                eprintln!("warning: {}: {}: {w}", scene.file, sim.scene.integrator.name());
+            }
+        }
+    }
     let names: Vec<String> = kinds.iter().map(|k| k.name().to_owned()).collect();
     let stream = record::open_stream(
-        &Sink::File(output.temp_path.clone()),
+        &Sink::File(output.temp_path().to_path_buf()),
         &format!("{name}-compare"),
         record::blueprint::compare(&names),
         args.compress,
@@ -84,44 +96,70 @@ pub fn compare(args: CompareArgs) -> Result<(), Failure> {
         handles.into_iter().map(|h| h.join().unwrap_or_else(|_| Err(anyhow::anyhow!("a run panicked")))).collect()
     });
     record::close_stream(stream).map_err(Failure::Other)?;
-    let mut rows = Vec::new();
-    for r in results {
-        match r {
-            Ok(r) => rows.push(r),
-            Err(e) => {
-                output.discard();
-                return Err(Failure::Other(e));
-            }
-        }
+    let rows = results.into_iter().collect::<anyhow::Result<Vec<_>>>().map_err(Failure::Other)?;
+    let final_path = output.commit()?;
+    if !args.quiet {
+        print_table(&rows);
+        let n = rows.len();
+        eprintln!("{name}: compared {n} integrator{} -> {}", super::plural(n), final_path.display());
     }
-    output.commit()?;
+    if let Some(s) = &args.summary {
+        let runs: Vec<_> = rows.iter().map(|(o, sim)| o.to_json(sim, Some(&final_path))).collect();
+        let diverged: Vec<&str> =
+            rows.iter().filter(|(o, _)| o.diverged.is_some()).map(|(o, _)| o.integrator.as_str()).collect();
+        let interrupted = rows.iter().any(|(o, _)| o.interrupted);
+        write_json(
+            s,
+            &json!({
+                "scene": name,
+                "output": final_path.display().to_string(),
+                "interrupted": interrupted,
+                "diverged": diverged,
+                "runs": runs,
+            }),
+        )?;
+    }
+    verdict(&rows)
+}
+
+/// The table on stdout: one row per integrator; a diverged run's energy is `-` (its last state is not finite).
+fn print_table(rows: &[(Outcome, Simulation)]) {
     outln!(
-        "{:<11} {:>8} {:>12} {:>16} {:>10} {:>8}",
+        "{:<11} {:>8} {:<24} {:>16} {:>10} {:>8}",
         "integrator",
         "frames",
-        "diverged at",
+        "status",
         "final energy J",
         "max strain",
         "wall s"
     );
-    for (o, _) in &rows {
-        let div = o.diverged.as_ref().map_or("-".to_owned(), |d| d.frame.to_string());
+    for (o, _) in rows {
+        let energy = if o.diverged.is_some() { "-".to_owned() } else { format!("{:.4}", o.energy.total()) };
         outln!(
-            "{:<11} {:>8} {:>12} {:>16.4} {:>10.4} {:>8.2}",
+            "{:<11} {:>8} {:<24} {:>16} {:>10.4} {:>8.2}",
             o.integrator,
             o.frames,
-            div,
-            o.energy.total(),
+            o.status(),
+            energy,
             o.max_strain,
             o.wall
         );
     }
-    if !args.quiet {
-        eprintln!("{name}: compared {} integrators -> {}", rows.len(), output.final_path.display());
+}
+
+/// The exit code of a comparison: 130 when a signal stopped it, else 3 when any run diverged (each one said
+/// on its own line: which, at which frame, why), else success.
+fn verdict(rows: &[(Outcome, Simulation)]) -> Result<(), Failure> {
+    if rows.iter().any(|(o, _)| o.interrupted) {
+        let each: Vec<String> = rows.iter().map(|(o, _)| format!("{} {}", o.integrator, o.status())).collect();
+        return Err(Failure::Interrupted(format!(
+            "interrupted: {}; the recording holds every run's frames up to there",
+            each.join(", ")
+        )));
     }
-    if let Some(s) = &args.summary {
-        let runs: Vec<_> = rows.iter().map(|(o, sim)| o.to_json(sim, Some(&output.final_path))).collect();
-        write_json(s, &json!({ "scene": name, "output": output.final_path.display().to_string(), "runs": runs }))?;
+    let diverged: Vec<String> = rows.iter().filter_map(|(o, _)| o.divergence_message()).collect();
+    if !diverged.is_empty() {
+        return Err(Failure::Diverged(diverged.join("\n")));
     }
     Ok(())
 }

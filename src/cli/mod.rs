@@ -32,6 +32,8 @@ use clap::{Args, Parser, Subcommand};
 use std::ffi::OsString;
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Mutex;
+use std::time::{Duration, Instant};
 
 /// Why a command failed; each kind has its exit code.
 #[derive(Debug)]
@@ -56,6 +58,14 @@ impl Failure {
             Failure::Other(_) => 1,
         }
     }
+
+    /// The message, without the `error: ` the binary puts before bad input and other failures.
+    pub fn message(&self) -> String {
+        match self {
+            Failure::Input(m) | Failure::Diverged(m) | Failure::Interrupted(m) => m.clone(),
+            Failure::Other(e) => format!("{e:#}"),
+        }
+    }
 }
 
 impl From<anyhow::Error> for Failure {
@@ -66,8 +76,29 @@ impl From<anyhow::Error> for Failure {
 
 impl From<SceneError> for Failure {
     fn from(e: SceneError) -> Self {
-        Failure::Input(e.to_string())
+        Failure::Input(in_words(&e.to_string()))
     }
+}
+
+/// Serde's type names in words a user reads: `expected f64` -> `expected a number`, `expected i64` ->
+/// `expected an integer`.
+pub fn in_words(message: &str) -> String {
+    let mut out = message.to_owned();
+    for (types, words) in [
+        (&["f64", "f32"][..], "a number"),
+        (&["u8"][..], "an integer from 0 to 255"),
+        (&["i64", "i32", "i16", "i8", "u64", "u32", "u16", "usize", "isize"][..], "an integer"),
+    ] {
+        for t in types {
+            for end in [",", ";", ")", " "] {
+                out = out.replace(&format!("expected {t}{end}"), &format!("expected {words}{end}"));
+            }
+            if let Some(stem) = out.strip_suffix(&format!("expected {t}")) {
+                out = format!("{stem}expected {words}");
+            }
+        }
+    }
+    out
 }
 
 /// drape: mass-spring cloth simulation, recorded to Rerun.
@@ -131,21 +162,70 @@ impl SceneArgs {
     /// Loads the scene at `path` (or the built-in default).
     fn load(&self, path: Option<&PathBuf>) -> Result<Scene, Failure> {
         let overrides = self.overrides()?;
-        Ok(match path {
-            Some(p) => Scene::load(p, &overrides)?,
-            None => Scene::default_scene(&overrides)?,
+        let loaded = match path {
+            Some(p) => Scene::load(p, &overrides),
+            None => Scene::default_scene(&overrides),
+        };
+        // `--duration` is folded into `--set simulation.duration`: its errors name the option.
+        loaded.map_err(|e| match self.duration {
+            Some(_) if e.key == "simulation.duration" => Failure::Input(format!(
+                "--duration: {}",
+                e.message.trim_start_matches("(from --set simulation.duration) ")
+            )),
+            _ => Failure::from(e),
         })
     }
 
     /// Configures rayon's pool; returns the threads asked for.
     fn configure_threads(&self) -> Result<Option<usize>, Failure> {
         if let Some(n) = self.threads {
-            if n == 0 {
-                return Err(Failure::Input("--threads: must be at least 1".into()));
-            }
+            check_threads(n)?;
             let _ = rayon::ThreadPoolBuilder::new().num_threads(n).build_global();
         }
         Ok(self.threads)
+    }
+
+    /// Refuses an option that the command `command` does not use, with what to do instead.
+    fn refuse(&self, command: &str, integrator: bool, duration: bool, threads: bool) -> Result<(), Failure> {
+        let given = [
+            (
+                integrator && self.integrator.is_some(),
+                "--integrator",
+                "compare runs the integrators of --integrators a,b,c",
+            ),
+            (duration && self.duration.is_some(), "--duration", "bench times --frames N frames after --warmup N"),
+            (threads && self.threads.is_some(), "--threads", "check runs nothing"),
+        ];
+        match given.into_iter().find(|g| g.0) {
+            Some((_, option, why)) => {
+                Err(Failure::Input(format!("{option}: does not apply to `drape {command}`: {why}")))
+            }
+            None => Ok(()),
+        }
+    }
+}
+
+/// The most worker threads `--threads` may ask for.
+pub const MAX_THREADS: usize = 256;
+
+/// `--threads N`: between 1 and [`MAX_THREADS`].
+fn check_threads(n: usize) -> Result<(), Failure> {
+    if (1..=MAX_THREADS).contains(&n) {
+        return Ok(());
+    }
+    let cores = std::thread::available_parallelism().map_or(1, |c| c.get());
+    Err(Failure::Input(format!(
+        "--threads: must be between 1 and {MAX_THREADS}, got {n} (this machine has {cores} core{})",
+        plural(cores)
+    )))
+}
+
+/// "s" unless `n` is 1: `format!("{n} frame{}", plural(n))`.
+pub fn plural(n: usize) -> &'static str {
+    if n == 1 {
+        ""
+    } else {
+        "s"
     }
 }
 
@@ -265,7 +345,7 @@ struct ThumbnailArgs {
     #[arg(long)]
     out_dir: Option<PathBuf>,
     /// Render this frame instead of the last one.
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     frame: Option<i64>,
 }
 
@@ -275,6 +355,36 @@ pub static STOP: AtomicBool = AtomicBool::new(false);
 /// True once a stop was requested.
 pub fn stop_requested() -> bool {
     STOP.load(Ordering::Relaxed)
+}
+
+/// A second signal within this time of the first is the same request delivered twice (`timeout` signals the
+/// process and then its group; CI runners do likewise) and is ignored; a later one stops at once.
+pub const SIGNAL_WINDOW: Duration = Duration::from_secs(1);
+
+/// When the first stop was requested.
+static FIRST_SIGNAL: Mutex<Option<Instant>> = Mutex::new(None);
+
+/// Ctrl-C or SIGTERM (ctrlc runs this on a thread of its own, not in the signal handler). The first asks
+/// long loops to stop at the end of the current frame; a second one after [`SIGNAL_WINDOW`] exits at once,
+/// removing the half-written files.
+fn on_signal() {
+    let mut first = FIRST_SIGNAL.lock().unwrap_or_else(|p| p.into_inner());
+    match *first {
+        None => {
+            *first = Some(Instant::now());
+            STOP.store(true, Ordering::SeqCst);
+        }
+        Some(t) if t.elapsed() < SIGNAL_WINDOW => {}
+        Some(_) => {
+            if let Ok(partials) = output::PARTIALS.lock() {
+                for p in partials.iter() {
+                    let _ = std::fs::remove_file(p);
+                }
+            }
+            eprintln!("interrupted twice: stopped at once, no recording written");
+            std::process::exit(130);
+        }
+    }
 }
 
 fn spring_lines(arg: &Option<String>, springs: usize, quiet: bool) -> Result<SpringLines, Failure> {
@@ -303,18 +413,7 @@ pub fn main(args: impl IntoIterator<Item = OsString>) -> i32 {
             return code;
         }
     };
-    let _ = ctrlc::set_handler(|| {
-        if STOP.swap(true, Ordering::SeqCst) {
-            // A second signal: the user really wants out now. Leave no half-written recording behind.
-            if let Ok(partials) = output::PARTIALS.lock() {
-                for p in partials.iter() {
-                    let _ = std::fs::remove_file(p);
-                }
-            }
-            eprintln!("interrupted twice: stopped at once, no recording written");
-            std::process::exit(130);
-        }
-    });
+    let _ = ctrlc::set_handler(on_signal);
     // The pool is sized before its first use (--threads), then the whole command runs on one of its workers,
     // so that every parallel pass of a step starts there instead of waking the pool from outside.
     let threads = match &cli.command {
@@ -324,7 +423,11 @@ pub fn main(args: impl IntoIterator<Item = OsString>) -> i32 {
         Some(Command::Bench(a)) => a.scene_args.threads,
         _ => None,
     };
-    if let Some(n) = threads.filter(|&n| n > 0) {
+    if let Some(n) = threads {
+        if let Err(f) = check_threads(n) {
+            eprintln!("error: {}", f.message());
+            return f.code();
+        }
         let _ = rayon::ThreadPoolBuilder::new().num_threads(n).build_global();
     }
     let result = rayon::scope(|_| dispatch(cli.command));
@@ -332,9 +435,8 @@ pub fn main(args: impl IntoIterator<Item = OsString>) -> i32 {
         Ok(()) => 0,
         Err(f) => {
             match &f {
-                Failure::Input(m) => eprintln!("error: {m}"),
+                Failure::Input(_) | Failure::Other(_) => eprintln!("error: {}", f.message()),
                 Failure::Diverged(m) | Failure::Interrupted(m) => eprintln!("{m}"),
-                Failure::Other(e) => eprintln!("error: {e:#}"),
             }
             f.code()
         }

@@ -3,6 +3,7 @@
 use super::output::{write_json, Output};
 use super::{spring_lines, stop_requested, Failure, RunArgs};
 use crate::forces::{Energy, Parallel};
+use crate::integrator::IntegratorKind;
 use crate::record::{self, Recorder, Sink};
 use crate::sim::{Divergence, Event, Level, Simulation};
 use indicatif::{ProgressBar, ProgressStyle};
@@ -15,7 +16,7 @@ use std::time::Instant;
 pub struct Outcome {
     /// Integrator name.
     pub integrator: String,
-    /// The last frame whose state was recorded.
+    /// The last frame whose state was recorded (the recording holds frames 0 to `frames`).
     pub frames: u64,
     /// Steps taken.
     pub steps: u64,
@@ -27,8 +28,11 @@ pub struct Outcome {
     pub interrupted: bool,
     /// Energies of the last recorded state, J.
     pub energy: Energy,
-    /// Largest strain over all recorded frames.
+    /// Largest structural strain l / l0 - 1 over the recorded frames (a divergence's reason is about the
+    /// frame after the last one recorded).
     pub max_strain: f64,
+    /// Implicit: steps whose CG stopped at `cg_max_iterations` before reaching `cg_tolerance`.
+    pub cg_capped_steps: u64,
 }
 
 impl Outcome {
@@ -38,8 +42,9 @@ impl Outcome {
             "scene": sim.scene.name,
             "scene_file": sim.scene.file,
             "integrator": self.integrator,
+            "status": self.status(),
             "frames": self.frames,
-            "last_frame": sim.last_frame(),
+            "planned_last_frame": sim.last_frame(),
             "steps": self.steps,
             "step_seconds": sim.h,
             "wall_seconds": self.wall,
@@ -53,8 +58,18 @@ impl Outcome {
                 "total": self.energy.total(),
             },
             "max_strain": self.max_strain,
+            "cg_capped_steps": self.cg_capped_steps,
             "output": output.map(|p| p.display().to_string()),
         })
+    }
+
+    /// `ok`, `diverged at frame F` or `interrupted at frame F`.
+    pub fn status(&self) -> String {
+        match (&self.diverged, self.interrupted) {
+            (Some(d), _) => format!("diverged at frame {}", d.frame),
+            (None, true) => format!("interrupted at frame {}", self.frames),
+            (None, false) => "ok".to_owned(),
+        }
     }
 
     /// The one-line message for a divergence.
@@ -88,6 +103,9 @@ pub fn simulate(
     }
     let mut diverged = None;
     let mut interrupted = false;
+    // Steps whose CG stopped at `cg_max_iterations` instead of reaching `cg_tolerance` (implicit only).
+    let cap = (sim.scene.integrator == IntegratorKind::Implicit).then_some(sim.scene.settings.implicit.max_iterations);
+    let mut capped = 0u64;
     while sim.frame < last {
         if stop_requested() {
             interrupted = true;
@@ -95,7 +113,20 @@ pub fn simulate(
         }
         match sim.advance_frame() {
             Ok(()) => {
-                let events = sim.take_events(sim.time());
+                let mut events = sim.take_events(sim.time());
+                let hit = cap.map_or(0, |c| sim.frame_iterations.iter().filter(|&&i| i >= c).count() as u64);
+                if hit > 0 && capped == 0 {
+                    let text = format!(
+                        "warning: CG reached cg_max_iterations = {} at frame {} without reaching cg_tolerance = {:e}; \
+                         the summary counts such steps (cg_capped_steps)",
+                        cap.unwrap_or(0),
+                        sim.frame,
+                        sim.scene.settings.implicit.tolerance
+                    );
+                    eprintln!("{}: {}: {text}", sim.scene.file, sim.scene.integrator.name());
+                    events.push(Event { time: sim.time(), text, level: Level::Warn });
+                }
+                capped += hit;
                 // A recorder measures the strain it logs; without one, the summary measures it.
                 let strain = match rec.as_deref_mut() {
                     Some(r) => {
@@ -152,6 +183,7 @@ pub fn simulate(
         interrupted,
         energy,
         max_strain,
+        cg_capped_steps: capped,
     })
 }
 
@@ -197,9 +229,10 @@ fn run_one(
         eprintln!("warning: {}: {w}", sim.scene.file);
     }
     let stream_sink = match &output {
-        Some(o) => Sink::File(o.temp_path.clone()),
+        Some(o) => Sink::File(o.temp_path().to_path_buf()),
         None => sink.clone(),
     };
+    // On any early return below, the output (dropped) removes its temporary file.
     let stream = record::open_stream(
         &stream_sink,
         &sim.scene.name,
@@ -209,12 +242,7 @@ fn run_one(
         )),
         compress,
     )
-    .map_err(|e| {
-        if let Some(o) = &output {
-            o.discard();
-        }
-        Failure::Other(e)
-    })?;
+    .map_err(Failure::Other)?;
     let mut recorder = Recorder::new(stream, "", lines);
     let bar = progress(sim.last_frame(), &sim.scene.name, quiet);
     let result = simulate(&mut sim, Some(&mut recorder), Some(&bar));
@@ -222,17 +250,12 @@ fn run_one(
     let closed = recorder.finish();
     let outcome = match (result, closed) {
         (Ok(o), Ok(())) => o,
-        (Err(e), _) | (_, Err(e)) => {
-            if let Some(o) = &output {
-                o.discard();
-            }
-            return Err(Failure::Other(e));
-        }
+        (Err(e), _) | (_, Err(e)) => return Err(Failure::Other(e)),
     };
-    if let Some(o) = &output {
-        o.commit()?;
-    }
-    let out_path = output.as_ref().map(|o| o.final_path.clone());
+    let out_path = match output {
+        Some(o) => Some(o.commit()?),
+        None => None,
+    };
     if let Some(s) = summary {
         write_json(s, &outcome.to_json(&sim, out_path.as_deref()))?;
     }
@@ -298,8 +321,6 @@ fn run_all(args: &RunArgs, dir: &Path) -> Result<(), Failure> {
         .clone()
         .ok_or_else(|| Failure::Input("--all needs --out-dir DIR for the recordings and summaries".into()))?;
     let threads = args.scene_args.configure_threads()?;
-    std::fs::create_dir_all(&out_dir)
-        .map_err(|e| Failure::Input(format!("--out-dir {}: cannot create it: {e}", out_dir.display())))?;
     let mut scenes: Vec<PathBuf> = std::fs::read_dir(dir)
         .map_err(|e| Failure::Input(format!("--all {}: cannot read the folder: {e}", dir.display())))?
         .filter_map(|e| e.ok().map(|e| e.path()))
@@ -309,21 +330,36 @@ fn run_all(args: &RunArgs, dir: &Path) -> Result<(), Failure> {
     if scenes.is_empty() {
         return Err(Failure::Input(format!("--all {}: no *.toml scene files in it", dir.display())));
     }
+    // Outputs are named by the scenes' `name`: two scenes of one name would overwrite each other's files.
+    let loaded: Vec<(PathBuf, Result<crate::scene::Scene, Failure>)> =
+        scenes.into_iter().map(|p| (p.clone(), args.scene_args.load(Some(&p)))).collect();
+    let mut names: std::collections::BTreeMap<&str, &Path> = Default::default();
+    for (path, scene) in &loaded {
+        let Ok(scene) = scene else { continue };
+        if let Some(first) = names.insert(&scene.name, path) {
+            return Err(Failure::Input(format!(
+                "--all {}: {} and {} both name their scene \"{}\", so both would write {}.rrd; give one of them \
+                 another `name`",
+                dir.display(),
+                first.display(),
+                path.display(),
+                scene.name,
+                out_dir.join(&scene.name).display()
+            )));
+        }
+    }
+    std::fs::create_dir_all(&out_dir)
+        .map_err(|e| Failure::Input(format!("--out-dir {}: cannot create it: {e}", out_dir.display())))?;
     let mut rows: Vec<(String, String, String, String, String)> = Vec::new();
     let mut worst = 0;
-    for path in &scenes {
+    let mut stopped = None;
+    for (path, scene) in loaded {
         let label = path.file_name().unwrap_or_default().to_string_lossy().into_owned();
-        let built = args.scene_args.load(Some(path)).and_then(|s| Simulation::build(s).map_err(Failure::from));
+        let built = scene.and_then(|s| Simulation::build(s).map_err(Failure::from));
         let mut sim = match built {
             Ok(s) => s,
             Err(f) => {
-                eprintln!(
-                    "{label}: {}",
-                    match &f {
-                        Failure::Input(m) => m.clone(),
-                        other => format!("{other:?}"),
-                    }
-                );
+                eprintln!("{label}: {}", f.message());
                 rows.push((label, "-".into(), "-".into(), "invalid".into(), "-".into()));
                 worst = worst.max(f.code());
                 continue;
@@ -345,20 +381,14 @@ fn run_all(args: &RunArgs, dir: &Path) -> Result<(), Failure> {
                 } else {
                     "ok".into()
                 };
-                rows.push((label, integrator, o.frames.to_string(), status, format!("{:.2}", o.wall)));
+                rows.push((label.clone(), integrator, o.frames.to_string(), status, format!("{:.2}", o.wall)));
                 if o.interrupted {
+                    stopped = Some(format!("interrupted during {label} at frame {}", o.frames));
                     break;
                 }
             }
             Err(f) => {
-                eprintln!(
-                    "{label}: {}",
-                    match &f {
-                        Failure::Input(m) => m.clone(),
-                        Failure::Other(e) => format!("{e:#}"),
-                        Failure::Diverged(m) | Failure::Interrupted(m) => m.clone(),
-                    }
-                );
+                eprintln!("{label}: {}", f.message());
                 worst = worst.max(f.code());
                 rows.push((label, integrator, "-".into(), "failed".into(), "-".into()));
             }
@@ -372,7 +402,10 @@ fn run_all(args: &RunArgs, dir: &Path) -> Result<(), Failure> {
         0 => Ok(()),
         2 => Err(Failure::Input("some scenes are invalid (see above)".into())),
         3 => Err(Failure::Diverged("some scenes diverged (see above)".into())),
-        130 => Err(Failure::Interrupted("interrupted".into())),
+        130 => Err(Failure::Interrupted(format!(
+            "{}; its recording and summary are complete up to there, the scenes after it were not run",
+            stopped.unwrap_or_else(|| "interrupted".into())
+        ))),
         _ => Err(Failure::Other(anyhow::anyhow!("some scenes failed (see above)"))),
     }
 }

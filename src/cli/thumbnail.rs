@@ -4,17 +4,18 @@
 //! it is installed (`apt-get install mesa-vulkan-drivers`). The viewer comes from `pip install
 //! rerun-sdk==0.36.3`; without it this command says so and fails.
 
+use super::output::Output;
 use super::{Failure, ThumbnailArgs};
 use crate::record::blueprint::{self, Start};
-use crate::record::read::Recording;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
 const LAVAPIPE: &str = "/usr/share/vulkan/icd.d/lvp_icd.x86_64.json";
 
-/// Renders frame `frame` (default: the last) of `rrd` to `png`, in the recording's layout.
+/// Renders frame `frame` (default: the last) of `rrd` to `png`, in the recording's layout. The PNG is
+/// written under a temporary name and moved into place when the viewer is done.
 pub fn render(rrd: &Path, png: &Path, frame: Option<i64>) -> Result<(), Failure> {
-    let rec = Recording::read(rrd).map_err(Failure::Other)?;
+    let rec = super::verify::read(rrd)?;
     let runs: Vec<String> = rec
         .entities
         .keys()
@@ -26,12 +27,19 @@ pub fn render(rrd: &Path, png: &Path, frame: Option<i64>) -> Result<(), Failure>
     } else {
         blueprint::compare_from(&runs, Start::AtEnd)
     };
-    let last = frame.unwrap_or_else(|| rec.last_frame().unwrap_or(0));
-    let copy = png.with_extension("last-frame.rrd");
-    crate::record::read::copy_frame(rrd, &copy, last, bp).map_err(Failure::Other)?;
-    let result = render_file(&copy, png);
-    let _ = std::fs::remove_file(&copy);
-    result
+    let last_recorded = rec.last_frame().unwrap_or(0);
+    let last = match frame {
+        Some(f) if !(0..=last_recorded).contains(&f) => {
+            return Err(Failure::Input(format!("--frame {f}: {} holds frames 0 to {last_recorded}", rrd.display())));
+        }
+        Some(f) => f,
+        None => last_recorded,
+    };
+    let out = Output::prepare_keeping_extension(png)?;
+    let copy = Output::prepare_keeping_extension(&png.with_extension("last-frame.rrd"))?;
+    crate::record::read::copy_frame(rrd, copy.temp_path(), last, bp).map_err(Failure::Other)?;
+    render_file(copy.temp_path(), out.temp_path())?;
+    out.commit().map(drop)
 }
 
 fn render_file(rrd: &Path, png: &Path) -> Result<(), Failure> {
@@ -55,7 +63,8 @@ fn render_file(rrd: &Path, png: &Path) -> Result<(), Failure> {
             Failure::Other(anyhow::anyhow!("cannot run the Rerun viewer: {e}"))
         }
     })?;
-    if !out.status.success() || !png.exists() {
+    let written = std::fs::metadata(png).is_ok_and(|m| m.len() > 0);
+    if !out.status.success() || !written {
         return Err(Failure::Other(anyhow::anyhow!(
             "the Rerun viewer failed to render {}: {}",
             rrd.display(),
@@ -72,8 +81,10 @@ pub fn thumbnail(args: ThumbnailArgs) -> Result<(), Failure> {
             Some(d) => d.join(name.file_name().unwrap_or_default()),
             None => PathBuf::from(&name),
         };
+        let replaced = png.exists();
         render(f, &png, args.frame)?;
-        outln!("{} -> {}", f.display(), png.display());
+        let note = if replaced { " (replaced the file that was there)" } else { "" };
+        outln!("{} -> {}{note}", f.display(), png.display());
     }
     Ok(())
 }

@@ -1,16 +1,68 @@
-//! `drape verify`: read recordings back with Rerun's decoder and report what they hold.
+//! `drape verify`: read recordings back with Rerun's decoder and report what they hold, and how the run they
+//! hold ended (a divergence or an interruption is said, though the file itself is valid).
+//!
+//! Exit 2 when a file cannot be read or is not a Rerun recording at all (it does not start with an `.rrd`
+//! header), exit 1 when it is one but damaged (cut short, unreadable messages, no footer).
 
 use super::{Failure, VerifyArgs};
 use crate::record::read::Recording;
+use std::io::Read;
+use std::path::Path;
+
+/// The FourCC headers of `.rrd` files (Rerun's current one and its earlier ones).
+const RRD_HEADERS: [&[u8; 4]; 3] = [b"RRF2", b"RRF1", b"RRF0"];
+
+/// Reads a recording for any command: a missing file or one that is not a recording is bad input (exit 2),
+/// a damaged recording a failure (exit 1).
+pub fn read(path: &Path) -> Result<Recording, Failure> {
+    let shown = path.display();
+    let mut head = [0u8; 4];
+    let mut file = std::fs::File::open(path).map_err(|e| Failure::Input(format!("{shown}: cannot open it: {e}")))?;
+    if path.is_dir() {
+        return Err(Failure::Input(format!("{shown}: is a folder, not a recording")));
+    }
+    let n = file.read(&mut head).map_err(|e| Failure::Input(format!("{shown}: cannot read it: {e}")))?;
+    if n < 4 || !RRD_HEADERS.iter().any(|h| **h == head) {
+        return Err(Failure::Input(format!(
+            "{shown}: not a Rerun recording (an .rrd file starts with `RRF2`; this one starts with {:?})",
+            String::from_utf8_lossy(&head[..n])
+        )));
+    }
+    Recording::read(path).map_err(|e| Failure::Other(anyhow::anyhow!("{shown}: damaged recording: {e:#}")))
+}
+
+/// How the runs in a recording ended, from its events: `diverged at frame ...` and `run interrupted at
+/// frame ...`, each with the run it is about in a comparison.
+fn endings(rec: &Recording) -> Vec<String> {
+    let mut out = Vec::new();
+    for (path, entity) in &rec.entities {
+        let Some(run) = path.strip_suffix("events") else { continue };
+        let run = run.trim_end_matches('/');
+        for values in entity.frames.values() {
+            for text in values.get("TextLog:text").map(|v| v.texts()).unwrap_or_default() {
+                let who = if run.is_empty() { "the run" } else { run };
+                if text.starts_with("diverged at frame") {
+                    out.push(format!("{who} {text}"));
+                } else if let Some(rest) = text.strip_prefix("run interrupted at frame") {
+                    out.push(format!("{who} was interrupted at frame{rest}"));
+                }
+            }
+        }
+    }
+    out
+}
 
 pub fn verify(args: VerifyArgs) -> Result<(), Failure> {
+    let mut worst: Option<Failure> = None;
     let mut bad = 0;
     for f in &args.files {
-        match Recording::read(f) {
+        match read(f) {
             Ok(r) => {
                 let frames = r.last_frame().map_or("none".to_owned(), |l| l.to_string());
+                let ended = endings(&r);
+                let ended = if ended.is_empty() { String::new() } else { format!("; {}", ended.join("; ")) };
                 outln!(
-                    "{}: ok, {} entities, last frame {frames}, {} messages, blueprint {}",
+                    "{}: ok, {} entities, last frame {frames}, {} messages, blueprint {}{ended}",
                     f.display(),
                     r.entities.len(),
                     r.messages,
@@ -19,12 +71,31 @@ pub fn verify(args: VerifyArgs) -> Result<(), Failure> {
             }
             Err(e) => {
                 bad += 1;
-                eprintln!("{}: INVALID: {e:#}", f.display());
+                eprintln!(
+                    "{}: INVALID: {}",
+                    f.display(),
+                    e.message().trim_start_matches(&format!("{}: ", f.display()))
+                );
+                if worst.as_ref().is_none_or(|w| e.code() > w.code()) {
+                    worst = Some(e);
+                }
             }
         }
     }
-    if bad > 0 {
-        return Err(Failure::Other(anyhow::anyhow!("{bad} recording(s) are not valid")));
+    let n = args.files.len();
+    match worst {
+        None => Ok(()),
+        Some(Failure::Input(_)) => {
+            Err(Failure::Input(format!("{bad} of {n} file{} {}", super::plural(n), not_valid(bad))))
+        }
+        Some(_) => Err(Failure::Other(anyhow::anyhow!("{bad} of {n} file{} {}", super::plural(n), not_valid(bad)))),
     }
-    Ok(())
+}
+
+fn not_valid(bad: usize) -> &'static str {
+    if bad == 1 {
+        "is not a valid recording"
+    } else {
+        "are not valid recordings"
+    }
 }

@@ -25,7 +25,8 @@ fn compare_puts_each_integrator_in_its_own_offset_subtree() {
             "cloth.stiffness=4000",
         ],
     );
-    assert!(o.status.success(), "{}", stderr(&o));
+    // Explicit Euler diverges here, so the comparison exits 3 (as `run` does), with a whole recording.
+    assert_eq!(o.status.code(), Some(3), "{}", stderr(&o));
     let table = stdout(&o);
     assert!(table.contains("integrator") && table.contains("implicit"), "{table}");
     let rec = Recording::read(&dir.join("c.rrd")).unwrap();

@@ -1,6 +1,7 @@
 mod bad_input;
 mod bench;
 mod ci_mode;
+mod cli_catalogue;
 mod colliders;
 mod common;
 mod compare;
@@ -10,5 +11,6 @@ mod divergence;
 mod fuzz_corpus;
 mod obj;
 mod random;
+mod reliability;
 mod run;
 mod signals;
