@@ -39,6 +39,19 @@ pub fn check_finite(
     }
 }
 
+/// A number as a person writes it: `1e300` rather than its 301 digits.
+struct Shown(f64);
+
+impl std::fmt::Display for Shown {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        if self.0.abs() >= 1e16 || (self.0 != 0.0 && self.0.abs() < 1e-6) {
+            write!(f, "{:e}", self.0)
+        } else {
+            write!(f, "{}", self.0)
+        }
+    }
+}
+
 /// Checks values against their rules; every failure names the file, the key and its line.
 pub struct Checker<'a> {
     /// The scene's text.
@@ -206,7 +219,7 @@ fn check_simulation(c: &Checker, s: &SimulationSection) -> Result<SimulationPart
     if duration * frame_rate > 10_000_000.0 {
         return c.fail(
             "simulation.duration",
-            format!("{duration} s at {frame_rate} frames/s is more than 10 million frames"),
+            format!("{} s at {frame_rate} frames/s is more than 10 million frames", Shown(duration)),
         );
     }
     let divergence_stretch = c.positive("simulation.divergence_stretch", s.divergence_stretch)?;
@@ -242,6 +255,14 @@ fn check_cloth(c: &Checker, cl: &ClothSection, base: &Path) -> Result<ClothPart,
                 c.count("cloth.mesh.grid.cells", g.cells[0], max_cells)? as usize,
                 c.count("cloth.mesh.grid.cells", g.cells[1], max_cells)? as usize,
             ];
+            let nodes = (cells[0] + 1) * (cells[1] + 1);
+            if nodes > crate::mesh::MAX_NODES {
+                let most = crate::mesh::MAX_NODES;
+                return c.fail(
+                    "cloth.mesh.grid.cells",
+                    format!("{nodes} nodes is more than drape handles ({most}: node and spring ids are 32-bit)"),
+                );
+            }
             let stencil = match g.springs.as_str() {
                 "triangles" => SpringPattern::Triangles,
                 "stencil" => SpringPattern::Stencil,
@@ -264,6 +285,10 @@ fn check_cloth(c: &Checker, cl: &ClothSection, base: &Path) -> Result<ClothPart,
         }
     };
     let node_mass = c.positive("cloth.node_mass", cl.node_mass)?;
+    if (1.0 / node_mass).is_infinite() {
+        let m = Shown(node_mass);
+        return c.fail("cloth.node_mass", format!("{m} kg is too small: its inverse overflows (use at least 1e-300)"));
+    }
     let stiffness = c.non_negative("cloth.stiffness", cl.stiffness)?;
     let shear_stiffness = match cl.shear_stiffness {
         Some(k) => c.non_negative("cloth.shear_stiffness", k)?,

@@ -207,6 +207,18 @@ impl Scene {
         check::check_finite(&toml::Value::Table(value.clone()), "", &mut |key, what| {
             Err(err(line_of_key(source, key), key, format!("must be a finite number, got {what}")))
         })?;
+        // A key set by `--set` names `--set` as its source, not a line of the file (`fixers.0.center` is
+        // `fixers[0].center` in the checks' keys).
+        let from_set = |key: &str| {
+            set_keys.iter().rev().find_map(|s: &String| {
+                let k =
+                    s.split('.').map(|p| if p.parse::<usize>().is_ok() { format!("[{p}]") } else { format!(".{p}") });
+                let k = k.collect::<String>().trim_start_matches('.').to_owned();
+                let hit = k == key || key.starts_with(&format!("{k}.")) || k.starts_with(&format!("{key}."));
+                let hit = hit || key.starts_with(&format!("{k}[")) || k.starts_with(&format!("{key}["));
+                hit.then(|| s.clone())
+            })
+        };
         let text = toml::to_string(&value).unwrap_or_default();
         let de = toml::Deserializer::new(&text);
         let raw: SceneFile = serde_path_to_error::deserialize(de).map_err(|e| {
@@ -215,12 +227,9 @@ impl Scene {
             let message =
                 inner.message().lines().map(str::trim).filter(|l| !l.is_empty()).collect::<Vec<_>>().join("; ");
             let (key, message) = explain_serde(&path, &message);
-            let from_set = set_keys
-                .iter()
-                .find(|s| **s == key || key.starts_with(&format!("{s}.")) || s.starts_with(&format!("{key}.")));
-            if let Some(set) = from_set {
+            if let Some(set) = from_set(&key) {
                 if message.starts_with("unknown key") {
-                    return err(None, set, format!("--set names a key that does not exist: {message}"));
+                    return err(None, &set, format!("--set names a key that does not exist: {message}"));
                 }
                 return err(None, &key, format!("(from --set {set}) {message}"));
             }
@@ -229,7 +238,13 @@ impl Scene {
             let line = line_of_key(source, &key).or_else(|| parent.and_then(|p| line_of_key(source, p)));
             err(line, &key, message)
         })?;
-        let mut scene = check::check(raw, source, file, base, stem)?;
+        let mut scene = check::check(raw, source, file, base, stem).map_err(|mut e| {
+            if let Some(set) = from_set(&e.key).filter(|_| !e.message.starts_with("(from --set")) {
+                e.line = None;
+                e.message = format!("(from --set {set}) {}", e.message);
+            }
+            e
+        })?;
         scene.overrides = overrides.to_vec();
         scene.resolved = text;
         Ok(scene)

@@ -38,9 +38,10 @@ pub fn apply_override(root: &mut toml::Table, text: &str) -> Result<String, Stri
                     .map_err(|_| format!("--set {text}: `{part}` is a list; give an index, e.g. {part}.0"))?;
                 let len = arr.len();
                 i += 1;
-                let item = arr
-                    .get_mut(idx)
-                    .ok_or_else(|| format!("--set {text}: `{part}` has {len} entries, index {idx} is out of range"))?;
+                let item = arr.get_mut(idx).ok_or_else(|| {
+                    let entries = if len == 1 { "entry" } else { "entries" };
+                    format!("--set {text}: `{part}` has {len} {entries}, index {idx} is out of range")
+                })?;
                 if i + 1 == parts.len() {
                     *item = value;
                     return Ok(key.to_owned());

@@ -1,6 +1,7 @@
 mod bad_input;
 mod bench;
 mod ci_mode;
+mod cli_catalogue;
 mod colliders;
 mod common;
 mod compare;
@@ -12,5 +13,6 @@ mod identity;
 mod obj;
 mod paths;
 mod random;
+mod reliability;
 mod run;
 mod signals;
