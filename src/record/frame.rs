@@ -12,8 +12,8 @@
 //! simulation's rayon pool: the normals, the energies and strain, and writing the previous frame's messages
 //! to the file ([`super::sink::Pump`]). The mesh goes to Rerun in chunks of its own
 //! (`RecordingStream::send_columns`, a few frames each), whose Arrow arrays are the buffers the normals pass
-//! filled; the small entities go as columns of [`ROWS_PER_SEND`] frames (to a file; a viewer gets every
-//! frame as it comes).
+//! filled; the spring lines as columns of up to [`LINE_BYTES_PER_SEND`] of each kind, the small entities as
+//! columns of [`ROWS_PER_SEND`] frames (to a file; a viewer gets every frame as it comes).
 //!
 //! Why not a thread of its own, overlapping the next steps: that works where a core is spare, but on a
 //! machine whose cores all simulate, such a thread (Rerun's file writer too) preempts a simulation thread
@@ -48,6 +48,8 @@ pub struct FrameWriter {
     mesh: MeshRows,
     /// Rows of the small entities drawn (pinned nodes, poses, wind) and plotted, not sent yet.
     drawn: Vec<Rows>,
+    /// Rows of the spring lines, one per kind drawn (as [`Fixed::lines`]), not sent yet.
+    lines: Vec<Rows>,
     plotted: Vec<Rows>,
 }
 
@@ -107,6 +109,11 @@ impl MeshRows {
     }
 }
 
+/// Bytes of spring lines of one kind gathered before they are sent to a file, about (and at most
+/// [`ROWS_PER_SEND`] frames). Each row is held twice while a chunk is joined, so this stays below the mesh's
+/// budget: 512 KiB is 58 frames of the 121-node cloth's 320 structural lines.
+pub const LINE_BYTES_PER_SEND: usize = 512 << 10;
+
 /// Frames of small entities gathered before they are sent as columns to a file. A viewer gets every frame
 /// as it comes.
 pub const ROWS_PER_SEND: usize = 128;
@@ -125,6 +132,14 @@ impl Rows {
     fn new(path: &str, file: bool) -> Rows {
         let per_send = if file { ROWS_PER_SEND } else { 1 };
         Rows { path: path.to_owned(), per_send, frames: Vec::new(), times: Vec::new(), rows: Vec::new() }
+    }
+
+    /// Rows of about `bytes` each (spring lines): [`ROWS_PER_SEND`] a chunk at most, and no more than
+    /// [`LINE_BYTES_PER_SEND`] of them.
+    fn sized(path: &str, file: bool, bytes: usize) -> Rows {
+        let mut rows = Rows::new(path, file);
+        rows.per_send = rows.per_send.min((LINE_BYTES_PER_SEND / bytes.max(1)).max(1));
+        rows
     }
 
     /// Adds a row at `frame`, `time` (s); sends the rows once there are enough ([`ROWS_PER_SEND`] for a file).
@@ -210,6 +225,8 @@ impl FrameWriter {
         let drawn =
             [&p.pinned, &p.wind].into_iter().chain(&p.fixers).chain(&p.colliders).map(|s| Rows::new(s, file)).collect();
         let plotted = p.energy.iter().chain([&p.strain, &p.iterations]).map(|s| Rows::new(s, file)).collect();
+        // A line is two points and a colour: 28 bytes.
+        let lines = scene.lines.iter().map(|(path, springs)| Rows::sized(path, file, 28 * springs.len())).collect();
         let mesh = MeshRows::new(&p.cloth, cloth.nodes(), file);
         let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
         let spare = (pump.is_some() && rayon::current_num_threads() < cores)
@@ -218,13 +235,13 @@ impl FrameWriter {
             })
             .flatten();
         let shading = Normals::new(cloth.nodes(), &cloth.triangles);
-        FrameWriter { rec, pump, shading, scene, spare, mesh, drawn, plotted }
+        FrameWriter { rec, pump, shading, scene, spare, mesh, drawn, lines, plotted }
     }
 
     /// Sends the rows of small entities gathered so far (at the end of a run: [`super::Recorder`] does).
     pub fn send_rows(&mut self) -> Result<()> {
         self.mesh.send(&self.rec)?;
-        self.drawn.iter_mut().chain(&mut self.plotted).try_for_each(|r| r.send(&self.rec))
+        self.drawn.iter_mut().chain(&mut self.lines).chain(&mut self.plotted).try_for_each(|r| r.send(&self.rec))
     }
 
     /// Everything that changes, at the simulation's current frame. Returns the largest structural strain
@@ -238,15 +255,15 @@ impl FrameWriter {
     pub fn log(&mut self, sim: &Simulation) -> Result<f64> {
         let par = if rayon::current_num_threads() > 1 { Parallel::Yes } else { Parallel::No };
         let (rec, scene) = (&self.rec, &self.scene);
-        let (shading, mesh, drawn_rows, plotted_rows) =
-            (&mut self.shading, &mut self.mesh, &mut self.drawn, &mut self.plotted);
+        let (shading, mesh, drawn_rows, line_rows, plotted_rows) =
+            (&mut self.shading, &mut self.mesh, &mut self.drawn, &mut self.lines, &mut self.plotted);
         let at_frame = || {
             rec.set_time_sequence("frame", sim.frame as i64);
             rec.set_duration_secs("sim_time", sim.time());
         };
         let mut drawn = || {
             at_frame();
-            log_drawn(rec, scene, shading, mesh, drawn_rows, sim, par)
+            log_drawn(rec, scene, shading, mesh, drawn_rows, line_rows, sim, par)
         };
         let mut plotted = || log_plotted(rec, plotted_rows, sim, par);
         let pump = self.pump.as_ref();
@@ -273,15 +290,17 @@ impl FrameWriter {
     }
 }
 
-/// The mesh (positions and normals), gathered into `mesh`; the springs drawn, logged now; the pinned nodes,
-/// the poses and the wind, gathered into `rows` (in the order of [`FrameWriter::new`]: pinned, wind,
-/// fixers, colliders).
+/// The mesh (positions and normals), gathered into `mesh`; the springs drawn, gathered into `lines`; the
+/// pinned nodes, the poses and the wind, gathered into `rows` (in the order of [`FrameWriter::new`]: pinned,
+/// wind, fixers, colliders).
+#[allow(clippy::too_many_arguments)]
 fn log_drawn(
     rec: &RecordingStream,
     scene: &Fixed,
     shading: &mut Normals,
     mesh: &mut MeshRows,
     rows: &mut [Rows],
+    lines: &mut [Rows],
     sim: &Simulation,
     par: Parallel,
 ) -> Result<()> {
@@ -301,7 +320,7 @@ fn log_drawn(
         &rerun::Points3D::update_fields().with_positions(scene.pinned.iter().map(|&i| positions[i])),
     )?;
     let s = &sim.cloth.springs;
-    for (path, springs) in &scene.lines {
+    for ((_, springs), rows) in scene.lines.iter().zip(lines) {
         let strips = springs.iter().map(|&i| [positions[s.a[i] as usize], positions[s.b[i] as usize]]);
         let colors = springs.iter().map(|&i| {
             let (a, b) = (s.a[i] as usize, s.b[i] as usize);
@@ -309,7 +328,7 @@ fn log_drawn(
             let [r, g, b] = strain_color(strain);
             rerun::Color::from_rgb(r, g, b)
         });
-        rec.log(path.as_str(), &rerun::LineStrips3D::update_fields().with_strips(strips).with_colors(colors))?;
+        rows.push(rec, frame, t, &rerun::LineStrips3D::update_fields().with_strips(strips).with_colors(colors))?;
     }
     for (f, rows) in sim.fixers.iter().zip(fixer_rows) {
         let pose = f.track.pose_at(t);
