@@ -7,9 +7,10 @@ use crate::record::SpringLines;
 use crate::sim::Simulation;
 
 /// Bytes a recording of `sim` is expected to take, uncompressed (the default): per frame, f32 positions and
-/// normals of every node, the pinned points, the drawn springs (two points and a colour each), and about 150
-/// bytes of framing for each entity. Measured: the hanging scene writes 9.0 MB for an estimate of 7.9 MB,
-/// the 128^2 benchmark cloth 51 MB for 48 MB. `--compress` writes about 0.6 times as much
+/// normals of every node, the pinned points, the drawn springs (two points, a colour and a list offset each:
+/// 32 bytes), and about 150 bytes of framing for each entity. Measured: the hanging scene writes 8.4 MB for
+/// an estimate of 8.7 MB, the tablecloth 64.0 MB for 63.7 MB (28 bytes a line gave 54.1 MiB, 13 % low), the
+/// 128^2 benchmark cloth (no lines) 51 MB for 48 MB. `--compress` writes about 0.6 times as much
 /// ([`COMPRESSED`]: 5.5 MB and 29 MB).
 pub fn expected_recording_bytes(sim: &Simulation, lines: SpringLines) -> u64 {
     let nodes = sim.cloth.nodes() as u64;
@@ -19,7 +20,7 @@ pub fn expected_recording_bytes(sim: &Simulation, lines: SpringLines) -> u64 {
         SpringLines::None => 0,
     } as u64;
     let entities = 8 + sim.fixers.len() as u64 + 3;
-    let per_frame = 24 * nodes + 12 * sim.cloth.pinned_count() as u64 + 28 * drawn + 150 * entities;
+    let per_frame = 24 * nodes + 12 * sim.cloth.pinned_count() as u64 + 32 * drawn + 150 * entities;
     let frames = sim.last_frame() + 1;
     frames * per_frame + 12 * sim.cloth.triangles.len() as u64
 }
