@@ -108,12 +108,9 @@ pub fn open_stream(
     bp: rerun::blueprint::Blueprint,
     compress: bool,
 ) -> Result<Stream> {
-    // A recording id turns the automatic properties off: ask for them (the name) again.
-    let builder = RecordingStreamBuilder::new(APP_ID)
-        .recording_id(identity.id.clone())
-        .recording_name(identity.name.clone())
-        .send_properties(true)
-        .with_blueprint(bp);
+    // A recording id turns the automatic properties off; they would carry the wall-clock start time (and the
+    // same run would no longer give the same file), so the name is sent by hand below instead.
+    let builder = RecordingStreamBuilder::new(APP_ID).recording_id(identity.id.clone()).with_blueprint(bp);
     let mut pump = None;
     let rec = match sink {
         Sink::File(path) => {
@@ -131,6 +128,7 @@ pub fn open_stream(
     };
     rec.set_log_time_enabled(false);
     rec.set_log_tick_enabled(false);
+    rec.send_recording_name(identity.name.clone()).context("cannot write the recording's name")?;
     rec.send_property("scene", &text_values(&identity.scene)).context("cannot write the recording's properties")?;
     Ok(Stream { rec, pump })
 }
@@ -311,13 +309,17 @@ impl Recorder {
         Ok(())
     }
 
-    /// Records the run's summary as the recording's `summary` property (the fields of its JSON object,
-    /// as text).
+    /// Records the run's summary as the recording's `summary` property (the fields of its JSON object, as
+    /// text), without what the wall clock says (`wall_seconds`, `steps_per_second`) or where the file went:
+    /// the same run gives the same file.
     pub fn send_summary(&self, summary: &serde_json::Value) -> Result<()> {
+        const UNREPRODUCIBLE: [&str; 3] = ["wall_seconds", "steps_per_second", "output"];
         let fields: Vec<(String, String)> = match summary.as_object() {
-            Some(map) => {
-                map.iter().map(|(k, v)| (k.clone(), v.as_str().map_or_else(|| v.to_string(), str::to_owned))).collect()
-            }
+            Some(map) => map
+                .iter()
+                .filter(|(k, _)| !UNREPRODUCIBLE.contains(&k.as_str()))
+                .map(|(k, v)| (k.clone(), v.as_str().map_or_else(|| v.to_string(), str::to_owned)))
+                .collect(),
             None => vec![("summary".into(), summary.to_string())],
         };
         self.rec.send_property("summary", &text_values(&fields)).context("cannot write the recording's summary")
