@@ -7,6 +7,7 @@
 //! | 1         | any other failure (I/O, viewer not reachable, ...)             |
 //! | 2         | bad input: scene file, `--set`, arguments, output path         |
 //! | 3         | the simulation diverged (the recording is valid up to it)      |
+//! | 4         | `drape diff`: the recordings differ beyond the tolerance       |
 //! | 130       | interrupted by Ctrl-C or SIGTERM (the recording is valid)      |
 
 /// `println!` that ignores a closed stdout (`drape check | head -1`) instead of panicking.
@@ -20,10 +21,15 @@ macro_rules! outln {
 mod bench;
 mod check;
 mod compare;
+mod diff;
 mod output;
+mod report;
 mod run;
+mod serve;
+mod shard;
 mod thumbnail;
 mod verify;
+mod viewer;
 
 use crate::integrator::IntegratorKind;
 use crate::record::SpringLines;
@@ -42,6 +48,8 @@ pub enum Failure {
     Diverged(String),
     /// Stopped by a signal (exit 130).
     Interrupted(String),
+    /// `drape diff`: the recordings differ (exit 4); the message is the verdict.
+    Differ(String),
     /// Anything else (exit 1).
     Other(anyhow::Error),
 }
@@ -53,6 +61,7 @@ impl Failure {
             Failure::Input(_) => 2,
             Failure::Diverged(_) => 3,
             Failure::Interrupted(_) => 130,
+            Failure::Differ(_) => 4,
             Failure::Other(_) => 1,
         }
     }
@@ -92,6 +101,12 @@ enum Command {
     Verify(VerifyArgs),
     /// Render a PNG of each recording with the Rerun viewer (headless), if it is installed.
     Thumbnail(ThumbnailArgs),
+    /// Write DIR/index.html and DIR/summary.md from the summaries and thumbnails in DIR.
+    Report(ReportArgs),
+    /// Serve a report folder over HTTP on 127.0.0.1, read-only, until Ctrl-C.
+    Serve(ServeArgs),
+    /// Compare the cloth positions of two recordings frame by frame (exit 4 when they differ).
+    Diff(DiffArgs),
 }
 
 /// Options shared by commands that load a scene.
@@ -171,6 +186,10 @@ struct RunArgs {
     /// Folder for --all's recordings and summaries.
     #[arg(long, value_name = "DIR", requires = "all")]
     out_dir: Option<PathBuf>,
+    /// With --all: run only share K of N of the sorted scenes (K = 1..N); default: a job array's
+    /// SLURM_ARRAY_TASK_ID/COUNT or DRAPE_SHARD_INDEX/COUNT when set.
+    #[arg(long, value_name = "K/N", requires = "all")]
+    shard: Option<String>,
     /// Springs drawn as lines: all, structural or none (default: all below 20,000 springs, none above).
     #[arg(long)]
     springs: Option<String>,
@@ -269,6 +288,43 @@ struct ThumbnailArgs {
     frame: Option<i64>,
 }
 
+#[derive(Args, Debug)]
+struct ReportArgs {
+    /// Folder holding the runs' summaries (`*.summary.json`), recordings and thumbnails, searched with its
+    /// subfolders (one per shard, say).
+    dir: PathBuf,
+    /// Do not copy Rerun's web viewer into DIR/viewer/ (links then go to the hosted viewer).
+    #[arg(long)]
+    no_viewer: bool,
+}
+
+#[derive(Args, Debug)]
+struct ServeArgs {
+    /// The folder to serve (a report folder).
+    dir: PathBuf,
+    /// TCP port on 127.0.0.1 (0: any free port).
+    #[arg(long, default_value_t = 8000)]
+    port: u16,
+}
+
+#[derive(Args, Debug)]
+struct DiffArgs {
+    /// The reference recording (e.g. the previous run's).
+    a: PathBuf,
+    /// The recording to check against it.
+    b: PathBuf,
+    /// Largest distance between corresponding nodes, in metres, still taken as the same (default 0:
+    /// bit-identical positions).
+    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
+    tolerance: f64,
+    /// Compare only this cloth entity (e.g. `world/cloth` or `implicit/world/cloth`).
+    #[arg(long, value_name = "PATH")]
+    entity: Option<String>,
+    /// Write the result as JSON here.
+    #[arg(long)]
+    summary: Option<PathBuf>,
+}
+
 /// Set by Ctrl-C or SIGTERM; long loops stop at the end of the current frame.
 pub static STOP: AtomicBool = AtomicBool::new(false);
 
@@ -333,7 +389,7 @@ pub fn main(args: impl IntoIterator<Item = OsString>) -> i32 {
         Err(f) => {
             match &f {
                 Failure::Input(m) => eprintln!("error: {m}"),
-                Failure::Diverged(m) | Failure::Interrupted(m) => eprintln!("{m}"),
+                Failure::Diverged(m) | Failure::Interrupted(m) | Failure::Differ(m) => eprintln!("{m}"),
                 Failure::Other(e) => eprintln!("error: {e:#}"),
             }
             f.code()
@@ -351,5 +407,8 @@ fn dispatch(command: Option<Command>) -> Result<(), Failure> {
         Some(Command::Bench(a)) => bench::bench(a),
         Some(Command::Verify(a)) => verify::verify(a),
         Some(Command::Thumbnail(a)) => thumbnail::thumbnail(a),
+        Some(Command::Report(a)) => report::report(a),
+        Some(Command::Serve(a)) => serve::serve(a),
+        Some(Command::Diff(a)) => diff::diff(a),
     }
 }

@@ -27,6 +27,8 @@ pub struct Outcome {
     pub interrupted: bool,
     /// Energies of the last recorded state, J.
     pub energy: Energy,
+    /// Energies of the initial state, J.
+    pub initial_energy: Energy,
     /// Largest strain over all recorded frames.
     pub max_strain: f64,
 }
@@ -52,6 +54,13 @@ impl Outcome {
                 "elastic": self.energy.elastic,
                 "total": self.energy.total(),
             },
+            "initial_energy": {
+                "kinetic": self.initial_energy.kinetic,
+                "gravitational": self.initial_energy.gravitational,
+                "elastic": self.initial_energy.elastic,
+                "total": self.initial_energy.total(),
+            },
+            "energy_drift": self.energy.total() - self.initial_energy.total(),
             "max_strain": self.max_strain,
             "output": output.map(|p| p.display().to_string()),
         })
@@ -75,6 +84,7 @@ pub fn simulate(
     let start = Instant::now();
     let last = sim.last_frame();
     let mut max_strain = sim.max_strain();
+    let initial_energy = sim.energy();
     if let Some(r) = rec.as_deref_mut() {
         r.log_static(sim)?;
         r.log_frame(sim)?;
@@ -151,6 +161,7 @@ pub fn simulate(
         diverged,
         interrupted,
         energy,
+        initial_energy,
         max_strain,
     })
 }
@@ -298,6 +309,7 @@ fn run_all(args: &RunArgs, dir: &Path) -> Result<(), Failure> {
         .clone()
         .ok_or_else(|| Failure::Input("--all needs --out-dir DIR for the recordings and summaries".into()))?;
     let threads = args.scene_args.configure_threads()?;
+    let shard = super::shard::Shard::from_args_or_env(args.shard.as_deref())?;
     std::fs::create_dir_all(&out_dir)
         .map_err(|e| Failure::Input(format!("--out-dir {}: cannot create it: {e}", out_dir.display())))?;
     let mut scenes: Vec<PathBuf> = std::fs::read_dir(dir)
@@ -308,6 +320,16 @@ fn run_all(args: &RunArgs, dir: &Path) -> Result<(), Failure> {
     scenes.sort();
     if scenes.is_empty() {
         return Err(Failure::Input(format!("--all {}: no *.toml scene files in it", dir.display())));
+    }
+    if let Some((shard, from)) = shard {
+        let total = scenes.len();
+        scenes = shard.select(&scenes);
+        if !args.quiet {
+            eprintln!("shard {shard} (from {from}): {} of {total} scenes", scenes.len());
+        }
+        if scenes.is_empty() {
+            return Ok(());
+        }
     }
     let mut rows: Vec<(String, String, String, String, String)> = Vec::new();
     let mut worst = 0;
@@ -324,6 +346,7 @@ fn run_all(args: &RunArgs, dir: &Path) -> Result<(), Failure> {
                         other => format!("{other:?}"),
                     }
                 );
+                super::report::write_failure(&out_dir, path, None, None, &f)?;
                 rows.push((label, "-".into(), "-".into(), "invalid".into(), "-".into()));
                 worst = worst.max(f.code());
                 continue;
@@ -356,10 +379,11 @@ fn run_all(args: &RunArgs, dir: &Path) -> Result<(), Failure> {
                     match &f {
                         Failure::Input(m) => m.clone(),
                         Failure::Other(e) => format!("{e:#}"),
-                        Failure::Diverged(m) | Failure::Interrupted(m) => m.clone(),
+                        Failure::Diverged(m) | Failure::Interrupted(m) | Failure::Differ(m) => m.clone(),
                     }
                 );
                 worst = worst.max(f.code());
+                super::report::write_failure(&out_dir, path, Some(&name), Some(&integrator), &f)?;
                 rows.push((label, integrator, "-".into(), "failed".into(), "-".into()));
             }
         }
@@ -367,6 +391,12 @@ fn run_all(args: &RunArgs, dir: &Path) -> Result<(), Failure> {
     outln!("{:<28} {:<11} {:>7} {:<24} {:>8}", "scene", "integrator", "frames", "status", "wall s");
     for (a, b, c, d, e) in &rows {
         outln!("{a:<28} {b:<11} {c:>7} {d:<24} {e:>8}");
+    }
+    if let Err(e) = super::report::write_quiet(&out_dir, args.quiet) {
+        if worst == 0 {
+            return Err(e);
+        }
+        eprintln!("error: the report in {}: {}", out_dir.display(), super::report::message(&e));
     }
     match worst {
         0 => Ok(()),

@@ -17,7 +17,11 @@ fn run_all_writes_a_recording_and_summary_per_scene_and_fails_on_divergence() {
     std::fs::write(scenes.join("b.toml"), format!("name = \"b\"\n{SMALL}")).unwrap();
     let o = run_in(&dir, &["run", "--all", "scenes", "--out-dir", "out", "--quiet"]);
     assert!(o.status.success(), "{}", stderr(&o));
-    assert_eq!(listing(&dir.join("out")), ["a.rrd", "a.summary.json", "b.rrd", "b.summary.json"]);
+    let runs = |d: &str| -> Vec<String> {
+        listing(&dir.join(d)).into_iter().filter(|f| f.ends_with(".rrd") || f.ends_with(".summary.json")).collect()
+    };
+    assert_eq!(runs("out"), ["a.rrd", "a.summary.json", "b.rrd", "b.summary.json"]);
+    assert!(dir.join("out/index.html").is_file() && dir.join("out/summary.md").is_file(), "and the report");
     let table = stdout(&o);
     assert!(table.lines().filter(|l| l.contains(" ok")).count() == 2, "{table}");
     for name in ["a", "b"] {
@@ -47,7 +51,7 @@ fn run_all_writes_a_recording_and_summary_per_scene_and_fails_on_divergence() {
     let o = run_in(&dir, &["run", "--all", "scenes", "--out-dir", "out2", "--quiet"]);
     assert_eq!(o.status.code(), Some(3), "{}{}", stdout(&o), stderr(&o));
     assert!(stdout(&o).contains("diverged at frame"), "{}", stdout(&o));
-    assert_eq!(listing(&dir.join("out2")).len(), 6);
+    assert_eq!(runs("out2").len(), 6);
     let s: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(dir.join("out2/c.summary.json")).unwrap()).unwrap();
     assert!(s["diverged"]["frame"].as_u64().unwrap() >= 1);

@@ -1,0 +1,170 @@
+//! `drape serve`: a report folder over HTTP on 127.0.0.1. The page, the viewer link's target (the web
+//! viewer's files when the Rerun viewer is installed) and the recording come back; `..`, absolute paths
+//! and symbolic links out of the folder are refused; other methods too; SIGINT stops it with exit 0.
+
+use super::common::*;
+use super::report::SMALL;
+use super::tools::*;
+use std::io::{BufRead, Read, Write};
+use std::net::TcpStream;
+use std::process::{Child, Stdio};
+use std::time::Duration;
+
+/// A raw HTTP/1.1 request (so that nothing normalises the path on the way); returns the status code.
+fn raw(port: u16, request_line: &str) -> u16 {
+    let mut s = TcpStream::connect(("127.0.0.1", port)).unwrap();
+    s.set_read_timeout(Some(Duration::from_secs(10))).unwrap();
+    write!(s, "{request_line}\r\nHost: 127.0.0.1\r\nConnection: close\r\n\r\n").unwrap();
+    let mut reply = String::new();
+    let _ = s.read_to_string(&mut reply);
+    reply.split_whitespace().nth(1).and_then(|c| c.parse().ok()).unwrap_or_else(|| panic!("no status: {reply:?}"))
+}
+
+/// GET over HTTP: (status, content type, body).
+fn get(url: &str) -> (u16, String, Vec<u8>) {
+    let agent: ureq::Agent = ureq::Agent::config_builder().http_status_as_error(false).build().into();
+    let response = agent.get(url).call().unwrap_or_else(|e| panic!("GET {url}: {e}"));
+    let status = response.status().as_u16();
+    let kind = response.headers().get("content-type").map_or("", |v| v.to_str().unwrap_or("")).to_owned();
+    let mut body = Vec::new();
+    response.into_body().into_reader().read_to_end(&mut body).unwrap();
+    (status, kind, body)
+}
+
+/// Stops the server when the test ends, even on a failed assertion.
+struct Server(Child);
+
+impl Drop for Server {
+    fn drop(&mut self) {
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
+
+/// Percent-decodes a query value.
+fn decode(s: &str) -> String {
+    let b = s.as_bytes();
+    let mut out = Vec::new();
+    let mut i = 0;
+    while i < b.len() {
+        if b[i] == b'%' {
+            out.push(u8::from_str_radix(&s[i + 1..i + 3], 16).unwrap());
+            i += 3;
+        } else {
+            out.push(b[i]);
+            i += 1;
+        }
+    }
+    String::from_utf8(out).unwrap()
+}
+
+#[test]
+fn serve_gives_back_the_page_the_viewer_and_the_recording_and_refuses_paths_out_of_the_folder() {
+    let test = "serve";
+    let dir = scratch(test);
+    std::fs::create_dir(dir.join("scenes")).unwrap();
+    std::fs::write(dir.join("scenes/calm.toml"), format!("name = \"calm\"\n{SMALL}")).unwrap();
+    let o = run_in(&dir, &["run", "--all", "scenes", "--out-dir", "out", "-q"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    std::os::unix::fs::symlink("/etc", dir.join("out/etc")).unwrap();
+    std::fs::write(dir.join("secret.txt"), "not to be served").unwrap();
+
+    let mut child = drape()
+        .args(["serve", "out", "--port", "0"])
+        .current_dir(&dir)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut line = String::new();
+    std::io::BufReader::new(child.stdout.take().unwrap()).read_line(&mut line).unwrap();
+    let server = Server(child);
+    let base = line.trim().to_owned();
+    assert!(base.starts_with("http://127.0.0.1:") && base.ends_with('/'), "the URL first: {line:?}");
+    let port: u16 = base["http://127.0.0.1:".len()..base.len() - 1].parse().unwrap();
+
+    let (status, kind, page) = get(&base);
+    assert_eq!((status, kind.as_str()), (200, "text/html; charset=utf-8"));
+    let page = String::from_utf8(page).unwrap();
+    assert_eq!(page, std::fs::read_to_string(dir.join("out/index.html")).unwrap());
+    let (status, _, md) = get(&format!("{base}summary.md"));
+    assert_eq!(status, 200);
+    assert!(String::from_utf8(md).unwrap().contains("| calm |"));
+    let (status, _, rrd) = get(&format!("{base}calm.rrd"));
+    assert_eq!(status, 200);
+    assert_eq!(rrd, std::fs::read(dir.join("out/calm.rrd")).unwrap(), "the recording, byte for byte");
+
+    // The viewer link as the page builds it, in a real browser when there is one.
+    let viewer = rerun_viewer(test);
+    let link = match chromium(test) {
+        Some(browser) => {
+            let dom = dump_dom(&browser, &dir.join("profile"), &base);
+            let a = dom.split("<a class=\"open\"").nth(1).expect("a viewer link");
+            let href = a.split("href=\"").nth(1).unwrap().split('"').next().unwrap().replace("&amp;", "&");
+            assert!(!dom.contains("id=\"file-note\">"), "served over HTTP: no file warning");
+            href
+        }
+        None => format!(
+            "{}?url={}&hide_welcome_screen",
+            if viewer {
+                format!("{base}viewer/index.html")
+            } else {
+                "https://app.rerun.io/version/0.36.3/index.html".into()
+            },
+            format!("{base}calm.rrd").replace(':', "%3A").replace('/', "%2F")
+        ),
+    };
+    let (target, query) = link.split_once('?').unwrap();
+    let rrd_url = decode(query.strip_prefix("url=").unwrap().strip_suffix("&hide_welcome_screen").unwrap());
+    assert_eq!(rrd_url, format!("{base}calm.rrd"), "the viewer is pointed at the served recording");
+    if viewer {
+        assert_eq!(target, format!("{base}viewer/index.html"));
+        let (status, kind, html) = get(&link);
+        assert_eq!((status, kind.as_str()), (200, "text/html; charset=utf-8"));
+        assert!(String::from_utf8(html).unwrap().contains("re_viewer.js"), "Rerun's viewer page");
+        let (status, kind, js) = get(&format!("{base}viewer/re_viewer.js"));
+        assert_eq!((status, kind.as_str(), js.len() > 10_000), (200, "text/javascript; charset=utf-8", true));
+        let (status, kind, wasm) = get(&format!("{base}viewer/re_viewer_bg.wasm"));
+        assert_eq!((status, kind.as_str()), (200, "application/wasm"));
+        assert!(wasm.starts_with(b"\0asm"), "a wasm module");
+        assert_eq!(wasm.len() as u64, std::fs::metadata(dir.join("out/viewer/re_viewer_bg.wasm")).unwrap().len());
+    } else {
+        assert_eq!(target, "https://app.rerun.io/version/0.36.3/index.html");
+    }
+
+    // Refused: out of the folder by `..` (raw and encoded), absolute paths, a symbolic link; other methods.
+    for bad in ["GET /../secret.txt HTTP/1.1", "GET /%2e%2e/secret.txt HTTP/1.1", "GET //etc/passwd HTTP/1.1"] {
+        assert_eq!(raw(port, bad), 403, "{bad}");
+    }
+    assert_eq!(raw(port, "GET /etc/passwd HTTP/1.1"), 403, "a symbolic link out of the folder");
+    assert_eq!(raw(port, "GET /nothing-here.rrd HTTP/1.1"), 404);
+    assert_eq!(raw(port, "DELETE /calm.rrd HTTP/1.1"), 405);
+    assert_eq!(raw(port, "HEAD /calm.rrd HTTP/1.1"), 200);
+    assert!(dir.join("out/calm.rrd").is_file(), "still there");
+
+    // SIGINT: a clean stop, exit 0.
+    let mut server = server;
+    let sent = std::process::Command::new("kill").args(["-INT", &server.0.id().to_string()]).status().unwrap();
+    assert!(sent.success());
+    let mut waited = 0;
+    let status = loop {
+        if let Some(s) = server.0.try_wait().unwrap() {
+            break s;
+        }
+        assert!(waited < 100, "drape serve did not stop within 10 s of SIGINT");
+        std::thread::sleep(Duration::from_millis(100));
+        waited += 1;
+    };
+    assert_eq!(status.code(), Some(0));
+    let mut err = String::new();
+    server.0.stderr.take().unwrap().read_to_string(&mut err).unwrap();
+    assert!(err.contains("refused, `..` in the path") && err.contains("stopped serving out"), "{err}");
+}
+
+#[test]
+fn serve_rejects_a_missing_folder() {
+    let dir = scratch("serve_missing");
+    let o = run_in(&dir, &["serve", "nowhere", "--port", "0"]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("serve nowhere"), "{}", stderr(&o));
+}
