@@ -286,6 +286,9 @@ pub fn run(args: RunArgs) -> Result<(), Failure> {
     if let Some(dir) = &args.all {
         return run_all(&args, dir);
     }
+    if args.shard.is_some() {
+        return Err(Failure::Input("--shard K/N: only with --all DIR (it picks a share of DIR's scenes)".into()));
+    }
     let threads = args.scene_args.configure_threads()?;
     let scene = args.scene_args.load(args.scene.as_ref())?;
     let mut sim = Simulation::build(scene)?;
