@@ -58,6 +58,15 @@ fn cloths(rec: &Recording) -> BTreeSet<String> {
         .collect()
 }
 
+/// A distance for people: `0 m`, `2.257e-4 m`.
+fn metres(x: f64) -> String {
+    if x == 0.0 {
+        "0 m".into()
+    } else {
+        format!("{x:.3e} m")
+    }
+}
+
 fn span(frames: &[i64]) -> String {
     match (frames.first(), frames.last()) {
         (Some(a), Some(b)) => format!("frames {a}..={b} ({})", frames.len()),
@@ -177,14 +186,14 @@ pub fn diff(args: DiffArgs) -> Result<(), Failure> {
     outln!("A: {}: {}", pa.display(), span(&frames_a));
     outln!("B: {}: {}", pb.display(), span(&frames_b));
     for c in &compared {
-        let largest = c.max.as_ref().map_or("-".to_owned(), |m| format!("{:e} m", m.distance));
+        let largest = c.max.as_ref().map_or("-".to_owned(), |m| metres(m.distance));
         outln!("{}: {} nodes, {} common frames, largest deviation {largest}", c.entity, c.nodes, c.common);
     }
     if let Some(f) = &first {
-        outln!("first difference: frame {}, {} node {}, {:e} m", f.frame, f.entity, f.node, f.distance);
+        outln!("first difference: frame {}, {} node {}, {}", f.frame, f.entity, f.node, metres(f.distance));
     }
     if let (Some(m), false) = (&max, identical) {
-        outln!("largest deviation: {:e} m at frame {}, {} node {}", m.distance, m.frame, m.entity, m.node);
+        outln!("largest deviation: {} at frame {}, {} node {}", metres(m.distance), m.frame, m.entity, m.node);
     }
     if !only_a.is_empty() {
         outln!("only in A: {}", span(&only_a));
@@ -198,9 +207,9 @@ pub fn diff(args: DiffArgs) -> Result<(), Failure> {
         match (&max, tol == 0.0) {
             (_, true) => format!("same: bit-identical cloth positions at all {common} frames"),
             (Some(m), false) => {
-                format!("same within {tol:e} m: largest deviation {:e} m over {common} frames", m.distance)
+                format!("same within {}: largest deviation {} over {common} frames", metres(tol), metres(m.distance))
             }
-            (None, false) => format!("same within {tol:e} m over {common} frames"),
+            (None, false) => format!("same within {} over {common} frames", metres(tol)),
         }
     } else {
         let from = first.as_ref().map(|f| f.frame).into_iter().chain(first_missing).min().unwrap_or(0);
@@ -208,8 +217,12 @@ pub fn diff(args: DiffArgs) -> Result<(), Failure> {
         if let Some(m) = &max {
             if first.is_some() {
                 why.push(format!(
-                    "largest deviation {:e} m at frame {}, {} node {} (tolerance {tol:e} m)",
-                    m.distance, m.frame, m.entity, m.node
+                    "largest deviation {} at frame {}, {} node {} (tolerance {})",
+                    metres(m.distance),
+                    m.frame,
+                    m.entity,
+                    m.node,
+                    metres(tol)
                 ));
             }
         }

@@ -572,14 +572,14 @@ fn html(title: &str, cards: &[Card], w: &Written) -> String {
 
 fn card_html(h: &mut String, c: &Card) {
     let id = href(&c.summary.trim_end_matches(".summary.json").replace('/', "-"));
-    let _ = write!(h, "<article class=\"card {}\" id=\"{id}\" data-scene=\"{}\">\n", c.class(), esc(&c.scene));
+    let _ = writeln!(h, "<article class=\"card {}\" id=\"{id}\" data-scene=\"{}\">", c.class(), esc(&c.scene));
     match &c.thumbnail {
         Some(t) => {
-            let _ = write!(
+            let _ = writeln!(
                 h,
                 "<a class=\"pic\" href=\"{}\"><img src=\"{}\" alt=\"{} at its last frame\" \
                  onload=\"this.dataset.loaded='1'\" onerror=\"this.dataset.missing='1'; \
-                 this.parentNode.classList.add('missing')\"></a>\n",
+                 this.parentNode.classList.add('missing')\"></a>",
                 href(t),
                 href(t),
                 esc(&c.scene)

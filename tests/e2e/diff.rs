@@ -59,7 +59,7 @@ fn diff_says_same_for_a_rerun_and_different_with_exit_4_for_changed_physics() {
     assert_eq!(s["max_deviation"]["distance"].as_f64(), Some(expected), "{s}");
     assert_eq!(s["max_deviation"]["frame"].as_i64(), Some(at));
     assert_eq!(s["max_deviation"]["entity"], "world/cloth");
-    assert!(stderr(&o).contains(&format!("largest deviation {expected:e} m at frame {at}")), "{}", stderr(&o));
+    assert!(stderr(&o).contains(&format!("largest deviation {expected:.3e} m at frame {at}")), "{}", stderr(&o));
 
     // Within a tolerance larger than the change: the same.
     let tol = format!("{}", expected * 1.01);
