@@ -29,6 +29,8 @@ pub struct Outcome {
     pub interrupted: bool,
     /// Energies of the last recorded state, J.
     pub energy: Energy,
+    /// Energies of the initial state, J.
+    pub initial_energy: Energy,
     /// Largest structural strain l / l0 - 1 over the recorded frames (a divergence's reason is about the
     /// frame after the last one recorded).
     pub max_strain: f64,
@@ -58,6 +60,13 @@ impl Outcome {
                 "elastic": self.energy.elastic,
                 "total": self.energy.total(),
             },
+            "initial_energy": {
+                "kinetic": self.initial_energy.kinetic,
+                "gravitational": self.initial_energy.gravitational,
+                "elastic": self.initial_energy.elastic,
+                "total": self.initial_energy.total(),
+            },
+            "energy_drift": self.energy.total() - self.initial_energy.total(),
             "max_strain": self.max_strain,
             "cg_capped_steps": self.cg_capped_steps,
             "output": output.map(|p| p.display().to_string()),
@@ -91,6 +100,7 @@ pub fn simulate(
     let start = Instant::now();
     let last = sim.last_frame();
     let mut max_strain = sim.structural_strain();
+    let initial_energy = sim.energy();
     if let Some(r) = rec.as_deref_mut() {
         r.log_static(sim)?;
         r.log_frame(sim)?;
@@ -183,6 +193,7 @@ pub fn simulate(
         diverged,
         interrupted,
         energy,
+        initial_energy,
         max_strain,
         cg_capped_steps: capped,
     })
@@ -305,6 +316,9 @@ pub fn run(args: RunArgs) -> Result<(), Failure> {
     if let Some(dir) = &args.all {
         return run_all(&args, dir);
     }
+    if args.shard.is_some() {
+        return Err(Failure::Input("--shard K/N: only with --all DIR (it picks a share of DIR's scenes)".into()));
+    }
     let threads = args.scene_args.configure_threads()?;
     let scene = args.scene_args.load(args.scene.as_ref())?;
     let mut sim = Simulation::build(scene)?;
@@ -329,6 +343,7 @@ fn run_all(args: &RunArgs, dir: &Path) -> Result<(), Failure> {
         .clone()
         .ok_or_else(|| Failure::Input("--all needs --out-dir DIR for the recordings and summaries".into()))?;
     let threads = args.scene_args.configure_threads()?;
+    let shard = super::shard::Shard::from_args_or_env(args.shard.as_deref())?;
     let mut scenes: Vec<PathBuf> = std::fs::read_dir(dir)
         .map_err(|e| Failure::Input(format!("--all {}: cannot read the folder: {e}", dir.display())))?
         .filter_map(|e| e.ok().map(|e| e.path()))
@@ -337,6 +352,16 @@ fn run_all(args: &RunArgs, dir: &Path) -> Result<(), Failure> {
     scenes.sort();
     if scenes.is_empty() {
         return Err(Failure::Input(format!("--all {}: no *.toml scene files in it", dir.display())));
+    }
+    if let Some((shard, from)) = shard {
+        let total = scenes.len();
+        scenes = shard.select(&scenes);
+        if !args.quiet {
+            eprintln!("shard {shard} (from {from}): {} of {total} scenes", scenes.len());
+        }
+        if scenes.is_empty() {
+            return Ok(());
+        }
     }
     // Outputs are named by the scenes' `name`: two scenes of one name would overwrite each other's files.
     let loaded: Vec<(PathBuf, Result<crate::scene::Scene, Failure>)> =
@@ -368,6 +393,7 @@ fn run_all(args: &RunArgs, dir: &Path) -> Result<(), Failure> {
             Ok(s) => s,
             Err(f) => {
                 eprintln!("{label}: {}", f.message());
+                super::report::write_failure(&out_dir, &path, None, None, &f)?;
                 rows.push((label, "-".into(), "-".into(), "invalid".into(), "-".into()));
                 worst = worst.max(f.code());
                 continue;
@@ -398,6 +424,7 @@ fn run_all(args: &RunArgs, dir: &Path) -> Result<(), Failure> {
             Err(f) => {
                 eprintln!("{label}: {}", f.message());
                 worst = worst.max(f.code());
+                super::report::write_failure(&out_dir, &path, Some(&name), Some(&integrator), &f)?;
                 rows.push((label, integrator, "-".into(), "failed".into(), "-".into()));
             }
         }
@@ -405,6 +432,12 @@ fn run_all(args: &RunArgs, dir: &Path) -> Result<(), Failure> {
     outln!("{:<28} {:<11} {:>7} {:<24} {:>8}", "scene", "integrator", "frames", "status", "wall s");
     for (a, b, c, d, e) in &rows {
         outln!("{a:<28} {b:<11} {c:>7} {d:<24} {e:>8}");
+    }
+    if let Err(e) = super::report::write_quiet(&out_dir, args.quiet) {
+        if worst == 0 {
+            return Err(e);
+        }
+        eprintln!("error: the report in {}: {}", out_dir.display(), super::report::message(&e));
     }
     match worst {
         0 => Ok(()),
