@@ -78,6 +78,13 @@ fn span_json(frames: &[i64]) -> Value {
     json!({ "first": frames.first(), "last": frames.last(), "count": frames.len() })
 }
 
+/// The scene a recording is of: its `scene` property's `scene` field (`None` for a recording without it).
+fn scene_of(rec: &Recording) -> Option<String> {
+    let props = rec.entities.get("__properties/scene")?;
+    let (_, v) = props.statics.iter().find(|(k, _)| *k == "scene" || k.ends_with(":scene"))?;
+    v.texts().first().cloned()
+}
+
 /// `drape diff`.
 pub fn diff(args: DiffArgs) -> Result<(), Failure> {
     let tol = args.tolerance;
@@ -90,13 +97,16 @@ pub fn diff(args: DiffArgs) -> Result<(), Failure> {
     let (pa, pb) = (&args.a, &args.b);
     let a = read(pa, "A")?;
     let b = read(pb, "B")?;
-    if a.recording_id != b.recording_id {
+    // The recording ids differ whenever anything that shaped the runs did (record/identity.rs); the scene's
+    // name, in the `scene` property, says whether they are runs of one scene.
+    let (sa, sb) = (scene_of(&a), scene_of(&b));
+    if sa != sb {
         return Err(Failure::Input(format!(
-            "{} and {} are recordings of different scenes (recording ids `{}` and `{}`)",
+            "{} and {} are recordings of different scenes (`{}` and `{}`)",
             pa.display(),
             pb.display(),
-            a.recording_id,
-            b.recording_id
+            sa.unwrap_or_else(|| a.recording_id.clone()),
+            sb.unwrap_or_else(|| b.recording_id.clone())
         )));
     }
     let (ca, cb) = (cloths(&a), cloths(&b));

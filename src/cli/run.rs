@@ -360,7 +360,9 @@ fn run_all(args: &RunArgs, dir: &Path) -> Result<(), Failure> {
             eprintln!("shard {shard} (from {from}): {} of {total} scenes", scenes.len());
         }
         if scenes.is_empty() {
-            return Ok(());
+            // An empty share is a valid run of nothing: its (empty) folder still joins the gathered report.
+            return std::fs::create_dir_all(&out_dir)
+                .map_err(|e| Failure::Input(format!("--out-dir {}: cannot create it: {e}", out_dir.display())));
         }
     }
     // Outputs are named by the scenes' `name`: two scenes of one name would overwrite each other's files.

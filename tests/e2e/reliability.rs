@@ -250,7 +250,11 @@ fn run_all_interrupted_by(signal: &str) {
     assert_eq!(code, Some(130), "SIG{signal}: stderr:\n{err}");
     assert!(err.contains("interrupted during a.toml at frame "), "{err}");
     assert!(err.contains("the scenes after it were not run"), "{err}");
-    assert_eq!(listing(&dir.join("out")), vec!["a.rrd".to_owned(), "a.summary.json".to_owned()]);
+    // The recording and summary of the scene that was running, and the report of what ran.
+    let written: Vec<String> =
+        listing(&dir.join("out")).into_iter().filter(|f| f.ends_with(".rrd") || f.ends_with(".json")).collect();
+    assert_eq!(written, vec!["a.rrd".to_owned(), "a.summary.json".to_owned()]);
+    assert!(dir.join("out/index.html").is_file(), "the report is written too");
     let s = json(&dir.join("out/a.summary.json"));
     assert_eq!(
         (s["interrupted"].as_bool(), s["status"].as_str().map(|t| t.starts_with("interrupted"))),
