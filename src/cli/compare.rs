@@ -28,6 +28,22 @@ pub fn compare(args: CompareArgs) -> Result<(), Failure> {
     if kinds.is_empty() {
         return Err(Failure::Input("--integrators: give at least one integrator".into()));
     }
+    // A share of the variants, by the same rule as `run --all --shard` over the sorted list (integrators in
+    // `IntegratorKind` order), kept in the order they were listed.
+    let shard = super::shard::Shard::from_args_or_env(args.shard.as_deref())?;
+    if let Some((shard, from)) = &shard {
+        let mut sorted = kinds.clone();
+        sorted.sort();
+        let mine = shard.select(&sorted);
+        let total = kinds.len();
+        kinds.retain(|k| mine.contains(k));
+        if !args.quiet {
+            eprintln!("shard {shard} (from {from}): {} of {total} variants", kinds.len());
+        }
+        if kinds.is_empty() {
+            return Ok(());
+        }
+    }
     let scene = args.scene_args.load(args.scene.as_ref())?;
     let mut sims = Vec::new();
     for &k in &kinds {
@@ -37,7 +53,10 @@ pub fn compare(args: CompareArgs) -> Result<(), Failure> {
         sims.push(sim);
     }
     let name = scene.name.clone();
-    let path = args.save.clone().unwrap_or_else(|| PathBuf::from(format!("{name}-compare.rrd")));
+    let path = args.save.clone().unwrap_or_else(|| match &shard {
+        Some((s, _)) => PathBuf::from(format!("{name}-compare-{}of{}.rrd", s.index, s.count)),
+        None => PathBuf::from(format!("{name}-compare.rrd")),
+    });
     // Dropped on any early return, the output removes its temporary file.
     let output = Output::prepare(&path)?;
     if let Some(s) = &args.summary {

@@ -308,6 +308,10 @@ struct CompareArgs {
     /// The recording's name in the viewer (default: `<scene> compare` and every --set).
     #[arg(long)]
     name: Option<String>,
+    /// Run only share K of N of the variants (the integrators in their listed order, `IntegratorKind`
+    /// order), K = 1..N; default: a job array's SLURM_ARRAY_TASK_ID/COUNT or DRAPE_SHARD_INDEX/COUNT when set.
+    #[arg(long, value_name = "K/N")]
+    shard: Option<String>,
     /// Write the result table as JSON here.
     #[arg(long)]
     summary: Option<PathBuf>,

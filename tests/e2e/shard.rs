@@ -93,3 +93,36 @@ fn bad_shard_specs_are_bad_input_and_write_nothing() {
     let o = run_in(&dir, &["run", "scenes/a.toml", "--shard", "1/2"]);
     assert_eq!(o.status.code(), Some(2), "--shard needs --all: {}", stderr(&o));
 }
+
+/// `compare --shard K/N`: shards 1..=N together run every variant exactly once, each into its own file;
+/// bad specs are bad input.
+#[test]
+fn compare_shards_cover_every_variant_exactly_once() {
+    use drape::record::read::Recording;
+    let dir = scratch("compare_shard");
+    let all = "rk4,explicit,implicit,symplectic,verlet";
+    for n in [1usize, 2, 3] {
+        let mut seen: BTreeMap<String, usize> = BTreeMap::new();
+        for k in 1..=n {
+            let spec = format!("{k}/{n}");
+            let o = run_in(&dir, &["compare", "--integrators", all, "--duration", "0.1", "--shard", &spec]);
+            assert!(o.status.success(), "{spec}: {}", stderr(&o));
+            let file = dir.join(format!("hanging-compare-{k}of{n}.rrd"));
+            let rec = Recording::read(&file).unwrap_or_else(|e| panic!("{spec}: {e:#}"));
+            let variants: Vec<String> =
+                rec.entities.keys().filter_map(|p| p.strip_suffix("/world/cloth").map(str::to_owned)).collect();
+            assert!(stderr(&o).contains(&format!("shard {spec} (from --shard): {} of 5 variants", variants.len())));
+            for v in variants {
+                *seen.entry(v).or_default() += 1;
+            }
+        }
+        let names: Vec<String> = seen.keys().cloned().collect();
+        assert_eq!(names, ["explicit", "implicit", "rk4", "symplectic", "verlet"], "N = {n}");
+        assert!(seen.values().all(|&c| c == 1), "N = {n}: each variant once: {seen:?}");
+    }
+    for bad in ["0/3", "4/3", "1/0", "junk"] {
+        let o = run_in(&dir, &["compare", "--integrators", all, "--shard", bad]);
+        assert_eq!(o.status.code(), Some(2), "--shard {bad}: {}", stderr(&o));
+        assert!(stderr(&o).contains("--shard"), "{}", stderr(&o));
+    }
+}
