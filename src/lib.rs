@@ -11,6 +11,7 @@
 //! scene        the file format, locating errors, --set overrides, checks
 //! stability    the step-limit estimate (Gershgorin)
 //! integrator   one file per scheme; they see forces through one function
+//! ledger       where the energy went: dissipated, injected, the integrator's drift
 //! corrections  what runs after a step, in one listed order (fixers, stretch limiter, colliders)
 //! measure      energies and strains of a state
 //! forces       the force pipeline: one law per file and the one place a node's force is finished
@@ -29,6 +30,7 @@ pub mod cloth;
 pub mod corrections;
 pub mod forces;
 pub mod integrator;
+pub mod ledger;
 pub mod measure;
 pub mod memory;
 pub mod mesh;

@@ -69,7 +69,7 @@ const SUM_CHUNK: usize = 8192;
 /// `f` over `0..n` in fixed chunks of [`SUM_CHUNK`], on rayon's pool when there are many: the results in
 /// chunk order, so combining them in order gives the same bits on any number of threads. Each call
 /// allocates one small vector (a per-frame metric, not a per-step pass).
-fn chunked<T: Send>(n: usize, f: impl Fn(Range<usize>) -> T + Sync) -> Vec<T> {
+pub(crate) fn chunked<T: Send>(n: usize, f: impl Fn(Range<usize>) -> T + Sync) -> Vec<T> {
     let chunk = |c: usize| f(c * SUM_CHUNK..((c + 1) * SUM_CHUNK).min(n));
     let count = n.div_ceil(SUM_CHUNK);
     if count > 4 {

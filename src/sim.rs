@@ -18,9 +18,10 @@
 
 use crate::cloth::{Cloth, State, Stiffness};
 use crate::corrections::fixer::Fixer;
-use crate::corrections::{self, Corrections};
+use crate::corrections::{self, Corrections, Journal};
 use crate::forces::ForceParams;
 use crate::integrator::{Integrator, IntegratorKind, System};
+use crate::ledger::Ledger;
 use crate::measure::{max_spring_strain, max_structural_strain, Energy};
 use crate::memory::{available_memory, human_bytes, BYTES_PER_NODE};
 use crate::mesh::Mesh;
@@ -94,6 +95,11 @@ pub struct Simulation {
     pub build_warnings: Vec<String>,
     /// Nodes in contact with a collider after the last step.
     pub contacts: usize,
+    /// Where the energy went ([`crate::ledger`]); `None` turns the bookkeeping off (`drape bench` does, to
+    /// time the physics alone).
+    pub ledger: Option<Ledger>,
+    /// The corrections' notes for the ledger (reused every step).
+    journal: Journal,
 }
 
 impl Simulation {
@@ -215,6 +221,15 @@ impl Simulation {
             Parallel::No
         };
         let h = scene.step();
+        let params = ForceParams {
+            gravity: scene.gravity,
+            damping: scene.damping,
+            air_drag: scene.air_drag,
+            wind: scene.wind.at(0.0),
+            precision: scene.precision,
+        };
+        let total = Energy::of(&cloth, &sweep, &state, scene.gravity).total();
+        let ledger = Some(Ledger::new(&cloth, &sweep, &state, &params, total));
         Ok(Simulation {
             scene,
             cloth: Arc::new(cloth),
@@ -230,6 +245,8 @@ impl Simulation {
             schedule,
             build_warnings: warnings,
             contacts: 0,
+            ledger,
+            journal: Journal::on(),
         })
     }
 
@@ -282,7 +299,25 @@ impl Simulation {
             stretch_limit: self.scene.strain_limit.map(|limit| (limit, self.scene.strain_passes)),
             colliders: &self.scene.colliders,
         };
-        self.contacts = corrections::apply(&corrections, t0, t1, h, &mut self.state).contacts;
+        let report = match &mut self.ledger {
+            Some(ledger) => {
+                let cloth = &self.cloth;
+                let report = corrections::apply_noted(
+                    &corrections,
+                    t0,
+                    t1,
+                    h,
+                    &mut self.state,
+                    &mut self.journal,
+                    |c, journal, state| ledger.settle(c, cloth, journal, state),
+                );
+                let params = ForceParams { wind: self.scene.wind.at(t1), ..sys.forces };
+                ledger.step(cloth, &self.sweep, &self.state, &params, h);
+                report
+            }
+            None => corrections::apply(&corrections, t0, t1, h, &mut self.state),
+        };
+        self.contacts = report.contacts;
         self.steps += 1;
     }
 

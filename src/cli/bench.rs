@@ -45,6 +45,9 @@ pub fn bench(args: BenchArgs) -> Result<(), Failure> {
     let scene = args.scene_args.load(args.scene.as_ref())?;
     let mut sim = Simulation::build(scene)?;
     apply_threads(&mut sim, threads);
+    if !args.ledger {
+        sim.ledger = None;
+    }
     let mut recorder = None;
     let mut output = None;
     if args.record {

@@ -1,58 +1,135 @@
-//! `drape compare`: the same scene once per integrator, in parallel, into one recording.
+//! `drape compare`: variants of one scene, in parallel, into one recording.
 //!
-//! Each run is logged under its integrator's name (`<integrator>/world/cloth`, `<integrator>/metrics/...`),
-//! and each `<integrator>/world` gets a static Transform3D that places the runs side by side along X, spaced
-//! by 1.4 times the cloth's extent, with a label above it. A run that diverges stops alone.
+//! The variants are the cartesian product of `--vary KEY=V1,V2,...` lists ([`crate::scene::vary`]);
+//! `--integrators a,b` is `--vary simulation.integrator=a,b` (the last axis), and is the default
+//! (explicit, symplectic, implicit) when nothing is varied. Each variant is logged under its name
+//! (`<variant>/world/cloth`, `<variant>/metrics/...`), and each `<variant>/world` gets a static Transform3D
+//! that places it in a grid: the last axis along X, the others in rows downwards, spaced by 1.4 times the
+//! largest cloth's extent, with a label above it that gives its values in full. A run that diverges stops
+//! alone.
+//!
+//! With `--reference`, one more run (by default rk4 at 8x the scene's substeps) is logged under `reference/`
+//! (hidden in the 3D view by default) and every variant records its distance from it per frame
+//! ([`super::reference`]): `metrics/error/max` and `metrics/error/rms` (m), and on its cloth the per-node
+//! distance as colour on a log scale whose range the `legend` document gives.
 
 use super::output::{write_json, Output};
-use super::run::{apply_threads, simulate, Outcome};
+use super::reference::{distances, FinishOnDrop, ReferenceFrames};
+use super::run::{apply_threads, simulate_watched, Outcome};
 use super::{spring_lines, CompareArgs, Failure};
 use crate::integrator::IntegratorKind;
 use crate::record::layout::{variant_colour, Entity};
-use crate::record::{self, Recorder, Sink};
+use crate::record::{self, ErrorScale, Recorder, Sink};
+use crate::scene::vary::{self, Axis, Variant, INTEGRATOR_KEY};
 use crate::sim::Simulation;
+use glam::DVec3;
 use serde_json::json;
 use std::path::PathBuf;
+
+/// The most variants a comparison runs without `--force`.
+pub const MAX_VARIANTS: usize = 64;
+
+/// The reference's integrator and substep factor when `--reference` gives no overrides for them.
+const REFERENCE_INTEGRATOR: IntegratorKind = IntegratorKind::Rk4;
+const REFERENCE_SUBSTEP_FACTOR: u64 = 8;
+
+/// The reference's default substeps for a scene stepped `substeps` times a frame.
+fn reference_substeps(substeps: u32) -> u64 {
+    substeps as u64 * REFERENCE_SUBSTEP_FACTOR
+}
+
+/// One variant's run: what it was, how it went, and its largest distance from the reference (m).
+struct Row {
+    variant: Variant,
+    outcome: Outcome,
+    sim: Simulation,
+    error: Option<f64>,
+}
 
 pub fn compare(args: CompareArgs) -> Result<(), Failure> {
     args.scene_args.refuse("compare", true, false, false)?;
     let threads = args.scene_args.configure_threads()?;
-    let mut kinds = Vec::new();
-    for name in &args.integrators {
-        let k = IntegratorKind::parse(name.trim()).map_err(|m| Failure::Input(format!("--integrators: {m}")))?;
-        if kinds.contains(&k) {
-            return Err(Failure::Input(format!("--integrators: {k} is listed twice")));
+    let axes = axes(&args)?;
+    let total = vary::count(&axes);
+    if total > MAX_VARIANTS && !args.force {
+        let sizes: Vec<String> = axes.iter().map(|a| a.values.len().to_string()).collect();
+        return Err(Failure::Input(format!(
+            "--vary: the product has {total} variants ({}), more than {MAX_VARIANTS}; pass --force to run them all",
+            sizes.join(" x ")
+        )));
+    }
+    let mut variants = vary::product(&axes).map_err(Failure::Input)?;
+    let integrators_only = axes.len() == 1 && axes[0].key == INTEGRATOR_KEY;
+    let varied: Vec<&str> = axes.iter().map(|a| a.key.as_str()).collect();
+    for o in &args.scene_args.set {
+        let key = o.split_once('=').map_or(o.as_str(), |(k, _)| k).trim();
+        if varied.contains(&key) {
+            return Err(Failure::Input(format!("--set {o}: {key} is also varied; give its values to --vary only")));
         }
-        kinds.push(k);
     }
-    if kinds.is_empty() {
-        return Err(Failure::Input("--integrators: give at least one integrator".into()));
-    }
-    // A share of the variants, by the same rule as `run --all --shard` over the sorted list (integrators in
-    // `IntegratorKind` order), kept in the order they were listed.
+    let reference = match &args.reference {
+        Some(text) => {
+            if varied.contains(&"simulation.frame_rate") {
+                return Err(Failure::Input(
+                    "--reference: the variants vary simulation.frame_rate, but the reference is compared frame by \
+                     frame; vary simulation.substeps instead"
+                        .into(),
+                ));
+            }
+            Some(reference_overrides(text)?)
+        }
+        None => None,
+    };
+    // A share of the variants, by the same rule as `run --all --shard` over the variants sorted by name, kept
+    // in product order.
     let shard = super::shard::Shard::from_args_or_env(args.shard.as_deref())?;
     if let Some((shard, from)) = &shard {
-        let mut sorted = kinds.clone();
+        let mut sorted: Vec<String> = variants.iter().map(|v| v.name.clone()).collect();
         sorted.sort();
         let mine = shard.select(&sorted);
-        let total = kinds.len();
-        kinds.retain(|k| mine.contains(k));
+        variants.retain(|v| mine.contains(&v.name));
         if !args.quiet {
-            eprintln!("shard {shard} (from {from}): {} of {total} variants", kinds.len());
+            eprintln!("shard {shard} (from {from}): {} of {total} variants", variants.len());
         }
-        if kinds.is_empty() {
+        if variants.is_empty() {
             return Ok(());
         }
     }
-    let scene = args.scene_args.load(args.scene.as_ref())?;
+    let option = if integrators_only { "--integrators" } else { "--vary" };
+    let base = args.scene_args.load(args.scene.as_ref())?;
     let mut sims = Vec::new();
-    for &k in &kinds {
-        let mut sim = Simulation::build(scene.clone())?;
-        sim.set_integrator(k);
+    for v in &variants {
+        let scene = args.scene_args.load_with(args.scene.as_ref(), &v.overrides(), option)?;
+        let mut sim = Simulation::build(scene)?;
         apply_threads(&mut sim, threads);
         sims.push(sim);
     }
-    let name = scene.name.clone();
+    let mut reference_sim = match &reference {
+        Some(extra) => {
+            let mut ov = vec![
+                format!("{INTEGRATOR_KEY}=\"{REFERENCE_INTEGRATOR}\""),
+                format!("simulation.substeps={}", reference_substeps(base.substeps)),
+            ];
+            ov.extend(extra.iter().cloned());
+            let scene = args.scene_args.load_with(args.scene.as_ref(), &ov, "--reference")?;
+            let mut sim = Simulation::build(scene)?;
+            apply_threads(&mut sim, threads);
+            for (v, s) in variants.iter().zip(&sims) {
+                if s.cloth.nodes() != sim.cloth.nodes() {
+                    return Err(Failure::Input(format!(
+                        "--reference: variant {} has {} nodes, the reference {}; the error is measured node by \
+                         node, so vary keys that keep the mesh",
+                        v.name,
+                        s.cloth.nodes(),
+                        sim.cloth.nodes()
+                    )));
+                }
+            }
+            Some(sim)
+        }
+        None => None,
+    };
+    let name = base.name.clone();
     let path = args.save.clone().unwrap_or_else(|| match &shard {
         Some((s, _)) => PathBuf::from(format!("{name}-compare-{}of{}.rrd", s.index, s.count)),
         None => PathBuf::from(format!("{name}-compare.rrd")),
@@ -63,83 +140,144 @@ pub fn compare(args: CompareArgs) -> Result<(), Failure> {
         super::output::check_writable(s)?;
     }
     let lines = spring_lines(&args.springs, sims[0].cloth.springs.len(), args.quiet)?;
-    // The warnings every run shares once, then each integrator's own (its stability limit).
+    // The warnings every run shares once, then each variant's own (its stability limit).
     let mut warned: Vec<String> = Vec::new();
-    for sim in &sims {
+    for (v, sim) in variants.iter().zip(&sims) {
         for w in sim.warnings() {
             if !warned.contains(&w) {
                 warned.push(w.clone());
-                eprintln!("warning: {}: {}: {w}", scene.file, sim.scene.integrator.name());
+                eprintln!("warning: {}: {}: {w}", base.file, v.name);
             }
         }
     }
-    let names: Vec<String> = kinds.iter().map(|k| k.name().to_owned()).collect();
+    let names: Vec<String> = variants.iter().map(|v| v.name.clone()).collect();
     let identity = crate::record::identity::Identity::of_comparison(
         &sims.iter().collect::<Vec<_>>(),
         &names,
+        &base.overrides,
         args.name.as_deref(),
     );
+    let view = record::blueprint::CompareView {
+        title: if integrators_only { "integrators side by side" } else { "variants side by side" },
+        reference: reference_sim.is_some(),
+    };
     let stream = record::open_stream(
         &Sink::File(output.temp_path().to_path_buf()),
         &identity,
-        record::blueprint::compare(&names),
+        record::blueprint::compare(&names, &view),
         args.compress,
     )
     .map_err(Failure::Other)?;
-    let spacing = 1.4 * record::extent(&sims[0]);
-    let (lo, hi) = record::bounds(&sims[0]);
-    let offset = 0.5 * spacing * (kinds.len() as f64 - 1.0);
+    let all: Vec<&Simulation> = sims.iter().chain(reference_sim.as_ref()).collect();
+    let place = Placement::of(&axes, &all);
+    let scale = ErrorScale::for_extent(place.extent);
     let layout = || -> anyhow::Result<()> {
         stream.rec.log_static("/", &rerun::ViewCoordinates::RIGHT_HAND_Y_UP())?;
-        for (i, n) in names.iter().enumerate() {
-            let dx = i as f64 * spacing - offset;
-            stream.rec.log_static(
-                Entity::World.under(&format!("{n}/")),
-                &rerun::Transform3D::from_translation([dx as f32, 0.0, 0.0]),
-            )?;
-            let top = [((lo.x + hi.x) / 2.0) as f32, (hi.y + 0.1 * spacing) as f32, ((lo.z + hi.z) / 2.0) as f32];
-            let [r, g, b] = variant_colour(i);
-            stream.rec.log_static(
-                Entity::Label.under(&format!("{n}/")),
-                &rerun::Points3D::new([top])
-                    .with_labels([n.clone()])
-                    .with_colors([rerun::Color::from_rgb(r, g, b)])
-                    .with_radii([0.0f32])
-                    .with_show_labels(true),
-            )?;
+        for (i, v) in variants.iter().enumerate() {
+            let label = if integrators_only { v.name.clone() } else { short_label(v) };
+            place.log(&stream, &v.name, place.offset(&v.cell), &label, variant_colour(i))?;
+        }
+        record::log_legend(&stream.rec, reference_sim.as_ref().map(|_| &scale))?;
+        if reference_sim.is_some() {
+            place.log(&stream, "reference", place.beside(), "reference", REFERENCE_GREY)?;
         }
         Ok(())
     };
     layout().map_err(Failure::Other)?;
-    let results: Vec<anyhow::Result<(Outcome, Simulation)>> = std::thread::scope(|scope| {
+    let frames = ReferenceFrames::default();
+    let with_reference = reference_sim.is_some();
+    let (results, reference_outcome) = std::thread::scope(|scope| {
+        let reference_handle = reference_sim.take().map(|mut sim| {
+            let stream = stream.clone();
+            let frames = &frames;
+            scope.spawn(move || -> anyhow::Result<Outcome> {
+                let _finish = FinishOnDrop(frames);
+                let mut rec = Recorder::new(stream, "reference/", lines).tinted(REFERENCE_GREY);
+                let mut push = |sim: &Simulation, _: Option<&mut Recorder>| {
+                    frames.push(&sim.state.x);
+                    Ok(())
+                };
+                simulate_watched(&mut sim, Some(&mut rec), None, &mut push)
+            })
+        });
         let handles: Vec<_> = sims
             .into_iter()
+            .zip(variants.iter().cloned())
             .enumerate()
-            .map(|(i, mut sim)| {
+            .map(|(i, (mut sim, variant))| {
                 let stream = stream.clone();
-                scope.spawn(move || {
-                    let prefix = format!("{}/", sim.scene.integrator.name());
+                let frames = &frames;
+                let scale = &scale;
+                scope.spawn(move || -> anyhow::Result<Row> {
+                    let prefix = format!("{}/", variant.name);
                     let mut rec = Recorder::new(stream, &prefix, lines).tinted(variant_colour(i));
-                    let outcome = simulate(&mut sim, Some(&mut rec), None)?;
-                    Ok((outcome, sim))
+                    if with_reference {
+                        rec = rec.coloured_by_error(*scale);
+                    }
+                    let mut worst: Option<f64> = None;
+                    let mut measure = |sim: &Simulation, rec: Option<&mut Recorder>| -> anyhow::Result<()> {
+                        if !with_reference {
+                            return Ok(());
+                        }
+                        let Some(x_ref) = frames.wait(sim.frame) else { return Ok(()) };
+                        let (each, max, rms) = distances(&sim.state.x, &x_ref);
+                        worst = Some(match worst {
+                            Some(w) if w.is_nan() || max.is_nan() => f64::NAN,
+                            Some(w) => w.max(max),
+                            None => max,
+                        });
+                        match rec {
+                            Some(r) => r.log_error(sim, max, rms, &each),
+                            None => Ok(()),
+                        }
+                    };
+                    let outcome = simulate_watched(&mut sim, Some(&mut rec), None, &mut measure)?;
+                    Ok(Row { variant, outcome, sim, error: worst })
                 })
             })
             .collect();
-        handles.into_iter().map(|h| h.join().unwrap_or_else(|_| Err(anyhow::anyhow!("a run panicked")))).collect()
+        let results: Vec<anyhow::Result<Row>> =
+            handles.into_iter().map(|h| h.join().unwrap_or_else(|_| Err(anyhow::anyhow!("a run panicked")))).collect();
+        let reference_outcome =
+            reference_handle.map(|h| h.join().unwrap_or_else(|_| Err(anyhow::anyhow!("the reference run panicked"))));
+        (results, reference_outcome)
     });
     record::close_stream(stream).map_err(Failure::Other)?;
     let rows = results.into_iter().collect::<anyhow::Result<Vec<_>>>().map_err(Failure::Other)?;
+    let reference_outcome = reference_outcome.transpose().map_err(Failure::Other)?;
     let final_path = output.commit()?;
     if !args.quiet {
-        print_table(&rows);
+        print_table(&rows, reference_outcome.is_some());
+        if let Some(r) = &reference_outcome {
+            let text = r.divergence_message().unwrap_or_else(|| format!("{} frames", r.frames));
+            outln!("reference: {} at {} substeps: {text}", r.integrator, substeps_of(&base, &reference));
+        }
         let n = rows.len();
-        eprintln!("{name}: compared {n} integrator{} -> {}", super::plural(n), final_path.display());
+        let what = if integrators_only { "integrator" } else { "variant" };
+        eprintln!("{name}: compared {n} {what}{} -> {}", super::plural(n), final_path.display());
     }
     if let Some(s) = &args.summary {
-        let runs: Vec<_> = rows.iter().map(|(o, sim)| o.to_json(sim, Some(&final_path))).collect();
+        let runs: Vec<_> = rows
+            .iter()
+            .map(|r| {
+                let mut j = r.outcome.to_json(&r.sim, Some(&final_path));
+                j["variant"] = json!(r.variant.name);
+                j
+            })
+            .collect();
+        let variants: Vec<_> = rows.iter().map(variant_json).collect();
         let diverged: Vec<&str> =
-            rows.iter().filter(|(o, _)| o.diverged.is_some()).map(|(o, _)| o.integrator.as_str()).collect();
-        let interrupted = rows.iter().any(|(o, _)| o.interrupted);
+            rows.iter().filter(|r| r.outcome.diverged.is_some()).map(|r| r.variant.name.as_str()).collect();
+        let interrupted = rows.iter().any(|r| r.outcome.interrupted);
+        let reference = reference_outcome.as_ref().map(|o| {
+            json!({
+                "integrator": o.integrator,
+                "substeps": substeps_of(&base, &reference),
+                "overrides": reference.clone().unwrap_or_default(),
+                "frames": o.frames,
+                "diverged": o.diverged.as_ref().map(|d| json!({"frame": d.frame, "reason": d.reason})),
+            })
+        });
         write_json(
             s,
             &json!({
@@ -147,6 +285,8 @@ pub fn compare(args: CompareArgs) -> Result<(), Failure> {
                 "output": final_path.display().to_string(),
                 "interrupted": interrupted,
                 "diverged": diverged,
+                "variants": variants,
+                "reference": reference,
                 "runs": runs,
             }),
         )?;
@@ -154,22 +294,207 @@ pub fn compare(args: CompareArgs) -> Result<(), Failure> {
     verdict(&rows)
 }
 
-/// The table on stdout: one row per integrator; a diverged run's energy is `-` (its last state is not finite).
-fn print_table(rows: &[(Outcome, Simulation)]) {
+/// The grey the reference is drawn and plotted in.
+const REFERENCE_GREY: [u8; 3] = [160, 160, 160];
+
+/// The axes of the comparison: every `--vary`, then `--integrators` (the default integrators when nothing
+/// is varied).
+fn axes(args: &CompareArgs) -> Result<Vec<Axis>, Failure> {
+    let mut axes = Vec::new();
+    for text in &args.vary {
+        axes.push(Axis::parse(text).map_err(Failure::Input)?);
+    }
+    let integrators = match (&args.integrators, axes.is_empty()) {
+        (Some(list), _) => Some(list.clone()),
+        (None, true) => Some(vec!["explicit".into(), "symplectic".into(), "implicit".into()]),
+        (None, false) => None,
+    };
+    if let Some(list) = integrators {
+        let mut kinds = Vec::new();
+        for name in &list {
+            let k = IntegratorKind::parse(name.trim()).map_err(|m| Failure::Input(format!("--integrators: {m}")))?;
+            if kinds.contains(&k) {
+                return Err(Failure::Input(format!("--integrators: {k} is listed twice")));
+            }
+            kinds.push(k);
+        }
+        if kinds.is_empty() {
+            return Err(Failure::Input("--integrators: give at least one integrator".into()));
+        }
+        if axes.iter().any(|a: &Axis| a.key == INTEGRATOR_KEY) {
+            return Err(Failure::Input(format!(
+                "--integrators: {INTEGRATOR_KEY} is also given to --vary; use one of them"
+            )));
+        }
+        axes.push(Axis { key: INTEGRATOR_KEY.into(), values: kinds.iter().map(|k| k.name().to_owned()).collect() });
+    }
+    Ok(axes)
+}
+
+/// `--reference`'s overrides: `KEY=VALUE` items split at top-level commas (none: the default reference).
+fn reference_overrides(text: &str) -> Result<Vec<String>, Failure> {
+    let items =
+        crate::scene::vary::split_values(text).map_err(|m| Failure::Input(format!("--reference {text}: {m}")))?;
+    for item in &items {
+        if !item.contains('=') {
+            return Err(Failure::Input(format!(
+                "--reference {text}: `{item}` is not KEY=VALUE; give overrides as --set takes them, e.g. \
+                 --reference simulation.substeps=400"
+            )));
+        }
+    }
+    Ok(items)
+}
+
+/// The reference's substeps, as its overrides leave them.
+fn substeps_of(base: &crate::scene::Scene, reference: &Option<Vec<String>>) -> String {
+    let given = reference.iter().flatten().rev().find_map(|o| {
+        let (k, v) = o.split_once('=')?;
+        (k.trim() == "simulation.substeps").then(|| v.trim().to_owned())
+    });
+    given.unwrap_or_else(|| reference_substeps(base.substeps).to_string())
+}
+
+/// Where each variant goes: a grid with the last axis along X and the rows downwards, spaced by 1.4 times
+/// the largest cloth's extent.
+struct Placement {
+    /// Axis lengths.
+    sizes: Vec<usize>,
+    /// Step between columns and between rows, m.
+    column: DVec3,
+    row: DVec3,
+    /// The largest cloth extent, m.
+    extent: f64,
+    /// The label's position in a variant's frame.
+    top: [f32; 3],
+}
+
+impl Placement {
+    fn of(axes: &[Axis], sims: &[&Simulation]) -> Placement {
+        let mut lo = DVec3::splat(f64::INFINITY);
+        let mut hi = DVec3::splat(f64::NEG_INFINITY);
+        for s in sims {
+            let (l, h) = record::bounds(s);
+            lo = lo.min(l);
+            hi = hi.max(h);
+        }
+        let size = (hi - lo).max(DVec3::splat(1e-3));
+        let extent = size.max_element();
+        let spacing = 1.4 * extent;
+        // Rows go down: from the viewer's oblique default camera, rows one behind the other would overlap.
+        let row = DVec3::new(0.0, -spacing, 0.0);
+        let top = [((lo.x + hi.x) / 2.0) as f32, (hi.y + 0.1 * spacing) as f32, ((lo.z + hi.z) / 2.0) as f32];
+        Placement {
+            sizes: axes.iter().map(|a| a.values.len()).collect(),
+            column: DVec3::new(spacing, 0.0, 0.0),
+            row,
+            extent,
+            top,
+        }
+    }
+
+    /// The offset of the variant in `cell` (its index on each axis), centred on the columns.
+    fn offset(&self, cell: &[usize]) -> DVec3 {
+        let (cols, last) = match (self.sizes.last(), cell.last()) {
+            (Some(&n), Some(&c)) => (n, c),
+            _ => (1, 0),
+        };
+        let row = cell[..cell.len().saturating_sub(1)].iter().zip(&self.sizes).fold(0usize, |r, (&c, &n)| r * n + c);
+        (last as f64 - 0.5 * (cols as f64 - 1.0)) * self.column + row as f64 * self.row
+    }
+
+    /// A place to the right of the grid's first row.
+    fn beside(&self) -> DVec3 {
+        let cols = self.sizes.last().copied().unwrap_or(1);
+        (0.5 * (cols as f64 - 1.0) + 1.0) * self.column
+    }
+
+    /// Logs a subtree's static offset and its label.
+    fn log(&self, stream: &record::Stream, name: &str, at: DVec3, label: &str, colour: [u8; 3]) -> anyhow::Result<()> {
+        let prefix = format!("{name}/");
+        stream
+            .rec
+            .log_static(Entity::World.under(&prefix), &rerun::Transform3D::from_translation(at.as_vec3().to_array()))?;
+        let [r, g, b] = colour;
+        stream.rec.log_static(
+            Entity::Label.under(&prefix),
+            &rerun::Points3D::new([self.top])
+                .with_labels([label.to_owned()])
+                .with_colors([rerun::Color::from_rgb(r, g, b)])
+                .with_radii([0.0f32])
+                .with_show_labels(true),
+        )?;
+        Ok(())
+    }
+}
+
+/// A variant's label: each value in full, one per line, after its key's last part (`substeps=10`).
+fn short_label(v: &Variant) -> String {
+    let line = |(k, val): &(String, String)| format!("{}={val}", k.rsplit('.').next().unwrap_or(k));
+    v.values.iter().map(line).collect::<Vec<_>>().join("\n")
+}
+
+/// A variant's entry in the summary's `variants` list.
+fn variant_json(r: &Row) -> serde_json::Value {
+    let o = &r.outcome;
+    let overrides: serde_json::Map<String, serde_json::Value> =
+        r.variant.values.iter().map(|(k, v)| (k.clone(), toml_to_json(v))).collect();
+    let finite = |x: f64| if x.is_finite() { json!(x) } else { serde_json::Value::Null };
+    let total = o.energy.total();
+    let ledger = r.sim.ledger.as_ref();
+    json!({
+        "name": r.variant.name,
+        "overrides": overrides,
+        "frames": o.frames,
+        "diverged": o.diverged.as_ref().map(|d| json!({"frame": d.frame, "time": d.time, "reason": d.reason})),
+        "final_energy": {
+            "kinetic": finite(o.energy.kinetic),
+            "gravitational": finite(o.energy.gravitational),
+            "elastic": finite(o.energy.elastic),
+            "total": finite(total),
+            "dissipated": ledger.map(|l| finite(l.dissipated)),
+            "injected": ledger.map(|l| finite(l.injected)),
+            "drift": ledger.map(|l| finite(l.drift(total))),
+        },
+        "max_strain": finite(o.max_strain),
+        "error": r.error.map(|e| if e.is_finite() { json!(e) } else { json!("NaN") }),
+        "wall_seconds": o.wall,
+    })
+}
+
+/// A `--vary` value (TOML text) as JSON: numbers, strings, arrays as they are; a bare word as a string.
+fn toml_to_json(text: &str) -> serde_json::Value {
+    match toml::from_str::<toml::Table>(&format!("v = {text}")) {
+        Ok(t) => t.get("v").and_then(|v| serde_json::to_value(v).ok()).unwrap_or_else(|| json!(text)),
+        Err(_) => json!(text),
+    }
+}
+
+/// The table on stdout: one row per variant; a diverged run's energy is `-` (its last state is not finite).
+fn print_table(rows: &[Row], with_error: bool) {
+    let width = rows.iter().map(|r| r.variant.name.len()).max().unwrap_or(7).max(10);
+    let error_head = if with_error { format!(" {:>12}", "max error m") } else { String::new() };
+    let head = if rows.iter().all(|r| r.variant.name == r.outcome.integrator) { "integrator" } else { "variant" };
     outln!(
-        "{:<11} {:>8} {:<24} {:>16} {:>10} {:>8}",
-        "integrator",
+        "{:<width$} {:>8} {:<24} {:>16} {:>10} {:>8}{error_head}",
+        head,
         "frames",
         "status",
         "final energy J",
         "max strain",
         "wall s"
     );
-    for (o, _) in rows {
+    for r in rows {
+        let o = &r.outcome;
         let energy = if o.diverged.is_some() { "-".to_owned() } else { format!("{:.4}", o.energy.total()) };
+        let error = match (with_error, r.error) {
+            (false, _) => String::new(),
+            (true, Some(e)) => format!(" {e:>12.3e}"),
+            (true, None) => format!(" {:>12}", "-"),
+        };
         outln!(
-            "{:<11} {:>8} {:<24} {:>16} {:>10.4} {:>8.2}",
-            o.integrator,
+            "{:<width$} {:>8} {:<24} {:>16} {:>10.4} {:>8.2}{error}",
+            r.variant.name,
             o.frames,
             o.status(),
             energy,
@@ -181,15 +506,22 @@ fn print_table(rows: &[(Outcome, Simulation)]) {
 
 /// The exit code of a comparison: 130 when a signal stopped it, else 3 when any run diverged (each one said
 /// on its own line: which, at which frame, why), else success.
-fn verdict(rows: &[(Outcome, Simulation)]) -> Result<(), Failure> {
-    if rows.iter().any(|(o, _)| o.interrupted) {
-        let each: Vec<String> = rows.iter().map(|(o, _)| format!("{} {}", o.integrator, o.status())).collect();
+fn verdict(rows: &[Row]) -> Result<(), Failure> {
+    if rows.iter().any(|r| r.outcome.interrupted) {
+        let each: Vec<String> = rows.iter().map(|r| format!("{} {}", r.variant.name, r.outcome.status())).collect();
         return Err(Failure::Interrupted(format!(
             "interrupted: {}; the recording holds every run's frames up to there",
             each.join(", ")
         )));
     }
-    let diverged: Vec<String> = rows.iter().filter_map(|(o, _)| o.divergence_message()).collect();
+    let diverged: Vec<String> = rows
+        .iter()
+        .filter_map(|r| {
+            let m = r.outcome.divergence_message()?;
+            // The message names the integrator; a variant named otherwise is named too.
+            Some(if r.variant.name == r.outcome.integrator { m } else { format!("{}: {m}", r.variant.name) })
+        })
+        .collect();
     if !diverged.is_empty() {
         return Err(Failure::Diverged(diverged.join("\n")));
     }

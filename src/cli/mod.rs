@@ -23,6 +23,7 @@ mod check;
 mod compare;
 mod diff;
 mod output;
+mod reference;
 mod report;
 mod run;
 mod serve;
@@ -176,7 +177,20 @@ impl SceneArgs {
 
     /// Loads the scene at `path` (or the built-in default).
     fn load(&self, path: Option<&PathBuf>) -> Result<Scene, Failure> {
-        let overrides = self.overrides()?;
+        self.load_with(path, &[], "")
+    }
+
+    /// Loads the scene with `extra` overrides after the `--set` list; their errors name `option` (e.g.
+    /// `--vary`) as their source instead of `--set`.
+    fn load_with(&self, path: Option<&PathBuf>, extra: &[String], option: &str) -> Result<Scene, Failure> {
+        let mut overrides = self.overrides()?;
+        overrides.extend(extra.iter().cloned());
+        let renamed = |m: String| {
+            extra.iter().fold(m, |m, o| {
+                m.replace(&format!("--set {o}"), &format!("{option} {o}"))
+                    .replace(&format!("{o}: --set names a key"), &format!("{o}: {option} names a key"))
+            })
+        };
         let loaded = match path {
             Some(p) => Scene::load(p, &overrides),
             None => Scene::default_scene(&overrides),
@@ -187,7 +201,10 @@ impl SceneArgs {
                 "--duration: {}",
                 e.message.trim_start_matches("(from --set simulation.duration) ")
             )),
-            _ => Failure::from(e),
+            _ => match Failure::from(e) {
+                Failure::Input(m) if !extra.is_empty() => Failure::Input(renamed(m)),
+                other => other,
+            },
         })
     }
 
@@ -206,7 +223,7 @@ impl SceneArgs {
             (
                 integrator && self.integrator.is_some(),
                 "--integrator",
-                "compare runs the integrators of --integrators a,b,c",
+                "compare runs the integrators of --integrators a,b,c (or --vary simulation.integrator=a,b)",
             ),
             (duration && self.duration.is_some(), "--duration", "bench times --frames N frames after --warmup N"),
             (threads && self.threads.is_some(), "--threads", "check runs nothing"),
@@ -299,17 +316,30 @@ struct CheckArgs {
 struct CompareArgs {
     /// Scene file (TOML). Default: the built-in hanging scene.
     scene: Option<PathBuf>,
-    /// Comma-separated integrators to compare.
-    #[arg(long, value_delimiter = ',', default_value = "explicit,symplectic,implicit")]
-    integrators: Vec<String>,
+    /// Comma-separated integrators to compare (shorthand for --vary simulation.integrator=a,b; default, when
+    /// no --vary is given: explicit,symplectic,implicit).
+    #[arg(long, value_delimiter = ',')]
+    integrators: Option<Vec<String>>,
+    /// Vary a scene key over values, e.g. --vary cloth.stiffness=100,400,1600 (repeatable: the runs are the
+    /// cartesian product of every list; any key --set accepts; commas inside [..] or quotes do not split).
+    #[arg(long, value_name = "KEY=V1,V2,...")]
+    vary: Vec<String>,
+    /// Allow more than 64 variants.
+    #[arg(long)]
+    force: bool,
+    /// Add a reference run and record each variant's error against it (metrics/error/max and rms, m; the
+    /// per-node error as the cloth's colour). The reference is rk4 at 8x the scene's substeps; OVERRIDES
+    /// (KEY=VALUE,... as --set takes them) change it, e.g. --reference simulation.substeps=400.
+    #[arg(long, value_name = "OVERRIDES", num_args = 0..=1, default_missing_value = "")]
+    reference: Option<String>,
     /// Where to write the recording (default: `<scene name>-compare.rrd`).
     #[arg(long)]
     save: Option<PathBuf>,
     /// The recording's name in the viewer (default: `<scene> compare` and every --set).
     #[arg(long)]
     name: Option<String>,
-    /// Run only share K of N of the variants (the integrators in their listed order, `IntegratorKind`
-    /// order), K = 1..N; default: a job array's SLURM_ARRAY_TASK_ID/COUNT or DRAPE_SHARD_INDEX/COUNT when set.
+    /// Run only share K of N of the variants (round-robin over the variants sorted by name), K = 1..N;
+    /// default: a job array's SLURM_ARRAY_TASK_ID/COUNT or DRAPE_SHARD_INDEX/COUNT when set.
     #[arg(long, value_name = "K/N")]
     shard: Option<String>,
     /// Write the result table as JSON here.
@@ -351,6 +381,10 @@ struct BenchArgs {
     /// LZ4-compress the recording (with --record).
     #[arg(long, requires = "record")]
     compress: bool,
+    /// Keep the energy ledger while timing (run and compare always keep it; bench times the physics
+    /// without it unless asked).
+    #[arg(long)]
+    ledger: bool,
     /// Print JSON instead of text.
     #[arg(long)]
     json: bool,

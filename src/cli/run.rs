@@ -66,7 +66,16 @@ impl Outcome {
                 "elastic": self.initial_energy.elastic,
                 "total": self.initial_energy.total(),
             },
-            "energy_drift": self.energy.total() - self.initial_energy.total(),
+            "energy_change": self.energy.total() - self.initial_energy.total(),
+            "energy_ledger": sim.ledger.as_ref().map(|l| json!({
+                "dissipated": l.dissipated,
+                "injected": l.injected,
+                "drift": l.drift(self.energy.total()),
+            })),
+            "energy_drift": sim.ledger.as_ref().map_or(
+                self.energy.total() - self.initial_energy.total(),
+                |l| l.drift(self.energy.total())
+            ),
             "max_strain": self.max_strain,
             "cg_capped_steps": self.cg_capped_steps,
             "output": output.map(|p| p.display().to_string()),
@@ -94,8 +103,22 @@ impl Outcome {
 /// recording then holds every frame up to that point and the events say why.
 pub fn simulate(
     sim: &mut Simulation,
+    rec: Option<&mut Recorder>,
+    bar: Option<&ProgressBar>,
+) -> anyhow::Result<Outcome> {
+    simulate_watched(sim, rec, bar, &mut |_, _| Ok(()))
+}
+
+/// A frame watcher: called with the simulation and its recorder after every frame is recorded (frame 0
+/// included), e.g. to measure and log a comparison's error against its reference.
+pub type Watch<'a> = dyn FnMut(&Simulation, Option<&mut Recorder>) -> anyhow::Result<()> + 'a;
+
+/// [`simulate`], calling `watch` after every recorded frame.
+pub fn simulate_watched(
+    sim: &mut Simulation,
     mut rec: Option<&mut Recorder>,
     bar: Option<&ProgressBar>,
+    watch: &mut Watch,
 ) -> anyhow::Result<Outcome> {
     let start = Instant::now();
     let last = sim.last_frame();
@@ -112,6 +135,7 @@ pub fn simulate(
         events.extend(sim.take_events(0.0));
         r.log_events(0, 0.0, &events)?;
     }
+    watch(sim, rec.as_deref_mut())?;
     let mut diverged = None;
     let mut interrupted = false;
     // Steps whose CG stopped at `cg_max_iterations` instead of reaching `cg_tolerance` (implicit only).
@@ -148,6 +172,7 @@ pub fn simulate(
                     None => sim.structural_strain(),
                 };
                 max_strain = max_strain.max(strain);
+                watch(sim, rec.as_deref_mut())?;
             }
             Err(d) => {
                 if let Some(r) = rec.as_deref_mut() {

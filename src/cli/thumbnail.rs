@@ -13,8 +13,9 @@ use std::process::Command;
 
 const LAVAPIPE: &str = "/usr/share/vulkan/icd.d/lvp_icd.x86_64.json";
 
-/// Renders frame `frame` (default: the last) of `rrd` to `png`, in the recording's layout. The PNG is
-/// written under a temporary name and moved into place when the viewer is done.
+/// Renders frame `frame` (default: the last) of `rrd` to `png`, in the recording's layout without its side
+/// panels: the 3D view at that frame, the plots and events from frame 0 to it, with the time cursor there.
+/// The PNG is written under a temporary name and moved into place when the viewer is done.
 pub fn render(rrd: &Path, png: &Path, frame: Option<i64>) -> Result<(), Failure> {
     let rec = super::verify::read(rrd)?;
     let runs: Vec<String> = rec
@@ -26,7 +27,12 @@ pub fn render(rrd: &Path, png: &Path, frame: Option<i64>) -> Result<(), Failure>
     let bp = if runs.is_empty() {
         blueprint::single_from(rec.entities.contains_key(&Entity::Iterations.path()), Start::AtEnd)
     } else {
-        blueprint::compare_from(&runs, Start::AtEnd)
+        let view = blueprint::CompareView {
+            reference: runs.iter().any(|r| r == "reference"),
+            ..blueprint::CompareView::default()
+        };
+        let variants: Vec<String> = runs.into_iter().filter(|r| r != "reference").collect();
+        blueprint::compare_from(&variants, &view, Start::AtEnd)
     };
     let last_recorded = rec.last_frame().unwrap_or(0);
     let last = match frame {
@@ -51,6 +57,10 @@ fn render_file(rrd: &Path, png: &Path) -> Result<(), Failure> {
         .arg("--screenshot-to")
         .arg(png)
         .args(["--window-size", "1200x720"]);
+    // The viewer shows its log messages (software rasterizer, adapter, gRPC port, loading) as toasts over the
+    // right of the window for the first seconds, when the screenshot is taken; with only errors logged it
+    // has none to show.
+    cmd.env("RUST_LOG", "error");
     if std::env::var_os("VK_ICD_FILENAMES").is_none() && Path::new(LAVAPIPE).exists() {
         cmd.env("VK_ICD_FILENAMES", LAVAPIPE);
     }

@@ -22,6 +22,7 @@
 //! by g sin(theta) h^2 every step. The correction lies in the tangent plane, so on a convex collider it never
 //! moves a node back inside.
 
+use super::Journal;
 use crate::track::{Pose, Track};
 use glam::DVec3;
 
@@ -101,7 +102,15 @@ impl Collider {
 
     /// Pushes the free nodes out of the collider at time `t1` = `t0 + h` and corrects their velocities.
     /// Returns how many nodes were in contact.
-    pub fn resolve(&self, t0: f64, h: f64, x: &mut [DVec3], v: &mut [DVec3], inv_mass: &[f64]) -> usize {
+    pub fn resolve(
+        &self,
+        t0: f64,
+        h: f64,
+        x: &mut [DVec3],
+        v: &mut [DVec3],
+        inv_mass: &[f64],
+        journal: &mut Journal,
+    ) -> usize {
         let p1 = self.track.pose_at(t0 + h);
         let p0 = self.track.pose_at(t0);
         let moving = p0 != p1;
@@ -115,6 +124,7 @@ impl Collider {
                 continue;
             }
             contacts += 1;
+            journal.note(i, x[i], v[i]);
             x[i] += (self.thickness - phi) * n;
             let vc = if moving { (x[i] - p0.to_world(p1.to_local(x[i]))) / h } else { DVec3::ZERO };
             let vr = v[i] - vc;
@@ -168,13 +178,13 @@ mod tests {
         c.thickness = 0.01;
         let mut x = vec![DVec3::new(0.0, -0.2, 0.0)];
         let mut v = vec![DVec3::new(1.0, -3.0, 0.0)];
-        c.resolve(0.0, 0.01, &mut x, &mut v, &[1.0]);
+        c.resolve(0.0, 0.01, &mut x, &mut v, &[1.0], &mut Journal::default());
         assert!((x[0].y - 0.01).abs() < 1e-15);
         assert_eq!(v[0], DVec3::new(1.0, 0.0, 0.0), "frictionless: tangential speed kept");
         c.friction = 1.0;
         let mut x = vec![DVec3::new(0.0, -0.2, 0.0)];
         let mut v = vec![DVec3::new(1.0, -3.0, 0.0)];
-        c.resolve(0.0, 0.01, &mut x, &mut v, &[1.0]);
+        c.resolve(0.0, 0.01, &mut x, &mut v, &[1.0], &mut Journal::default());
         assert_eq!(v[0], DVec3::ZERO, "mu |v_n| = 3 > |v_t| = 1: sticks");
         assert_eq!(x[0].x, -0.01, "and the step's slide h v_t is taken back");
     }
@@ -194,7 +204,7 @@ mod tests {
             for n in 0..1000 {
                 v[0] += h * g;
                 x[0] += h * v[0];
-                c.resolve(n as f64 * h, h, &mut x, &mut v, &[1.0]);
+                c.resolve(n as f64 * h, h, &mut x, &mut v, &[1.0], &mut Journal::default());
             }
             let moved = (x[0] - start).length();
             if sticks {
@@ -215,13 +225,13 @@ mod tests {
         // At t = 0.5 s the top of the ball is at y = 2; a step later at 2.02.
         let mut x = vec![DVec3::new(0.0, 2.0, 0.0)];
         let mut v = vec![DVec3::ZERO];
-        c.resolve(0.5, h, &mut x, &mut v, &[1.0]);
+        c.resolve(0.5, h, &mut x, &mut v, &[1.0], &mut Journal::default());
         let top = DVec3::new(0.0, 1.02, 0.0);
         assert!(((x[0] - top).length() - 1.0).abs() < 1e-12, "on the surface: {}", x[0]);
         assert!((v[0] - DVec3::new(0.0, 2.0, 0.0)).length() < 1e-9, "frictionless, no approach: {}", v[0]);
         // Pinned nodes are left alone.
         let mut x = vec![DVec3::new(0.0, 2.0, 0.0)];
-        c.resolve(0.5, h, &mut x, &mut v, &[0.0]);
+        c.resolve(0.5, h, &mut x, &mut v, &[0.0], &mut Journal::default());
         assert_eq!(x[0], DVec3::new(0.0, 2.0, 0.0));
     }
 }

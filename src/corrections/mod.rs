@@ -7,10 +7,14 @@
 //! | 3     | colliders         | [`collider`]         | nodes pushed out of planes, spheres, boxes; friction      |
 //!
 //! Every integrator's step is followed by [`apply`], which runs [`Correction::ORDER`]. Each correction
-//! moves positions and sets velocities so the step's motion stays consistent (`v` follows `dx / h`).
+//! moves positions and sets velocities so the step's motion stays consistent (`v` follows `dx / h`), and
+//! notes each node's old state in a [`Journal`] before it moves it (the energy ledger measures what each
+//! correction changed from it, [`crate::ledger`]).
 //!
 //! **Adding a correction:** a file in this folder (its formula, units and source), a variant of
-//! [`Correction`] placed in [`Correction::ORDER`], and its arm in [`apply`] (the `match` asks for it).
+//! [`Correction`] placed in [`Correction::ORDER`], its arm in [`apply_noted`] (the `match` asks for it)
+//! noting every node before it moves it, and its line in [`crate::ledger::Ledger::settle`] (dissipated or
+//! injected).
 
 pub mod collider;
 pub mod fixer;
@@ -19,6 +23,7 @@ pub mod stretch_limit;
 use crate::cloth::{Cloth, State};
 use collider::Collider;
 use fixer::Fixer;
+use glam::DVec3;
 
 /// One correction applied after a step.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -55,16 +60,56 @@ pub struct CorrectionReport {
     pub contacts: usize,
 }
 
+/// The old states of the nodes a correction moves, noted before it moves them (when on), so that the
+/// energy it changes can be measured exactly ([`crate::ledger`]). Off, noting costs one branch.
+#[derive(Clone, Debug, Default)]
+pub struct Journal {
+    on: bool,
+    /// `(node, position, velocity)` before the change, in the order noted (a node may appear twice: its
+    /// first entry holds its state before the correction).
+    pub entries: Vec<(u32, DVec3, DVec3)>,
+}
+
+impl Journal {
+    /// A journal that notes.
+    pub fn on() -> Journal {
+        Journal { on: true, entries: Vec::new() }
+    }
+
+    /// Notes node `i`'s state before it changes.
+    #[inline(always)]
+    pub fn note(&mut self, i: usize, x: DVec3, v: DVec3) {
+        if self.on {
+            self.entries.push((i as u32, x, v));
+        }
+    }
+}
+
 /// Runs every correction, in [`Correction::ORDER`], on the state after the step of `h` (s) from `t0` to
 /// `t1` (both computed from the step count by the caller, never accumulated).
 pub fn apply(c: &Corrections, t0: f64, t1: f64, h: f64, state: &mut State) -> CorrectionReport {
-    let (x, v) = (&mut state.x, &mut state.v);
+    apply_noted(c, t0, t1, h, state, &mut Journal::default(), |_, _, _| {})
+}
+
+/// [`apply`], noting in `journal` what each correction moves and calling `settle(correction, journal,
+/// state)` after each one that ran.
+pub fn apply_noted(
+    c: &Corrections,
+    t0: f64,
+    t1: f64,
+    h: f64,
+    state: &mut State,
+    journal: &mut Journal,
+    mut settle: impl FnMut(Correction, &mut Journal, &State),
+) -> CorrectionReport {
     let mut report = CorrectionReport::default();
     for correction in Correction::ORDER {
+        let (x, v) = (&mut state.x, &mut state.v);
         match correction {
             Correction::Fixers => {
                 for fixer in c.fixers {
                     fixer.place(t1, |i, p| {
+                        journal.note(i, x[i], v[i]);
                         v[i] = (p - x[i]) / h;
                         x[i] = p;
                     });
@@ -72,15 +117,16 @@ pub fn apply(c: &Corrections, t0: f64, t1: f64, h: f64, state: &mut State) -> Co
             }
             Correction::StretchLimit => {
                 if let Some((limit, passes)) = c.stretch_limit {
-                    stretch_limit::limit_strain(c.cloth, limit, passes, h, x, v);
+                    stretch_limit::limit_strain(c.cloth, limit, passes, h, x, v, journal);
                 }
             }
             Correction::Colliders => {
                 for collider in c.colliders {
-                    report.contacts += collider.resolve(t0, h, x, v, &c.cloth.inv_mass);
+                    report.contacts += collider.resolve(t0, h, x, v, &c.cloth.inv_mass, journal);
                 }
             }
         }
+        settle(correction, journal, state);
     }
     report
 }

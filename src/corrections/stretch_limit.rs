@@ -12,12 +12,21 @@
 //!
 //! `s_max` is the scene's `cloth.max_strain` (a strain, dimensionless); `h` the step (s).
 
+use super::Journal;
 use crate::cloth::Cloth;
 use glam::DVec3;
 
 /// Provot's stretch limiter: for `passes` sweeps, every spring longer than (1 + strain_limit) l0 has its free
 /// endpoints moved back to that length (split by inverse mass), and their velocities corrected by dx / h.
-pub fn limit_strain(cloth: &Cloth, strain_limit: f64, passes: u32, h: f64, x: &mut [DVec3], v: &mut [DVec3]) {
+pub fn limit_strain(
+    cloth: &Cloth,
+    strain_limit: f64,
+    passes: u32,
+    h: f64,
+    x: &mut [DVec3],
+    v: &mut [DVec3],
+    journal: &mut Journal,
+) {
     let s = &cloth.springs;
     let w = &cloth.inv_mass;
     for _ in 0..passes {
@@ -37,6 +46,8 @@ pub fn limit_strain(cloth: &Cloth, strain_limit: f64, passes: u32, h: f64, x: &m
             worst = worst.max(l / s.rest[i] - 1.0);
             let corr = (l - max_l) / l * d;
             let (da, db) = (-corr * (w[a] / wsum), corr * (w[b] / wsum));
+            journal.note(a, x[a], v[a]);
+            journal.note(b, x[b], v[b]);
             x[a] += da;
             x[b] += db;
             v[a] += da / h;

@@ -1,13 +1,20 @@
 //! The Rerun blueprints sent with every recording: how the viewer lays out a run or a comparison.
 //!
-//! A single run: the 3D world on the left; energy, strain (and solver iterations) plots and the event log on
-//! the right. A comparison: one 3D view holding every run, and plots that overlay each metric across the
-//! integrators (one series per integrator, named by it). The time panel starts on the `frame` timeline.
+//! A single run: the 3D world on the left (spring lines hidden: they hide the cloth); energy, energy
+//! ledger, strain (and solver iterations) plots and the event log on the right. A comparison: one 3D view
+//! holding every variant, and plots that overlay each metric across the variants (one series per variant,
+//! named by it, in its colour): with a reference, its distance first and a key to the cloth colours under
+//! the 3D view. The time panel starts on the `frame` timeline.
 
-use super::layout::{EnergyTerm, Entity, Group};
-use rerun::blueprint::{Blueprint, Horizontal, Spatial3DView, TextLogView, TimePanel, TimeSeriesView, Vertical};
+use super::layout::{EnergyTerm, Entity, ErrorTerm, Group, LedgerTerm};
+use rerun::blueprint::components::PanelState;
+use rerun::blueprint::{
+    Blueprint, BlueprintPanel, Horizontal, SelectionPanel, Spatial3DView, Tabs, TextDocumentView, TextLogView,
+    TimePanel, TimeSeriesView, Vertical,
+};
 
-/// How the time cursor starts: playing from frame 0 (recordings), or at the last frame (thumbnails).
+/// How the time cursor starts: playing from frame 0 (recordings), or at the last frame (thumbnails, which
+/// show the views alone, without the side panels).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Start {
     /// Play from the first frame.
@@ -17,10 +24,23 @@ pub enum Start {
 }
 
 fn time_panel(start: Start) -> TimePanel {
-    let panel = TimePanel::new().with_timeline("frame");
+    // Collapsed: the play bar without the streams tree, which would take half the window.
+    let panel = TimePanel::new().with_timeline("frame").with_state(PanelState::Collapsed);
     match start {
         Start::Playing => panel,
         Start::AtEnd => panel.with_play_state(rerun::blueprint::components::PlayState::Following),
+    }
+}
+
+/// The panels around the views: a recording keeps the blueprint and selection panels (the blueprint
+/// panel is where hidden entities are shown again); a thumbnail is the views alone.
+fn panels(bp: Blueprint, start: Start) -> Blueprint {
+    let bp = bp.with_time_panel(time_panel(start));
+    match start {
+        Start::Playing => bp,
+        Start::AtEnd => bp
+            .with_blueprint_panel(BlueprintPanel::from_state(PanelState::Hidden))
+            .with_selection_panel(SelectionPanel::from_state(PanelState::Hidden)),
     }
 }
 
@@ -29,10 +49,27 @@ pub fn single(solver: bool) -> Blueprint {
     single_from(solver, Start::Playing)
 }
 
+/// The 3D view's contents under `prefix`: everything but the spring lines, which hide the cloth (they are
+/// recorded; the blueprint panel's "+" on the view adds `springs` back in one click).
+fn world_contents(prefix: &str) -> Vec<String> {
+    vec![format!("/{}/**", Entity::World.under(prefix)), format!("- /{}/springs/**", Entity::Cloth.under(prefix))]
+}
+
+/// The key to the spring lines' colours, for the blueprint's text view.
+pub const STRAIN_KEY: &str = "**Spring lines**, hidden in the 3D view (add `world/cloth/springs` to the view to \
+     show them): grey at rest, red stretched (full at 25 % strain), blue compressed (full at -25 %).";
+
 /// Layout for one run, with the time cursor starting as asked.
 pub fn single_from(solver: bool, start: Start) -> Blueprint {
+    let plot = |title: &str, entities: Vec<Entity>| -> rerun::blueprint::ContainerLike {
+        TimeSeriesView::new(title)
+            .with_origin("/")
+            .with_contents(entities.iter().map(|e| format!("/{}", e.path())))
+            .into()
+    };
     let mut right: Vec<rerun::blueprint::ContainerLike> = vec![
-        TimeSeriesView::new("energy (J)").with_origin(format!("/{}", Group::Energy.path())).into(),
+        plot("energy (J)", EnergyTerm::ALL.map(Entity::Energy).to_vec()),
+        plot("energy ledger (J)", LedgerTerm::ALL.map(Entity::Ledger).to_vec()),
         TimeSeriesView::new("max strain").with_origin(format!("/{}", Group::Strain.path())).into(),
     ];
     if solver {
@@ -41,47 +78,72 @@ pub fn single_from(solver: bool, start: Start) -> Blueprint {
         );
     }
     right.push(TextLogView::new("events").with_origin(format!("/{}", Entity::Events.path())).into());
-    Blueprint::new(
-        Horizontal::new([
-            Spatial3DView::new("cloth").with_origin(format!("/{}", Entity::World.path())).into(),
-            Vertical::new(right).into(),
-        ])
-        .with_column_shares([0.62, 0.38]),
+    let world = Spatial3DView::new("cloth").with_origin("/").with_contents(world_contents(""));
+    panels(
+        Blueprint::new(
+            Horizontal::new([with_key(world), Vertical::new(right).into()]).with_column_shares([0.62, 0.38]),
+        ),
+        start,
     )
-    .with_time_panel(time_panel(start))
 }
 
-/// Layout for a comparison of `runs` (integrator names, which are the entity prefixes).
-pub fn compare(runs: &[String]) -> Blueprint {
-    compare_from(runs, Start::Playing)
+/// The 3D view with the key to its colours ([`Entity::Legend`]) in a strip below it.
+fn with_key(world: Spatial3DView) -> rerun::blueprint::ContainerLike {
+    Vertical::new([
+        world.into(),
+        TextDocumentView::new("key").with_origin(format!("/{}", Entity::Legend.path())).into(),
+    ])
+    .with_row_shares([0.9, 0.1])
+    .into()
+}
+
+/// What a comparison's layout shows besides its variants.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct CompareView {
+    /// The 3D view's title.
+    pub title: &'static str,
+    /// A reference run under `reference/` (hidden in 3D), error plots and the colour key.
+    pub reference: bool,
+}
+
+impl Default for CompareView {
+    fn default() -> Self {
+        CompareView { title: "variants side by side", reference: false }
+    }
+}
+
+/// Layout for a comparison of `runs` (the variants' names, which are the entity prefixes).
+pub fn compare(runs: &[String], view: &CompareView) -> Blueprint {
+    compare_from(runs, view, Start::Playing)
 }
 
 /// Layout for a comparison, with the time cursor starting as asked.
-pub fn compare_from(runs: &[String], start: Start) -> Blueprint {
-    let metric = |title: &str, e: Entity| -> rerun::blueprint::ContainerLike {
+pub fn compare_from(runs: &[String], view: &CompareView, start: Start) -> Blueprint {
+    let plotted: Vec<String> = runs.iter().cloned().chain(view.reference.then(|| "reference".to_owned())).collect();
+    let metric = |title: &str, e: Entity, with_reference: bool| -> rerun::blueprint::ContainerLike {
+        let of = if with_reference { &plotted[..] } else { runs };
         TimeSeriesView::new(title)
             .with_origin("/")
-            .with_contents(runs.iter().map(|r| format!("/{}", e.under(&format!("{r}/")))))
+            .with_contents(of.iter().map(|r| format!("/{}", e.under(&format!("{r}/")))))
             .into()
     };
     let logs = TextLogView::new("events")
         .with_origin("/")
-        .with_contents(runs.iter().map(|r| format!("/{}", Entity::Events.under(&format!("{r}/")))));
-    Blueprint::new(
-        Horizontal::new([
-            Spatial3DView::new("integrators side by side")
-                .with_origin("/")
-                .with_contents(runs.iter().map(|r| format!("/{}/**", Entity::World.under(&format!("{r}/")))))
-                .into(),
-            Vertical::new([
-                metric("total energy (J)", Entity::Energy(EnergyTerm::Total)),
-                metric("kinetic energy (J)", Entity::Energy(EnergyTerm::Kinetic)),
-                metric("max strain", Entity::Strain),
-                logs.into(),
-            ])
-            .into(),
-        ])
-        .with_column_shares([0.6, 0.4]),
+        .with_contents(plotted.iter().map(|r| format!("/{}", Entity::Events.under(&format!("{r}/")))));
+    let mut right = vec![
+        metric("total energy (J)", Entity::Energy(EnergyTerm::Total), true),
+        metric("energy drift (J): total - total(0) + dissipated - injected", Entity::Ledger(LedgerTerm::Drift), true),
+    ];
+    if view.reference {
+        right.insert(0, metric("largest distance from the reference (m)", Entity::Error(ErrorTerm::Max), false));
+    }
+    // The strain and the events share the last row, as tabs: fewer, taller plots read better.
+    right.push(Tabs::new([metric("max strain", Entity::Strain, true), logs.into()]).into());
+    let world = Spatial3DView::new(view.title)
+        .with_origin("/")
+        .with_contents(runs.iter().flat_map(|r| world_contents(&format!("{r}/"))));
+    panels(
+        Blueprint::new(Horizontal::new([with_key(world), Vertical::new(right).into()]).with_column_shares([0.6, 0.4])),
+        start,
     )
-    .with_time_panel(time_panel(start))
 }

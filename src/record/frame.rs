@@ -5,6 +5,7 @@
 //! ```text
 //! normals   n_i = normalize( sum over the triangles t of node i of (x_b - x_a) x (x_c - x_a) )   (area-weighted)
 //! energy    kinetic sum m v^2 / 2, gravitational sum -m g . x, elastic sum k (l - l0)^2 / 2          J
+//! ledger    dissipated, injected (cumulative, crate::ledger), drift = total - total(0) + dissipated - injected   J
 //! strain    max over structural springs of l / l0 - 1
 //! ```
 //!
@@ -32,7 +33,7 @@ use anyhow::Result;
 use rerun::external::arrow::buffer::ScalarBuffer;
 use rerun::RecordingStream;
 
-use super::layout::{EnergyTerm, Entity};
+use super::layout::{EnergyTerm, Entity, LedgerTerm};
 use super::{strain_color, SpringLines};
 
 /// Logs frames under a prefix. Buffers, entity paths and what is fixed after build (pinned nodes, the
@@ -188,6 +189,10 @@ impl Rows {
 /// What the frames of a run share, found once.
 struct Fixed {
     wind_origin: [f32; 3],
+    /// The wind arrow's length per m/s: the strongest wind of the run is drawn 0.3 cloth extents long.
+    wind_scale: f32,
+    /// The cloth's centre at frame 0, m: plane colliders are drawn as a patch under it.
+    centre: glam::DVec3,
     pinned: Vec<usize>,
     /// Springs drawn of each kind, in order, with their entity paths.
     lines: Vec<(String, Vec<usize>)>,
@@ -212,8 +217,20 @@ impl FrameWriter {
             .filter(|&k| springs.draws(k) && s.count(k) > 0)
             .map(|k| (Entity::Springs(k).under(prefix), (0..s.len()).filter(|&i| s.kind[i] == k).collect()))
             .collect();
+        let (lo, hi) = super::bounds(sim);
+        let wind = &sim.scene.wind;
+        let fastest = wind
+            .keys
+            .iter()
+            .filter_map(|k| k.velocity)
+            .chain([wind.initial.velocity])
+            .map(|v| v.length())
+            .fold(0.0f64, f64::max);
+        let wind_scale = if fastest > 0.0 { (0.3 * super::extent(sim) / fastest) as f32 } else { 1.0 };
         let scene = Fixed {
             wind_origin,
+            wind_scale,
+            centre: (lo + hi) * 0.5,
             pinned: (0..cloth.nodes()).filter(|&i| cloth.is_pinned(i)).collect(),
             lines,
             paths: Paths::new(prefix, sim.fixers.len(), sim.scene.colliders.len()),
@@ -227,6 +244,7 @@ impl FrameWriter {
         };
         let plotted = Plotted {
             energy: p.energy.each_ref().map(|s| Rows::new(s, file)),
+            ledger: p.ledger.each_ref().map(|s| Rows::new(s, file)),
             strain: Rows::new(&p.strain, file),
             iterations: Rows::new(&p.iterations, file),
         };
@@ -246,7 +264,7 @@ impl FrameWriter {
     /// Sends the rows of small entities gathered so far (at the end of a run: [`super::Recorder`] does).
     pub fn send_rows(&mut self) -> Result<()> {
         self.mesh.send(&self.rec)?;
-        let Plotted { energy, strain, iterations } = &mut self.plotted;
+        let Plotted { energy, ledger, strain, iterations } = &mut self.plotted;
         let Drawn { pinned, wind, fixers, colliders } = &mut self.drawn;
         // In the order they were logged: what is drawn, the lines, then the plots.
         [pinned, wind]
@@ -255,6 +273,7 @@ impl FrameWriter {
             .chain(colliders)
             .chain(&mut self.lines)
             .chain(energy)
+            .chain(ledger)
             .chain([strain, iterations])
             .try_for_each(|r| r.send(&self.rec))
     }
@@ -358,12 +377,14 @@ fn log_drawn(
             continue;
         }
         let pose = col.track.pose_at(t);
-        let mut rotation = pose.rotation;
+        let (mut rotation, mut centre) = (pose.rotation, pose.center);
         if let Shape::Plane { normal } = col.shape {
-            // The thin box is drawn with its local Y along the plane's normal.
+            // The thin box is drawn with its local Y along the plane's normal, under the cloth's centre.
             rotation = pose.rotation * glam::DQuat::from_rotation_arc(glam::DVec3::Y, normal);
+            let n = pose.rotation * normal;
+            centre = scene.centre - (scene.centre - pose.center).dot(n) * n;
         }
-        let (c, q) = (pose.center.as_vec3().to_array(), quat(rotation));
+        let (c, q) = (centre.as_vec3().to_array(), quat(rotation));
         match col.shape {
             Shape::Sphere { .. } => {
                 rows.push(rec, frame, t, &rerun::Ellipsoids3D::update_fields().with_centers([c]).with_quaternions([q]))?
@@ -374,7 +395,8 @@ fn log_drawn(
         }
     }
     let wind = sim.scene.wind.at(t);
-    let vectors: Vec<[f32; 3]> = if wind.enabled { vec![wind.velocity.as_vec3().to_array()] } else { vec![] };
+    let vectors: Vec<[f32; 3]> =
+        if wind.enabled { vec![(wind.velocity.as_vec3() * scene.wind_scale).to_array()] } else { vec![] };
     let origins: Vec<[f32; 3]> = if wind.enabled { vec![scene.wind_origin] } else { vec![] };
     wind_rows.push(
         rec,
@@ -402,6 +424,8 @@ struct Drawn {
 struct Plotted {
     /// One per [`EnergyTerm`], in its order.
     energy: [Rows; 4],
+    /// One per [`LedgerTerm`], in its order (when the simulation keeps a ledger).
+    ledger: [Rows; 3],
     strain: Rows,
     iterations: Rows,
 }
@@ -420,6 +444,16 @@ fn log_plotted(rec: &RecordingStream, rows: &mut Plotted, sim: &Simulation, par:
         };
         rows.push(rec, frame, t, &rerun::Scalars::single(value))?;
     }
+    if let Some(ledger) = &sim.ledger {
+        for (term, rows) in LedgerTerm::ALL.into_iter().zip(&mut rows.ledger) {
+            let value = match term {
+                LedgerTerm::Dissipated => ledger.dissipated,
+                LedgerTerm::Injected => ledger.injected,
+                LedgerTerm::Drift => ledger.drift(e.total()),
+            };
+            rows.push(rec, frame, t, &rerun::Scalars::single(value))?;
+        }
+    }
     rows.strain.push(rec, frame, t, &rerun::Scalars::single(strain))?;
     let iterations = &sim.frame_iterations;
     if !iterations.is_empty() {
@@ -437,6 +471,7 @@ struct Paths {
     colliders: Vec<String>,
     wind: String,
     energy: [String; 4],
+    ledger: [String; 3],
     strain: String,
     iterations: String,
 }
@@ -451,6 +486,7 @@ impl Paths {
             colliders: (0..colliders).map(|i| p(Entity::Collider(i))).collect(),
             wind: p(Entity::Wind),
             energy: EnergyTerm::ALL.map(|e| p(Entity::Energy(e))),
+            ledger: LedgerTerm::ALL.map(|e| p(Entity::Ledger(e))),
             strain: p(Entity::Strain),
             iterations: p(Entity::Iterations),
         }

@@ -57,17 +57,23 @@ impl Identity {
         }
     }
 
-    /// The identity of a comparison of `sims` (their variants' names, in order); `name` replaces the
-    /// derived name when given.
-    pub fn of_comparison(sims: &[&Simulation], variants: &[String], name: Option<&str>) -> Identity {
+    /// The identity of a comparison of `sims` (their variants' names, in order), all made with the `--set`
+    /// list `shared`; `name` replaces the derived name when given.
+    pub fn of_comparison(sims: &[&Simulation], variants: &[String], shared: &[String], name: Option<&str>) -> Identity {
         let first = sims.first().expect("a comparison has runs");
-        let mut source = format!("{}\n{}\n", first.scene.resolved, env!("CARGO_PKG_VERSION"));
+        let mut source = format!("{}\n", env!("CARGO_PKG_VERSION"));
         for (sim, v) in sims.iter().zip(variants) {
-            source += &format!("{v}={}\n", sim.integrator.kind());
+            source += &format!("{v}={}\n{}\n", sim.integrator.kind(), sim.scene.resolved);
         }
-        let derived = std::iter::once(format!("{} compare", first.scene.name)).chain(named_overrides(first));
+        let named = shared.iter().filter(|o| !o.trim_start().starts_with("simulation.integrator")).cloned();
+        let derived = std::iter::once(format!("{} compare", first.scene.name)).chain(named);
         let mut scene = scene_properties(first);
         scene.retain(|(k, _)| k != "integrator");
+        for (k, v) in &mut scene {
+            if k == "overrides" {
+                *v = shared.join(" ");
+            }
+        }
         scene.push(("variants".into(), variants.join(", ")));
         Identity {
             id: format!("drape-{}-compare-{:016x}", first.scene.name, fnv1a(source.as_bytes())),

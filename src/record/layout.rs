@@ -17,6 +17,12 @@
 //! Wind                                    <prefix>world/wind                         Arrows3D per frame
 //! Label                                   <prefix>world/label                        Points3D label (comparisons)
 //! Energy(term)                            <prefix>metrics/energy/<term>              Scalars, J
+//! Ledger(term)                            <prefix>metrics/energy/<term>              Scalars, J: dissipated,
+//!                                                                                    injected, drift
+//! Error(term)                             <prefix>metrics/error/<term>               Scalars, m: max, rms
+//!                                                                                    (compare --reference)
+//! Legend                                  legend                                     TextDocument, static
+//!                                                                                    (compare --reference)
 //! Strain                                  <prefix>metrics/strain/max                 Scalars
 //! Iterations                              <prefix>metrics/solver/iterations          Scalars (implicit, xpbd)
 //! Events                                  <prefix>events                             TextLog
@@ -47,6 +53,12 @@ pub enum Entity {
     Label,
     /// One energy plot.
     Energy(EnergyTerm),
+    /// One term of the energy ledger.
+    Ledger(LedgerTerm),
+    /// A comparison variant's distance from the reference.
+    Error(ErrorTerm),
+    /// The key to a comparison's colours.
+    Legend,
     /// The largest structural strain.
     Strain,
     /// Solver iterations per step.
@@ -80,6 +92,53 @@ impl EnergyTerm {
             EnergyTerm::Gravitational => "gravitational",
             EnergyTerm::Elastic => "elastic",
             EnergyTerm::Total => "total",
+        }
+    }
+}
+
+/// The energy ledger's terms ([`crate::ledger`]), in plotting order.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum LedgerTerm {
+    /// Work removed so far.
+    Dissipated,
+    /// Work put in so far.
+    Injected,
+    /// total(t) - total(0) + dissipated - injected.
+    Drift,
+}
+
+impl LedgerTerm {
+    /// Every term, in plotting order.
+    pub const ALL: [LedgerTerm; 3] = [LedgerTerm::Dissipated, LedgerTerm::Injected, LedgerTerm::Drift];
+
+    /// The path's last part.
+    pub fn name(self) -> &'static str {
+        match self {
+            LedgerTerm::Dissipated => "dissipated",
+            LedgerTerm::Injected => "injected",
+            LedgerTerm::Drift => "drift",
+        }
+    }
+}
+
+/// A variant's distance from the reference, over its nodes.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ErrorTerm {
+    /// The largest.
+    Max,
+    /// The root mean square.
+    Rms,
+}
+
+impl ErrorTerm {
+    /// Both.
+    pub const ALL: [ErrorTerm; 2] = [ErrorTerm::Max, ErrorTerm::Rms];
+
+    /// The path's last part.
+    pub fn name(self) -> &'static str {
+        match self {
+            ErrorTerm::Max => "max",
+            ErrorTerm::Rms => "rms",
         }
     }
 }
@@ -119,6 +178,9 @@ impl Entity {
             Entity::Wind => "world/wind".into(),
             Entity::Label => "world/label".into(),
             Entity::Energy(term) => format!("{}/{}", Group::Energy.path(), term.name()),
+            Entity::Ledger(term) => format!("{}/{}", Group::Energy.path(), term.name()),
+            Entity::Error(term) => format!("metrics/error/{}", term.name()),
+            Entity::Legend => "legend".into(),
             Entity::Strain => format!("{}/max", Group::Strain.path()),
             Entity::Iterations => format!("{}/iterations", Group::Solver.path()),
             Entity::Events => "events".into(),
@@ -132,7 +194,12 @@ impl Entity {
 
     /// The metrics a run plots, in order.
     pub fn metrics() -> Vec<Entity> {
-        EnergyTerm::ALL.into_iter().map(Entity::Energy).chain([Entity::Strain, Entity::Iterations]).collect()
+        EnergyTerm::ALL
+            .into_iter()
+            .map(Entity::Energy)
+            .chain(LedgerTerm::ALL.map(Entity::Ledger))
+            .chain([Entity::Strain, Entity::Iterations])
+            .collect()
     }
 }
 
@@ -157,6 +224,8 @@ pub fn variant_colour(i: usize) -> [u8; 3] {
 pub fn series_name(e: Entity) -> String {
     match e {
         Entity::Energy(term) => term.name().to_owned(),
+        Entity::Ledger(term) => term.name().to_owned(),
+        Entity::Error(term) => format!("{} error", term.name()),
         Entity::Strain => "max strain".to_owned(),
         Entity::Iterations => "iterations".to_owned(),
         other => other.path(),
@@ -170,6 +239,9 @@ pub fn series_colour(e: Entity) -> [u8; 3] {
         Entity::Energy(EnergyTerm::Gravitational) => PALETTE[4],
         Entity::Energy(EnergyTerm::Elastic) => PALETTE[2],
         Entity::Energy(EnergyTerm::Total) => [230, 230, 230],
+        Entity::Ledger(LedgerTerm::Dissipated) => PALETTE[1],
+        Entity::Ledger(LedgerTerm::Injected) => PALETTE[3],
+        Entity::Ledger(LedgerTerm::Drift) => PALETTE[6],
         Entity::Strain => PALETTE[0],
         Entity::Iterations => PALETTE[6],
         _ => [200, 200, 200],

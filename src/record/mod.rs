@@ -20,7 +20,7 @@ use crate::corrections::collider::Shape;
 use crate::sim::{Event, Level, Simulation};
 use anyhow::{Context, Result};
 use frame::FrameWriter;
-use layout::Entity;
+use layout::{Entity, ErrorTerm};
 use rerun::{RecordingStream, RecordingStreamBuilder};
 use std::path::PathBuf;
 
@@ -172,12 +172,48 @@ pub struct Recorder {
     frames: Option<FrameWriter>,
     /// A comparison variant's colour (see [`Recorder::tinted`]).
     colour: Option<[u8; 3]>,
+    /// Set when the cloth is coloured by its distance from a reference ([`Recorder::coloured_by_error`]).
+    error: Option<ErrorScale>,
 }
 
 impl Recorder {
     /// A recorder writing to `stream` under `prefix` (empty, or ending in `/`).
     pub fn new(stream: Stream, prefix: &str, springs: SpringLines) -> Recorder {
-        Recorder { rec: stream.rec, pump: stream.pump, prefix: prefix.to_owned(), springs, frames: None, colour: None }
+        Recorder {
+            rec: stream.rec,
+            pump: stream.pump,
+            prefix: prefix.to_owned(),
+            springs,
+            frames: None,
+            colour: None,
+            error: None,
+        }
+    }
+
+    /// The same, with the cloth coloured by each node's distance from a reference on `scale` (logged by
+    /// [`Recorder::log_error`]) instead of tinted.
+    pub fn coloured_by_error(mut self, scale: ErrorScale) -> Recorder {
+        self.error = Some(scale);
+        self
+    }
+
+    /// The distance from the reference at the current frame: its largest and rms over the nodes (m) as
+    /// plots, and `each` node's as the cloth's colours.
+    pub fn log_error(&mut self, sim: &Simulation, max: f64, rms: f64, each: &[f64]) -> Result<()> {
+        self.set_time(sim.frame, sim.time());
+        self.rec.log(self.path(Entity::Error(ErrorTerm::Max)), &rerun::Scalars::single(max))?;
+        self.rec.log(self.path(Entity::Error(ErrorTerm::Rms)), &rerun::Scalars::single(rms))?;
+        if let Some(scale) = &self.error {
+            let colours: Vec<rerun::Color> = each
+                .iter()
+                .map(|&e| {
+                    let [r, g, b] = scale.colour(e);
+                    rerun::Color::from_rgb(r, g, b)
+                })
+                .collect();
+            self.rec.log(self.path(Entity::Cloth), &rerun::Mesh3D::update_fields().with_vertex_colors(colours))?;
+        }
+        Ok(())
     }
 
     /// The same, for one variant of a comparison: its cloth and every plot series in `colour` (sRGB).
@@ -200,8 +236,10 @@ impl Recorder {
         let rec = &self.rec;
         if self.prefix.is_empty() {
             rec.log_static(Entity::World.path(), &rerun::ViewCoordinates::RIGHT_HAND_Y_UP())?;
+            log_legend(rec, None)?;
         }
-        let c = self.colour.unwrap_or(sim.scene.color);
+        // Vertex colours are multiplied by the albedo: a cloth coloured by its error is not tinted.
+        let c = if self.error.is_some() { [255, 255, 255] } else { self.colour.unwrap_or(sim.scene.color) };
         rec.log_static(
             self.path(Entity::Cloth),
             &rerun::Mesh3D::update_fields()
@@ -222,23 +260,24 @@ impl Recorder {
             }
         }
         for (i, f) in sim.fixers.iter().enumerate() {
-            rec.log_static(
-                self.path(Entity::Fixer(i)),
-                &rerun::Boxes3D::update_fields()
-                    .with_half_sizes([f.half_extents.as_vec3().to_array()])
-                    .with_colors([[240u8, 160, 40]])
-                    .with_labels([format!("fixer {i}")]),
-            )?;
+            let boxes = rerun::Boxes3D::update_fields()
+                .with_half_sizes([f.half_extents.as_vec3().to_array()])
+                .with_colors([[240u8, 160, 40]]);
+            // In a comparison the variants' labels say what matters; fixer labels would pile on them.
+            let boxes = if self.prefix.is_empty() { boxes.with_labels([format!("fixer {i}")]) } else { boxes };
+            rec.log_static(self.path(Entity::Fixer(i)), &boxes)?;
         }
         let size = extent(sim) as f32;
         for (i, col) in sim.scene.colliders.iter().enumerate() {
             let path = self.path(Entity::Collider(i));
             let colour = [[150u8, 150, 150]];
             match col.shape {
+                // A patch of the plane around the cloth (placed under it by the frame writer), not the whole
+                // plane: the viewer frames what is drawn, and the cloth should fill the view.
                 Shape::Plane { .. } => rec.log_static(
                     path.as_str(),
                     &rerun::Boxes3D::update_fields()
-                        .with_half_sizes([[2.0 * size, 0.001, 2.0 * size]])
+                        .with_half_sizes([[0.75 * size, 0.001, 0.75 * size]])
                         .with_colors(colour)
                         .with_fill_mode(rerun::FillMode::Solid),
                 )?,
@@ -263,7 +302,8 @@ impl Recorder {
         // variant and drawn in the variant's colour, so overlaid plots tell them apart; in a single run each
         // quantity has a colour of its own.
         let run = self.prefix.trim_end_matches('/');
-        for m in Entity::metrics() {
+        let errors = self.error.map(|_| ErrorTerm::ALL.map(Entity::Error)).into_iter().flatten();
+        for m in Entity::metrics().into_iter().chain(errors) {
             let (name, [r, g, b]) = match self.colour {
                 Some(c) if !run.is_empty() => (run.to_owned(), c),
                 _ => (layout::series_name(m), layout::series_colour(m)),
@@ -343,6 +383,58 @@ impl Recorder {
     pub fn send_rows(&mut self) -> Result<()> {
         self.frames.as_mut().map_or(Ok(()), |f| f.send_rows())
     }
+}
+
+/// How a distance from the reference becomes a colour: a log scale from `lo` (dark blue) to `hi` (yellow),
+/// m, through viridis (van der Walt & Smith, 2015; perceptually uniform, readable in grey and by colour-blind
+/// readers); a distance that is not finite is magenta.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ErrorScale {
+    /// Distances at or below this are the scale's first colour, m.
+    pub lo: f64,
+    /// Distances at or above this are its last, m.
+    pub hi: f64,
+}
+
+impl ErrorScale {
+    /// Seven decades: a millionth of the cloth's extent `extent` (m) to a tenth of it.
+    pub fn for_extent(extent: f64) -> ErrorScale {
+        ErrorScale { lo: 1e-7 * extent, hi: 1e-1 * extent }
+    }
+
+    /// The colour of distance `e`, m.
+    pub fn colour(&self, e: f64) -> [u8; 3] {
+        // Viridis at 0, 1/4, 1/2, 3/4, 1.
+        const STOPS: [[f64; 3]; 5] =
+            [[68.0, 1.0, 84.0], [59.0, 82.0, 139.0], [33.0, 145.0, 140.0], [94.0, 201.0, 98.0], [253.0, 231.0, 37.0]];
+        if !e.is_finite() {
+            return [255, 0, 255];
+        }
+        let t = if e <= self.lo { 0.0 } else { ((e / self.lo).ln() / (self.hi / self.lo).ln()).clamp(0.0, 1.0) };
+        let x = t * 4.0;
+        let i = (x.floor() as usize).min(3);
+        let f = x - i as f64;
+        [0, 1, 2].map(|c| (STOPS[i][c] + f * (STOPS[i + 1][c] - STOPS[i][c])).round() as u8)
+    }
+}
+
+/// The key to the 3D view's colours, static at [`Entity::Legend`]: the spring lines' strain colours and,
+/// with a reference, what the cloth colours mean.
+pub fn log_legend(rec: &RecordingStream, scale: Option<&ErrorScale>) -> Result<()> {
+    let mut text = blueprint::STRAIN_KEY.to_owned();
+    if let Some(scale) = scale {
+        text = format!(
+            "**Cloth colour: distance from the reference**, log scale: dark blue <= {:.1e} m, teal {:.1e} m, \
+             green {:.1e} m, yellow >= {:.1e} m; magenta: not finite. The reference is under `reference/`, hidden \
+             in the 3D view.\n\n{text}",
+            scale.lo,
+            (scale.lo * scale.hi).sqrt(),
+            scale.lo * (scale.hi / scale.lo).powf(0.75),
+            scale.hi
+        );
+    }
+    rec.log_static(Entity::Legend.path(), &rerun::TextDocument::from_markdown(text))?;
+    Ok(())
 }
 
 /// Axis-aligned bounds of the cloth's current positions, m.

@@ -174,8 +174,9 @@ impl Recording {
     }
 }
 
-/// Writes to `dst` a copy of the recording `src` that holds its static data and only the rows logged at
-/// frame `frame`, with `bp` as its blueprint: what a thumbnail of that frame needs.
+/// Writes to `dst` a copy of the recording `src` that holds its static data, the plots and events up to
+/// frame `frame` and everything else only at it, with `bp` as its blueprint: what a thumbnail of that frame
+/// needs (the 3D view at the frame, the plots' history up to it).
 pub fn copy_frame(src: &Path, dst: &Path, frame: i64, bp: rerun::blueprint::Blueprint) -> Result<()> {
     let file = std::fs::File::open(src).with_context(|| format!("cannot open {}", src.display()))?;
     let mut chunks = Vec::new();
@@ -191,7 +192,11 @@ pub fn copy_frame(src: &Path, dst: &Path, frame: i64, bp: rerun::blueprint::Blue
             if chunk.is_static() {
                 chunks.push(chunk);
             } else if let Some(times) = chunk.timelines().get(&"frame".into()) {
-                let keep: arrow_array::BooleanArray = times.times_raw().iter().map(|&t| Some(t == frame)).collect();
+                // Plots and events up to the frame (their history is what they show), the rest at it.
+                let path = chunk.entity_path().to_string();
+                let history = path.contains("/metrics/") || path.ends_with("/events");
+                let keep: arrow_array::BooleanArray =
+                    times.times_raw().iter().map(|&t| Some(if history { t <= frame } else { t == frame })).collect();
                 if let Some(c) = chunk.filtered(&keep) {
                     if c.num_rows() > 0 {
                         chunks.push(c);

@@ -24,6 +24,7 @@ mod check;
 mod locate;
 mod overrides;
 pub mod schema;
+pub mod vary;
 
 pub use locate::{edit_distance, line_of_key, line_of_offset};
 

@@ -57,3 +57,54 @@ pub fn apply_override(root: &mut toml::Table, text: &str) -> Result<String, Stri
         i += 1;
     }
 }
+
+/// Splits a `--vary` value list (`100,400`, `[0,0,2],[0,0,6]`, `"a,b",rk4`) at its top-level commas: commas
+/// inside brackets, braces or quoted strings do not split. Each value is trimmed; an empty list gives no
+/// values, and an empty item gives an empty value (the caller says which). Unbalanced brackets or an
+/// unclosed quote are an error.
+pub fn split_values(list: &str) -> Result<Vec<String>, String> {
+    let mut out = Vec::new();
+    if list.trim().is_empty() {
+        return Ok(out);
+    }
+    let mut depth: Vec<char> = Vec::new();
+    let mut quote: Option<char> = None;
+    let mut escaped = false;
+    let mut item = String::new();
+    for c in list.chars() {
+        match quote {
+            Some(q) => {
+                if escaped {
+                    escaped = false;
+                } else if c == '\\' && q == '"' {
+                    escaped = true;
+                } else if c == q {
+                    quote = None;
+                }
+            }
+            None => match c {
+                '"' | '\'' => quote = Some(c),
+                '[' => depth.push(']'),
+                '{' => depth.push('}'),
+                ']' | '}' if depth.pop() != Some(c) => {
+                    return Err(format!("`{c}` without its opening bracket"));
+                }
+                ',' if depth.is_empty() => {
+                    out.push(item.trim().to_owned());
+                    item.clear();
+                    continue;
+                }
+                _ => {}
+            },
+        }
+        item.push(c);
+    }
+    if quote.is_some() {
+        return Err("a quoted string is unclosed".into());
+    }
+    if let Some(close) = depth.last() {
+        return Err(format!("a bracket is unclosed (expected `{close}`)"));
+    }
+    out.push(item.trim().to_owned());
+    Ok(out)
+}

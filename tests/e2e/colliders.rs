@@ -151,7 +151,8 @@ fn tablecloth_recording_shows_both_colliders_static_and_moving() {
 
         let ground = rec.entity("world/colliders/0").unwrap();
         let half = ground.statics["Boxes3D:half_sizes"].numbers();
-        assert!(half[0] > 2.0 && half[1] < 0.01 && half[2] > 2.0, "a large thin box: {half:?}");
+        // A thin patch of the plane around the 2 m cloth (0.75 of its extent each way), under its centre.
+        assert!((half[0] - 1.5).abs() < 1e-6 && half[1] < 0.01 && (half[2] - 1.5).abs() < 1e-6, "{half:?}");
         assert!(ground.statics.contains_key("Boxes3D:fill_mode"));
         assert_eq!(ground.at(0, "Boxes3D:centers").unwrap().numbers(), &[0.0, 0.0, 0.0]);
         assert_eq!(ground.at(0, "Boxes3D:quaternions").unwrap().numbers(), &[0.0, 0.0, 0.0, 1.0]);

@@ -108,9 +108,15 @@ fn no_arguments_runs_the_built_in_hanging_scene() {
     assert_eq!(bending.at(10, "LineStrips3D:colors").unwrap().numbers().len(), 280);
     // Wind: an arrow while it blows (t < 3 s), none while it is off (3 s <= t < 4.5 s).
     let wind = rec.entity("world/wind").unwrap();
-    assert_eq!(wind.at(60, "Arrows3D:vectors").unwrap().numbers(), &[0.0, 0.0, 4.0]);
+    // The arrow is drawn to the cloth's scale: the strongest wind of the run ([3, 0, 3] m/s) 0.3 times the
+    // 10 m sheet's extent, the others in proportion.
+    let scale = 3.0 / 18f64.sqrt();
+    let close = |got: &[f64], want: [f64; 3]| got.iter().zip(want).all(|(g, w)| (g - w * scale).abs() < 1e-5);
+    let early = wind.at(60, "Arrows3D:vectors").unwrap().numbers().to_vec();
+    assert!(close(&early, [0.0, 0.0, 4.0]), "{early:?}");
     assert!(wind.at(200, "Arrows3D:vectors").unwrap().numbers().is_empty());
-    assert_eq!(wind.at(300, "Arrows3D:vectors").unwrap().numbers(), &[3.0, 0.0, 3.0]);
+    let late = wind.at(300, "Arrows3D:vectors").unwrap().numbers().to_vec();
+    assert!(close(&late, [3.0, 0.0, 3.0]), "{late:?}");
     let events = rec.entity("events").unwrap();
     let all: Vec<String> = events.frames.values().flat_map(|c| c["TextLog:text"].texts().to_vec()).collect();
     for needle in ["wind switched off", "wind switched on", "fixer 0 starts moving", "fixer 0 stops moving"] {

@@ -4,6 +4,7 @@
 //! ```text
 //! elastic energy   E = sum over springs of k (l - l0)^2 / 2                J
 //! stretch          r^2 = max over springs with l0 > 0 of l^2 (1 / l0^2)    (the strain is r - 1)
+//! damping power    P / d = sum over springs of ((v_a - v_b) . d)^2 / l^2    m^2/s^2 (the energy ledger's)
 //! ```
 
 use super::{Class, Lattice};
@@ -82,20 +83,35 @@ impl Lattice {
         W: Fn(&Class) -> bool + Sync,
         S: Fn(R, &Class, [&[f64]; 3], [&[f64]; 3], Range<usize>) -> R + Sync,
     {
+        self.per_class_with(x, None, wanted, init, |acc, c, w, r| step(acc, c, w.a, w.b, r))
+    }
+
+    /// [`Lattice::per_class`], with the velocities `v` in the windows too when given.
+    fn per_class_with<R, W, S>(&self, x: &[DVec3], v: Option<&[DVec3]>, wanted: W, init: R, step: S) -> Vec<R>
+    where
+        R: Copy + Send + Sync,
+        W: Fn(&Class) -> bool + Sync,
+        S: Fn(R, &Class, Windows, Range<usize>) -> R + Sync,
+    {
         use rayon::prelude::*;
         assert_eq!(x.len(), self.nodes, "positions of another cloth");
         let classes: Vec<&Class> = self.classes.iter().filter(|c| wanted(c)).collect();
-        let block = |soa: &mut [Vec<f64>; 3], b: usize| -> Vec<R> {
+        let block = |soa: &mut [Vec<f64>; 6], b: usize| -> Vec<R> {
             let (i0, i1) = (b * MEASURE_BLOCK, ((b + 1) * MEASURE_BLOCK).min(self.nodes));
             let end = (i1 + self.reach).min(self.nodes);
-            for comp in soa.iter_mut() {
-                comp.resize(end - i0, 0.0);
-            }
-            let [sx, sy, sz] = soa;
-            for (k, p) in x[i0..end].iter().enumerate() {
-                (sx[k], sy[k], sz[k]) = (p.x, p.y, p.z);
+            // Filled straight from the nodes (no zeroing first).
+            let fill = |soa: &mut [Vec<f64>], from: &[DVec3]| {
+                for (c, comp) in soa.iter_mut().enumerate() {
+                    comp.clear();
+                    comp.extend(from.iter().map(|p| p[c]));
+                }
+            };
+            fill(&mut soa[..3], &x[i0..end]);
+            if let Some(v) = v {
+                fill(&mut soa[3..], &v[i0..end]);
             }
             let xs = [&soa[0][..], &soa[1][..], &soa[2][..]];
+            let vs = [&soa[3][..], &soa[4][..], &soa[5][..]];
             classes
                 .iter()
                 .map(|c| {
@@ -105,8 +121,13 @@ impl Lattice {
                     for j0 in (s0..s1).step_by(MEASURE_CHUNK) {
                         let m = MEASURE_CHUNK.min(s1 - j0);
                         let (qa, qb) = (j0 - i0, j0 - i0 + c.offset);
-                        let (pa, pb) = (xs.map(|s| &s[qa..qa + m]), xs.map(|s| &s[qb..qb + m]));
-                        acc = step(acc, c, pa, pb, j0..j0 + m);
+                        let w = Windows {
+                            a: window(xs, qa, m),
+                            b: window(xs, qb, m),
+                            va: window(vs, qa, m),
+                            vb: window(vs, qb, m),
+                        };
+                        acc = step(acc, c, w, j0..j0 + m);
                     }
                     acc
                 })
@@ -114,10 +135,71 @@ impl Lattice {
         };
         let per_block: Vec<Vec<R>> = (0..self.nodes.div_ceil(MEASURE_BLOCK))
             .into_par_iter()
-            .map_init(|| [Vec::new(), Vec::new(), Vec::new()], block)
+            .map_init(|| std::array::from_fn(|_| Vec::new()), block)
             .collect();
         per_block.into_iter().flatten().collect()
     }
+
+    /// Sum over the springs of ((v_a - v_b) . (x_a - x_b))^2 / l^2 (m^2/s^2): the spring damping's
+    /// dissipation rate over its coefficient d ([`crate::ledger`]); zero-length springs add nothing. The
+    /// same bits on any number of threads.
+    pub fn damping_power(&self, x: &[DVec3], v: &[DVec3]) -> f64 {
+        self.per_class_with(x, Some(v), |_| true, 0.0, |sum, c, w, r| sum + power_of(w, &c.rest[r]))
+            .into_iter()
+            .fold(0.0, |s, e| s + e)
+    }
+}
+
+/// `m` entries from `q` of each component array (none of an empty one: velocities not asked for).
+#[inline(always)]
+fn window(s: [&[f64]; 3], q: usize, m: usize) -> [&[f64]; 3] {
+    s.map(|c| if c.is_empty() { c } else { &c[q..q + m] })
+}
+
+/// The first and second nodes' positions (and velocities, when asked) of a run of slots.
+#[derive(Clone, Copy)]
+struct Windows<'a> {
+    a: [&'a [f64]; 3],
+    b: [&'a [f64]; 3],
+    va: [&'a [f64]; 3],
+    vb: [&'a [f64]; 3],
+}
+
+/// [`class_power`], with AVX when the processor has it.
+#[inline(always)]
+fn power_of(w: Windows, l0: &[f64]) -> f64 {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx") {
+        // SAFETY: the processor has AVX.
+        return unsafe { class_power_avx(w, l0) };
+    }
+    class_power(w, l0)
+}
+
+/// [`class_power`] compiled with AVX (the same operations, so the same bits).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx")]
+unsafe fn class_power_avx(w: Windows, l0: &[f64]) -> f64 {
+    class_power(w, l0)
+}
+
+/// ((v_a - v_b) . d)^2 / |d|^2 over a run of at most [`MEASURE_CHUNK`] slots (empty slots and zero-length
+/// springs add +0), then [`sum4`].
+#[inline(always)]
+fn class_power(w: Windows, l0: &[f64]) -> f64 {
+    let len = l0.len().min(MEASURE_CHUNK);
+    let l0 = &l0[..len];
+    let ([a0, a1, a2], [b0, b1, b2]) = (w.a.map(|s| &s[..len]), w.b.map(|s| &s[..len]));
+    let ([u0, u1, u2], [w0, w1, w2]) = (w.va.map(|s| &s[..len]), w.vb.map(|s| &s[..len]));
+    let mut e = [0.0f64; MEASURE_CHUNK];
+    let e = &mut e[..len];
+    for t in 0..len {
+        let (dx, dy, dz) = (a0[t] - b0[t], a1[t] - b1[t], a2[t] - b2[t]);
+        let dv = (u0[t] - w0[t]) * dx + (u1[t] - w1[t]) * dy + (u2[t] - w2[t]) * dz;
+        let l2 = dx * dx + dy * dy + dz * dz;
+        e[t] = (dv * dv / l2).keep(!l0[t].is_nan() && l2 > f64::MIN_POSITIVE);
+    }
+    sum4(e)
 }
 
 /// [`class_energy`], with AVX when the processor has it.

@@ -1,0 +1,473 @@
+//! The energy ledger: where every joule went. Next to the energies of the state (kinetic, gravitational,
+//! elastic; [`crate::measure::Energy`]) a run keeps two cumulative sums and one remainder, all in J:
+//!
+//! ```text
+//! dissipated(t) = sum over steps of  h/2 (D(s_n) + D(s_n+1))          work removed by spring damping and
+//!                 + sum of the energy the corrections take            air drag, and by the stretch limiter
+//!                                                                     and collider contact (never decreases)
+//! injected(t)   = sum over steps of  h/2 (I(s_n) + I(s_n+1))          work done on the cloth by the wind,
+//!                 + the energy fixers and moving colliders give        by fixers and by moving colliders
+//! drift(t)      = total(t) - total(0) + dissipated(t) - injected(t)   what the integrator itself created
+//!                                                                     (> 0) or destroyed (< 0)
+//! ```
+//!
+//! The rates at a state `s`, W, summed over free nodes (pinned nodes move with their fixer, so the forces on
+//! them do no work on the cloth):
+//!
+//! ```text
+//! spring damping  D += d ((v_a - v_b) . u)^2        for each spring with a free end (u = (x_a - x_b) / l)
+//!                 I += -F_p . v_p                   for each pinned end p (F_a = -d s u, F_b = d s u,
+//!                                                   s = (v_a - v_b) . u): the fixer's work through the
+//!                                                   damping, since F_a . v_a = -d s^2 - d s (u . v_b)
+//! air drag        D += c_a |v|^2                    F = -c_a (v - v_w);  F . v = -c_a |v|^2 + c_a v_w . v:
+//!                 I += c_a v_w . v                  still air's resistance, and the moving air's push
+//! wind            F_t = c_w A ((v_w - v_mean) . n) n = P_t + R_t on triangle t, a third to each node:
+//!                 I += P_t . v_i / 3                the air's push P_t = c_w A (v_w . n) n
+//!                 D += -R_t . v_i / 3               the resistance R_t = -c_w A (v_mean . n) n, summed over
+//!                                                   the triangle's free nodes i (>= 0 when all are free; a
+//!                                                   triangle dragged by a pinned node books it in I)
+//! ```
+//!
+//! `d` spring damping (N s/m), `c_a` air drag (N s/m), `v_w` the air's velocity (m/s), `F_t` the wind force on
+//! triangle t ([`crate::forces::wind`]). The step's work is the trapezoid rule over the states after two
+//! successive steps (one evaluation of the rates per step), so it is second-order accurate in `h`, whatever
+//! the integrator.
+//!
+//! The corrections ([`crate::corrections`]) are measured by the energy they change: before a correction
+//! moves a node it notes the node's old position and velocity in a [`Journal`]; afterwards the change of
+//! kinetic and gravitational energy of those nodes and of elastic energy of every spring touching them is
+//! exact (no step-size error):
+//!
+//! ```text
+//! fixers              injected += dE            (the box's work; negative when it takes energy)
+//! stretch limiter     dissipated += max(-dE, 0)  (a gain, which Provot's projection can give, stays in drift)
+//! colliders           dE < 0: dissipated += -dE (contact and friction);  dE > 0: injected += dE (a
+//!                     moving collider pushing the cloth)
+//! ```
+//!
+//! For a damped hanging cloth stepped with symplectic Euler at a stable step, |drift| stays a small fraction
+//! of what was dissipated; explicit Euler's drift grows (it creates energy), implicit Euler's is negative
+//! (numerical damping).
+
+use crate::cloth::{Cloth, State};
+use crate::corrections::{Correction, Journal};
+use crate::forces::ForceParams;
+use crate::measure::chunked;
+use crate::springs::Sweep;
+use glam::DVec3;
+
+/// The dissipation and injection rates at a state, W.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Rates {
+    /// Power removed by spring damping and air drag (never negative).
+    pub dissipated: f64,
+    /// Power put in by the wind, the moving air and the fixers' motion through damping.
+    pub injected: f64,
+}
+
+/// The cumulative ledger of one run (see the module docs).
+#[derive(Clone, Debug)]
+pub struct Ledger {
+    /// Work removed so far, J (never decreases).
+    pub dissipated: f64,
+    /// Work put in so far, J.
+    pub injected: f64,
+    /// The total energy of the initial state, J.
+    pub initial_total: f64,
+    gravity: DVec3,
+    /// The rates after the last step (the trapezoid's left end).
+    last: Rates,
+    /// Springs at each node: `springs[offsets[i]..offsets[i + 1]]`.
+    offsets: Vec<u32>,
+    springs: Vec<u32>,
+    /// Per node and per spring: the stamp of the correction that last saw it (dedupes a journal).
+    node_stamp: Vec<u32>,
+    spring_stamp: Vec<u32>,
+    stamp: u32,
+    /// The old position of each node noted in the current correction.
+    old_x: Vec<DVec3>,
+    touched: Vec<u32>,
+    /// The springs with a pinned end.
+    pinned_springs: Vec<u32>,
+}
+
+impl Ledger {
+    /// An empty ledger for `cloth` starting at `state` (whose total energy is `initial_total`), with the
+    /// forces `params` at t = 0.
+    pub fn new(cloth: &Cloth, sweep: &Sweep, state: &State, params: &ForceParams, initial_total: f64) -> Ledger {
+        let n = cloth.nodes();
+        let s = &cloth.springs;
+        let mut count = vec![0u32; n + 1];
+        for i in 0..s.len() {
+            count[s.a[i] as usize + 1] += 1;
+            count[s.b[i] as usize + 1] += 1;
+        }
+        for i in 0..n {
+            count[i + 1] += count[i];
+        }
+        let offsets = count.clone();
+        let mut fill = count;
+        let mut springs = vec![0u32; 2 * s.len()];
+        for i in 0..s.len() {
+            for end in [s.a[i], s.b[i]] {
+                springs[fill[end as usize] as usize] = i as u32;
+                fill[end as usize] += 1;
+            }
+        }
+        let pinned_springs = pinned_springs(cloth);
+        Ledger {
+            dissipated: 0.0,
+            injected: 0.0,
+            initial_total,
+            gravity: params.gravity,
+            last: rates_of(cloth, sweep, state, params, &pinned_springs),
+            pinned_springs,
+            offsets,
+            springs,
+            node_stamp: vec![0; n],
+            spring_stamp: vec![0; s.len()],
+            stamp: 0,
+            old_x: vec![DVec3::ZERO; n],
+            touched: Vec::new(),
+        }
+    }
+
+    /// The dissipation and injection rates of the forces `params` at `state` (see the module docs), W.
+    pub fn rates(&self, cloth: &Cloth, sweep: &Sweep, state: &State, params: &ForceParams) -> Rates {
+        rates_of(cloth, sweep, state, params, &self.pinned_springs)
+    }
+
+    /// What the integrator created or destroyed, J, given the total energy now.
+    pub fn drift(&self, total: f64) -> f64 {
+        total - self.initial_total + self.dissipated - self.injected
+    }
+
+    /// After a step of `h` (s), the corrections done: the forces' work over the step by the trapezoid rule,
+    /// with the rates at the new state under `params` (the forces at the step's end).
+    pub fn step(&mut self, cloth: &Cloth, sweep: &Sweep, state: &State, params: &ForceParams, h: f64) {
+        let now = self.rates(cloth, sweep, state, params);
+        self.dissipated += 0.5 * h * (self.last.dissipated + now.dissipated);
+        self.injected += 0.5 * h * (self.last.injected + now.injected);
+        self.last = now;
+    }
+
+    /// Books what `correction` changed: the nodes in `journal` (their old states, noted before it moved
+    /// them) against `state` (after it). Empties the journal.
+    pub fn settle(&mut self, correction: Correction, cloth: &Cloth, journal: &mut Journal, state: &State) {
+        if journal.entries.is_empty() {
+            return;
+        }
+        let de = self.change(cloth, journal, state);
+        journal.entries.clear();
+        match correction {
+            Correction::Fixers => self.injected += de,
+            Correction::StretchLimit => self.dissipated += (-de).max(0.0),
+            Correction::Colliders => {
+                if de < 0.0 {
+                    self.dissipated -= de;
+                } else {
+                    self.injected += de;
+                }
+            }
+        }
+    }
+
+    /// The energy change, J, of the nodes in `journal` and the springs touching them.
+    fn change(&mut self, cloth: &Cloth, journal: &Journal, state: &State) -> f64 {
+        self.stamp = self.stamp.wrapping_add(1);
+        if self.stamp == 0 {
+            self.node_stamp.iter_mut().for_each(|s| *s = u32::MAX);
+            self.spring_stamp.iter_mut().for_each(|s| *s = u32::MAX);
+            self.stamp = 1;
+        }
+        let stamp = self.stamp;
+        let (m, g) = (&cloth.mass, self.gravity);
+        let mut de = 0.0;
+        self.touched.clear();
+        // The first note of a node holds its state before the correction.
+        for &(i, x0, v0) in &journal.entries {
+            let i = i as usize;
+            if self.node_stamp[i] == stamp {
+                continue;
+            }
+            self.node_stamp[i] = stamp;
+            self.old_x[i] = x0;
+            self.touched.push(i as u32);
+            let (x1, v1) = (state.x[i], state.v[i]);
+            de += 0.5 * m[i] * (v1.length_squared() - v0.length_squared()) - m[i] * g.dot(x1 - x0);
+        }
+        let s = &cloth.springs;
+        let old = |j: usize, node_stamp: &[u32], old_x: &[DVec3]| {
+            if node_stamp[j] == stamp {
+                old_x[j]
+            } else {
+                state.x[j]
+            }
+        };
+        for &i in &self.touched {
+            let (lo, hi) = (self.offsets[i as usize] as usize, self.offsets[i as usize + 1] as usize);
+            for &k in &self.springs[lo..hi] {
+                let k = k as usize;
+                if self.spring_stamp[k] == stamp {
+                    continue;
+                }
+                self.spring_stamp[k] = stamp;
+                let (a, b) = (s.a[k] as usize, s.b[k] as usize);
+                let l1 = state.x[a].distance(state.x[b]);
+                let l0 = old(a, &self.node_stamp, &self.old_x).distance(old(b, &self.node_stamp, &self.old_x));
+                let r = s.rest[k];
+                de += 0.5 * s.stiffness[k] * ((l1 - r) * (l1 - r) - (l0 - r) * (l0 - r));
+            }
+        }
+        de
+    }
+}
+
+/// The dissipation and injection rates of the forces at `state` (see the module docs), W, with
+/// `pinned_springs` the springs with a pinned end. Summed in fixed chunks ([`crate::measure::chunked`]): the
+/// same bits on any number of threads.
+fn rates_of(cloth: &Cloth, sweep: &Sweep, state: &State, p: &ForceParams, pinned_springs: &[u32]) -> Rates {
+    let (x, v, w) = (&state.x, &state.v, &cloth.inv_mass);
+    let s = &cloth.springs;
+    let (mut diss, mut inj) = (0.0, 0.0);
+    if p.damping != 0.0 {
+        // s^2 = ((v_a - v_b) . d)^2 / l^2 for every spring (no square root), then the springs with a pinned
+        // end put right: none dissipates between two pinned nodes, and a pinned end is the fixer's work.
+        let mut sum = match sweep.lattice() {
+            Some(lattice) => lattice.damping_power(x, v),
+            None => {
+                let parts = chunked(s.len(), |r| {
+                    r.fold(0.0, |acc, k| {
+                        let (a, b) = (s.a[k] as usize, s.b[k] as usize);
+                        let d = x[a] - x[b];
+                        let l2 = d.length_squared();
+                        let dv = (v[a] - v[b]).dot(d);
+                        if l2 > f64::MIN_POSITIVE {
+                            acc + dv * dv / l2
+                        } else {
+                            acc
+                        }
+                    })
+                });
+                parts.into_iter().fold(0.0, |a, b| a + b)
+            }
+        };
+        for &k in pinned_springs {
+            let (a, b) = (s.a[k as usize] as usize, s.b[k as usize] as usize);
+            let d = x[a] - x[b];
+            let l2 = d.length_squared();
+            if l2 <= f64::MIN_POSITIVE {
+                continue;
+            }
+            let dv = (v[a] - v[b]).dot(d);
+            let (free_a, free_b) = (w[a] != 0.0, w[b] != 0.0);
+            if !(free_a || free_b) {
+                sum -= dv * dv / l2;
+                continue;
+            }
+            // -F_p . v_p at a pinned end p, with F_a = -d s u and F_b = d s u.
+            if !free_a {
+                inj += p.damping * dv * d.dot(v[a]) / l2;
+            }
+            if !free_b {
+                inj -= p.damping * dv * d.dot(v[b]) / l2;
+            }
+        }
+        diss += p.damping * sum;
+    }
+    let air = p.wind.air_velocity();
+    if p.air_drag != 0.0 {
+        let parts = chunked(x.len(), |r| {
+            r.fold(
+                (0.0, 0.0),
+                |(d, i), k| {
+                    if w[k] != 0.0 {
+                        (d + v[k].length_squared(), i + air.dot(v[k]))
+                    } else {
+                        (d, i)
+                    }
+                },
+            )
+        });
+        let (d, i) = parts.into_iter().fold((0.0, 0.0), |(a, b), (c, e)| (a + c, b + e));
+        diss += p.air_drag * d;
+        inj += p.air_drag * i;
+    }
+    if p.wind.blows() {
+        let tris = &cloth.triangles;
+        let parts = chunked(tris.len(), |r| {
+            r.fold((0.0, 0.0), |(dsum, isum), t| {
+                let [a, b, c] = tris[t].map(|i| i as usize);
+                let cross = (x[b] - x[a]).cross(x[c] - x[a]);
+                let twice_area = cross.length();
+                if twice_area <= f64::MIN_POSITIVE {
+                    return (dsum, isum);
+                }
+                let n = cross / twice_area;
+                let ca = p.wind.friction * 0.5 * twice_area;
+                let v_mean = (v[a] + v[b] + v[c]) / 3.0;
+                let v_free = [a, b, c].iter().filter(|&&i| w[i] != 0.0).fold(DVec3::ZERO, |f, &i| f + v[i]) / 3.0;
+                // F = c_w A ((v_w - v_mean) . n) n: the push c_w A (v_w . n) n and the resistance
+                // -c_w A (v_mean . n) n, each times the free nodes' share of the velocity.
+                let along = n.dot(v_free);
+                let pushed = ca * p.wind.velocity.dot(n) * along;
+                let resisted = -ca * v_mean.dot(n) * along;
+                // Non-positive unless a pinned node drags the triangle: then it is the fixer's work.
+                if resisted <= 0.0 {
+                    (dsum - resisted, isum + pushed)
+                } else {
+                    (dsum, isum + pushed + resisted)
+                }
+            })
+        });
+        let (d, i) = parts.into_iter().fold((0.0, 0.0), |(a, b), (c, e)| (a + c, b + e));
+        diss += d;
+        inj += i;
+    }
+    Rates { dissipated: diss, injected: inj }
+}
+
+/// The springs of `cloth` with a pinned end.
+fn pinned_springs(cloth: &Cloth) -> Vec<u32> {
+    let (s, w) = (&cloth.springs, &cloth.inv_mass);
+    (0..s.len()).filter(|&k| w[s.a[k] as usize] == 0.0 || w[s.b[k] as usize] == 0.0).map(|k| k as u32).collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::cloth::{SpringPattern, Stiffness};
+    use crate::forces::Precision;
+    use crate::measure::Energy;
+    use crate::mesh::Mesh;
+    use crate::wind::WindNow;
+
+    /// A 4 x 3 cell grid, node 0 pinned, slightly displaced and moving; forces without wind.
+    fn fixture() -> (Cloth, State, ForceParams) {
+        let mesh = Mesh::grid([0.4, 0.3], [4, 3]);
+        let k = Stiffness { structural: 1000.0, shear: 800.0, bending: 300.0 };
+        let mut cloth = Cloth::build(&mesh, &mesh.vertices, 0.1, k, SpringPattern::Stencil);
+        cloth.inv_mass[0] = 0.0;
+        let x = mesh.vertices.iter().enumerate().map(|(i, p)| *p + 0.01 * DVec3::splat((i as f64).sin())).collect();
+        let v = (0..mesh.vertices.len()).map(|i| DVec3::new((i as f64 * 0.1).cos(), 0.3, -(i as f64).sin())).collect();
+        let p = ForceParams {
+            gravity: DVec3::new(0.0, -9.81, 0.0),
+            damping: 2.0,
+            air_drag: 0.0,
+            wind: WindNow::default(),
+            precision: Precision::F64,
+        };
+        (cloth, State { x, v }, p)
+    }
+
+    #[test]
+    fn spring_damping_dissipates_d_times_the_relative_speed_squared_and_a_pinned_end_injects() {
+        let (cloth, state, p) = fixture();
+        let s = &cloth.springs;
+        let (mut diss, mut inj) = (0.0, 0.0);
+        let mut power = 0.0; // F . v over the free nodes, straight from the spring law
+        for k in 0..s.len() {
+            let (a, b) = (s.a[k] as usize, s.b[k] as usize);
+            let u = (state.x[a] - state.x[b]).normalize();
+            let rel = (state.v[a] - state.v[b]).dot(u);
+            diss += 2.0 * rel * rel;
+            let fa = -2.0 * rel * u;
+            for (node, f) in [(a, fa), (b, -fa)] {
+                if cloth.inv_mass[node] != 0.0 {
+                    power += f.dot(state.v[node]);
+                } else {
+                    inj += -f.dot(state.v[node]);
+                }
+            }
+        }
+        let r = rates_of(&cloth, &Sweep::list(&cloth), &state, &p, &pinned_springs(&cloth));
+        assert!((r.dissipated - diss).abs() <= 1e-12 * diss, "{} vs {diss}", r.dissipated);
+        assert!((r.injected - inj).abs() <= 1e-12 * diss, "{} vs {inj}", r.injected);
+        // What the springs' damping does to the free nodes is exactly the injected minus the dissipated.
+        assert!((power - (r.injected - r.dissipated)).abs() <= 1e-12 * diss);
+    }
+
+    #[test]
+    fn the_lattice_and_the_list_agree_on_the_damping_power() {
+        let (cloth, state, p) = fixture();
+        let lattice = Sweep::of(&cloth);
+        assert!(lattice.lattice().is_some(), "a grid's springs form a lattice");
+        let pinned = pinned_springs(&cloth);
+        let (a, b) = (
+            rates_of(&cloth, &lattice, &state, &p, &pinned),
+            rates_of(&cloth, &Sweep::list(&cloth), &state, &p, &pinned),
+        );
+        assert!((a.dissipated - b.dissipated).abs() <= 1e-12 * a.dissipated, "{a:?} vs {b:?}");
+        assert_eq!(a.injected, b.injected);
+    }
+
+    #[test]
+    fn drag_in_still_air_only_dissipates_and_moving_air_on_a_still_cloth_only_injects() {
+        let (cloth, mut state, mut p) = fixture();
+        p.damping = 0.0;
+        p.air_drag = 0.5;
+        let r = rates_of(&cloth, &Sweep::list(&cloth), &state, &p, &pinned_springs(&cloth));
+        let free: f64 = (1..cloth.nodes()).map(|i| state.v[i].length_squared()).sum();
+        assert!((r.dissipated - 0.5 * free).abs() <= 1e-12 * free);
+        assert_eq!(r.injected, 0.0);
+        state.v.iter_mut().for_each(|v| *v = DVec3::ZERO);
+        p.wind = WindNow { velocity: DVec3::new(0.0, 0.0, 3.0), friction: 1.0, enabled: true };
+        let r = rates_of(&cloth, &Sweep::list(&cloth), &state, &p, &pinned_springs(&cloth));
+        assert_eq!(r.dissipated, 0.0);
+        assert_eq!(r.injected, 0.0, "a still cloth takes no work, whatever pushes it");
+    }
+
+    #[test]
+    fn the_wind_split_adds_up_to_the_wind_forces_power_on_the_free_nodes() {
+        let (cloth, state, mut p) = fixture();
+        p.damping = 0.0;
+        p.wind = WindNow { velocity: DVec3::new(1.0, -0.5, 3.0), friction: 0.8, enabled: true };
+        let mut power = 0.0;
+        for t in &cloth.triangles {
+            let [a, b, c] = t.map(|i| i as usize);
+            let f = crate::forces::wind::wind_force(
+                [state.x[a], state.x[b], state.x[c]],
+                [state.v[a], state.v[b], state.v[c]],
+                &p.wind,
+            );
+            for i in [a, b, c] {
+                if cloth.inv_mass[i] != 0.0 {
+                    power += f.dot(state.v[i]) / 3.0;
+                }
+            }
+        }
+        let r = rates_of(&cloth, &Sweep::list(&cloth), &state, &p, &pinned_springs(&cloth));
+        assert!(r.dissipated > 0.0 && r.injected != 0.0);
+        assert!((r.injected - r.dissipated - power).abs() <= 1e-12 * r.dissipated, "{r:?} vs {power}");
+    }
+
+    #[test]
+    fn a_correction_is_booked_by_the_exact_energy_it_changes() {
+        let (cloth, mut state, p) = fixture();
+        let total = |s: &State| Energy::of(&cloth, &Sweep::list(&cloth), s, p.gravity).total();
+        let e0 = total(&state);
+        let mut ledger = Ledger::new(&cloth, &Sweep::list(&cloth), &state, &p, e0);
+        let mut journal = Journal::on();
+        // A "collider" that slows two nodes, then moves one of them: the energy it takes is what the state
+        // lost, and the second note of node 3 does not hide its first.
+        for i in [3usize, 7] {
+            journal.note(i, state.x[i], state.v[i]);
+            state.v[i] *= 0.5;
+        }
+        journal.note(3, state.x[3], state.v[3]);
+        state.x[3] += DVec3::new(0.0, 0.01, 0.0);
+        ledger.settle(Correction::Colliders, &cloth, &mut journal, &state);
+        let e1 = total(&state);
+        assert!(e1 < e0);
+        assert!((ledger.dissipated - (e0 - e1)).abs() <= 1e-12 * e0.abs(), "{} vs {}", ledger.dissipated, e0 - e1);
+        assert!(journal.entries.is_empty());
+        assert!(ledger.drift(e1).abs() <= 1e-12 * e0.abs());
+        // A fixer that lifts the pinned node gives energy: booked as injected.
+        journal.note(0, state.x[0], state.v[0]);
+        state.x[0].y += 0.02;
+        ledger.settle(Correction::Fixers, &cloth, &mut journal, &state);
+        let e2 = total(&state);
+        assert!((ledger.injected - (e2 - e1)).abs() <= 1e-12 * e0.abs());
+        assert!(ledger.drift(e2).abs() <= 1e-12 * e0.abs());
+    }
+}
