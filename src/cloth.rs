@@ -180,17 +180,7 @@ impl Cloth {
     /// Rest lengths are the distances in `positions`.
     pub fn build(mesh: &Mesh, positions: &[DVec3], node_mass: f64, k: Stiffness, stencil: SpringPattern) -> Cloth {
         let n = positions.len();
-        let mut list: Vec<(u32, u32, SpringKind)> = Vec::new();
-        let mut non_manifold = 0;
-        match (stencil, mesh.grid) {
-            (SpringPattern::Stencil, Some((nx, nz))) => list = grid_stencil(nx, nz),
-            _ => {
-                let Topology { edges, bending, non_manifold: nm } = mesh.topology();
-                non_manifold = nm.len();
-                list.extend(edges.into_iter().map(|(a, b)| (a, b, SpringKind::Structural)));
-                list.extend(bending.into_iter().map(|(a, b)| (a, b, SpringKind::Bending)));
-            }
-        }
+        let (list, non_manifold) = spring_list(mesh, stencil);
         let springs: Vec<(u32, u32, SpringKind, f64)> = list
             .into_iter()
             .map(|(a, b, kind)| {
@@ -267,6 +257,23 @@ impl Cloth {
     /// Number of pinned nodes.
     pub fn pinned_count(&self) -> usize {
         self.pinned_by.iter().filter(|p| p.is_some()).count()
+    }
+}
+
+/// The springs a mesh gets with `pattern`, `(a, b, kind)`, and the number of non-manifold edges: Provot's
+/// stencil on grids when asked for, else one structural spring per triangle edge and a bending spring
+/// across every edge shared by two triangles. Stiffnesses are the caller's ([`Cloth::build`] or
+/// [`crate::material`]).
+pub fn spring_list(mesh: &Mesh, pattern: SpringPattern) -> (Vec<(u32, u32, SpringKind)>, usize) {
+    match (pattern, mesh.grid) {
+        (SpringPattern::Stencil, Some((nx, nz))) => (grid_stencil(nx, nz), 0),
+        _ => {
+            let Topology { edges, bending, non_manifold } = mesh.topology();
+            let mut list: Vec<(u32, u32, SpringKind)> =
+                edges.into_iter().map(|(a, b)| (a, b, SpringKind::Structural)).collect();
+            list.extend(bending.into_iter().map(|(a, b)| (a, b, SpringKind::Bending)));
+            (list, non_manifold.len())
+        }
     }
 }
 

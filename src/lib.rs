@@ -15,6 +15,7 @@
 //! measure      energies and strains of a state
 //! forces       the force pipeline: one law per file and the one place a node's force is finished
 //! springs      how springs are swept: the kernel, the lattice fast path, the general list
+//! material     cloth as a material: lumped masses, spring k from moduli, damping, fabric presets
 //! cloth        data only: nodes and springs built from a mesh, and the state
 //! mesh         triangle meshes: grids, OBJ files, edges and bending pairs
 //! normals      area-weighted vertex normals (for drawing)
@@ -29,6 +30,7 @@ pub mod cloth;
 pub mod corrections;
 pub mod forces;
 pub mod integrator;
+pub mod material;
 pub mod measure;
 pub mod memory;
 pub mod mesh;

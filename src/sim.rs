@@ -16,7 +16,7 @@
 //! After every frame the state is checked: a position or velocity that is not finite, or a spring longer
 //! than `divergence_stretch` times its rest length, is a [`Divergence`].
 
-use crate::cloth::{Cloth, State, Stiffness};
+use crate::cloth::{Cloth, State};
 use crate::corrections::fixer::Fixer;
 use crate::corrections::{self, Corrections};
 use crate::forces::ForceParams;
@@ -94,6 +94,8 @@ pub struct Simulation {
     pub build_warnings: Vec<String>,
     /// Nodes in contact with a collider after the last step.
     pub contacts: usize,
+    /// Spring damping d, N*s/m: the scene's `damping`, or derived from its `damping_ratio`.
+    pub damping: f64,
 }
 
 impl Simulation {
@@ -132,9 +134,9 @@ impl Simulation {
             }
         };
         let positions: Vec<DVec3> = mesh.vertices.iter().map(|v| scene.position + scene.rotation * *v).collect();
-        let k =
-            Stiffness { structural: scene.stiffness, shear: scene.shear_stiffness, bending: scene.bending_stiffness };
-        let mut cloth = Cloth::build(&mesh, &positions, scene.node_mass, k, stencil);
+        let built = crate::material::build(&mesh, &positions, stencil, &scene.material)
+            .map_err(|m| fail("cloth.stretch_modulus", m))?;
+        let (mut cloth, damping) = (built.cloth, built.damping);
         // Every number was finite, but a huge mesh far from the origin can still overflow once placed.
         let finite = positions.iter().all(|p| p.is_finite()) && cloth.springs.rest.iter().all(|l| l.is_finite());
         if !finite {
@@ -230,6 +232,7 @@ impl Simulation {
             schedule,
             build_warnings: warnings,
             contacts: 0,
+            damping,
         })
     }
 
@@ -253,7 +256,7 @@ impl Simulation {
     pub fn force_params(&self, t: f64) -> ForceParams {
         ForceParams {
             gravity: self.scene.gravity,
-            damping: self.scene.damping,
+            damping: self.damping,
             air_drag: self.scene.air_drag,
             wind: self.scene.wind.at(t),
             precision: self.scene.precision,
@@ -336,7 +339,7 @@ impl Simulation {
 
     /// Gershgorin bounds on the stiffest free node's frequency and damping rate.
     pub fn stability(&self) -> Stability {
-        Stability::estimate(&self.cloth, self.scene.damping, self.scene.air_drag)
+        Stability::estimate(&self.cloth, self.damping, self.scene.air_drag)
     }
 
     /// The substeps that would bring the step under the stability limit of `kind`, if the current step is

@@ -4,7 +4,9 @@
 
 use super::schema::{ClothSection, ColliderSection, FixerSection, PoseKey, SceneFile, SimulationSection, WindSection};
 use super::{locate::line_of_key, FixerSpec, MeshSource, Scene, SceneError};
+use super::schema::{DEFAULT_BENDING, DEFAULT_DAMPING, DEFAULT_NODE_MASS, DEFAULT_STIFFNESS};
 use crate::cloth::SpringPattern;
+use crate::material::{presets, ClothMaterial, Given};
 use crate::corrections::collider::{Collider, Shape};
 use crate::forces::Precision;
 use crate::integrator::{ImplicitSettings, IntegratorKind, IntegratorSettings, XpbdSettings};
@@ -145,6 +147,7 @@ struct SimulationPart {
 /// The `[cloth]` table, checked.
 struct ClothPart {
     mesh: MeshSource,
+    material: ClothMaterial,
     node_mass: f64,
     stiffness: f64,
     shear_stiffness: f64,
@@ -181,6 +184,7 @@ pub fn check(raw: SceneFile, source: &str, file: &str, base: &Path, stem: &str) 
         mesh: cl.mesh,
         position: DVec3::from(raw.cloth.position),
         rotation: rotation_from_degrees(raw.cloth.rotation),
+        material: cl.material,
         node_mass: cl.node_mass,
         stiffness: cl.stiffness,
         shear_stiffness: cl.shear_stiffness,
@@ -284,18 +288,16 @@ fn check_cloth(c: &Checker, cl: &ClothSection, base: &Path) -> Result<ClothPart,
             return c.fail("cloth.mesh", "needs `grid = { size = [x, z], cells = [nx, nz] }` or `obj = \"file.obj\"`")
         }
     };
-    let node_mass = c.positive("cloth.node_mass", cl.node_mass)?;
-    if (1.0 / node_mass).is_infinite() {
-        let m = Shown(node_mass);
-        return c.fail("cloth.node_mass", format!("{m} kg is too small: its inverse overflows (use at least 1e-300)"));
-    }
-    let stiffness = c.non_negative("cloth.stiffness", cl.stiffness)?;
-    let shear_stiffness = match cl.shear_stiffness {
-        Some(k) => c.non_negative("cloth.shear_stiffness", k)?,
-        None => stiffness,
+    let material = check_material(c, cl)?;
+    let per = |g: Given, default: f64| match g {
+        Given::PerItem(v) => v,
+        Given::Physical(_) => default,
     };
-    let bending_stiffness = c.non_negative("cloth.bending_stiffness", cl.bending_stiffness)?;
-    let damping = c.non_negative("cloth.damping", cl.damping)?;
+    let node_mass = per(material.mass, DEFAULT_NODE_MASS);
+    let stiffness = per(material.stretch, DEFAULT_STIFFNESS);
+    let shear_stiffness = per(material.shear, stiffness);
+    let bending_stiffness = per(material.bending, DEFAULT_BENDING);
+    let damping = per(material.damping, DEFAULT_DAMPING);
     let air_drag = c.non_negative("cloth.air_drag", cl.air_drag)?;
     let strain_limit = match cl.max_strain {
         Some(m) => Some(c.non_negative("cloth.max_strain", m)?),
@@ -305,6 +307,7 @@ fn check_cloth(c: &Checker, cl: &ClothSection, base: &Path) -> Result<ClothPart,
 
     Ok(ClothPart {
         mesh,
+        material,
         node_mass,
         stiffness,
         shear_stiffness,
@@ -314,6 +317,106 @@ fn check_cloth(c: &Checker, cl: &ClothSection, base: &Path) -> Result<ClothPart,
         strain_limit,
         strain_passes,
     })
+}
+
+/// The material keys of `[cloth]`: for each quantity the per-node or per-spring key, or the material
+/// property (given, or from the `material` preset), never both given; defaults per node and per spring.
+fn check_material(c: &Checker, cl: &ClothSection) -> Result<ClothMaterial, SceneError> {
+    let preset = match cl.material.as_deref() {
+        None => None,
+        Some(name) => match presets::find(name) {
+            Some(p) => Some(p),
+            None => {
+                return c.fail(
+                    "cloth.material",
+                    format!("unknown material \"{name}\": use {} (or give the material keys)", presets::names()),
+                )
+            }
+        },
+    };
+    // (physical key, its value, the per-item key, its value, what the quantity is)
+    let pick = |phys: &str,
+                given: Option<f64>,
+                from_preset: Option<f64>,
+                item: &str,
+                item_given: Option<f64>,
+                what: &str,
+                positive: bool|
+     -> Result<Option<Given>, SceneError> {
+        let key = format!("cloth.{phys}");
+        match (given, item_given) {
+            (Some(_), Some(_)) => c.fail(
+                &key,
+                format!(
+                    "`{phys}` and `{item}` both give the cloth's {what}: use one (`{phys}` is the material's, \
+                     `{item}` is per node or per spring)"
+                ),
+            ),
+            (Some(v), None) => {
+                let v = if positive { c.positive(&key, v)? } else { c.non_negative(&key, v)? };
+                Ok(Some(Given::Physical(v)))
+            }
+            (None, Some(v)) => {
+                let ikey = format!("cloth.{item}");
+                let v = if positive { c.positive(&ikey, v)? } else { c.non_negative(&ikey, v)? };
+                Ok(Some(Given::PerItem(v)))
+            }
+            (None, None) => Ok(from_preset.map(Given::Physical)),
+        }
+    };
+    let mass = pick("density", cl.density, preset.map(|p| p.density), "node_mass", cl.node_mass, "mass", true)?
+        .unwrap_or(Given::PerItem(DEFAULT_NODE_MASS));
+    if let Given::PerItem(m) = mass {
+        if (1.0 / m).is_infinite() {
+            let m = Shown(m);
+            return c
+                .fail("cloth.node_mass", format!("{m} kg is too small: its inverse overflows (use at least 1e-300)"));
+        }
+    }
+    let stretch = pick(
+        "stretch_modulus",
+        cl.stretch_modulus,
+        preset.map(|p| p.stretch_modulus),
+        "stiffness",
+        cl.stiffness,
+        "stretch stiffness",
+        false,
+    )?
+    .unwrap_or(Given::PerItem(DEFAULT_STIFFNESS));
+    let shear = pick(
+        "shear_modulus",
+        cl.shear_modulus,
+        preset.map(|p| p.shear_modulus),
+        "shear_stiffness",
+        cl.shear_stiffness,
+        "shear stiffness",
+        false,
+    )?
+    .unwrap_or(match stretch {
+        Given::PerItem(k) => Given::PerItem(k),
+        Given::Physical(e) => Given::Physical(0.375 * e),
+    });
+    let bending = pick(
+        "bending_rigidity",
+        cl.bending_rigidity,
+        preset.map(|p| p.bending_rigidity),
+        "bending_stiffness",
+        cl.bending_stiffness,
+        "bending stiffness",
+        false,
+    )?
+    .unwrap_or(Given::PerItem(DEFAULT_BENDING));
+    let damping = pick(
+        "damping_ratio",
+        cl.damping_ratio,
+        preset.map(|p| p.damping_ratio),
+        "damping",
+        cl.damping,
+        "damping",
+        false,
+    )?
+    .unwrap_or(Given::PerItem(DEFAULT_DAMPING));
+    Ok(ClothMaterial { mass, stretch, shear, bending, damping })
 }
 
 /// `[[fixers]]`: boxes with their keyframed poses.

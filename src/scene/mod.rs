@@ -127,7 +127,9 @@ pub struct Scene {
     pub position: DVec3,
     /// Cloth orientation.
     pub rotation: glam::DQuat,
-    /// kg.
+    /// The material, quantity by quantity: per node and per spring, or physical ([`crate::material`]).
+    pub material: crate::material::ClothMaterial,
+    /// kg (the per-node value, or its default when the mass is given by `density`).
     pub node_mass: f64,
     /// N/m.
     pub stiffness: f64,

@@ -82,20 +82,32 @@ pub struct ClothSection {
     /// Mesh orientation, degrees about X, Y, Z applied Z, X, Y like Unity (default `[0, 0, 0]`).
     #[serde(default, deserialize_with = "exact::array")]
     pub rotation: [f64; 3],
+    /// A fabric preset (`"cotton"`, `"silk"`, `"denim"`, `"leather"`, `"wool"`, `"polyester"`, `"rubber"`)
+    /// filling the five material keys below; any of them given beside it overrides it (default: none).
+    pub material: Option<String>,
+    /// Areal density, kg/m^2: lumped masses, a third of each triangle's area to each of its nodes
+    /// (instead of `node_mass`).
+    pub density: Option<f64>,
+    /// Stretch modulus E_2D (Young's modulus times thickness), N/m: every structural spring's k derived from
+    /// it and the mesh (instead of `stiffness`).
+    pub stretch_modulus: Option<f64>,
+    /// Shear modulus G_2D, N/m: the stencil's shear springs (instead of `shear_stiffness`; default with a
+    /// `stretch_modulus`: 3/8 of it, an isotropic sheet with Poisson's ratio 1/3).
+    pub shear_modulus: Option<f64>,
+    /// Bending rigidity B, N*m (instead of `bending_stiffness`).
+    pub bending_rigidity: Option<f64>,
+    /// Fraction of critical damping of a 1 m stretch wave (instead of `damping`).
+    pub damping_ratio: Option<f64>,
     /// Mass of every node, kg (default `1.0`).
-    #[serde(default = "one")]
-    pub node_mass: f64,
+    pub node_mass: Option<f64>,
     /// Structural spring stiffness, N/m (default `400`).
-    #[serde(default = "default_stiffness")]
-    pub stiffness: f64,
+    pub stiffness: Option<f64>,
     /// Shear spring stiffness for the grid stencil, N/m (default: `stiffness`).
     pub shear_stiffness: Option<f64>,
     /// Bending spring stiffness, N/m (default `40`).
-    #[serde(default = "default_bending")]
-    pub bending_stiffness: f64,
+    pub bending_stiffness: Option<f64>,
     /// Damping along each spring, N*s/m (default `0.5`).
-    #[serde(default = "default_damping")]
-    pub damping: f64,
+    pub damping: Option<f64>,
     /// Air drag per node, N*s/m, relative to the wind when it blows (default `0`).
     #[serde(default)]
     pub air_drag: f64,
@@ -112,15 +124,14 @@ pub struct ClothSection {
 fn one() -> f64 {
     1.0
 }
-fn default_stiffness() -> f64 {
-    400.0
-}
-fn default_bending() -> f64 {
-    40.0
-}
-fn default_damping() -> f64 {
-    0.5
-}
+/// `node_mass` when neither it nor `density` is given, kg.
+pub const DEFAULT_NODE_MASS: f64 = 1.0;
+/// `stiffness` when neither it nor `stretch_modulus` is given, N/m.
+pub const DEFAULT_STIFFNESS: f64 = 400.0;
+/// `bending_stiffness` when neither it nor `bending_rigidity` is given, N/m.
+pub const DEFAULT_BENDING: f64 = 40.0;
+/// `damping` when neither it nor `damping_ratio` is given, N*s/m.
+pub const DEFAULT_DAMPING: f64 = 0.5;
 fn default_strain_passes() -> i64 {
     4
 }
