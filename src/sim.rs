@@ -21,6 +21,7 @@ use crate::corrections::fixer::Fixer;
 use crate::corrections::{self, Corrections};
 use crate::forces::ForceParams;
 use crate::integrator::{Integrator, IntegratorKind, System};
+use crate::material::RUBBER_STRAIN;
 use crate::measure::{max_spring_strain, max_structural_strain, Energy};
 use crate::memory::{available_memory, human_bytes, BYTES_PER_NODE};
 use crate::mesh::Mesh;
@@ -30,6 +31,17 @@ use crate::springs::Sweep;
 pub use crate::stability::Stability;
 use glam::DVec3;
 use std::sync::Arc;
+
+/// What a cloth should do hanging at rest ([`Simulation::expected_hang`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Hang {
+    /// The length that hangs: the farthest any node is from a pinned node, m.
+    pub length: f64,
+    /// How much a strip that long stretches under its own weight, rho g L^2 / (2 E_2D), m.
+    pub sag: f64,
+    /// Its strain at the top, rho g L / E_2D.
+    pub strain: f64,
+}
 
 /// Why a run stopped early.
 #[derive(Clone, Debug, PartialEq)]
@@ -94,8 +106,13 @@ pub struct Simulation {
     pub build_warnings: Vec<String>,
     /// Nodes in contact with a collider after the last step.
     pub contacts: usize,
+    /// Node positions at t = 0, m (rest lengths come from them).
+    pub rest: Vec<DVec3>,
     /// Spring damping d, N*s/m: the scene's `damping`, or derived from its `damping_ratio`.
     pub damping: f64,
+    /// The cloth's stretch modulus E_2D, N/m: the scene's `stretch_modulus`, or what its springs amount to
+    /// ([`crate::material::effective_stretch_modulus`]).
+    pub stretch_modulus: f64,
 }
 
 impl Simulation {
@@ -137,6 +154,12 @@ impl Simulation {
         let built = crate::material::build(&mesh, &positions, stencil, &scene.material)
             .map_err(|m| fail("cloth.stretch_modulus", m))?;
         let (mut cloth, damping) = (built.cloth, built.damping);
+        let stretch_modulus = match scene.material.stretch {
+            crate::material::Given::Physical(e) => e,
+            crate::material::Given::PerItem(_) => {
+                crate::material::effective_stretch_modulus(&cloth, &mesh, &positions, stencil)
+            }
+        };
         // Every number was finite, but a huge mesh far from the origin can still overflow once placed.
         let finite = positions.iter().all(|p| p.is_finite()) && cloth.springs.rest.iter().all(|l| l.is_finite());
         if !finite {
@@ -190,6 +213,7 @@ impl Simulation {
             fixers.push(fixer);
         }
         let n = positions.len();
+        let rest = positions.clone();
         let state = State { x: positions, v: vec![DVec3::ZERO; n] };
         let sweep = Sweep::of(&cloth);
         let integrator = Integrator::new(scene.integrator, scene.settings, &cloth, &sweep);
@@ -232,7 +256,9 @@ impl Simulation {
             schedule,
             build_warnings: warnings,
             contacts: 0,
+            rest,
             damping,
+            stretch_modulus,
         })
     }
 
@@ -352,6 +378,58 @@ impl Simulation {
         Some((1.0 / (self.scene.frame_rate * limit * 0.9)).ceil() as u64)
     }
 
+    /// The warning to give once the largest structural strain passes [`RUBBER_STRAIN`], with the likely
+    /// cause; `None` below it.
+    pub fn rubber_warning(&self, strain: f64) -> Option<String> {
+        if strain.is_nan() || strain <= RUBBER_STRAIN {
+            return None;
+        }
+        let hang = self.expected_hang();
+        let expected = match hang {
+            Some(h) => format!(" (hanging at rest it would stretch about {:.1} %)", 100.0 * h.strain),
+            None => String::new(),
+        };
+        Some(format!(
+            "the cloth stretched by {:.0} % at frame {} (t = {:.3} s), more than {:.0} %: it behaves like rubber{expected}. \
+             It is too soft for its weight: raise the stiffness (stretch_modulus, or stiffness per spring), lower \
+             the density (or node_mass), or set max_strain",
+            100.0 * strain,
+            self.frame,
+            self.time(),
+            100.0 * RUBBER_STRAIN
+        ))
+    }
+
+    /// What the cloth should do hanging at rest from its fixers: a strip of length L (the farthest any node
+    /// is from a pinned one) stretches by rho g L^2 / (2 E_2D), most at the top, rho g L / E_2D; `None`
+    /// when nothing holds it.
+    pub fn expected_hang(&self) -> Option<Hang> {
+        let c = &self.cloth;
+        let pinned: Vec<DVec3> = (0..c.nodes()).filter(|&i| c.is_pinned(i)).map(|i| self.rest_position(i)).collect();
+        if pinned.is_empty() || self.stretch_modulus <= 0.0 {
+            return None;
+        }
+        let length = (0..c.nodes())
+            .map(|i| {
+                let p = self.rest_position(i);
+                pinned.iter().map(|q| q.distance(p)).fold(f64::INFINITY, f64::min)
+            })
+            .fold(0.0, f64::max);
+        let area = crate::material::total_area(&c.triangles, &self.rest);
+        let rho = c.mass.iter().sum::<f64>() / area;
+        let g = self.scene.gravity.length();
+        Some(Hang {
+            length,
+            sag: rho * g * length * length / (2.0 * self.stretch_modulus),
+            strain: rho * g * length / self.stretch_modulus,
+        })
+    }
+
+    /// Node `i`'s position at t = 0, m.
+    fn rest_position(&self, i: usize) -> DVec3 {
+        self.rest[i]
+    }
+
     /// The warning to give when the step is above the estimated limit for the scene's integrator.
     pub fn stability_warning(&self) -> Option<String> {
         let kind = self.scene.integrator;
@@ -430,7 +508,9 @@ mod tests {
 
     #[test]
     fn stretch_limit_holds_every_spring_at_the_end_of_every_step() {
-        let mut s = Simulation::build(Scene::default_scene(&["cloth.max_strain=0.1".into()]).unwrap()).unwrap();
+        // The seed's soft material (the default scene is cotton now, which never comes near the limit).
+        let soft = ["cloth.max_strain=0.1", "cloth.node_mass=1.0", "cloth.stiffness=400.0", "cloth.damping=0.5"];
+        let mut s = Simulation::build(Scene::default_scene(&soft.map(String::from)).unwrap()).unwrap();
         let mut limited = false;
         for _ in 0..120 {
             for _ in 0..s.scene.substeps {

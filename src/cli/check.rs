@@ -38,6 +38,32 @@ pub fn bytes(n: u64) -> String {
     }
 }
 
+/// The smallest and largest of `v`.
+fn range(v: &[f64]) -> (f64, f64) {
+    v.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), &x| (lo.min(x), hi.max(x)))
+}
+
+/// Four significant digits.
+fn g4(x: f64) -> String {
+    if x != 0.0 && (x.abs() < 1e-3 || x.abs() >= 1e5) {
+        format!("{x:.3e}")
+    } else {
+        format!("{}", (x * 1e4).round() / 1e4)
+    }
+}
+
+/// How the scene gave its material: the preset, physical keys, or per node and per spring.
+fn material_name(s: &crate::scene::Scene) -> String {
+    let m = &s.material;
+    if m.per_item_only() {
+        "per node and per spring".to_owned()
+    } else if [m.mass, m.stretch, m.shear, m.bending, m.damping].iter().all(|g| g.is_physical()) {
+        "physical units".to_owned()
+    } else {
+        "partly physical".to_owned()
+    }
+}
+
 pub fn check(args: CheckArgs) -> Result<(), Failure> {
     args.scene_args.refuse("check", false, false, true)?;
     let scene = args.scene_args.load(args.scene.as_ref())?;
@@ -53,6 +79,37 @@ pub fn check(args: CheckArgs) -> Result<(), Failure> {
         .map(|k| format!("{} {}", c.springs.count(*k), k.name()))
         .collect();
     outln!("springs      {} ({})", c.springs.len(), kinds.join(", "));
+    let area = crate::material::total_area(&c.triangles, &sim.rest);
+    let mass: f64 = c.mass.iter().sum();
+    let (m_lo, m_hi) = range(&c.mass);
+    outln!(
+        "material     {}: {} kg on {} m^2 ({} kg/m^2), node masses {} to {} kg",
+        material_name(s),
+        g4(mass),
+        g4(area),
+        g4(mass / area),
+        g4(m_lo),
+        g4(m_hi)
+    );
+    for kind in SpringKind::ALL {
+        let k: Vec<f64> =
+            (0..c.springs.len()).filter(|&i| c.springs.kind[i] == kind).map(|i| c.springs.stiffness[i]).collect();
+        if !k.is_empty() {
+            let (lo, hi) = range(&k);
+            outln!("  {:<10} k {} to {} N/m", kind.name(), g4(lo), g4(hi));
+        }
+    }
+    outln!("  stretch    E_2D {} N/m, spring damping d = {} N*s/m", g4(sim.stretch_modulus), g4(sim.damping));
+    match sim.expected_hang() {
+        Some(h) => outln!(
+            "static sag   hanging {:.3} m from its fixers: stretches about {} m, strain {:.3} % at the top \
+             (rho g L^2 / (2 E_2D), rho g L / E_2D)",
+            h.length,
+            g4(h.sag),
+            100.0 * h.strain
+        ),
+        None => outln!("static sag   none expected: nothing holds the cloth (no pinned nodes) or it has no stiffness"),
+    }
     outln!("colliders    {}", sim.scene.colliders.len());
     outln!(
         "time         {} frames at {} fps, {} substeps: h = {:.4e} s, {} steps",

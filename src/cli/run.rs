@@ -36,6 +36,8 @@ pub struct Outcome {
     pub max_strain: f64,
     /// Implicit: steps whose CG stopped at `cg_max_iterations` before reaching `cg_tolerance`.
     pub cg_capped_steps: u64,
+    /// The largest strain passed [`crate::material::RUBBER_STRAIN`] (warned once).
+    pub rubber: bool,
 }
 
 impl Outcome {
@@ -68,6 +70,7 @@ impl Outcome {
             },
             "energy_drift": self.energy.total() - self.initial_energy.total(),
             "max_strain": self.max_strain,
+            "rubber_warning": self.rubber,
             "cg_capped_steps": self.cg_capped_steps,
             "output": output.map(|p| p.display().to_string()),
         })
@@ -117,6 +120,7 @@ pub fn simulate(
     // Steps whose CG stopped at `cg_max_iterations` instead of reaching `cg_tolerance` (implicit only).
     let cap = (sim.scene.integrator == IntegratorKind::Implicit).then_some(sim.scene.settings.implicit.max_iterations);
     let mut capped = 0u64;
+    let mut rubber = false;
     while sim.frame < last {
         if stop_requested() {
             interrupted = true;
@@ -142,10 +146,15 @@ pub fn simulate(
                 let strain = match rec.as_deref_mut() {
                     Some(r) => {
                         let strain = r.log_frame(sim)?;
+                        events.extend(rubber_event(sim, strain, &mut rubber));
                         r.log_events(sim.frame, sim.time(), &events)?;
                         strain
                     }
-                    None => sim.structural_strain(),
+                    None => {
+                        let strain = sim.structural_strain();
+                        rubber_event(sim, strain, &mut rubber);
+                        strain
+                    }
                 };
                 max_strain = max_strain.max(strain);
             }
@@ -196,7 +205,19 @@ pub fn simulate(
         initial_energy,
         max_strain,
         cg_capped_steps: capped,
+        rubber,
     })
+}
+
+/// The first time the strain passes the rubber threshold: the warning on stderr, and as an event.
+fn rubber_event(sim: &Simulation, strain: f64, warned: &mut bool) -> Option<Event> {
+    if *warned {
+        return None;
+    }
+    let text = format!("warning: {}", sim.rubber_warning(strain)?);
+    *warned = true;
+    eprintln!("{}: {}: {text}", sim.scene.file, sim.scene.integrator.name());
+    Some(Event { time: sim.time(), text, level: Level::Warn })
 }
 
 /// A progress bar on stderr (hidden when stderr is not a terminal).

@@ -194,17 +194,19 @@ pub struct Built {
 
 /// Builds the cloth of `mesh` (placed at `positions`) with springs of `pattern` from `material`.
 /// Errors are messages about the material (the caller names the key).
-pub fn build(mesh: &Mesh, positions: &[DVec3], pattern: SpringPattern, material: &ClothMaterial) -> Result<Built, String> {
+pub fn build(
+    mesh: &Mesh,
+    positions: &[DVec3],
+    pattern: SpringPattern,
+    material: &ClothMaterial,
+) -> Result<Built, String> {
     let per = |g: Given| match g {
         Given::PerItem(v) => v,
         Given::Physical(_) => 0.0,
     };
     if material.per_item_only() {
-        let k = Stiffness {
-            structural: per(material.stretch),
-            shear: per(material.shear),
-            bending: per(material.bending),
-        };
+        let k =
+            Stiffness { structural: per(material.stretch), shear: per(material.shear), bending: per(material.bending) };
         let cloth = Cloth::build(mesh, positions, per(material.mass), k, pattern);
         return Ok(Built { cloth, damping: per(material.damping) });
     }
@@ -299,7 +301,15 @@ fn triangle_stiffness(
             if j - i == 2 {
                 let (p, q) = half[i].0;
                 let (c, d) = (half[i].1, half[i + 1].1);
-                let k = hinge_stiffness(x[p as usize], x[q as usize], x[c as usize], x[d as usize], b, kappa, half[i].2 + half[i + 1].2);
+                let k = hinge_stiffness(
+                    x[p as usize],
+                    x[q as usize],
+                    x[c as usize],
+                    x[d as usize],
+                    b,
+                    kappa,
+                    half[i].2 + half[i + 1].2,
+                );
                 hinge_k.push(((c.min(d), c.max(d)), k));
             }
             i = j;

@@ -176,8 +176,15 @@ fn the_stencil_derivation_gives_the_asked_moduli() {
     assert!((s.stiffness[shear] - g).abs() < 1e-9);
     // Van Gelder on the triangle grid: interior axis edges E, diagonals E / 2, border edges E / 2.
     let built = build(&mesh, &mesh.vertices, SpringPattern::Triangles, &physical(0.1, e, g, 0.0)).unwrap();
-    let mut ks: Vec<f64> = built.cloth.springs.stiffness.iter().zip(&built.cloth.springs.kind)
-        .filter(|(_, &k)| k == SpringKind::Structural).map(|(&k, _)| (k * 1e6).round() / 1e6).collect();
+    let mut ks: Vec<f64> = built
+        .cloth
+        .springs
+        .stiffness
+        .iter()
+        .zip(&built.cloth.springs.kind)
+        .filter(|(_, &k)| k == SpringKind::Structural)
+        .map(|(&k, _)| (k * 1e6).round() / 1e6)
+        .collect();
     ks.sort_by(f64::total_cmp);
     ks.dedup();
     assert_eq!(ks, vec![e / 2.0, e]);
@@ -212,7 +219,13 @@ fn bending_energy_per_area_is_the_same_at_every_resolution() {
         let built = build(&mesh, &mesh.vertices, SpringPattern::Stencil, &m).unwrap();
         let a = 1.0 / cells as f64;
         let s = &built.cloth.springs;
-        let kb = s.stiffness.iter().zip(&s.kind).filter(|(_, &k)| k == SpringKind::Bending).map(|(&k, _)| k).fold(0.0, f64::max);
+        let kb = s
+            .stiffness
+            .iter()
+            .zip(&s.kind)
+            .filter(|(_, &k)| k == SpringKind::Bending)
+            .map(|(&k, _)| k)
+            .fold(0.0, f64::max);
         // At kappa_ref the energy per area is B kappa^2 / 2.
         let per_area = kb * a.powi(4) * kappa.powi(4) / 32.0;
         assert!((per_area / (0.5 * 1.0e-5 * kappa * kappa) - 1.0).abs() < 1e-9, "{cells}: {per_area}");

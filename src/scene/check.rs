@@ -3,13 +3,13 @@
 //! for the simulation: finite numbers, positive rates and masses, keyframes in time order.
 
 use super::schema::{ClothSection, ColliderSection, FixerSection, PoseKey, SceneFile, SimulationSection, WindSection};
-use super::{locate::line_of_key, FixerSpec, MeshSource, Scene, SceneError};
 use super::schema::{DEFAULT_BENDING, DEFAULT_DAMPING, DEFAULT_NODE_MASS, DEFAULT_STIFFNESS};
+use super::{locate::line_of_key, FixerSpec, MeshSource, Scene, SceneError};
 use crate::cloth::SpringPattern;
-use crate::material::{presets, ClothMaterial, Given};
 use crate::corrections::collider::{Collider, Shape};
 use crate::forces::Precision;
 use crate::integrator::{ImplicitSettings, IntegratorKind, IntegratorSettings, XpbdSettings};
+use crate::material::{presets, ClothMaterial, Given};
 use crate::track::{rotation_from_degrees, Pose, Track};
 use crate::wind::{Wind, WindKey, WindNow};
 use glam::DVec3;

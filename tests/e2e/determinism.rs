@@ -33,12 +33,12 @@ const GOLDEN: &[(&str, &str, u64)] = &[
     ("flag", "rk4", 0xf40f1f88931edaa3),
     ("flag", "implicit", 0x0f36db4f646ab096),
     ("flag", "xpbd", 0x8ab074bbf5bea4e3),
-    ("hanging", "explicit", 0x05fe055fa0627f55),
-    ("hanging", "symplectic", 0xc30c1d0f40ef788e),
-    ("hanging", "verlet", 0x91c55148949193c2),
-    ("hanging", "rk4", 0x33b97d43a52a35ab),
-    ("hanging", "implicit", 0x1519c693b807899b),
-    ("hanging", "xpbd", 0xa4974d2155a34d3c),
+    ("hanging", "explicit", 0x30e2bfe75e649a3e),
+    ("hanging", "symplectic", 0x6b3fe1d42b5f1a34),
+    ("hanging", "verlet", 0x5e70ee0a7f954819),
+    ("hanging", "rk4", 0x714e733ceaf08b7c),
+    ("hanging", "implicit", 0xe7b30361e99c8864),
+    ("hanging", "xpbd", 0xc1c3cd9b215355dd),
     ("skirt", "explicit", 0xb10c825dbbf8c530),
     ("skirt", "symplectic", 0xd02298f2c40e8ad8),
     ("skirt", "verlet", 0x15ac4ccbf6aabca8),
@@ -144,11 +144,17 @@ fn golden_final_state_of_every_shipped_scene_with_every_integrator() {
 /// A grid big enough that every parallel pass is split into several chunks.
 const BIG_GRID: &str = "cloth.mesh.grid.cells=[64,64]";
 
+/// The seed's soft per-node and per-spring material: the default scene's cotton, refined to 64^2 cells,
+/// needs about 60 substeps for the explicit schemes; these tests are about threads, not fabrics.
+const SEED_MATERIAL: [&str; 4] =
+    ["cloth.node_mass=1.0", "cloth.stiffness=400.0", "cloth.bending_stiffness=40.0", "cloth.damping=0.5"];
+
 #[test]
 fn every_integrator_is_bit_identical_on_one_thread_and_on_many() {
     for kind in IntegratorKind::ALL {
         let run = |par: Parallel| {
-            let overrides = [BIG_GRID.to_owned(), format!("simulation.integrator=\"{}\"", kind.name())];
+            let mut overrides = vec![BIG_GRID.to_owned(), format!("simulation.integrator=\"{}\"", kind.name())];
+            overrides.extend(SEED_MATERIAL.map(String::from));
             let mut sim = Simulation::build(Scene::default_scene(&overrides).unwrap()).unwrap();
             assert!(sim.cloth.springs.len() > 4 * 2048, "the passes are split across threads");
             sim.par = par;
@@ -214,20 +220,12 @@ fn assert_same_data(a: &Recording, b: &Recording) {
 fn two_runs_one_and_two_threads_record_the_same_data() {
     let dir = scratch("determinism_recordings");
     let run = |threads: &str, out: &str| {
-        let o = run_in(
-            &dir,
-            &[
-                "run",
-                "--duration",
-                "0.5",
-                "--set",
-                "cloth.mesh.grid.cells=[48,48]",
-                "--threads",
-                threads,
-                "--save",
-                out,
-            ],
-        );
+        let mut args = vec!["run", "--duration", "0.5", "--set", "cloth.mesh.grid.cells=[48,48]"];
+        for m in SEED_MATERIAL {
+            args.extend(["--set", m]);
+        }
+        args.extend(["--threads", threads, "--save", out]);
+        let o = run_in(&dir, &args);
         assert!(o.status.success(), "{}", stderr(&o));
         Recording::read(&dir.join(out)).unwrap()
     };
@@ -237,4 +235,23 @@ fn two_runs_one_and_two_threads_record_the_same_data() {
     assert!(a.entities.len() >= 8, "a real recording: {:?}", a.entities.keys().collect::<Vec<_>>());
     assert_same_data(&a, &b);
     assert_same_data(&a, &run("1", "c.rrd"));
+}
+
+/// The seed's material, per node and per spring, on the default scene (now cotton): the keys still give
+/// the hanging scene's old golden state bit for bit (0xc30c1d0f40ef788e, symplectic, before the scene moved
+/// to physical units).
+#[test]
+fn per_node_and_per_spring_keys_give_the_seed_scenes_old_bits() {
+    let overrides = [
+        format!("simulation.duration={GOLDEN_DURATION:?}"),
+        "cloth.node_mass=1.0".to_owned(),
+        "cloth.stiffness=400.0".to_owned(),
+        "cloth.shear_stiffness=400.0".to_owned(),
+        "cloth.bending_stiffness=40.0".to_owned(),
+        "cloth.damping=0.5".to_owned(),
+    ];
+    let mut sim = Simulation::build(Scene::load(&root().join("scenes/hanging.toml"), &overrides).unwrap()).unwrap();
+    sim.par = Parallel::No;
+    run_to_end(&mut sim);
+    assert_eq!(state_hash(&sim), 0xc30c1d0f40ef788e, "the seed's keys no longer give the seed's bits");
 }
