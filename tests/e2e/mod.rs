@@ -11,6 +11,7 @@ mod diff;
 mod divergence;
 mod fuzz_corpus;
 mod identity;
+mod material;
 mod obj;
 mod paths;
 mod random;

@@ -131,7 +131,7 @@ fn stale_partial_files_of_dead_processes_are_removed_by_the_next_run() {
     let dir = scratch("stale_partials");
     let mut child = drape()
         .args(["run", "--save", "k.rrd", "--duration", "600", "--set", "cloth.mesh.grid.cells=[60,60]"])
-        .args(["--set", "cloth.node_mass=0.03"])
+        .args(["--set", "cloth.node_mass=0.03", "--set", "cloth.stiffness=400.0"])
         .current_dir(&dir)
         .stdout(Stdio::null())
         .stderr(Stdio::null())
@@ -157,8 +157,17 @@ fn stale_partial_files_of_dead_processes_are_removed_by_the_next_run() {
 }
 
 /// The long scene of tests/e2e/signals.rs: a 60 x 60 grid for ten minutes of simulated time.
-const LONG: [&str; 6] =
-    ["--duration", "600", "--set", "cloth.mesh.grid.cells=[60,60]", "--set", "cloth.node_mass=0.03"];
+/// (The seed's per-spring stiffness: the default scene's cotton would need more substeps at 60 x 60.)
+const LONG: [&str; 8] = [
+    "--duration",
+    "600",
+    "--set",
+    "cloth.mesh.grid.cells=[60,60]",
+    "--set",
+    "cloth.node_mass=0.03",
+    "--set",
+    "cloth.stiffness=400.0",
+];
 
 fn wait_for_partial(dir: &Path, child: &mut Child) {
     let start = Instant::now();

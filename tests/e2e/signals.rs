@@ -12,8 +12,17 @@ use std::time::{Duration, Instant};
 
 /// The built-in scene on a 60 x 60 grid (light nodes, so it stays stable) for ten minutes of simulated time:
 /// far longer than the test runs.
-const LONG_RUN: [&str; 6] =
-    ["--duration", "600", "--set", "cloth.mesh.grid.cells=[60,60]", "--set", "cloth.node_mass=0.03"];
+/// (The seed's per-spring stiffness: the default scene's cotton would need more substeps at 60 x 60.)
+const LONG_RUN: [&str; 8] = [
+    "--duration",
+    "600",
+    "--set",
+    "cloth.mesh.grid.cells=[60,60]",
+    "--set",
+    "cloth.node_mass=0.03",
+    "--set",
+    "cloth.stiffness=400.0",
+];
 
 /// Waits until the run is writing its recording (so the signal handler is installed and frames are being
 /// simulated), then about a second more.
@@ -72,8 +81,12 @@ fn interrupt_with(signal: &str) {
     assert!(last_events.contains(&format!("run interrupted at frame {frame}")), "{last_events}");
 
     // The last recorded frame is the simulation's state at that frame (the frame was finished, not torn).
-    let overrides: Vec<String> =
-        vec!["simulation.duration=600.0".into(), "cloth.mesh.grid.cells=[60,60]".into(), "cloth.node_mass=0.03".into()];
+    let overrides: Vec<String> = vec![
+        "simulation.duration=600.0".into(),
+        "cloth.mesh.grid.cells=[60,60]".into(),
+        "cloth.node_mass=0.03".into(),
+        "cloth.stiffness=400.0".into(),
+    ];
     let mut sim = Simulation::build(Scene::default_scene(&overrides).unwrap()).unwrap();
     for _ in 0..frame {
         sim.advance_frame().unwrap();
