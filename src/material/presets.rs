@@ -42,7 +42,7 @@ pub const PRESETS: &[Preset] = &[
         bending_rigidity: 1.0e-5,
         damping_ratio: 0.1,
         source: "plain-woven cotton shirting, 120 g/m^2: KES-F EMT about 5 %, G about 1 gf/(cm deg), B about \
-                 0.1 gf cm^2/cm (Kawabata & Niwa 1989, J. Text. Inst. 80; Makinen et al. 2005, HAPTEX KES-F study)",
+                 0.1 gf cm^2/cm (Kawabata & Niwa 1989, J. Text. Inst. 80; Makinen et al., HAPTEX KES-F study)",
     },
     Preset {
         name: "silk",
@@ -69,7 +69,7 @@ pub const PRESETS: &[Preset] = &[
         density: 1.0,
         stretch_modulus: 3.0e4,
         shear_modulus: 1.0e4,
-        bending_rigidity: 3.6e-3,
+        bending_rigidity: 4.8e-3,
         damping_ratio: 0.2,
         source: "1.2 mm garment leather, 0.85 g/cm^3: E about 25 MPa at low strain, nu 0.5 \
                  (E_2D = E t, G = E t / 3, B = E t^3 / 12 / (1 - nu^2) rounded)",
@@ -92,7 +92,7 @@ pub const PRESETS: &[Preset] = &[
         bending_rigidity: 8.0e-6,
         damping_ratio: 0.08,
         source: "plain-woven polyester filament, 100 g/m^2: EMT about 4 %, G about 0.7 gf/(cm deg), B about \
-                 0.08 gf cm^2/cm (Kawabata & Niwa 1989; Makinen et al. 2005)",
+                 0.08 gf cm^2/cm (Kawabata & Niwa 1989; Makinen et al., HAPTEX)",
     },
     Preset {
         name: "rubber",
