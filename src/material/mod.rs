@@ -287,7 +287,7 @@ fn triangle_stiffness(
             half.push(((p.min(q), p.max(q)), o, area));
         }
     }
-    half.sort_unstable_by(|u, v| (u.0, u.1).cmp(&(v.0, v.1)));
+    half.sort_unstable_by_key(|h| (h.0, h.1));
     // Bending pairs (c, d) with the k their hinge gets.
     let mut hinge_k: Vec<((u32, u32), f64)> = Vec::new();
     if let Given::Physical(b) = material.bending.filter_positive() {
@@ -314,7 +314,7 @@ fn triangle_stiffness(
             }
             i = j;
         }
-        hinge_k.sort_unstable_by(|u, v| u.0.cmp(&v.0));
+        hinge_k.sort_unstable_by_key(|h| h.0);
     }
     list.iter()
         .map(|&(a, b, kind)| match kind {
@@ -482,7 +482,7 @@ pub fn effective_stretch_modulus(cloth: &Cloth, mesh: &Mesh, x: &[DVec3], patter
             area_of.push(((p.min(q), p.max(q)), area));
         }
     }
-    area_of.sort_unstable_by(|u, v| u.0.cmp(&v.0));
+    area_of.sort_unstable_by_key(|h| h.0);
     let mut e: Vec<f64> = (0..s.len())
         .filter(|&i| s.kind[i] == SpringKind::Structural)
         .map(|i| {
