@@ -47,8 +47,12 @@ fn range(v: &[f64]) -> (f64, f64) {
 fn g4(x: f64) -> String {
     if x != 0.0 && (x.abs() < 1e-3 || x.abs() >= 1e5) {
         format!("{x:.3e}")
+    } else if x == 0.0 {
+        "0".to_owned()
     } else {
-        format!("{}", (x * 1e4).round() / 1e4)
+        let decimals = (3 - x.abs().log10().floor() as i32).max(0);
+        let scale = 10f64.powi(decimals);
+        format!("{}", (x * scale).round() / scale)
     }
 }
 
