@@ -149,10 +149,10 @@ pub fn check(args: CheckArgs) -> Result<(), Failure> {
     let lines = spring_lines(&None, c.springs.len(), true)?;
     let size = expected_recording_bytes(&sim, lines);
     outln!(
-        "recording    about {} ({} with --compress; springs drawn: {:?})",
+        "recording    about {} ({} with --compress; spring lines recorded: {})",
         bytes(size),
         bytes((size as f64 * COMPRESSED) as u64),
-        lines
+        lines.name()
     );
     for w in &sim.warnings() {
         outln!("warning      {w}");

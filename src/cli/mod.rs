@@ -187,8 +187,9 @@ impl SceneArgs {
         overrides.extend(extra.iter().cloned());
         let renamed = |m: String| {
             extra.iter().fold(m, |m, o| {
-                m.replace(&format!("--set {o}"), &format!("{option} {o}"))
-                    .replace(&format!("{o}: --set names a key"), &format!("{o}: {option} names a key"))
+                let key = o.split_once('=').map_or(o.as_str(), |(k, _)| k).trim();
+                m.replace(&format!("(from --set {key})"), &format!("(from {option} {o})"))
+                    .replace(&format!("{key}: --set names a key"), &format!("{key}: {option} names a key"))
             })
         };
         let loaded = match path {

@@ -50,6 +50,15 @@ pub enum SpringLines {
 }
 
 impl SpringLines {
+    /// The name `--springs` takes for it.
+    pub fn name(self) -> &'static str {
+        match self {
+            SpringLines::All => "all",
+            SpringLines::Structural => "structural",
+            SpringLines::None => "none",
+        }
+    }
+
     /// Above this many springs, `auto` draws none: lines dominate the recording's cost.
     pub const AUTO_LIMIT: usize = 20_000;
 

@@ -22,3 +22,4 @@ mod serve;
 mod shard;
 mod signals;
 mod tools;
+mod vary;
