@@ -25,7 +25,9 @@ pub fn render(rrd: &Path, png: &Path, frame: Option<i64>) -> Result<(), Failure>
         .filter(|k| !k.contains('/'))
         .collect();
     let bp = if runs.is_empty() {
-        blueprint::single_from(rec.entities.contains_key(&Entity::Iterations.path()), Start::AtEnd)
+        // Every run names its iterations' series; only implicit and xpbd plot any.
+        let solver = rec.entities.get(&Entity::Iterations.path()).is_some_and(|e| !e.frames.is_empty());
+        blueprint::single_from(solver, Start::AtEnd)
     } else {
         let view = blueprint::CompareView {
             reference: runs.iter().any(|r| r == "reference"),

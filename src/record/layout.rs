@@ -16,6 +16,8 @@
 //!                                                                                    Ellipsoids3D (sphere)
 //! Wind                                    <prefix>world/wind                         Arrows3D per frame
 //! Label                                   <prefix>world/label                        Points3D label (comparisons)
+//! Bounds                                  <prefix>world/bounds                       Points3D of radius 0, static:
+//!                                                                                    where the cloth can go (framing)
 //! Energy(term)                            <prefix>metrics/energy/<term>              Scalars, J
 //! Ledger(term)                            <prefix>metrics/energy/<term>              Scalars, J: dissipated,
 //!                                                                                    injected, drift
@@ -51,6 +53,8 @@ pub enum Entity {
     Wind,
     /// A variant's label in a comparison.
     Label,
+    /// Invisible corners of the region the cloth can reach, which the viewer's camera frames.
+    Bounds,
     /// One energy plot.
     Energy(EnergyTerm),
     /// One term of the energy ledger.
@@ -177,6 +181,7 @@ impl Entity {
             Entity::Collider(i) => format!("world/colliders/{i}"),
             Entity::Wind => "world/wind".into(),
             Entity::Label => "world/label".into(),
+            Entity::Bounds => "world/bounds".into(),
             Entity::Energy(term) => format!("{}/{}", Group::Energy.path(), term.name()),
             Entity::Ledger(term) => format!("{}/{}", Group::Energy.path(), term.name()),
             Entity::Error(term) => format!("metrics/error/{}", term.name()),

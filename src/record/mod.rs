@@ -256,6 +256,17 @@ impl Recorder {
                 .with_albedo_factor(rerun::Rgba32::from_rgb(c[0], c[1], c[2]))
                 .with_face_rendering(rerun::components::MeshFaceRendering::DoubleSided),
         )?;
+        // The viewer's camera frames what is drawn: two invisible points span where the cloth can go (its
+        // start, and one extent further along gravity, where it can hang to), so it stays in view.
+        let (lo, hi) = bounds(sim);
+        let size = extent(sim);
+        let down = sim.scene.gravity.normalize_or_zero() * size;
+        let margin = glam::DVec3::ZERO;
+        let corners = [(lo - margin).min(lo + down), (hi + margin).max(hi + down)];
+        rec.log_static(
+            self.path(Entity::Bounds),
+            &rerun::Points3D::new(corners.map(|c| c.as_vec3().to_array())).with_radii([0.0f32]),
+        )?;
         rec.log_static(
             self.path(Entity::Pinned),
             &rerun::Points3D::update_fields().with_radii([0.008 * extent(sim) as f32]).with_colors([[255u8, 200, 40]]),
