@@ -11,6 +11,7 @@
 //! explicitly: the resolved scene (`scene` property) when the stream opens, the run's summary (`summary`)
 //! when it ends. The viewer's selection panel shows them.
 
+use crate::material::Given;
 use crate::sim::Simulation;
 
 /// The identity of one recording.
@@ -96,15 +97,27 @@ fn scene_properties(sim: &Simulation) -> Vec<(String, String)> {
         ("duration".to_owned(), format!("{}", s.duration)),
         ("nodes".to_owned(), format!("{}", sim.cloth.nodes())),
         ("springs".to_owned(), format!("{}", sim.cloth.springs.len())),
-        ("node_mass".to_owned(), format!("{}", s.node_mass)),
-        ("stiffness".to_owned(), format!("{}", s.stiffness)),
-        ("shear_stiffness".to_owned(), format!("{}", s.shear_stiffness)),
-        ("bending_stiffness".to_owned(), format!("{}", s.bending_stiffness)),
-        ("damping".to_owned(), format!("{}", s.damping)),
+    ];
+    // Each quantity as the scene gave it: per node or spring, or as a material property.
+    let m = &s.material;
+    for (given, per_item, physical) in [
+        (m.mass, "node_mass", "density"),
+        (m.stretch, "stiffness", "stretch_modulus"),
+        (m.shear, "shear_stiffness", "shear_modulus"),
+        (m.bending, "bending_stiffness", "bending_rigidity"),
+        (m.damping, "damping", "damping_ratio"),
+    ] {
+        out.push(match given {
+            Given::PerItem(v) => (per_item.to_owned(), format!("{v}")),
+            Given::Physical(v) => (physical.to_owned(), format!("{v}")),
+        });
+    }
+    out.extend([
+        ("spring_damping".to_owned(), format!("{}", sim.damping)),
         ("air_drag".to_owned(), format!("{}", s.air_drag)),
         ("overrides".to_owned(), s.overrides.join(" ")),
         ("drape_version".to_owned(), env!("CARGO_PKG_VERSION").to_owned()),
-    ];
+    ]);
     if let Some(limit) = s.strain_limit {
         out.push(("max_strain".to_owned(), format!("{limit}")));
     }
