@@ -192,8 +192,12 @@ impl Ledger {
             }
             self.node_stamp[i] = stamp;
             self.old_x[i] = x0;
-            self.touched.push(i as u32);
             let (x1, v1) = (state.x[i], state.v[i]);
+            if x1 == x0 && v1 == v0 {
+                // Noted but not moved (a journal of every node, for a correction that cannot tell).
+                continue;
+            }
+            self.touched.push(i as u32);
             de += 0.5 * m[i] * (v1.length_squared() - v0.length_squared()) - m[i] * g.dot(x1 - x0);
         }
         let s = &cloth.springs;

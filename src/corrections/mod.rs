@@ -76,6 +76,14 @@ impl Journal {
         Journal { on: true, entries: Vec::new() }
     }
 
+    /// Notes every node's state (for a correction that cannot tell which nodes it will move; the ledger
+    /// skips those it did not).
+    pub fn note_all(&mut self, x: &[DVec3], v: &[DVec3]) {
+        if self.on {
+            self.entries.extend(x.iter().zip(v).enumerate().map(|(i, (x, v))| (i as u32, *x, *v)));
+        }
+    }
+
     /// Notes node `i`'s state before it changes.
     #[inline(always)]
     pub fn note(&mut self, i: usize, x: DVec3, v: DVec3) {
