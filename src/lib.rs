@@ -27,6 +27,7 @@
 pub mod cli;
 pub mod cloth;
 pub mod corrections;
+pub mod crossing;
 pub mod forces;
 pub mod integrator;
 pub mod measure;

@@ -276,13 +276,14 @@ impl Simulation {
         if let Some(it) = report.iterations {
             self.frame_iterations.push(it);
         }
-        let corrections = Corrections {
+        let mut corrections = Corrections {
             cloth: &self.cloth,
             fixers: &self.fixers,
             stretch_limit: self.scene.strain_limit.map(|limit| (limit, self.scene.strain_passes)),
             colliders: &self.scene.colliders,
+            self_collision: None,
         };
-        self.contacts = corrections::apply(&corrections, t0, t1, h, &mut self.state).contacts;
+        self.contacts = corrections::apply(&mut corrections, t0, t1, h, &mut self.state).contacts;
         self.steps += 1;
     }
 

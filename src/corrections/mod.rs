@@ -5,6 +5,7 @@
 //! | 1     | fixers            | [`fixer`]            | pinned nodes placed where their box holds them at t + h   |
 //! | 2     | stretch limiter   | [`stretch_limit`]    | springs over `max_strain` shortened (Provot 1995)         |
 //! | 3     | colliders         | [`collider`]         | nodes pushed out of planes, spheres, boxes; friction      |
+//! | 4     | self-collision    | [`self_collision`]   | cloth kept `thickness` from itself, friction, no tunnels  |
 //!
 //! Every integrator's step is followed by [`apply`], which runs [`Correction::ORDER`]. Each correction
 //! moves positions and sets velocities so the step's motion stays consistent (`v` follows `dx / h`).
@@ -14,11 +15,13 @@
 
 pub mod collider;
 pub mod fixer;
+pub mod self_collision;
 pub mod stretch_limit;
 
 use crate::cloth::{Cloth, State};
 use collider::Collider;
 use fixer::Fixer;
+use self_collision::{SelfCollision, SelfReport};
 
 /// One correction applied after a step.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -29,11 +32,15 @@ pub enum Correction {
     StretchLimit,
     /// Nodes are pushed out of colliders, with friction ([`collider`]).
     Colliders,
+    /// The cloth is kept from itself ([`self_collision`]), when the scene has `[self_collision]`. Last, so
+    /// its motion bound holds for the step's final positions.
+    SelfCollision,
 }
 
 impl Correction {
     /// The order corrections run in after every step.
-    pub const ORDER: [Correction; 3] = [Correction::Fixers, Correction::StretchLimit, Correction::Colliders];
+    pub const ORDER: [Correction; 4] =
+        [Correction::Fixers, Correction::StretchLimit, Correction::Colliders, Correction::SelfCollision];
 }
 
 /// Everything the corrections need besides the state: the step's times and the scene's objects.
@@ -46,6 +53,8 @@ pub struct Corrections<'a> {
     pub stretch_limit: Option<(f64, u32)>,
     /// The obstacles.
     pub colliders: &'a [Collider],
+    /// Self-collision with its buffers (it remembered the step's start); `None`: off.
+    pub self_collision: Option<&'a mut SelfCollision>,
 }
 
 /// What the corrections found in one step.
@@ -53,11 +62,13 @@ pub struct Corrections<'a> {
 pub struct CorrectionReport {
     /// Nodes in contact with a collider after the step.
     pub contacts: usize,
+    /// What self-collision found, when it is on.
+    pub self_contacts: SelfReport,
 }
 
 /// Runs every correction, in [`Correction::ORDER`], on the state after the step of `h` (s) from `t0` to
 /// `t1` (both computed from the step count by the caller, never accumulated).
-pub fn apply(c: &Corrections, t0: f64, t1: f64, h: f64, state: &mut State) -> CorrectionReport {
+pub fn apply(c: &mut Corrections, t0: f64, t1: f64, h: f64, state: &mut State) -> CorrectionReport {
     let (x, v) = (&mut state.x, &mut state.v);
     let mut report = CorrectionReport::default();
     for correction in Correction::ORDER {
@@ -78,6 +89,12 @@ pub fn apply(c: &Corrections, t0: f64, t1: f64, h: f64, state: &mut State) -> Co
             Correction::Colliders => {
                 for collider in c.colliders {
                     report.contacts += collider.resolve(t0, h, x, v, &c.cloth.inv_mass);
+                }
+            }
+            Correction::SelfCollision => {
+                if let Some(sc) = c.self_collision.as_deref_mut() {
+                    sc.detect(c.cloth);
+                    report.self_contacts = sc.respond(c.cloth, x, v, h);
                 }
             }
         }

@@ -1,0 +1,217 @@
+//! Counting triangles that pass through each other, independently of the self-collision code: the check the
+//! tests apply to every recorded frame and the recorder's "first crossing" warning.
+//!
+//! Two triangles that share no node *cross* when an edge of one passes through the other (for triangles in
+//! general position, two triangles intersect exactly when that happens for some edge of either). An edge
+//! `pq` passes through triangle `abc` when p and q lie strictly on opposite sides of its plane and the line
+//! pq passes strictly inside the three edges, all decided by the signs of orientation determinants:
+//!
+//! ```text
+//! orient(a, b, c, d) = (b - a) . ((c - a) x (d - a))            six times the signed volume, m^3
+//! pq crosses abc  <=>  orient(a,b,c,p) orient(a,b,c,q) < 0  and  orient(p,q,a,b), orient(p,q,b,c),
+//!                      orient(p,q,c,a) are all > 0 or all < 0
+//! ```
+//!
+//! Each determinant is computed in f64 and its sign is trusted beyond the forward error bound of
+//! Shewchuk (1997, "Adaptive precision floating-point arithmetic and fast robust geometric predicates",
+//! `o3derrboundA`); within it, the determinant is summed exactly as a floating-point expansion (two-sum,
+//! two-product, Grow-Expansion from the same paper), so every sign is exact. Touching (a zero determinant)
+//! is not crossing. Candidate pairs come from a sort-and-sweep along x over the
+//! triangles' boxes, not from the collision code's grid.
+
+use glam::DVec3;
+
+/// The result of a count.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Crossings {
+    /// Pairs of triangles that certainly cross.
+    pub pairs: usize,
+    /// The first crossing pair (lowest triangle indices), if any.
+    pub first: Option<(u32, u32)>,
+}
+
+#[derive(Clone, Copy, PartialEq)]
+enum Sign {
+    Neg,
+    Zero,
+    Pos,
+}
+
+/// The sign of orient(a, b, c, d): the f64 determinant when it is beyond its error bound, else exactly.
+fn orient(a: DVec3, b: DVec3, c: DVec3, d: DVec3) -> Sign {
+    let (ba, ca, da) = (b - a, c - a, d - a);
+    let det = ba.dot(ca.cross(da));
+    let perm = ba.x.abs() * ((ca.y * da.z).abs() + (ca.z * da.y).abs())
+        + ba.y.abs() * ((ca.z * da.x).abs() + (ca.x * da.z).abs())
+        + ba.z.abs() * ((ca.x * da.y).abs() + (ca.y * da.x).abs());
+    let eps = f64::EPSILON / 2.0;
+    // Shewchuk's o3derrboundA is (7 + 56 eps) eps; the room up to 16 covers the rounded differences.
+    let bound = (16.0 + 64.0 * eps) * eps * perm;
+    if det > bound {
+        Sign::Pos
+    } else if det < -bound {
+        Sign::Neg
+    } else {
+        exact_orient(a, b, c, d)
+    }
+}
+
+/// x + y = a + b exactly (Knuth's two-sum).
+fn two_sum(a: f64, b: f64) -> (f64, f64) {
+    let x = a + b;
+    let bv = x - a;
+    let av = x - bv;
+    (x, (a - av) + (b - bv))
+}
+
+/// x + y = a b exactly (with a fused multiply-add).
+fn two_product(a: f64, b: f64) -> (f64, f64) {
+    let x = a * b;
+    (x, a.mul_add(b, -x))
+}
+
+/// Adds `b` to the nonoverlapping expansion `e` (Shewchuk's Grow-Expansion), keeping it nonoverlapping.
+fn grow(e: &mut Vec<f64>, b: f64) {
+    let mut q = b;
+    for h in e.iter_mut() {
+        let (s, r) = two_sum(q, *h);
+        *h = r;
+        q = s;
+    }
+    e.push(q);
+}
+
+/// The sign of the orientation determinant in exact arithmetic (expansions; only reached when the f64
+/// value is within its error bound). Exact unless a product under- or overflows.
+fn exact_orient(a: DVec3, b: DVec3, c: DVec3, d: DVec3) -> Sign {
+    let diff = |p: DVec3, q: DVec3| -> [[f64; 2]; 3] {
+        let (x, y, z) = (two_sum(p.x, -q.x), two_sum(p.y, -q.y), two_sum(p.z, -q.z));
+        [[x.0, x.1], [y.0, y.1], [z.0, z.1]]
+    };
+    let (ba, ca, da) = (diff(b, a), diff(c, a), diff(d, a));
+    let mut e: Vec<f64> = Vec::with_capacity(256);
+    // ba . (ca x da) = sum over the even and odd permutations (i, j, k) of +- ba_i ca_j da_k.
+    for (i, j, k, sign) in
+        [(0, 1, 2, 1.0), (1, 2, 0, 1.0), (2, 0, 1, 1.0), (0, 2, 1, -1.0), (1, 0, 2, -1.0), (2, 1, 0, -1.0)]
+    {
+        for &p in &ba[i] {
+            for &q in &ca[j] {
+                let (x, y) = two_product(p, q);
+                for &r in &da[k] {
+                    for part in [x, y] {
+                        let (u, w) = two_product(part, r);
+                        grow(&mut e, sign * u);
+                        grow(&mut e, sign * w);
+                    }
+                }
+            }
+        }
+    }
+    match e.iter().rev().find(|&&h| h != 0.0) {
+        Some(&h) if h > 0.0 => Sign::Pos,
+        Some(_) => Sign::Neg,
+        None => Sign::Zero,
+    }
+}
+
+/// Whether segment `pq` passes strictly through the inside of triangle `abc`.
+fn segment_crosses(p: DVec3, q: DVec3, a: DVec3, b: DVec3, c: DVec3) -> bool {
+    match (orient(a, b, c, p), orient(a, b, c, q)) {
+        (Sign::Pos, Sign::Neg) | (Sign::Neg, Sign::Pos) => {}
+        _ => return false,
+    }
+    let s = [orient(p, q, a, b), orient(p, q, b, c), orient(p, q, c, a)];
+    s.iter().all(|&x| x == Sign::Pos) || s.iter().all(|&x| x == Sign::Neg)
+}
+
+/// Whether triangles `t` and `u` (sharing no vertex) cross: an edge of one passes through the other.
+pub fn triangles_cross(t: [DVec3; 3], u: [DVec3; 3]) -> bool {
+    [(t, u), (u, t)].iter().any(|(s, o)| (0..3).any(|k| segment_crosses(s[k], s[(k + 1) % 3], o[0], o[1], o[2])))
+}
+
+/// Counts the pairs of triangles of `triangles` (node indices into `x`) that share no node and cross.
+pub fn count(x: &[DVec3], triangles: &[[u32; 3]]) -> Crossings {
+    let corners = |t: &[u32; 3]| t.map(|i| x[i as usize]);
+    let boxes: Vec<(DVec3, DVec3)> = triangles
+        .iter()
+        .map(|t| {
+            let [a, b, c] = corners(t);
+            (a.min(b).min(c), a.max(b).max(c))
+        })
+        .collect();
+    let mut order: Vec<u32> = (0..triangles.len() as u32).collect();
+    order.sort_unstable_by(|&i, &j| boxes[i as usize].0.x.total_cmp(&boxes[j as usize].0.x).then(i.cmp(&j)));
+    let mut found: Vec<(u32, u32)> = Vec::new();
+    for (k, &i) in order.iter().enumerate() {
+        let (lo, hi) = boxes[i as usize];
+        for &j in &order[k + 1..] {
+            let (lo2, hi2) = boxes[j as usize];
+            if lo2.x > hi.x {
+                break;
+            }
+            if lo2.y > hi.y || lo.y > hi2.y || lo2.z > hi.z || lo.z > hi2.z {
+                continue;
+            }
+            let (ti, tj) = (triangles[i as usize], triangles[j as usize]);
+            if ti.iter().any(|n| tj.contains(n)) {
+                continue;
+            }
+            if triangles_cross(corners(&ti), corners(&tj)) {
+                found.push((i.min(j), i.max(j)));
+            }
+        }
+    }
+    found.sort_unstable();
+    Crossings { pairs: found.len(), first: found.first().copied() }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn v(x: f64, y: f64, z: f64) -> DVec3 {
+        DVec3::new(x, y, z)
+    }
+
+    #[test]
+    fn a_triangle_through_another_crosses_one_beside_it_does_not() {
+        let flat = [v(0.0, 0.0, 0.0), v(1.0, 0.0, 0.0), v(0.0, 0.0, 1.0)];
+        let through = [v(0.2, -0.5, 0.2), v(0.2, 0.5, 0.2), v(0.3, 0.5, 0.3)];
+        assert_eq!(triangles_cross(flat, through), true);
+        let beside = [v(2.2, -0.5, 0.2), v(2.2, 0.5, 0.2), v(2.3, 0.5, 0.3)];
+        assert_eq!(triangles_cross(flat, beside), false);
+        let above = flat.map(|p| p + v(0.0, 0.01, 0.0));
+        assert_eq!(triangles_cross(flat, above), false);
+        // Crossing with no vertex of either inside the other: two triangles linked like chain links.
+        let a = [v(-1.0, 0.0, 0.0), v(1.0, 0.0, 0.0), v(0.0, 2.0, 0.0)];
+        let b = [v(0.0, 1.0, -1.0), v(0.0, 1.0, 1.0), v(0.0, -1.0, 0.0)];
+        assert_eq!(triangles_cross(a, b), true);
+    }
+
+    #[test]
+    fn counts_pairs_and_skips_neighbours() {
+        let x = vec![
+            v(0.0, 0.0, 0.0),
+            v(1.0, 0.0, 0.0),
+            v(0.0, 0.0, 1.0),
+            v(0.2, -0.5, 0.2),
+            v(0.2, 0.5, 0.2),
+            v(0.3, 0.5, 0.3),
+            v(0.3, -0.5, 0.2),
+        ];
+        // Triangle 1 crosses 0; triangle 2 shares nodes 3 and 4 with triangle 1 and also crosses 0.
+        let tris = [[0, 1, 2], [3, 4, 5], [3, 4, 6]];
+        let c = count(&x, &tris);
+        assert_eq!((c.pairs, c.first), (2, Some((0, 1))));
+        // Exactly coplanar, overlapping in the plane: touching is not crossing, and the exact path decides it.
+        // (The plane x + y + z = 1 with dyadic coordinates, so the points are exactly on it.)
+        let flat = [v(1.0, 0.0, 0.0), v(0.0, 1.0, 0.0), v(0.0, 0.0, 1.0)];
+        let near = [v(0.75, 0.25, 0.0), v(0.0, 0.75, 0.25), v(0.25, 0.0, 0.75)];
+        assert!(!triangles_cross(flat, near));
+        assert!(exact_orient(flat[0], flat[1], flat[2], v(0.25, 0.25, 0.5)) == Sign::Zero);
+        assert!(orient(flat[0], flat[1], flat[2], v(0.25, 0.25, 0.5 + f64::EPSILON)) == Sign::Pos);
+        // A triangle through its own neighbour's plane is not counted (they share a node).
+        let c = count(&x, &[[0, 1, 2], [0, 4, 3]]);
+        assert_eq!(c.pairs, 0);
+    }
+}
