@@ -51,6 +51,9 @@ fn orient(a: DVec3, b: DVec3, c: DVec3, d: DVec3) -> Sign {
         Sign::Pos
     } else if det < -bound {
         Sign::Neg
+    } else if perm == 0.0 {
+        // Every product has a zero factor, and a difference of doubles is zero only when they are equal.
+        Sign::Zero
     } else {
         exact_orient(a, b, c, d)
     }
@@ -124,8 +127,17 @@ fn segment_crosses(p: DVec3, q: DVec3, a: DVec3, b: DVec3, c: DVec3) -> bool {
     s.iter().all(|&x| x == Sign::Pos) || s.iter().all(|&x| x == Sign::Neg)
 }
 
+/// True when the three points lie strictly on one side of the plane of `abc`.
+fn one_side(a: DVec3, b: DVec3, c: DVec3, p: [DVec3; 3]) -> bool {
+    let s = p.map(|p| orient(a, b, c, p));
+    s.iter().all(|&x| x == Sign::Pos) || s.iter().all(|&x| x == Sign::Neg)
+}
+
 /// Whether triangles `t` and `u` (sharing no vertex) cross: an edge of one passes through the other.
 pub fn triangles_cross(t: [DVec3; 3], u: [DVec3; 3]) -> bool {
+    if one_side(t[0], t[1], t[2], u) || one_side(u[0], u[1], u[2], t) {
+        return false;
+    }
     [(t, u), (u, t)].iter().any(|(s, o)| (0..3).any(|k| segment_crosses(s[k], s[(k + 1) % 3], o[0], o[1], o[2])))
 }
 

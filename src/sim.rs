@@ -18,6 +18,7 @@
 
 use crate::cloth::{Cloth, State, Stiffness};
 use crate::corrections::fixer::Fixer;
+use crate::corrections::self_collision::SelfCollision;
 use crate::corrections::{self, Corrections};
 use crate::forces::ForceParams;
 use crate::integrator::{Integrator, IntegratorKind, System};
@@ -94,6 +95,13 @@ pub struct Simulation {
     pub build_warnings: Vec<String>,
     /// Nodes in contact with a collider after the last step.
     pub contacts: usize,
+    /// Self-collision and its buffers, when the scene has `[self_collision]` with `enabled = true`.
+    pub self_collision: Option<SelfCollision>,
+    /// Self-contacts (node-triangle and edge-edge pairs closer than the thickness) found in the last step.
+    pub self_contacts: usize,
+    /// True once a frame has been found with triangles crossing (warned about once, see
+    /// [`Simulation::advance_frame`]).
+    pub crossing_seen: bool,
 }
 
 impl Simulation {
@@ -187,6 +195,19 @@ impl Simulation {
             }
             fixers.push(fixer);
         }
+        if let Some(shortest) = cloth
+            .springs
+            .rest
+            .iter()
+            .zip(&cloth.springs.kind)
+            .filter(|(_, k)| **k == crate::cloth::SpringKind::Structural)
+            .map(|(l, _)| *l)
+            .reduce(f64::min)
+        {
+            warnings.extend(crate::scene::self_collision_thickness(&scene, shortest)?);
+        }
+        let self_collision =
+            scene.self_collision.filter(|sc| sc.enabled).map(|sc| SelfCollision::new(sc.thickness, sc.friction));
         let n = positions.len();
         let state = State { x: positions, v: vec![DVec3::ZERO; n] };
         let sweep = Sweep::of(&cloth);
@@ -230,6 +251,9 @@ impl Simulation {
             schedule,
             build_warnings: warnings,
             contacts: 0,
+            self_collision,
+            self_contacts: 0,
+            crossing_seen: false,
         })
     }
 
@@ -271,6 +295,9 @@ impl Simulation {
         let t0 = self.time();
         let t1 = (self.steps + 1) as f64 * self.h;
         let h = self.h;
+        if let Some(sc) = &mut self.self_collision {
+            sc.begin(&self.state.x);
+        }
         let sys = System { cloth: &self.cloth, sweep: &self.sweep, forces: self.force_params(t0), par: self.par };
         let report = self.integrator.step(&sys, &mut self.state, h);
         if let Some(it) = report.iterations {
@@ -281,9 +308,11 @@ impl Simulation {
             fixers: &self.fixers,
             stretch_limit: self.scene.strain_limit.map(|limit| (limit, self.scene.strain_passes)),
             colliders: &self.scene.colliders,
-            self_collision: None,
+            self_collision: self.self_collision.as_mut(),
         };
-        self.contacts = corrections::apply(&mut corrections, t0, t1, h, &mut self.state).contacts;
+        let report = corrections::apply(&mut corrections, t0, t1, h, &mut self.state);
+        self.contacts = report.contacts;
+        self.self_contacts = report.self_contacts.contacts;
         self.steps += 1;
     }
 
@@ -294,7 +323,37 @@ impl Simulation {
             self.step();
         }
         self.frame += 1;
+        self.check_crossings();
         self.check()
+    }
+
+    /// With `[self_collision]` in the scene, counts crossing triangles ([`crate::crossing`], independent of
+    /// the collision code) and schedules one warning, now, the first time there are any.
+    fn check_crossings(&mut self) {
+        if self.scene.self_collision.is_none() || self.crossing_seen {
+            return;
+        }
+        let found = crate::crossing::count(&self.state.x, &self.cloth.triangles);
+        let Some((a, b)) = found.first else { return };
+        self.crossing_seen = true;
+        let (ta, tb) = (self.cloth.triangles[a as usize], self.cloth.triangles[b as usize]);
+        let at = (self.state.x[ta[0] as usize] + self.state.x[tb[0] as usize]) * 0.5;
+        let what = if self.self_collision.is_some() {
+            "self-collision failed to keep them apart"
+        } else {
+            "self_collision.enabled = false"
+        };
+        let text = format!(
+            "{} pair(s) of triangles cross at t = {:.3} s (first: triangles {a} and {b}, near [{:.3}, {:.3}, {:.3}] m; {what})",
+            found.pairs,
+            self.time(),
+            at.x,
+            at.y,
+            at.z
+        );
+        let t = self.time();
+        let at_index = self.schedule.iter().take_while(|e| e.time <= t).count();
+        self.schedule.insert(at_index, Event { time: t, text, level: Level::Warn });
     }
 
     /// Checks the current state for divergence.

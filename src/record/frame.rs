@@ -229,6 +229,7 @@ impl FrameWriter {
             energy: p.energy.each_ref().map(|s| Rows::new(s, file)),
             strain: Rows::new(&p.strain, file),
             iterations: Rows::new(&p.iterations, file),
+            self_contacts: Rows::new(&p.self_contacts, file),
         };
         // A line is two points and a colour: 28 bytes.
         let lines = scene.lines.iter().map(|(path, springs)| Rows::sized(path, file, 28 * springs.len())).collect();
@@ -246,7 +247,7 @@ impl FrameWriter {
     /// Sends the rows of small entities gathered so far (at the end of a run: [`super::Recorder`] does).
     pub fn send_rows(&mut self) -> Result<()> {
         self.mesh.send(&self.rec)?;
-        let Plotted { energy, strain, iterations } = &mut self.plotted;
+        let Plotted { energy, strain, iterations, self_contacts } = &mut self.plotted;
         let Drawn { pinned, wind, fixers, colliders } = &mut self.drawn;
         // In the order they were logged: what is drawn, the lines, then the plots.
         [pinned, wind]
@@ -255,7 +256,7 @@ impl FrameWriter {
             .chain(colliders)
             .chain(&mut self.lines)
             .chain(energy)
-            .chain([strain, iterations])
+            .chain([strain, iterations, self_contacts])
             .try_for_each(|r| r.send(&self.rec))
     }
 
@@ -404,6 +405,7 @@ struct Plotted {
     energy: [Rows; 4],
     strain: Rows,
     iterations: Rows,
+    self_contacts: Rows,
 }
 
 /// The energies, the largest structural strain and the solver's iterations, gathered into `rows`; returns
@@ -426,6 +428,9 @@ fn log_plotted(rec: &RecordingStream, rows: &mut Plotted, sim: &Simulation, par:
         let mean = iterations.iter().map(|&i| i as f64).sum::<f64>() / iterations.len() as f64;
         rows.iterations.push(rec, frame, t, &rerun::Scalars::single(mean))?;
     }
+    if sim.scene.self_collision.is_some() {
+        rows.self_contacts.push(rec, frame, t, &rerun::Scalars::single(sim.self_contacts as f64))?;
+    }
     Ok(strain)
 }
 
@@ -439,6 +444,7 @@ struct Paths {
     energy: [String; 4],
     strain: String,
     iterations: String,
+    self_contacts: String,
 }
 
 impl Paths {
@@ -453,6 +459,7 @@ impl Paths {
             energy: EnergyTerm::ALL.map(|e| p(Entity::Energy(e))),
             strain: p(Entity::Strain),
             iterations: p(Entity::Iterations),
+            self_contacts: p(Entity::SelfContacts),
         }
     }
 }

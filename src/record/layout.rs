@@ -19,6 +19,8 @@
 //! Energy(term)                            <prefix>metrics/energy/<term>              Scalars, J
 //! Strain                                  <prefix>metrics/strain/max                 Scalars
 //! Iterations                              <prefix>metrics/solver/iterations          Scalars (implicit, xpbd)
+//! SelfContacts                            <prefix>metrics/contacts/self              Scalars ([self_collision]):
+//!                                                                                    contact pairs in the frame's last step
 //! Events                                  <prefix>events                             TextLog
 //! ```
 //!
@@ -51,6 +53,8 @@ pub enum Entity {
     Strain,
     /// Solver iterations per step.
     Iterations,
+    /// Self-collision contacts per frame.
+    SelfContacts,
     /// The event log.
     Events,
 }
@@ -93,6 +97,8 @@ pub enum Group {
     Strain,
     /// `metrics/solver`.
     Solver,
+    /// `metrics/contacts`.
+    Contacts,
 }
 
 impl Group {
@@ -102,6 +108,7 @@ impl Group {
             Group::Energy => "metrics/energy",
             Group::Strain => "metrics/strain",
             Group::Solver => "metrics/solver",
+            Group::Contacts => "metrics/contacts",
         }
     }
 }
@@ -121,6 +128,7 @@ impl Entity {
             Entity::Energy(term) => format!("{}/{}", Group::Energy.path(), term.name()),
             Entity::Strain => format!("{}/max", Group::Strain.path()),
             Entity::Iterations => format!("{}/iterations", Group::Solver.path()),
+            Entity::SelfContacts => format!("{}/self", Group::Contacts.path()),
             Entity::Events => "events".into(),
         }
     }
@@ -159,6 +167,7 @@ pub fn series_name(e: Entity) -> String {
         Entity::Energy(term) => term.name().to_owned(),
         Entity::Strain => "max strain".to_owned(),
         Entity::Iterations => "iterations".to_owned(),
+        Entity::SelfContacts => "self contacts".to_owned(),
         other => other.path(),
     }
 }
@@ -172,6 +181,7 @@ pub fn series_colour(e: Entity) -> [u8; 3] {
         Entity::Energy(EnergyTerm::Total) => [230, 230, 230],
         Entity::Strain => PALETTE[0],
         Entity::Iterations => PALETTE[6],
+        Entity::SelfContacts => PALETTE[1],
         _ => [200, 200, 200],
     }
 }
@@ -187,6 +197,7 @@ mod tests {
         assert_eq!(Entity::Energy(EnergyTerm::Total).path(), "metrics/energy/total");
         assert_eq!(Entity::Strain.path(), "metrics/strain/max");
         assert_eq!(Entity::Iterations.path(), "metrics/solver/iterations");
+        assert_eq!(Entity::SelfContacts.path(), "metrics/contacts/self");
         assert_eq!(Entity::Collider(2).under(""), "world/colliders/2");
     }
 }

@@ -2,8 +2,11 @@
 //! section of the file, each failing with the file, the key and its line. Values that pass are always valid
 //! for the simulation: finite numbers, positive rates and masses, keyframes in time order.
 
-use super::schema::{ClothSection, ColliderSection, FixerSection, PoseKey, SceneFile, SimulationSection, WindSection};
-use super::{locate::line_of_key, FixerSpec, MeshSource, Scene, SceneError};
+use super::schema::{
+    ClothSection, ColliderSection, FixerSection, PoseKey, SceneFile, SelfCollisionSection, SimulationSection,
+    WindSection,
+};
+use super::{locate::line_of_key, FixerSpec, MeshSource, Scene, SceneError, SelfCollisionSpec};
 use crate::cloth::SpringPattern;
 use crate::corrections::collider::{Collider, Shape};
 use crate::forces::Precision;
@@ -163,6 +166,7 @@ pub fn check(raw: SceneFile, source: &str, file: &str, base: &Path, stem: &str) 
     let fixers = check_fixers(&c, &raw.fixers)?;
     let (wind, has_wind) = check_wind(&c, raw.wind.as_ref())?;
     let colliders = check_colliders(&c, &raw.colliders)?;
+    let self_collision = raw.self_collision.as_ref().map(|sc| check_self_collision(&c, sc)).transpose()?;
     let name = check_name(&c, raw.name.as_deref(), stem)?;
     Ok(Scene {
         file: file.to_owned(),
@@ -194,6 +198,7 @@ pub fn check(raw: SceneFile, source: &str, file: &str, base: &Path, stem: &str) 
         wind,
         has_wind,
         colliders,
+        self_collision,
     })
 }
 
@@ -442,6 +447,43 @@ fn check_colliders(c: &Checker, raw: &[ColliderSection]) -> Result<Vec<Collider>
     }
 
     Ok(colliders)
+}
+
+/// `[self_collision]`: a positive thickness, a friction coefficient of zero or more.
+fn check_self_collision(c: &Checker, sc: &SelfCollisionSection) -> Result<SelfCollisionSpec, SceneError> {
+    Ok(SelfCollisionSpec {
+        thickness: c.positive("self_collision.thickness", sc.thickness)?,
+        friction: c.non_negative("self_collision.friction", sc.friction)?,
+        enabled: sc.enabled,
+    })
+}
+
+/// The largest thickness allowed, in shortest rest edges: beyond it the rest shape itself is in contact and
+/// the push fights the springs.
+pub const MAX_THICKNESS_PER_EDGE: f64 = 1.0;
+
+/// `self_collision.thickness` against the built cloth's shortest rest edge `shortest` (m): an error above
+/// [`MAX_THICKNESS_PER_EDGE`] edges, a warning (returned) above half an edge.
+pub fn self_collision_thickness(scene: &Scene, shortest: f64) -> Result<Option<String>, SceneError> {
+    let Some(sc) = scene.self_collision else { return Ok(None) };
+    let c = Checker { source: &scene.source, file: &scene.file };
+    let d = sc.thickness;
+    if d > MAX_THICKNESS_PER_EDGE * shortest {
+        return c.fail(
+            "self_collision.thickness",
+            format!(
+                "is {d} m, more than the cloth's shortest rest edge ({shortest:.4} m): neighbouring parts of the \
+                 cloth would be in contact at rest; use at most {shortest:.4} m, best under half of it"
+            ),
+        );
+    }
+    Ok((d > 0.5 * shortest).then(|| {
+        format!(
+            "self_collision.thickness = {d} m is more than half the shortest rest edge ({shortest:.4} m): parts of the \
+             cloth two triangles apart may start within the thickness of each other: the cloth is pushed out of its \
+             rest shape, looks stiffer than it is and folds no tighter than twice the thickness"
+        )
+    }))
 }
 
 /// `name`: the scene's name (default: the file's), which names its outputs.

@@ -25,6 +25,7 @@ mod locate;
 mod overrides;
 pub mod schema;
 
+pub use check::self_collision_thickness;
 pub use locate::{edit_distance, line_of_key, line_of_offset};
 
 use crate::cloth::SpringPattern;
@@ -153,6 +154,19 @@ pub struct Scene {
     pub has_wind: bool,
     /// Obstacles.
     pub colliders: Vec<Collider>,
+    /// Self-collision, when the scene has `[self_collision]`.
+    pub self_collision: Option<SelfCollisionSpec>,
+}
+
+/// A checked `[self_collision]` section.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SelfCollisionSpec {
+    /// m, > 0.
+    pub thickness: f64,
+    /// Coulomb coefficient, >= 0.
+    pub friction: f64,
+    /// Whether it acts.
+    pub enabled: bool,
 }
 
 impl Scene {

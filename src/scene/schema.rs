@@ -23,6 +23,8 @@ pub struct SceneFile {
     /// Obstacles. Default: none.
     #[serde(default)]
     pub colliders: Vec<ColliderSection>,
+    /// Contact of the cloth with itself. Default: none (the cloth passes through itself).
+    pub self_collision: Option<SelfCollisionSection>,
 }
 
 /// `[simulation]`: how time advances.
@@ -267,6 +269,25 @@ fn half() -> f64 {
 }
 fn default_thickness() -> f64 {
     0.02
+}
+
+/// `[self_collision]`: parts of the cloth that are not mesh neighbours keep apart and never cross.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SelfCollisionSection {
+    /// The distance kept between parts of the cloth that are not neighbours, m. Required.
+    pub thickness: f64,
+    /// Coulomb friction coefficient between layers (default `0.3`).
+    #[serde(default = "default_layer_friction")]
+    pub friction: f64,
+    /// Whether it acts (default `true`); `false` keeps the section (and the crossing warning) but lets the
+    /// cloth pass through itself.
+    #[serde(default = "yes")]
+    pub enabled: bool,
+}
+
+fn default_layer_friction() -> f64 {
+    0.3
 }
 
 /// Fixed-length lists (`[x, y, z]`). The toml deserializer hands serde's `[T; N]` a sequence and never checks

@@ -17,6 +17,7 @@ mod random;
 mod reliability;
 mod report;
 mod run;
+mod self_collision;
 mod serve;
 mod shard;
 mod signals;

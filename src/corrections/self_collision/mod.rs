@@ -14,7 +14,8 @@
 //! detection on x0:
 //!   margin   m_T = max over T's nodes of (d / 2 + 2 l_i)          covers this step's motion
 //!   pairs    triangles T1, T2 sharing no node whose boxes grown by m_T overlap   (grid.rs: no O(n^2))
-//!   D_12     = their distance: min over 6 node-triangle and 9 edge-edge closest points (primitives.rs)
+//!   D_12     = their distance, capped at m_1 + m_2: min over 6 node-triangle and 9 edge-edge closest points
+//!              (primitives.rs; those whose boxes are already m_1 + m_2 apart are skipped)
 //!   contacts those primitives closer than m_1 + m_2, each once:  g(x) = n . sum_k w_k x_k
 //!            node p against triangle abc:  w = (1, -u, -v, -w)      edge ab against edge cd:  w = (1-s, s, -(1-t), -t)
 //!            n = the unit direction of sum_k w_k x0_k (from the second primitive to the first)
@@ -152,7 +153,12 @@ impl SelfCollision {
             let reach = self.margin[i as usize] + self.margin[j as usize];
             let mut dist = f64::INFINITY;
             for (node_tri, tri) in [(ti, tj), (tj, ti)] {
+                let (lo, hi) = (p(tri[0]).min(p(tri[1])).min(p(tri[2])), p(tri[0]).max(p(tri[1])).max(p(tri[2])));
                 for &q in &node_tri {
+                    // Farther than the reach from the triangle's box: farther from the triangle.
+                    if box_gap(p(q), p(q), lo, hi) >= reach {
+                        continue;
+                    }
                     let r = point_triangle(p(q), p(tri[0]), p(tri[1]), p(tri[2]));
                     dist = dist.min(r.distance);
                     if r.distance < reach {
@@ -168,6 +174,10 @@ impl SelfCollision {
             for e1 in edges_of(ti) {
                 for e2 in edges_of(tj) {
                     let (e1, e2) = if e1 < e2 { (e1, e2) } else { (e2, e1) };
+                    let (a, b, c, d) = (p(e1.0), p(e1.1), p(e2.0), p(e2.1));
+                    if box_gap(a.min(b), a.max(b), c.min(d), c.max(d)) >= reach {
+                        continue;
+                    }
                     let r = edge_edge(p(e1.0), p(e1.1), p(e2.0), p(e2.1));
                     dist = dist.min(r.distance);
                     if r.distance < reach {
@@ -179,7 +189,8 @@ impl SelfCollision {
                     }
                 }
             }
-            self.gap.push(dist);
+            // Primitives skipped above are at least `reach` apart: so is the pair, as far as the bound needs.
+            self.gap.push(dist.min(reach));
         }
         // A node-triangle or edge-edge pair is found once for every pair of triangles holding it: keep one.
         self.contacts.sort_unstable_by_key(|c| (c.kind, c.nodes));
@@ -221,60 +232,6 @@ impl SelfCollision {
         let x0 = &self.start;
         let im = &cloth.inv_mass;
         let mut report = SelfReport { pairs: self.pairs.len(), contacts: 0 };
-        self.before.clear();
-        self.before.extend_from_slice(x);
-        self.push.clear();
-        self.push.resize(self.contacts.len() * 4, DVec3::ZERO);
-        for pass in 0..PASSES {
-            let mut active = 0;
-            for (c, contact) in self.contacts.iter().enumerate() {
-                let slots = &mut self.push[c * 4..c * 4 + 4];
-                slots.fill(DVec3::ZERO);
-                let mut u = DVec3::ZERO;
-                let mut r = DVec3::ZERO;
-                let mut weight = 0.0;
-                for k in 0..4 {
-                    let i = contact.nodes[k] as usize;
-                    u += contact.w[k] * x[i];
-                    r += contact.w[k] * (x[i] - x0[i]);
-                    weight += contact.w[k] * contact.w[k] * im[i];
-                }
-                let g = u.dot(contact.n);
-                if g >= self.thickness || weight == 0.0 {
-                    continue;
-                }
-                active += 1;
-                let delta = self.thickness - g;
-                let rt = r - r.dot(contact.n) * contact.n;
-                let slide = rt.length();
-                let cut = if slide > 0.0 { (self.friction * delta / slide).min(1.0) } else { 0.0 };
-                let step = (delta * contact.n - cut * rt) / weight;
-                for k in 0..4 {
-                    slots[k] = step * (contact.w[k] * im[contact.nodes[k] as usize]);
-                }
-            }
-            if pass == 0 {
-                report.contacts = active;
-            }
-            if active == 0 {
-                break;
-            }
-            for (i, xi) in x.iter_mut().enumerate() {
-                let items = &self.node_items[self.node_start[i] as usize..self.node_start[i + 1] as usize];
-                let mut sum = DVec3::ZERO;
-                let mut count = 0u32;
-                for &item in items {
-                    let d = self.push[item as usize];
-                    if d != DVec3::ZERO {
-                        sum += d;
-                        count += 1;
-                    }
-                }
-                if count > 0 {
-                    *xi += sum / count as f64;
-                }
-            }
-        }
         // The motion bound: pairs first (their pinned motion P is known now), then every free node.
         let moved = |i: u32| if im[i as usize] == 0.0 { (x[i as usize] - x0[i as usize]).length() } else { 0.0 };
         for (k, &(a, b)) in self.pairs.iter().enumerate() {
@@ -299,6 +256,12 @@ impl SelfCollision {
         }
         report
     }
+}
+
+/// The distance between the boxes `[lo1, hi1]` and `[lo2, hi2]` (0 when they overlap), m: a lower bound on
+/// the distance of anything inside them.
+fn box_gap(lo1: DVec3, hi1: DVec3, lo2: DVec3, hi2: DVec3) -> f64 {
+    (lo2 - hi1).max(lo1 - hi2).max(DVec3::ZERO).length()
 }
 
 /// The unit direction of `d`, or of `fallback` (a face normal or an edge cross product, which fixes the
