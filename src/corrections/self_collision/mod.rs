@@ -6,19 +6,22 @@
 //! | thickness           | d      | m    | [`SelfCollision::thickness`]            |
 //! | friction            | mu     | 1    | [`SelfCollision::friction`]             |
 //! | start of the step   | x0_i   | m    | positions before the integrator ran     |
+//! | anchor              | xa_i   | m    | x0 of the window's first step           |
 //! | last step's motion  | l_i    | m    | &#124;x0_i - x_i(previous step start)&#124; |
 //!
-//! One step, after the integrator and the other corrections moved the nodes from `x0` to `x`:
+//! Detection runs every `K` = [`WINDOW`] steps, on the positions `xa` of that step's start (the anchor);
+//! its contacts and motion bound serve the `K` steps that follow. One step, after the integrator and the
+//! other corrections moved the nodes from `x0` to `x`:
 //!
 //! ```text
-//! detection on x0:
-//!   margin   m_T = max over T's nodes of (d / 2 + 2 l_i)          covers this step's motion
+//! detection on xa (every K steps):
+//!   margin   m_T = max over T's nodes of (d / 2 + 2 K l_i)        covers the window's motion
 //!   pairs    triangles T1, T2 sharing no node whose boxes grown by m_T overlap   (grid.rs: no O(n^2))
 //!   D_12     = their distance, capped at m_1 + m_2: min over 6 node-triangle and 9 edge-edge closest points
 //!              (primitives.rs; those whose boxes are already m_1 + m_2 apart are skipped)
 //!   contacts those primitives closer than m_1 + m_2, each once:  g(x) = n . sum_k w_k x_k
 //!            node p against triangle abc:  w = (1, -u, -v, -w)      edge ab against edge cd:  w = (1-s, s, -(1-t), -t)
-//!            n = the unit direction of sum_k w_k x0_k (from the second primitive to the first)
+//!            n = the unit direction of sum_k w_k xa_k (from the second primitive to the first)
 //! response, `PASSES` Jacobi passes, each contact's push gathered per node (Bridson et al. 2002):
 //!   if g < d:  delta = d - g,  W = sum_k w_k^2 / m_k
 //!              dx_k  = (delta / W) (w_k / m_k) n                     the gap opens to d
@@ -27,15 +30,15 @@
 //!   x_i += (sum of its contacts' dx) / (its number of active contacts)
 //! motion bound (what makes tunnelling impossible):
 //!   b_i = min( min over T containing i of 0.9 m_T,  min over pairs containing i of 0.45 D_12 - P_12 )
-//!   |x_i - x0_i| <= b_i, by moving x_i back towards x0_i            P_12: largest pinned motion in the pair
+//!   |x_i - xa_i| <= b_i, by moving x_i back towards xa_i            P_12: largest pinned motion since xa
 //!   v_i += (x_i - x_i before self-collision) / h
 //! ```
 //!
 //! Why the bound is enough: a point of a triangle is a convex combination of its nodes, so it moves no more
-//! than its fastest node. Two triangles found D apart whose nodes each move less than D / 2 cannot meet during
-//! the step (the motion is the straight line from x0 to x); a pair not found was more than m_1 + m_2 apart and
-//! their nodes move less than m_1 and m_2. So if no triangles cross at the start of a step, none cross at its
-//! end. Pinned nodes cannot be held back; their motion is taken out of their pairs' budget.
+//! than its fastest node. Two triangles found D apart at the anchor whose nodes each stay within D / 2 of
+//! their anchor positions cannot meet (each step moves along a straight line from x0 to x, and both ends lie
+//! in that ball, so the whole line does); a pair not found was more than m_1 + m_2 apart and their nodes
+//! stay within m_1 and m_2. So if no triangles cross at the anchor, none cross in the window. Pinned nodes cannot be held back; their motion is taken out of their pairs' budget.
 //!
 //! Everything is a serial loop over sorted lists: contacts are in a total order (kind, then node indices) and
 //! every node sums its contacts' pushes in that order, so the result is the same bits on any thread count.
@@ -52,6 +55,9 @@ use primitives::{edge_edge, point_triangle};
 
 /// Jacobi passes of the contact push per step.
 pub const PASSES: u32 = 4;
+
+/// Steps per detection (see [`SelfCollision::window`]).
+pub const WINDOW: u32 = 1;
 
 /// One contact: a node against a triangle (`nodes = [p, a, b, c]`) or an edge against an edge
 /// (`nodes = [a, b, c, d]`), with the weights of its gap `g = n . sum_k w_k x_k`.
@@ -83,8 +89,14 @@ pub struct SelfCollision {
     pub thickness: f64,
     /// Coulomb friction coefficient between layers.
     pub friction: f64,
+    /// Steps per detection: the contacts and the motion bound found at an *anchor* serve this many steps.
+    pub window: u32,
+    /// Steps since the last detection (0: detect at this step).
+    since: u32,
     /// Positions at the start of the step, m.
     start: Vec<DVec3>,
+    /// Positions at the last detection, m.
+    anchor: Vec<DVec3>,
     /// How far each node moved in the previous step, m.
     last_move: Vec<f64>,
     grid: Grid,
@@ -99,7 +111,9 @@ pub struct SelfCollision {
     /// Per node, `start[i]..start[i + 1]` of `items`: (contact * 4 + slot), ascending.
     node_start: Vec<u32>,
     node_items: Vec<u32>,
-    /// Per node: the motion budget b_i, m.
+    /// Per node: the motion budget b_i from the anchor, m: its margin part (fixed per window), then with
+    /// its pairs' part (each step).
+    base: Vec<f64>,
     budget: Vec<f64>,
     /// Scratch: per contact slot, its push; positions before the response.
     push: Vec<DVec3>,
@@ -114,7 +128,7 @@ fn edges_of(t: [u32; 3]) -> [(u32, u32); 3] {
 impl SelfCollision {
     /// Self-collision with this thickness (m) and friction coefficient.
     pub fn new(thickness: f64, friction: f64) -> SelfCollision {
-        SelfCollision { thickness, friction, ..SelfCollision::default() }
+        SelfCollision { thickness, friction, window: WINDOW, ..SelfCollision::default() }
     }
 
     /// Remembers the positions at the start of a step (call before the integrator).
@@ -124,6 +138,10 @@ impl SelfCollision {
         }
         self.start.clear();
         self.start.extend_from_slice(x);
+        if self.since == 0 {
+            self.anchor.clear();
+            self.anchor.extend_from_slice(x);
+        }
     }
 
     /// The contacts of the last detection, in their total order.
@@ -134,13 +152,17 @@ impl SelfCollision {
     /// The broad and narrow phase on the start-of-step positions: pairs, their distances, contacts and the
     /// per-node motion budget.
     pub fn detect(&mut self, cloth: &Cloth) {
-        let x0 = &self.start;
+        if self.since != 0 {
+            return;
+        }
+        let x0 = &self.anchor;
+        let ahead = 2.0 * self.window as f64;
         let tris = &cloth.triangles;
         let half = 0.5 * self.thickness;
         self.margin.clear();
         self.boxes.clear();
         for t in tris {
-            let m = t.iter().map(|&i| half + 2.0 * self.last_move[i as usize]).fold(0.0, f64::max);
+            let m = t.iter().map(|&i| half + ahead * self.last_move[i as usize]).fold(0.0, f64::max);
             self.margin.push(m);
             self.boxes.push(Aabb::of_triangle(x0[t[0] as usize], x0[t[1] as usize], x0[t[2] as usize], m));
         }
@@ -216,11 +238,11 @@ impl SelfCollision {
                 fill[i as usize] += 1;
             }
         }
-        self.budget.clear();
-        self.budget.resize(n, f64::INFINITY);
+        self.base.clear();
+        self.base.resize(n, f64::INFINITY);
         for (t, tri) in tris.iter().enumerate() {
             for &i in tri {
-                let b = &mut self.budget[i as usize];
+                let b = &mut self.base[i as usize];
                 *b = b.min(0.9 * self.margin[t]);
             }
         }
@@ -229,11 +251,66 @@ impl SelfCollision {
     /// The response: pushes contacts to `thickness` with friction, then bounds every free node's motion so
     /// nothing tunnels; velocities follow the position changes over `h` (s).
     pub fn respond(&mut self, cloth: &Cloth, x: &mut [DVec3], v: &mut [DVec3], h: f64) -> SelfReport {
-        let x0 = &self.start;
+        let (x0, anchor) = (&self.start, &self.anchor);
         let im = &cloth.inv_mass;
         let mut report = SelfReport { pairs: self.pairs.len(), contacts: 0 };
+        self.before.clear();
+        self.before.extend_from_slice(x);
+        self.push.clear();
+        self.push.resize(self.contacts.len() * 4, DVec3::ZERO);
+        for pass in 0..PASSES {
+            let mut active = 0;
+            for (c, contact) in self.contacts.iter().enumerate() {
+                let slots = &mut self.push[c * 4..c * 4 + 4];
+                slots.fill(DVec3::ZERO);
+                let mut u = DVec3::ZERO;
+                let mut r = DVec3::ZERO;
+                let mut weight = 0.0;
+                for k in 0..4 {
+                    let i = contact.nodes[k] as usize;
+                    u += contact.w[k] * x[i];
+                    r += contact.w[k] * (x[i] - x0[i]);
+                    weight += contact.w[k] * contact.w[k] * im[i];
+                }
+                let g = u.dot(contact.n);
+                if g >= self.thickness || weight == 0.0 {
+                    continue;
+                }
+                active += 1;
+                let delta = self.thickness - g;
+                let rt = r - r.dot(contact.n) * contact.n;
+                let slide = rt.length();
+                let cut = if slide > 0.0 { (self.friction * delta / slide).min(1.0) } else { 0.0 };
+                let step = (delta * contact.n - cut * rt) / weight;
+                for k in 0..4 {
+                    slots[k] = step * (contact.w[k] * im[contact.nodes[k] as usize]);
+                }
+            }
+            if pass == 0 {
+                report.contacts = active;
+            }
+            if active == 0 {
+                break;
+            }
+            for (i, xi) in x.iter_mut().enumerate() {
+                let items = &self.node_items[self.node_start[i] as usize..self.node_start[i + 1] as usize];
+                let mut sum = DVec3::ZERO;
+                let mut count = 0u32;
+                for &item in items {
+                    let d = self.push[item as usize];
+                    if d != DVec3::ZERO {
+                        sum += d;
+                        count += 1;
+                    }
+                }
+                if count > 0 {
+                    *xi += sum / count as f64;
+                }
+            }
+        }
         // The motion bound: pairs first (their pinned motion P is known now), then every free node.
-        let moved = |i: u32| if im[i as usize] == 0.0 { (x[i as usize] - x0[i as usize]).length() } else { 0.0 };
+        let moved = |i: u32| if im[i as usize] == 0.0 { (x[i as usize] - anchor[i as usize]).length() } else { 0.0 };
+        self.budget.clone_from(&self.base);
         for (k, &(a, b)) in self.pairs.iter().enumerate() {
             let (ta, tb) = (cloth.triangles[a as usize], cloth.triangles[b as usize]);
             let pinned = ta.iter().chain(&tb).map(|&i| moved(i)).fold(0.0, f64::max);
@@ -245,15 +322,16 @@ impl SelfCollision {
         }
         for i in 0..x.len() {
             if im[i] != 0.0 {
-                let d = x[i] - x0[i];
+                let d = x[i] - anchor[i];
                 let len = d.length();
                 if len > self.budget[i] {
-                    x[i] = x0[i] + d * (self.budget[i] / len);
+                    x[i] = anchor[i] + d * (self.budget[i] / len);
                 }
             }
             v[i] += (x[i] - self.before[i]) / h;
             self.last_move[i] = (x[i] - x0[i]).length();
         }
+        self.since = (self.since + 1) % self.window.max(1);
         report
     }
 }
