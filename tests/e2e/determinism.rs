@@ -39,6 +39,12 @@ const GOLDEN: &[(&str, &str, u64)] = &[
     ("hanging", "rk4", 0x33b97d43a52a35ab),
     ("hanging", "implicit", 0x1519c693b807899b),
     ("hanging", "xpbd", 0xa4974d2155a34d3c),
+    ("pile", "explicit", 0xc609a2c51c9570f3),
+    ("pile", "symplectic", 0x791663daf359e3ba),
+    ("pile", "verlet", 0x442e8aa155441daf),
+    ("pile", "rk4", 0xbf849c7993370b5b),
+    ("pile", "implicit", 0xc77ca00913375882),
+    ("pile", "xpbd", 0xc4b956e412b66a72),
     ("skirt", "explicit", 0xb10c825dbbf8c530),
     ("skirt", "symplectic", 0xd02298f2c40e8ad8),
     ("skirt", "verlet", 0x15ac4ccbf6aabca8),
@@ -51,6 +57,12 @@ const GOLDEN: &[(&str, &str, u64)] = &[
     ("tablecloth", "rk4", 0xd37c04c296532b58),
     ("tablecloth", "implicit", 0xb511c41d8638b096),
     ("tablecloth", "xpbd", 0xec9daffd22b2bc82),
+    ("twist", "explicit", 0xcc0512f83e627fcc),
+    ("twist", "symplectic", 0x75c9392093718dfe),
+    ("twist", "verlet", 0x13de036a3fbc9cb2),
+    ("twist", "rk4", 0x740583bee9a2e217),
+    ("twist", "implicit", 0x90c779168b0c2445),
+    ("twist", "xpbd", 0x52e9129da7961586),
 ];
 
 /// FNV-1a, 64 bits: a simple hash that is the same everywhere and forever.
