@@ -92,12 +92,21 @@ fn main() {
             warmup_frames: 10,
             steps: 20,
         },
-        Case { name: "pile-shipped".into(), scene: "scenes/pile.toml", overrides: vec![], warmup_frames: 150, steps: 100 },
+        Case {
+            name: "pile-shipped".into(),
+            scene: "scenes/pile.toml",
+            overrides: vec![],
+            warmup_frames: 150,
+            steps: 100,
+        },
         pile(63, 0.006, 30, 40),
         pile(127, 0.004, 5, 10),
         pile(255, 0.002, 1, 3),
     ];
-    println!("{:<16} {:>12} {:>12} {:>8} {:>12} {:>12} {:>9}", "case", "without ms", "with ms", "ratio", "detect ms", "respond ms", "contacts");
+    println!(
+        "{:<16} {:>12} {:>12} {:>8} {:>12} {:>12} {:>9}",
+        "case", "without ms", "with ms", "ratio", "detect ms", "respond ms", "contacts"
+    );
     for case in cases.iter().filter(|c| filter.as_ref().is_none_or(|f| c.name.contains(f.as_str()))) {
         let (off, on, detect, contacts) = measure(case);
         let respond = (on - off - detect).max(0.0);

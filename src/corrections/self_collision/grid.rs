@@ -11,7 +11,8 @@
 //! the lower corner of the two boxes' intersection, so each overlapping pair comes out once. The pairs are
 //! then sorted, giving exactly the set (and order) a brute-force search over all pairs gives, at a cost of
 //! O(entries + pairs) when boxes are about one cell in size. Different cells that hash to one bucket are told
-//! apart by their coordinates.
+//! apart by their coordinates. The few boxes far larger than a cell (a triangle stretched by a pin) stay out
+//! of the grid and are compared with every box.
 
 use glam::DVec3;
 
@@ -45,6 +46,8 @@ pub struct Grid {
     entries: Vec<(u32, [i64; 3])>,
     /// Scratch: `(bucket, box, cell)` before the sort.
     raw: Vec<(u32, u32, [i64; 3])>,
+    /// Boxes too big for the grid, ascending.
+    big: Vec<u32>,
 }
 
 fn cell_of(p: DVec3, inv: f64) -> [i64; 3] {
@@ -58,7 +61,7 @@ fn hash(c: [i64; 3]) -> u64 {
         ^ (c[2] as u64).wrapping_mul(0x1656_67B1_9E37_79F9)
 }
 
-/// The most cells one box may span along an axis: the cell grows instead (see [`Grid::pairs`]).
+/// The most cells one box may span along an axis; bigger boxes are compared with all (see [`Grid::pairs`]).
 const MAX_CELLS_PER_AXIS: i64 = 16;
 
 impl Grid {
@@ -69,19 +72,36 @@ impl Grid {
             return;
         }
         let mean: f64 = boxes.iter().map(|b| (b.hi - b.lo).max_element()).sum::<f64>() / boxes.len() as f64;
-        // The cell is the mean box size, but never so small that one box spans more than
-        // MAX_CELLS_PER_AXIS cells (a badly stretched triangle would otherwise fill the table).
-        let largest = boxes.iter().map(|b| (b.hi - b.lo).max_element()).fold(0.0, f64::max);
-        let size = mean.max(largest / MAX_CELLS_PER_AXIS as f64).max(1e-9);
+        let size = mean.max(1e-9);
         let inv = 1.0 / size;
+        // Boxes spanning more than MAX_CELLS_PER_AXIS cells (a badly stretched triangle) are not entered in
+        // the grid: each is compared with every other box instead.
+        self.big.clear();
         self.raw.clear();
         for (i, b) in boxes.iter().enumerate() {
             let (lo, hi) = (cell_of(b.lo, inv), cell_of(b.hi, inv));
+            if (0..3).any(|k| hi[k].saturating_sub(lo[k]) >= MAX_CELLS_PER_AXIS) {
+                self.big.push(i as u32);
+                continue;
+            }
             for x in lo[0]..=hi[0] {
                 for y in lo[1]..=hi[1] {
                     for z in lo[2]..=hi[2] {
                         self.raw.push((0, i as u32, [x, y, z]));
                     }
+                }
+            }
+        }
+        for &i in &self.big {
+            for j in 0..boxes.len() as u32 {
+                // A pair of two big boxes is taken once, from its lower one.
+                let both_big = self.big.binary_search(&j).is_ok();
+                if j == i || (both_big && j < i) || !boxes[i as usize].overlaps(&boxes[j as usize]) {
+                    continue;
+                }
+                let (a, b) = if i < j { (i, j) } else { (j, i) };
+                if keep(a, b) {
+                    out.push((a, b));
                 }
             }
         }

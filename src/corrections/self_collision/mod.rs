@@ -17,9 +17,9 @@
 //! detection on xa (every K steps):
 //!   margin   m_T = max over T's nodes of (d / 2 + 2 K l_i)        covers the window's motion
 //!   pairs    triangles T1, T2 sharing no node whose boxes grown by m_T overlap   (grid.rs: no O(n^2))
-//!   D_12     = their distance, capped at m_1 + m_2: min over 6 node-triangle and 9 edge-edge closest points
-//!              (primitives.rs; those whose boxes are already m_1 + m_2 apart are skipped)
-//!   contacts those primitives closer than m_1 + m_2, each once:  g(x) = n . sum_k w_k x_k
+//!   primitives of each pair: 6 node-triangle and 9 edge-edge (primitives.rs), each evaluated once (by the
+//!            first pair of triangles that reaches it), skipped when their boxes are m_1 + m_2 apart
+//!   contacts the primitives closer than m_1 + m_2, at distance D:  g(x) = n . sum_k w_k x_k
 //!            node p against triangle abc:  w = (1, -u, -v, -w)      edge ab against edge cd:  w = (1-s, s, -(1-t), -t)
 //!            n = the unit direction of sum_k w_k xa_k (from the second primitive to the first)
 //! response, `PASSES` Jacobi passes, each contact's push gathered per node (Bridson et al. 2002):
@@ -29,16 +29,17 @@
 //!              dx_k -= min(1, mu delta / |r_t|) (w_k / m_k) r_t / W   Coulomb: slide cut by at most mu delta
 //!   x_i += (sum of its contacts' dx) / (its number of active contacts)
 //! motion bound (what makes tunnelling impossible):
-//!   b_i = min( min over T containing i of 0.9 m_T,  min over pairs containing i of 0.45 D_12 - P_12 )
-//!   |x_i - xa_i| <= b_i, by moving x_i back towards xa_i            P_12: largest pinned motion since xa
+//!   b_i = min( min over T containing i of 0.9 m_T,  min over contacts containing i of 0.45 D - P )
+//!   |x_i - xa_i| <= b_i, by moving x_i back towards xa_i            P: largest pinned motion since xa
 //!   v_i += (x_i - x_i before self-collision) / h
 //! ```
 //!
-//! Why the bound is enough: a point of a triangle is a convex combination of its nodes, so it moves no more
-//! than its fastest node. Two triangles found D apart at the anchor whose nodes each stay within D / 2 of
-//! their anchor positions cannot meet (each step moves along a straight line from x0 to x, and both ends lie
-//! in that ball, so the whole line does); a pair not found was more than m_1 + m_2 apart and their nodes
-//! stay within m_1 and m_2. So if no triangles cross at the anchor, none cross in the window. Pinned nodes cannot be held back; their motion is taken out of their pairs' budget.
+//! Why the bound is enough: two triangles start to cross only where a node meets a triangle or an edge meets
+//! an edge, and a point of a primitive is a convex combination of its nodes, so it moves no more than its
+//! fastest node. A primitive D apart at the anchor whose nodes each stay within D / 2 of their anchor
+//! positions cannot close (each step moves along a straight line from x0 to x, and both ends lie in that
+//! ball, so the whole line does); a primitive not evaluated is at least m_1 + m_2 apart and its two sides
+//! stay within 0.9 m_1 and 0.9 m_2. So if no triangles cross at the anchor, none cross in the window. Pinned nodes cannot be held back; their motion is taken out of their pairs' budget.
 //!
 //! Everything is a serial loop over sorted lists: contacts are in a total order (kind, then node indices) and
 //! every node sums its contacts' pushes in that order, so the result is the same bits on any thread count.
@@ -103,9 +104,10 @@ pub struct SelfCollision {
     boxes: Vec<Aabb>,
     /// Per triangle: its margin m_T, m.
     margin: Vec<f64>,
-    /// Candidate triangle pairs and their distances D at the start of the step.
+    /// Candidate triangle pairs.
     pairs: Vec<(u32, u32)>,
-    gap: Vec<f64>,
+    /// The primitives within reach: their nodes and distance D at the anchor.
+    bounds: Vec<([u32; 4], f64)>,
     /// The contacts, sorted and unique.
     contacts: Vec<Contact>,
     /// Per node, `start[i]..start[i + 1]` of `items`: (contact * 4 + slot), ascending.
@@ -167,25 +169,35 @@ impl SelfCollision {
             self.boxes.push(Aabb::of_triangle(x0[t[0] as usize], x0[t[1] as usize], x0[t[2] as usize], m));
         }
         self.grid.pairs(&self.boxes, |i, j| !share_vertex(tris[i as usize], tris[j as usize]), &mut self.pairs);
-        self.gap.clear();
+        self.bounds.clear();
         self.contacts.clear();
         let p = |i: u32| x0[i as usize];
+        let boxes = &self.boxes;
+        let valid = |a: u32, b: u32| {
+            boxes[a as usize].overlaps(&boxes[b as usize]) && !share_vertex(tris[a as usize], tris[b as usize])
+        };
+        let of = |i: u32| cloth.adjacency.triangles.of(i as usize);
+        let of_edge = |e: (u32, u32)| of(e.0).iter().copied().filter(move |&t| tris[t as usize].contains(&e.1));
         for &(i, j) in &self.pairs {
             let (ti, tj) = (tris[i as usize], tris[j as usize]);
             let reach = self.margin[i as usize] + self.margin[j as usize];
-            let mut dist = f64::INFINITY;
-            for (node_tri, tri) in [(ti, tj), (tj, ti)] {
+            for (node_t, node_tri, t, tri) in [(i, ti, j, tj), (j, tj, i, ti)] {
                 let (lo, hi) = (p(tri[0]).min(p(tri[1])).min(p(tri[2])), p(tri[0]).max(p(tri[1])).max(p(tri[2])));
                 for &q in &node_tri {
                     // Farther than the reach from the triangle's box: farther from the triangle.
                     if box_gap(p(q), p(q), lo, hi) >= reach {
                         continue;
                     }
+                    // Node q against triangle t is reached from every pair (T, t) with T around q: only the
+                    // first such pair evaluates it.
+                    if of(q).iter().copied().find(|&other| valid(other, t)) != Some(node_t) {
+                        continue;
+                    }
                     let r = point_triangle(p(q), p(tri[0]), p(tri[1]), p(tri[2]));
-                    dist = dist.min(r.distance);
                     if r.distance < reach {
-                        let w = [1.0, -r.bary[0], -r.bary[1], -r.bary[2]];
                         let nodes = [q, tri[0], tri[1], tri[2]];
+                        self.bounds.push((nodes, r.distance));
+                        let w = [1.0, -r.bary[0], -r.bary[1], -r.bary[2]];
                         let face = (p(tri[1]) - p(tri[0])).cross(p(tri[2]) - p(tri[0]));
                         if let Some(n) = normal(p(q) - r.point, face) {
                             self.contacts.push(Contact { kind: 0, nodes, w, n });
@@ -195,28 +207,34 @@ impl SelfCollision {
             }
             for e1 in edges_of(ti) {
                 for e2 in edges_of(tj) {
-                    let (e1, e2) = if e1 < e2 { (e1, e2) } else { (e2, e1) };
                     let (a, b, c, d) = (p(e1.0), p(e1.1), p(e2.0), p(e2.1));
                     if box_gap(a.min(b), a.max(b), c.min(d), c.max(d)) >= reach {
                         continue;
                     }
-                    let r = edge_edge(p(e1.0), p(e1.1), p(e2.0), p(e2.1));
-                    dist = dist.min(r.distance);
+                    // The first pair of triangles around the two edges evaluates them.
+                    let first = of_edge(e1)
+                        .flat_map(|a| of_edge(e2).map(move |b| (a.min(b), a.max(b))))
+                        .filter(|&(a, b)| valid(a, b))
+                        .min();
+                    if first != Some((i, j)) {
+                        continue;
+                    }
+                    let (e1, e2) = if e1 < e2 { (e1, e2) } else { (e2, e1) };
+                    let (a, b, c, d) = (p(e1.0), p(e1.1), p(e2.0), p(e2.1));
+                    let r = edge_edge(a, b, c, d);
                     if r.distance < reach {
+                        let nodes = [e1.0, e1.1, e2.0, e2.1];
+                        self.bounds.push((nodes, r.distance));
                         let w = [1.0 - r.s, r.s, -(1.0 - r.t), -r.t];
-                        let cross = (p(e1.1) - p(e1.0)).cross(p(e2.1) - p(e2.0));
-                        if let Some(n) = normal(r.c1 - r.c2, cross) {
-                            self.contacts.push(Contact { kind: 1, nodes: [e1.0, e1.1, e2.0, e2.1], w, n });
+                        if let Some(n) = normal(r.c1 - r.c2, (b - a).cross(d - c)) {
+                            self.contacts.push(Contact { kind: 1, nodes, w, n });
                         }
                     }
                 }
             }
-            // Primitives skipped above are at least `reach` apart: so is the pair, as far as the bound needs.
-            self.gap.push(dist.min(reach));
         }
-        // A node-triangle or edge-edge pair is found once for every pair of triangles holding it: keep one.
+        // Each primitive is evaluated once; the total order is by kind, then nodes.
         self.contacts.sort_unstable_by_key(|c| (c.kind, c.nodes));
-        self.contacts.dedup_by_key(|c| (c.kind, c.nodes));
         // Per-node lists by counting sort, contacts ascending within a node.
         let n = x0.len();
         self.node_start.clear();
@@ -311,11 +329,10 @@ impl SelfCollision {
         // The motion bound: pairs first (their pinned motion P is known now), then every free node.
         let moved = |i: u32| if im[i as usize] == 0.0 { (x[i as usize] - anchor[i as usize]).length() } else { 0.0 };
         self.budget.clone_from(&self.base);
-        for (k, &(a, b)) in self.pairs.iter().enumerate() {
-            let (ta, tb) = (cloth.triangles[a as usize], cloth.triangles[b as usize]);
-            let pinned = ta.iter().chain(&tb).map(|&i| moved(i)).fold(0.0, f64::max);
-            let b = (0.45 * self.gap[k] - pinned).max(0.0);
-            for &i in ta.iter().chain(&tb) {
+        for &(nodes, distance) in &self.bounds {
+            let pinned = nodes.iter().map(|&i| moved(i)).fold(0.0, f64::max);
+            let b = (0.45 * distance - pinned).max(0.0);
+            for &i in &nodes {
                 let slot = &mut self.budget[i as usize];
                 *slot = slot.min(b);
             }
