@@ -13,7 +13,7 @@ use drape::sim::Simulation;
 use std::path::PathBuf;
 use std::time::Instant;
 
-const ROUNDS: usize = 5;
+const ROUNDS: usize = 3;
 
 struct Case {
     name: String,
