@@ -189,15 +189,15 @@ mod tests {
     fn a_triangle_through_another_crosses_one_beside_it_does_not() {
         let flat = [v(0.0, 0.0, 0.0), v(1.0, 0.0, 0.0), v(0.0, 0.0, 1.0)];
         let through = [v(0.2, -0.5, 0.2), v(0.2, 0.5, 0.2), v(0.3, 0.5, 0.3)];
-        assert_eq!(triangles_cross(flat, through), true);
+        assert!(triangles_cross(flat, through));
         let beside = [v(2.2, -0.5, 0.2), v(2.2, 0.5, 0.2), v(2.3, 0.5, 0.3)];
-        assert_eq!(triangles_cross(flat, beside), false);
+        assert!(!triangles_cross(flat, beside));
         let above = flat.map(|p| p + v(0.0, 0.01, 0.0));
-        assert_eq!(triangles_cross(flat, above), false);
+        assert!(!triangles_cross(flat, above));
         // Crossing with no vertex of either inside the other: two triangles linked like chain links.
         let a = [v(-1.0, 0.0, 0.0), v(1.0, 0.0, 0.0), v(0.0, 2.0, 0.0)];
         let b = [v(0.0, 1.0, -1.0), v(0.0, 1.0, 1.0), v(0.0, -1.0, 0.0)];
-        assert_eq!(triangles_cross(a, b), true);
+        assert!(triangles_cross(a, b));
     }
 
     #[test]

@@ -397,13 +397,13 @@ mod tests {
         sc.begin(&x0);
         let mut x = x0.clone();
         let mut v = vec![DVec3::ZERO; 6];
-        for i in 3..6 {
-            x[i].y -= 1.0;
+        for p in &mut x[3..6] {
+            p.y -= 1.0;
         }
         sc.detect(&cloth);
         sc.respond(&cloth, &mut x, &mut v, 0.01);
-        for i in 3..6 {
-            assert!(x[i].y > 0.0, "node {i} went through: {}", x[i]);
+        for (i, p) in x.iter().enumerate().skip(3) {
+            assert!(p.y > 0.0, "node {i} went through: {p}");
         }
     }
 
@@ -431,8 +431,8 @@ mod tests {
             sc.begin(&x0);
             let mut x = x0.clone();
             let mut v = vec![DVec3::ZERO; 6];
-            for i in 3..6 {
-                x[i].x += 0.002;
+            for p in &mut x[3..6] {
+                p.x += 0.002;
             }
             sc.detect(&cloth);
             sc.respond(&cloth, &mut x, &mut v, 0.01);
