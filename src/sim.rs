@@ -486,6 +486,28 @@ mod tests {
     }
 
     #[test]
+    fn self_collision_thickness_is_checked_against_the_shortest_rest_edge() {
+        // Cells of 0.5 m: 0.2 m is allowed silently, 0.3 m warns (over half an edge), 0.6 m is an error.
+        let text = |d: f64| {
+            format!(
+                "[cloth]\nmesh = {{ grid = {{ size = [2.0, 2.0], cells = [4, 4] }} }}\n[self_collision]\nthickness = {d}\n"
+            )
+        };
+        let build =
+            |d: f64| Simulation::build(Scene::parse(&text(d), "t.toml", std::path::Path::new("."), "t", &[]).unwrap());
+        assert!(build(0.2).unwrap().warnings().iter().all(|w| !w.contains("self_collision")));
+        let s = build(0.3).unwrap();
+        assert!(s.warnings().iter().any(|w| w.contains("self_collision.thickness = 0.3")), "{:?}", s.warnings());
+        assert!(s.self_collision.is_some());
+        let e = build(0.6).err().unwrap();
+        assert_eq!((e.key.as_str(), e.line), ("self_collision.thickness", Some(4)), "{e}");
+        let e = Scene::parse(&format!("{}friction = -1.0\n", text(0.1)), "t.toml", std::path::Path::new("."), "t", &[])
+            .err()
+            .unwrap();
+        assert_eq!((e.key.as_str(), e.line), ("self_collision.friction", Some(5)), "{e}");
+    }
+
+    #[test]
     fn stretch_limit_holds_every_spring_at_the_end_of_every_step() {
         let mut s = Simulation::build(Scene::default_scene(&["cloth.max_strain=0.1".into()]).unwrap()).unwrap();
         let mut limited = false;
