@@ -43,6 +43,7 @@
 //! stretch limiter     dissipated += max(-dE, 0)  (a gain, which Provot's projection can give, stays in drift)
 //! colliders           dE < 0: dissipated += -dE (contact and friction);  dE > 0: injected += dE (a
 //!                     moving collider pushing the cloth)
+//! self-collision      dissipated += max(-dE, 0)  (layer contact and friction; a gain stays in drift)
 //! ```
 //!
 //! For a damped hanging cloth stepped with symplectic Euler at a stable step, |drift| stays a small fraction
@@ -169,6 +170,9 @@ impl Ledger {
                     self.injected += de;
                 }
             }
+            // Layers pushed apart with friction take energy; a gain (a push out of a contact) stays in
+            // the drift.
+            Correction::SelfCollision => self.dissipated += (-de).max(0.0),
         }
     }
 

@@ -18,6 +18,7 @@
 
 use crate::cloth::{Cloth, State};
 use crate::corrections::fixer::Fixer;
+use crate::corrections::self_collision::SelfCollision;
 use crate::corrections::{self, Corrections, Journal};
 use crate::forces::ForceParams;
 use crate::integrator::{Integrator, IntegratorKind, System};
@@ -119,6 +120,13 @@ pub struct Simulation {
     /// The cloth's stretch modulus E_2D, N/m: the scene's `stretch_modulus`, or what its springs amount to
     /// ([`crate::material::effective_stretch_modulus`]).
     pub stretch_modulus: f64,
+    /// Self-collision and its buffers, when the scene has `[self_collision]` with `enabled = true`.
+    pub self_collision: Option<SelfCollision>,
+    /// Self-contacts (node-triangle and edge-edge pairs closer than the thickness) found in the last step.
+    pub self_contacts: usize,
+    /// True once a frame has been found with triangles crossing (warned about once, see
+    /// [`Simulation::advance_frame`]).
+    pub crossing_seen: bool,
 }
 
 impl Simulation {
@@ -218,6 +226,19 @@ impl Simulation {
             }
             fixers.push(fixer);
         }
+        if let Some(shortest) = cloth
+            .springs
+            .rest
+            .iter()
+            .zip(&cloth.springs.kind)
+            .filter(|(_, k)| **k == crate::cloth::SpringKind::Structural)
+            .map(|(l, _)| *l)
+            .reduce(f64::min)
+        {
+            warnings.extend(crate::scene::self_collision_thickness(&scene, shortest)?);
+        }
+        let self_collision =
+            scene.self_collision.filter(|sc| sc.enabled).map(|sc| SelfCollision::new(sc.thickness, sc.friction));
         let n = positions.len();
         let rest = positions.clone();
         let state = State { x: positions, v: vec![DVec3::ZERO; n] };
@@ -276,6 +297,9 @@ impl Simulation {
             rest,
             damping,
             stretch_modulus,
+            self_collision,
+            self_contacts: 0,
+            crossing_seen: false,
         })
     }
 
@@ -317,22 +341,26 @@ impl Simulation {
         let t0 = self.time();
         let t1 = (self.steps + 1) as f64 * self.h;
         let h = self.h;
+        if let Some(sc) = &mut self.self_collision {
+            sc.begin(&self.state.x);
+        }
         let sys = System { cloth: &self.cloth, sweep: &self.sweep, forces: self.force_params(t0), par: self.par };
         let report = self.integrator.step(&sys, &mut self.state, h);
         if let Some(it) = report.iterations {
             self.frame_iterations.push(it);
         }
-        let corrections = Corrections {
+        let mut corrections = Corrections {
             cloth: &self.cloth,
             fixers: &self.fixers,
             stretch_limit: self.scene.strain_limit.map(|limit| (limit, self.scene.strain_passes)),
             colliders: &self.scene.colliders,
+            self_collision: self.self_collision.as_mut(),
         };
         let report = match &mut self.ledger {
             Some(ledger) => {
                 let cloth = &self.cloth;
                 let report = corrections::apply_noted(
-                    &corrections,
+                    &mut corrections,
                     t0,
                     t1,
                     h,
@@ -344,9 +372,10 @@ impl Simulation {
                 ledger.step(cloth, &self.sweep, &self.state, &params, h);
                 report
             }
-            None => corrections::apply(&corrections, t0, t1, h, &mut self.state),
+            None => corrections::apply(&mut corrections, t0, t1, h, &mut self.state),
         };
         self.contacts = report.contacts;
+        self.self_contacts = report.self_contacts.contacts;
         self.steps += 1;
     }
 
@@ -357,7 +386,37 @@ impl Simulation {
             self.step();
         }
         self.frame += 1;
+        self.check_crossings();
         self.check()
+    }
+
+    /// With `[self_collision]` in the scene, counts crossing triangles ([`crate::crossing`], independent of
+    /// the collision code) and schedules one warning, now, the first time there are any.
+    fn check_crossings(&mut self) {
+        if self.scene.self_collision.is_none() || self.crossing_seen {
+            return;
+        }
+        let found = crate::crossing::count(&self.state.x, &self.cloth.triangles);
+        let Some((a, b)) = found.first else { return };
+        self.crossing_seen = true;
+        let (ta, tb) = (self.cloth.triangles[a as usize], self.cloth.triangles[b as usize]);
+        let at = (self.state.x[ta[0] as usize] + self.state.x[tb[0] as usize]) * 0.5;
+        let what = if self.self_collision.is_some() {
+            "self-collision failed to keep them apart"
+        } else {
+            "self_collision.enabled = false"
+        };
+        let text = format!(
+            "{} pair(s) of triangles cross at t = {:.3} s (first: triangles {a} and {b}, near [{:.3}, {:.3}, {:.3}] m; {what})",
+            found.pairs,
+            self.time(),
+            at.x,
+            at.y,
+            at.z
+        );
+        let t = self.time();
+        let at_index = self.schedule.iter().take_while(|e| e.time <= t).count();
+        self.schedule.insert(at_index, Event { time: t, text, level: Level::Warn });
     }
 
     /// Checks the current state for divergence.
@@ -539,6 +598,28 @@ mod tests {
         let e = Simulation::build(scene).err().unwrap();
         assert_eq!((e.key.as_str(), e.line), ("fixers[0]", Some(3)));
         assert!(e.message.contains("holds no cloth node"), "{e}");
+    }
+
+    #[test]
+    fn self_collision_thickness_is_checked_against_the_shortest_rest_edge() {
+        // Cells of 0.5 m: 0.2 m is allowed silently, 0.3 m warns (over half an edge), 0.6 m is an error.
+        let text = |d: f64| {
+            format!(
+                "[cloth]\nmesh = {{ grid = {{ size = [2.0, 2.0], cells = [4, 4] }} }}\n[self_collision]\nthickness = {d}\n"
+            )
+        };
+        let build =
+            |d: f64| Simulation::build(Scene::parse(&text(d), "t.toml", std::path::Path::new("."), "t", &[]).unwrap());
+        assert!(build(0.2).unwrap().warnings().iter().all(|w| !w.contains("self_collision")));
+        let s = build(0.3).unwrap();
+        assert!(s.warnings().iter().any(|w| w.contains("self_collision.thickness = 0.3")), "{:?}", s.warnings());
+        assert!(s.self_collision.is_some());
+        let e = build(0.6).err().unwrap();
+        assert_eq!((e.key.as_str(), e.line), ("self_collision.thickness", Some(4)), "{e}");
+        let e = Scene::parse(&format!("{}friction = -1.0\n", text(0.1)), "t.toml", std::path::Path::new("."), "t", &[])
+            .err()
+            .unwrap();
+        assert_eq!((e.key.as_str(), e.line), ("self_collision.friction", Some(5)), "{e}");
     }
 
     #[test]

@@ -5,6 +5,7 @@
 //! | 1     | fixers            | [`fixer`]            | pinned nodes placed where their box holds them at t + h   |
 //! | 2     | stretch limiter   | [`stretch_limit`]    | springs over `max_strain` shortened (Provot 1995)         |
 //! | 3     | colliders         | [`collider`]         | nodes pushed out of planes, spheres, boxes; friction      |
+//! | 4     | self-collision    | [`self_collision`]   | cloth kept `thickness` from itself, friction, no tunnels  |
 //!
 //! Every integrator's step is followed by [`apply`], which runs [`Correction::ORDER`]. Each correction
 //! moves positions and sets velocities so the step's motion stays consistent (`v` follows `dx / h`), and
@@ -18,12 +19,14 @@
 
 pub mod collider;
 pub mod fixer;
+pub mod self_collision;
 pub mod stretch_limit;
 
 use crate::cloth::{Cloth, State};
 use collider::Collider;
 use fixer::Fixer;
 use glam::DVec3;
+use self_collision::{SelfCollision, SelfReport};
 
 /// One correction applied after a step.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -34,11 +37,15 @@ pub enum Correction {
     StretchLimit,
     /// Nodes are pushed out of colliders, with friction ([`collider`]).
     Colliders,
+    /// The cloth is kept from itself ([`self_collision`]), when the scene has `[self_collision]`. Last, so
+    /// its motion bound holds for the step's final positions.
+    SelfCollision,
 }
 
 impl Correction {
     /// The order corrections run in after every step.
-    pub const ORDER: [Correction; 3] = [Correction::Fixers, Correction::StretchLimit, Correction::Colliders];
+    pub const ORDER: [Correction; 4] =
+        [Correction::Fixers, Correction::StretchLimit, Correction::Colliders, Correction::SelfCollision];
 }
 
 /// Everything the corrections need besides the state: the step's times and the scene's objects.
@@ -51,6 +58,8 @@ pub struct Corrections<'a> {
     pub stretch_limit: Option<(f64, u32)>,
     /// The obstacles.
     pub colliders: &'a [Collider],
+    /// Self-collision with its buffers (it remembered the step's start); `None`: off.
+    pub self_collision: Option<&'a mut SelfCollision>,
 }
 
 /// What the corrections found in one step.
@@ -58,6 +67,8 @@ pub struct Corrections<'a> {
 pub struct CorrectionReport {
     /// Nodes in contact with a collider after the step.
     pub contacts: usize,
+    /// What self-collision found, when it is on.
+    pub self_contacts: SelfReport,
 }
 
 /// The old states of the nodes a correction moves, noted before it moves them (when on), so that the
@@ -95,14 +106,14 @@ impl Journal {
 
 /// Runs every correction, in [`Correction::ORDER`], on the state after the step of `h` (s) from `t0` to
 /// `t1` (both computed from the step count by the caller, never accumulated).
-pub fn apply(c: &Corrections, t0: f64, t1: f64, h: f64, state: &mut State) -> CorrectionReport {
+pub fn apply(c: &mut Corrections, t0: f64, t1: f64, h: f64, state: &mut State) -> CorrectionReport {
     apply_noted(c, t0, t1, h, state, &mut Journal::default(), |_, _, _| {})
 }
 
 /// [`apply`], noting in `journal` what each correction moves and calling `settle(correction, journal,
 /// state)` after each one that ran.
 pub fn apply_noted(
-    c: &Corrections,
+    c: &mut Corrections,
     t0: f64,
     t1: f64,
     h: f64,
@@ -131,6 +142,15 @@ pub fn apply_noted(
             Correction::Colliders => {
                 for collider in c.colliders {
                     report.contacts += collider.resolve(t0, h, x, v, &c.cloth.inv_mass, journal);
+                }
+            }
+            Correction::SelfCollision => {
+                if let Some(sc) = c.self_collision.as_deref_mut() {
+                    sc.detect(c.cloth);
+                    // The response moves nodes all over its contact list: every node is noted, and the
+                    // ledger books those that moved.
+                    journal.note_all(x, v);
+                    report.self_contacts = sc.respond(c.cloth, x, v, h);
                 }
             }
         }

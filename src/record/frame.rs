@@ -247,6 +247,7 @@ impl FrameWriter {
             ledger: p.ledger.each_ref().map(|s| Rows::new(s, file)),
             strain: Rows::new(&p.strain, file),
             iterations: Rows::new(&p.iterations, file),
+            self_contacts: Rows::new(&p.self_contacts, file),
         };
         // A line is two points and a colour: 28 bytes.
         let lines = scene.lines.iter().map(|(path, springs)| Rows::sized(path, file, 28 * springs.len())).collect();
@@ -264,7 +265,7 @@ impl FrameWriter {
     /// Sends the rows of small entities gathered so far (at the end of a run: [`super::Recorder`] does).
     pub fn send_rows(&mut self) -> Result<()> {
         self.mesh.send(&self.rec)?;
-        let Plotted { energy, ledger, strain, iterations } = &mut self.plotted;
+        let Plotted { energy, ledger, strain, iterations, self_contacts } = &mut self.plotted;
         let Drawn { pinned, wind, fixers, colliders } = &mut self.drawn;
         // In the order they were logged: what is drawn, the lines, then the plots.
         [pinned, wind]
@@ -274,7 +275,7 @@ impl FrameWriter {
             .chain(&mut self.lines)
             .chain(energy)
             .chain(ledger)
-            .chain([strain, iterations])
+            .chain([strain, iterations, self_contacts])
             .try_for_each(|r| r.send(&self.rec))
     }
 
@@ -428,6 +429,7 @@ struct Plotted {
     ledger: [Rows; 3],
     strain: Rows,
     iterations: Rows,
+    self_contacts: Rows,
 }
 
 /// The energies, the largest structural strain and the solver's iterations, gathered into `rows`; returns
@@ -460,6 +462,9 @@ fn log_plotted(rec: &RecordingStream, rows: &mut Plotted, sim: &Simulation, par:
         let mean = iterations.iter().map(|&i| i as f64).sum::<f64>() / iterations.len() as f64;
         rows.iterations.push(rec, frame, t, &rerun::Scalars::single(mean))?;
     }
+    if sim.scene.self_collision.is_some() {
+        rows.self_contacts.push(rec, frame, t, &rerun::Scalars::single(sim.self_contacts as f64))?;
+    }
     Ok(strain)
 }
 
@@ -474,6 +479,7 @@ struct Paths {
     ledger: [String; 3],
     strain: String,
     iterations: String,
+    self_contacts: String,
 }
 
 impl Paths {
@@ -489,6 +495,7 @@ impl Paths {
             ledger: LedgerTerm::ALL.map(|e| p(Entity::Ledger(e))),
             strain: p(Entity::Strain),
             iterations: p(Entity::Iterations),
+            self_contacts: p(Entity::SelfContacts),
         }
     }
 }

@@ -27,6 +27,8 @@
 //!                                                                                    (compare --reference)
 //! Strain                                  <prefix>metrics/strain/max                 Scalars
 //! Iterations                              <prefix>metrics/solver/iterations          Scalars (implicit, xpbd)
+//! SelfContacts                            <prefix>metrics/contacts/self              Scalars ([self_collision]):
+//!                                                                                    contact pairs in the frame's last step
 //! Events                                  <prefix>events                             TextLog
 //! ```
 //!
@@ -67,6 +69,8 @@ pub enum Entity {
     Strain,
     /// Solver iterations per step.
     Iterations,
+    /// Self-collision contacts per frame.
+    SelfContacts,
     /// The event log.
     Events,
 }
@@ -156,6 +160,8 @@ pub enum Group {
     Strain,
     /// `metrics/solver`.
     Solver,
+    /// `metrics/contacts`.
+    Contacts,
 }
 
 impl Group {
@@ -165,6 +171,7 @@ impl Group {
             Group::Energy => "metrics/energy",
             Group::Strain => "metrics/strain",
             Group::Solver => "metrics/solver",
+            Group::Contacts => "metrics/contacts",
         }
     }
 }
@@ -188,6 +195,7 @@ impl Entity {
             Entity::Legend => "legend".into(),
             Entity::Strain => format!("{}/max", Group::Strain.path()),
             Entity::Iterations => format!("{}/iterations", Group::Solver.path()),
+            Entity::SelfContacts => format!("{}/self", Group::Contacts.path()),
             Entity::Events => "events".into(),
         }
     }
@@ -233,6 +241,7 @@ pub fn series_name(e: Entity) -> String {
         Entity::Error(term) => format!("{} error", term.name()),
         Entity::Strain => "max strain".to_owned(),
         Entity::Iterations => "iterations".to_owned(),
+        Entity::SelfContacts => "self contacts".to_owned(),
         other => other.path(),
     }
 }
@@ -249,6 +258,7 @@ pub fn series_colour(e: Entity) -> [u8; 3] {
         Entity::Ledger(LedgerTerm::Drift) => PALETTE[6],
         Entity::Strain => PALETTE[0],
         Entity::Iterations => PALETTE[6],
+        Entity::SelfContacts => PALETTE[1],
         _ => [200, 200, 200],
     }
 }
@@ -264,6 +274,7 @@ mod tests {
         assert_eq!(Entity::Energy(EnergyTerm::Total).path(), "metrics/energy/total");
         assert_eq!(Entity::Strain.path(), "metrics/strain/max");
         assert_eq!(Entity::Iterations.path(), "metrics/solver/iterations");
+        assert_eq!(Entity::SelfContacts.path(), "metrics/contacts/self");
         assert_eq!(Entity::Collider(2).under(""), "world/colliders/2");
     }
 }
