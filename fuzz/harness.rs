@@ -5,6 +5,7 @@
 //! ```text
 //! scene   bytes -> Scene::parse (with `#! key=value` lines as --set overrides) -> Simulation::build
 //!         -> a few steps when cheap enough
+//! set     byte 0 picks a shipped scene, each further line is a --set value -> Scene::parse -> as `scene`
 //! obj     bytes -> Mesh::parse_obj (weld off and on) -> topology -> Cloth -> a few steps of two schemes
 //! ```
 
@@ -28,16 +29,50 @@ pub const MAX_NODES: u64 = 4096;
 /// Work (node, spring and triangle visits) allowed for stepping one input.
 pub const MAX_WORK: u64 = 400_000;
 
+/// The shipped scenes, which the `set` target overrides.
+pub const SCENES: [&str; 5] = [
+    include_str!("../scenes/hanging.toml"),
+    include_str!("../scenes/flag.toml"),
+    include_str!("../scenes/curtain.toml"),
+    include_str!("../scenes/tablecloth.toml"),
+    include_str!("../scenes/skirt.toml"),
+];
+
 /// The scene parser, checker and builder.
 pub fn scene(data: &[u8]) {
     let Ok(text) = std::str::from_utf8(data) else { return };
     // `#! key=value` lines are `--set` overrides; they are TOML comments, so the scene text is unchanged.
     let overrides: Vec<String> = text.lines().filter_map(|l| l.strip_prefix("#! ")).map(str::to_owned).collect();
-    let scene = match Scene::parse(text, "fuzz.toml", Path::new("fuzz-base"), "fuzz", &overrides) {
+    parse_build_step(text, &overrides);
+}
+
+/// `--set` values on a shipped scene: the first byte picks the scene, every further line is one value as
+/// `--set` gets it. Besides what `scene` asserts, an error about a key that a `--set` value wrote names `--set`,
+/// not a line of the file.
+pub fn set(data: &[u8]) {
+    let Some((&pick, rest)) = data.split_first() else { return };
+    let Ok(text) = std::str::from_utf8(rest) else { return };
+    let overrides: Vec<String> = text.lines().map(str::to_owned).collect();
+    parse_build_step(SCENES[pick as usize % SCENES.len()], &overrides);
+}
+
+/// The key a `--set` value writes, as the checks name keys (`fixers.0.center` is `fixers[0].center`).
+fn set_key(value: &str) -> Option<String> {
+    let key = value.split_once('=')?.0.trim();
+    let parts = key.split('.').map(|p| if p.parse::<usize>().is_ok() { format!("[{p}]") } else { format!(".{p}") });
+    Some(parts.collect::<String>().trim_start_matches('.').to_owned())
+}
+
+fn parse_build_step(text: &str, overrides: &[String]) {
+    let scene = match Scene::parse(text, "fuzz.toml", Path::new("fuzz-base"), "fuzz", overrides) {
         Ok(s) => s,
         Err(e) => {
             assert!(!e.message.is_empty(), "an error says what is wrong: {e:?}");
             assert!(!e.to_string().contains('\n'), "an error is one line: {e}");
+            if e.line.is_some() && !e.key.is_empty() {
+                let from_set = overrides.iter().filter_map(|o| set_key(o)).any(|k| k == e.key);
+                assert!(!from_set, "an error about a --set value names --set, not a line of the file: {e}");
+            }
             return;
         }
     };

@@ -271,6 +271,30 @@ impl Cloth {
 }
 
 /// Provot's stencil on an `nx x nz` node grid (vertex `(i, j)` has index `j * nx + i`).
+/// How many springs of each kind [`Cloth::build`] makes of a grid of `nx` x `nz` nodes (both at least 3), counted
+/// without making them (`drape check` on grids too large to build). With `h = (nx-1) nz` and `v = nx (nz-1)`
+/// axis neighbours and `c = (nx-1)(nz-1)` cells:
+///
+/// ```text
+/// triangles  structural h + v + c (every triangle edge), bending h + v + c - 2(nx-1) - 2(nz-1) (interior edges)
+/// stencil    structural h + v, shear 2c, bending (nx-2) nz + nx (nz-2)
+/// ```
+pub fn grid_spring_counts(pattern: SpringPattern, nx: u64, nz: u64) -> [(SpringKind, u64); 3] {
+    let (h, v, c) = ((nx - 1) * nz, nx * (nz - 1), (nx - 1) * (nz - 1));
+    match pattern {
+        SpringPattern::Triangles => [
+            (SpringKind::Structural, h + v + c),
+            (SpringKind::Shear, 0),
+            (SpringKind::Bending, h + v + c - 2 * (nx - 1) - 2 * (nz - 1)),
+        ],
+        SpringPattern::Stencil => [
+            (SpringKind::Structural, h + v),
+            (SpringKind::Shear, 2 * c),
+            (SpringKind::Bending, (nx - 2) * nz + nx * (nz - 2)),
+        ],
+    }
+}
+
 fn grid_stencil(nx: usize, nz: usize) -> Vec<(u32, u32, SpringKind)> {
     let id = |i: usize, j: usize| crate::mesh::node_id(j * nx + i);
     let mut out = Vec::new();
@@ -317,6 +341,21 @@ mod tests {
             assert_eq!(s.count(SpringKind::Structural), 2 * n * (n - 1), "n = {n}");
             assert_eq!(s.count(SpringKind::Shear), 2 * (n - 1) * (n - 1), "n = {n}");
             assert_eq!(s.count(SpringKind::Bending), 2 * n * (n - 2), "n = {n}");
+        }
+    }
+
+    /// `drape check` counts the springs of grids too large to build with these formulas: they must be what a
+    /// build makes, for both patterns and grids that are not square.
+    #[test]
+    fn grid_spring_counts_are_what_build_makes() {
+        for pattern in [SpringPattern::Triangles, SpringPattern::Stencil] {
+            for (nx, nz) in [(3usize, 3usize), (3, 5), (6, 4), (9, 9), (17, 3)] {
+                let mesh = Mesh::grid([2.0, 1.0], [nx - 1, nz - 1]);
+                let cloth = Cloth::build(&mesh, &mesh.vertices, 1.0, K, pattern);
+                for (kind, n) in grid_spring_counts(pattern, nx as u64, nz as u64) {
+                    assert_eq!(cloth.springs.count(kind) as u64, n, "{pattern:?} {nx} x {nz} nodes: {kind:?}");
+                }
+            }
         }
     }
 

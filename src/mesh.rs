@@ -50,16 +50,21 @@ pub fn node_id(i: usize) -> u32 {
 }
 
 impl Mesh {
+    /// Vertex (i, j) of [`Mesh::grid`]: x = -size_x / 2 + i size_x / nx, y = 0, z = -size_z / 2 + j size_z / nz (m).
+    pub fn grid_vertex(size: [f64; 2], cells: [usize; 2], i: usize, j: usize) -> DVec3 {
+        let (dx, dz) = (size[0] / cells[0] as f64, size[1] / cells[1] as f64);
+        DVec3::new(-0.5 * size[0] + i as f64 * dx, 0.0, -0.5 * size[1] + j as f64 * dz)
+    }
+
     /// A flat grid in the local XZ plane, centred on the origin, like Unity's `Plane`:
     /// `size = [sx, sz]` metres split into `cells = [nx, nz]` cells, two triangles per cell, normals +Y.
     /// Vertex `(i, j)` (i along X, j along Z) has index `j * (nx + 1) + i`.
     pub fn grid(size: [f64; 2], cells: [usize; 2]) -> Mesh {
         let [nx, nz] = cells;
-        let (dx, dz) = (size[0] / nx as f64, size[1] / nz as f64);
         let mut vertices = Vec::with_capacity((nx + 1) * (nz + 1));
         for j in 0..=nz {
             for i in 0..=nx {
-                vertices.push(DVec3::new(-0.5 * size[0] + i as f64 * dx, 0.0, -0.5 * size[1] + j as f64 * dz));
+                vertices.push(Mesh::grid_vertex(size, cells, i, j));
             }
         }
         let id = |i: usize, j: usize| node_id(j * (nx + 1) + i);

@@ -96,6 +96,36 @@ pub struct Simulation {
     pub contacts: usize,
 }
 
+/// Refuses a grid whose nodes would need more memory than is available (about [`BYTES_PER_NODE`] a node), before
+/// anything is built; `drape check` asks too.
+pub fn check_memory(scene: &Scene) -> Result<(), SceneError> {
+    let fail = |key: &str, message: String| SceneError {
+        file: scene.file.clone(),
+        line: crate::scene::line_of_key(&scene.source, key),
+        key: key.to_owned(),
+        message,
+    };
+    if let MeshSource::Grid { cells, .. } = &scene.mesh {
+        let nodes = (cells[0] as u128 + 1) * (cells[1] as u128 + 1);
+        let need = nodes * BYTES_PER_NODE as u128;
+        let have = available_memory();
+        if need > have as u128 {
+            return Err(fail(
+                "cloth.mesh.grid.cells",
+                format!(
+                    "a {} x {} grid has {nodes} nodes and would need about {} of memory (about {BYTES_PER_NODE} \
+                     bytes per node), more than the {} available; use fewer cells",
+                    cells[0],
+                    cells[1],
+                    human_bytes(need),
+                    human_bytes(have as u128)
+                ),
+            ));
+        }
+    }
+    Ok(())
+}
+
 impl Simulation {
     /// Builds the cloth, pins nodes to fixers and prepares the integrator.
     pub fn build(scene: Scene) -> Result<Simulation, SceneError> {
@@ -105,24 +135,7 @@ impl Simulation {
             key: key.to_owned(),
             message,
         };
-        if let MeshSource::Grid { cells, .. } = &scene.mesh {
-            let nodes = (cells[0] as u128 + 1) * (cells[1] as u128 + 1);
-            let need = nodes * BYTES_PER_NODE as u128;
-            let have = available_memory();
-            if need > have as u128 {
-                return Err(fail(
-                    "cloth.mesh.grid.cells",
-                    format!(
-                        "a {} x {} grid has {nodes} nodes and would need about {} of memory (about {BYTES_PER_NODE} \
-                         bytes per node), more than the {} available; use fewer cells",
-                        cells[0],
-                        cells[1],
-                        human_bytes(need),
-                        human_bytes(have as u128)
-                    ),
-                ));
-            }
-        }
+        check_memory(&scene)?;
         let (mesh, stencil) = match &scene.mesh {
             MeshSource::Grid { size, cells, stencil } => (Mesh::grid(*size, *cells), *stencil),
             MeshSource::Obj { path, weld } => {
@@ -309,9 +322,11 @@ impl Simulation {
         let limit = self.scene.divergence_stretch;
         // NaN counts as over the limit.
         if (strain + 1.0).is_nan() || strain + 1.0 > limit {
+            // 54.1 times, or 2.896e137 times: a blown-up run's ratio is not printed as 138 digits.
+            let ratio = strain + 1.0;
+            let ratio = if ratio < 1e6 { format!("{ratio:.1}") } else { format!("{ratio:.3e}") };
             return Err(bad(format!(
-                "a spring is stretched to {:.1} times its rest length (limit {limit}, simulation.divergence_stretch)",
-                strain + 1.0
+                "a spring is stretched to {ratio} times its rest length (limit {limit}, simulation.divergence_stretch)"
             )));
         }
         Ok(())

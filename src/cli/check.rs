@@ -1,28 +1,122 @@
 //! `drape check`: load and validate a scene, print what it would build, without running it.
 
 use super::{spring_lines, CheckArgs, Failure};
-use crate::cloth::SpringKind;
+use crate::cloth::{grid_spring_counts, Cloth, SpringKind, SpringPattern, Stiffness};
+use crate::corrections::fixer::Fixer;
 use crate::integrator::IntegratorKind;
+use crate::mesh::Mesh;
 use crate::record::SpringLines;
+use crate::scene::{MeshSource, Scene};
 use crate::sim::Simulation;
+use crate::stability::Stability;
+use crate::track::Pose;
 
-/// Bytes a recording of `sim` is expected to take, uncompressed (the default): per frame, f32 positions and
-/// normals of every node, the pinned points, the drawn springs (two points, a colour and a list offset each:
-/// 32 bytes), and about 150 bytes of framing for each entity. Measured: the hanging scene writes 8.4 MB for
-/// an estimate of 8.7 MB, the tablecloth 64.0 MB for 63.7 MB (28 bytes a line gave 54.1 MiB, 13 % low), the
-/// 128^2 benchmark cloth (no lines) 51 MB for 48 MB. `--compress` writes about 0.6 times as much
-/// ([`COMPRESSED`]: 5.5 MB and 29 MB).
-pub fn expected_recording_bytes(sim: &Simulation, lines: SpringLines) -> u64 {
-    let nodes = sim.cloth.nodes() as u64;
-    let drawn = match lines {
-        SpringLines::All => sim.cloth.springs.len(),
-        SpringLines::Structural => sim.cloth.springs.count(SpringKind::Structural),
-        SpringLines::None => 0,
-    } as u64;
-    let entities = 8 + sim.fixers.len() as u64 + 3;
-    let per_frame = 24 * nodes + 12 * sim.cloth.pinned_count() as u64 + 32 * drawn + 150 * entities;
-    let frames = sim.last_frame() + 1;
-    frames * per_frame + 12 * sim.cloth.triangles.len() as u64
+/// Bytes a recording is expected to take, uncompressed: per frame, f32 positions and normals of every node, the
+/// pinned points, the drawn springs (two points, a colour and a list offset each: 32 bytes), and about 150
+/// bytes of framing for each entity. Measured: the hanging scene writes 8.4 MB for an estimate of 8.7 MB, the
+/// tablecloth 64.0 MB for 63.7 MB (28 bytes a line gave 54.1 MiB, 13 % low), the 128^2 benchmark cloth (no
+/// lines) 51 MB for 48 MB. `--compress` writes about 0.6 times as much ([`COMPRESSED`]: 5.5 MB and 29 MB).
+fn recording_bytes(
+    nodes: u64,
+    pinned: u64,
+    springs: &[(SpringKind, u64)],
+    fixers: u64,
+    triangles: u64,
+    frames: u64,
+    lines: SpringLines,
+) -> u64 {
+    let drawn: u64 = springs
+        .iter()
+        .filter(|(k, _)| match lines {
+            SpringLines::All => true,
+            SpringLines::Structural => *k == SpringKind::Structural,
+            SpringLines::None => false,
+        })
+        .map(|(_, n)| n)
+        .sum();
+    let entities = 8 + fixers + 3;
+    let per_frame = 24 * nodes + 12 * pinned + 32 * drawn + 150 * entities;
+    frames * per_frame + 12 * triangles
+}
+
+/// Grids with more nodes than this are estimated, not built: a million nodes take about 3 s and 2.5 GB to
+/// build, and `check` runs nothing. Counts are exact ([`grid_spring_counts`]); the stability bound is a small
+/// grid's with the same cells (every interior node of a uniform grid has the same springs).
+pub const BUILD_NODES: u64 = 1_000_000;
+
+/// What `check` prints, from a built simulation or, for a large grid, estimated from the scene.
+struct Plan {
+    nodes: u64,
+    pinned: u64,
+    triangles: u64,
+    springs: [(SpringKind, u64); 3],
+    stability: Stability,
+    h: f64,
+    warnings: Vec<String>,
+    /// Set when the plan is an estimate: why.
+    estimated: Option<String>,
+}
+
+impl Plan {
+    fn built(sim: &Simulation) -> Plan {
+        let c = &sim.cloth;
+        Plan {
+            nodes: c.nodes() as u64,
+            pinned: c.pinned_count() as u64,
+            triangles: c.triangles.len() as u64,
+            springs: SpringKind::ALL.map(|k| (k, c.springs.count(k) as u64)),
+            stability: sim.stability(),
+            h: sim.h,
+            warnings: sim.warnings(),
+            estimated: None,
+        }
+    }
+
+    /// A grid of more than [`BUILD_NODES`] nodes, counted without building it: the nodes each fixer holds are
+    /// found by visiting the grid's vertices one by one.
+    fn grid(scene: &Scene, size: [f64; 2], cells: [usize; 2], pattern: SpringPattern) -> Result<Plan, Failure> {
+        crate::sim::check_memory(scene)?;
+        let (nx, nz) = (cells[0] as u64 + 1, cells[1] as u64 + 1);
+        let fixers: Vec<(Fixer, Pose)> =
+            scene.fixers.iter().map(|f| (Fixer::new(f.half_extents, f.track.clone()), f.track.pose_at(0.0))).collect();
+        let mut held = vec![0u64; fixers.len()];
+        for j in 0..=cells[1] {
+            for i in 0..=cells[0] {
+                let p = scene.position + scene.rotation * Mesh::grid_vertex(size, cells, i, j);
+                if let Some(f) = fixers.iter().position(|(f, pose)| f.contains(pose, p)) {
+                    held[f] += 1;
+                }
+            }
+        }
+        if let Some(f) = held.iter().position(|&n| n == 0) {
+            return Err(Failure::Input(format!(
+                "{}: fixers[{f}]: holds no cloth node at t = 0 (or only nodes an earlier fixer holds)",
+                scene.file
+            )));
+        }
+        // A small grid with the same cells: its interior nodes have the springs every interior node has.
+        let small = [cells[0].min(8), cells[1].min(8)];
+        let small_size = [size[0] * small[0] as f64 / cells[0] as f64, size[1] * small[1] as f64 / cells[1] as f64];
+        let mesh = Mesh::grid(small_size, small);
+        let k =
+            Stiffness { structural: scene.stiffness, shear: scene.shear_stiffness, bending: scene.bending_stiffness };
+        let cloth = Cloth::build(&mesh, &mesh.vertices, scene.node_mass, k, pattern);
+        let nodes = nx * nz;
+        Ok(Plan {
+            nodes,
+            pinned: held.iter().sum(),
+            triangles: 2 * (nx - 1) * (nz - 1),
+            springs: grid_spring_counts(pattern, nx, nz),
+            stability: Stability::estimate(&cloth, scene.damping, scene.air_drag),
+            h: scene.step(),
+            warnings: Vec::new(),
+            estimated: Some(format!(
+                "{nodes} nodes, more than {BUILD_NODES}: counted without building the cloth (the stability \
+                 bound from a grid of {} x {} of the same cells)",
+                small[0], small[1]
+            )),
+        })
+    }
 }
 
 /// What LZ4 (`--compress`) leaves of a recording, about.
@@ -41,29 +135,33 @@ pub fn bytes(n: u64) -> String {
 pub fn check(args: CheckArgs) -> Result<(), Failure> {
     args.scene_args.refuse("check", false, false, true)?;
     let scene = args.scene_args.load(args.scene.as_ref())?;
-    let sim = Simulation::build(scene)?;
-    let s = &sim.scene;
-    let c = &sim.cloth;
+    let (plan, s) = match scene.mesh {
+        MeshSource::Grid { size, cells, stencil } if (cells[0] as u64 + 1) * (cells[1] as u64 + 1) > BUILD_NODES => {
+            (Plan::grid(&scene, size, cells, stencil)?, scene)
+        }
+        _ => {
+            let sim = Simulation::build(scene)?;
+            (Plan::built(&sim), sim.scene)
+        }
+    };
     outln!("scene        {} ({})", s.name, s.file);
-    outln!("nodes        {} ({} pinned by {} fixer(s))", c.nodes(), c.pinned_count(), sim.fixers.len());
-    outln!("triangles    {}", c.triangles.len());
-    let kinds: Vec<String> = SpringKind::ALL
-        .iter()
-        .filter(|k| c.springs.count(**k) > 0)
-        .map(|k| format!("{} {}", c.springs.count(*k), k.name()))
-        .collect();
-    outln!("springs      {} ({})", c.springs.len(), kinds.join(", "));
-    outln!("colliders    {}", sim.scene.colliders.len());
+    outln!("nodes        {} ({} pinned by {} fixer(s))", plan.nodes, plan.pinned, s.fixers.len());
+    outln!("triangles    {}", plan.triangles);
+    let kinds: Vec<String> =
+        plan.springs.iter().filter(|(_, n)| *n > 0).map(|(k, n)| format!("{n} {}", k.name())).collect();
+    let total: u64 = plan.springs.iter().map(|(_, n)| n).sum();
+    outln!("springs      {total} ({})", kinds.join(", "));
+    outln!("colliders    {}", s.colliders.len());
     outln!(
         "time         {} frames at {} fps, {} substeps: h = {:.4e} s, {} steps",
         s.last_frame(),
         s.frame_rate,
         s.substeps,
-        sim.h,
+        plan.h,
         s.last_frame() * s.substeps as u64
     );
     outln!("integrator   {}", s.integrator);
-    let st = sim.stability();
+    let st = &plan.stability;
     outln!(
         "stability    stiffest node: w_max <= {:.1} rad/s (Gershgorin), damping rate <= {:.1} 1/s",
         st.omega_max,
@@ -74,7 +172,7 @@ pub fn check(args: CheckArgs) -> Result<(), Failure> {
             None => "unconditionally stable".to_owned(),
             Some(0.0) => "unstable at any step (gains energy without damping)".to_owned(),
             Some(l) => {
-                let verdict = if sim.h <= l {
+                let verdict = if plan.h <= l {
                     "ok".to_owned()
                 } else {
                     format!("TOO LARGE: use substeps >= {}", (1.0 / (s.frame_rate * l * 0.9)).ceil())
@@ -85,16 +183,52 @@ pub fn check(args: CheckArgs) -> Result<(), Failure> {
         let mark = if kind == s.integrator { "*" } else { " " };
         outln!("  {mark} {:<11} {limit}", kind.name());
     }
-    let lines = spring_lines(&None, c.springs.len(), true)?;
-    let size = expected_recording_bytes(&sim, lines);
+    let lines = spring_lines(&None, total as usize, true)?;
+    let size = recording_bytes(
+        plan.nodes,
+        plan.pinned,
+        &plan.springs,
+        s.fixers.len() as u64,
+        plan.triangles,
+        s.last_frame() + 1,
+        lines,
+    );
     outln!(
         "recording    about {} ({} with --compress; springs drawn: {:?})",
         bytes(size),
         bytes((size as f64 * COMPRESSED) as u64),
         lines
     );
-    for w in &sim.warnings() {
+    if let Some(why) = &plan.estimated {
+        outln!("estimated    {why}");
+    }
+    for w in &plan.warnings {
         outln!("warning      {w}");
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The estimate `check` gives grids too large to build must be what a build would say: the tablecloth
+    /// (stencil springs) and the hanging scene (triangles, a fixer), estimated and built.
+    #[test]
+    fn a_grid_estimated_without_building_matches_the_built_one() {
+        for path in ["scenes/tablecloth.toml", "scenes/hanging.toml", "scenes/curtain.toml"] {
+            let scene = Scene::load(std::path::Path::new(path), &[]).unwrap();
+            let MeshSource::Grid { size, cells, stencil } = scene.mesh else { panic!("{path}: a grid") };
+            let estimate =
+                Plan::grid(&scene, size, cells, stencil).unwrap_or_else(|e| panic!("{path}: {}", e.message()));
+            let built = Plan::built(&Simulation::build(scene).unwrap());
+            assert_eq!(estimate.nodes, built.nodes, "{path}: nodes");
+            assert_eq!(estimate.pinned, built.pinned, "{path}: pinned");
+            assert_eq!(estimate.triangles, built.triangles, "{path}: triangles");
+            assert_eq!(estimate.springs, built.springs, "{path}: springs");
+            assert_eq!(estimate.stability.omega_max, built.stability.omega_max, "{path}: w_max");
+            assert_eq!(estimate.stability.damping_rate, built.stability.damping_rate, "{path}: damping rate");
+            assert!(estimate.estimated.is_some() && built.estimated.is_none());
+        }
+    }
 }

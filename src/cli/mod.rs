@@ -28,7 +28,7 @@ mod run;
 mod serve;
 mod shard;
 mod thumbnail;
-mod verify;
+pub mod verify;
 mod viewer;
 
 use crate::integrator::IntegratorKind;

@@ -15,25 +15,34 @@ const RRD_HEADERS: [&[u8; 4]; 3] = [b"RRF2", b"RRF1", b"RRF0"];
 /// Reads a recording for any command: a missing file or one that is not a recording is bad input (exit 2),
 /// a damaged recording a failure (exit 1).
 pub fn read(path: &Path) -> Result<Recording, Failure> {
-    let shown = path.display();
-    let mut head = [0u8; 4];
+    let shown = path.display().to_string();
     let mut file = std::fs::File::open(path).map_err(|e| Failure::Input(format!("{shown}: cannot open it: {e}")))?;
     if path.is_dir() {
         return Err(Failure::Input(format!("{shown}: is a folder, not a recording")));
     }
-    let n = file.read(&mut head).map_err(|e| Failure::Input(format!("{shown}: cannot read it: {e}")))?;
-    if n < 4 || !RRD_HEADERS.iter().any(|h| **h == head) {
+    let mut head = Vec::with_capacity(4);
+    (&mut file).take(4).read_to_end(&mut head).map_err(|e| Failure::Input(format!("{shown}: cannot read it: {e}")))?;
+    let rest = std::io::BufReader::new(file);
+    decode(std::io::Cursor::new(head).chain(rest), &shown)
+}
+
+/// Decodes the bytes of a recording named `shown` (a file's path; the fuzz target's name for its input) with
+/// `read`'s verdicts: exit 2 when they do not start with an `.rrd` header, exit 1 when they are damaged.
+pub fn decode(mut bytes: impl std::io::BufRead, shown: &str) -> Result<Recording, Failure> {
+    let head = bytes.fill_buf().map_err(|e| Failure::Input(format!("{shown}: cannot read it: {e}")))?;
+    let head = &head[..head.len().min(4)];
+    if head.len() < 4 || !RRD_HEADERS.iter().any(|h| **h == *head) {
         return Err(Failure::Input(format!(
             "{shown}: not a Rerun recording (an .rrd file starts with `RRF2`; this one starts with {:?})",
-            String::from_utf8_lossy(&head[..n])
+            String::from_utf8_lossy(head)
         )));
     }
-    Recording::read(path).map_err(|e| Failure::Other(anyhow::anyhow!("{shown}: damaged recording: {e:#}")))
+    Recording::decode(bytes, shown).map_err(|e| Failure::Other(anyhow::anyhow!("{shown}: damaged recording: {e:#}")))
 }
 
 /// How the runs in a recording ended, from its events: `diverged at frame ...` and `run interrupted at
 /// frame ...`, each with the run it is about in a comparison.
-fn endings(rec: &Recording) -> Vec<String> {
+pub fn endings(rec: &Recording) -> Vec<String> {
     let mut out = Vec::new();
     for (path, entity) in &rec.entities {
         let Some(run) = path.strip_suffix("events") else { continue };
@@ -52,7 +61,7 @@ fn endings(rec: &Recording) -> Vec<String> {
     out
 }
 
-pub fn verify(args: VerifyArgs) -> Result<(), Failure> {
+pub(super) fn verify(args: VerifyArgs) -> Result<(), Failure> {
     let mut worst: Option<Failure> = None;
     let mut bad = 0;
     for f in &args.files {

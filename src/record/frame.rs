@@ -12,8 +12,8 @@
 //! simulation's rayon pool: the normals, the energies and strain, and writing the previous frame's messages
 //! to the file ([`super::sink::Pump`]). The mesh goes to Rerun in chunks of its own
 //! (`RecordingStream::send_columns`, a few frames each), whose Arrow arrays are the buffers the normals pass
-//! filled; the spring lines as columns of up to [`LINE_BYTES_PER_SEND`] of each kind, the small entities as
-//! columns of [`ROWS_PER_SEND`] frames (to a file; a viewer gets every frame as it comes).
+//! filled; the spring lines and the small entities as columns of up to [`ROW_BYTES_PER_SEND`] each, at most
+//! [`FRAMES_PER_SEND`] frames (to a file; a viewer gets every frame as it comes).
 //!
 //! Why not a thread of its own, overlapping the next steps: that works where a core is spare, but on a
 //! machine whose cores all simulate, such a thread (Rerun's file writer too) preempts a simulation thread
@@ -55,9 +55,20 @@ pub struct FrameWriter {
     plotted: Plotted,
 }
 
-/// Bytes of positions and normals the mesh gathers before they are sent to a file, about (and at most 32
-/// frames). A viewer gets every frame as it comes.
+/// Bytes of positions and normals the mesh gathers before they are sent to a file, about (and at most
+/// [`MESH_FRAMES_PER_SEND`] frames). A viewer gets every frame as it comes. A chunk is held about three times
+/// while it is sent (the buffer filling, the chunk, its encoding), so larger chunks cost resident memory what
+/// they save in footer.
 pub const MESH_BYTES_PER_SEND: usize = 2 << 20;
+
+/// Frames of the mesh in one chunk, at most: 128 frames of the 121-node cloth are 372 KB.
+pub const MESH_FRAMES_PER_SEND: usize = 128;
+
+/// Frames gathered into one chunk of the spring lines or a small entity for a file, at most. Every chunk
+/// costs the file's footer about 2.5 KiB until the file is closed (Rerun's manifest pads a column for each
+/// timeline and component of the recording, per chunk), so this bounds how memory grows with the run; what
+/// waits to be sent is held compact ([`BLOCK_ROWS`]): 4096 frames of a scalar are 96 KiB with their times.
+pub const FRAMES_PER_SEND: usize = 4096;
 
 /// Frames of the mesh waiting to be sent as one chunk. Every chunk costs the file's footer (its manifest,
 /// kept in memory until the end) about 2.5 KiB, so a chunk per frame of a small mesh would make memory
@@ -75,7 +86,8 @@ struct MeshRows {
 
 impl MeshRows {
     fn new(path: &str, nodes: usize, file: bool) -> MeshRows {
-        let per_send = if file { (MESH_BYTES_PER_SEND / (24 * nodes.max(1))).clamp(1, 32) } else { 1 };
+        let per_send =
+            if file { (MESH_BYTES_PER_SEND / (24 * nodes.max(1))).clamp(1, MESH_FRAMES_PER_SEND) } else { 1 };
         MeshRows {
             path: path.to_owned(),
             nodes,
@@ -111,14 +123,15 @@ impl MeshRows {
     }
 }
 
-/// Bytes of spring lines of one kind gathered before they are sent to a file, about (and at most
-/// [`ROWS_PER_SEND`] frames). Each row is held twice while a chunk is joined, so this stays below the mesh's
-/// budget: 512 KiB is 58 frames of the 121-node cloth's 320 structural lines.
-pub const LINE_BYTES_PER_SEND: usize = 512 << 10;
+/// Bytes of one entity's rows (spring lines of one kind, pinned points, ...) gathered before they are sent to
+/// a file, about (and at most [`FRAMES_PER_SEND`] frames). A chunk is held twice while it is joined, so this
+/// stays below the mesh's budget: 512 KiB is 58 frames of the 121-node cloth's 280 structural lines.
+pub const ROW_BYTES_PER_SEND: usize = 512 << 10;
 
-/// Frames of small entities gathered before they are sent as columns to a file. A viewer gets every frame
-/// as it comes.
-pub const ROWS_PER_SEND: usize = 128;
+/// Rows joined into one block as they come: a row as Rerun serializes it holds an Arrow array per component
+/// (a few hundred bytes of headers for a scalar of 8), so thousands of frames waiting as rows would cost more
+/// than the footer they save; joined, they cost their data.
+pub const BLOCK_ROWS: usize = 64;
 
 /// Rows of one entity waiting to be sent as columns: one chunk for many frames, where logging each frame
 /// is a message through Rerun's batcher thread, waking it, per entity and frame.
@@ -127,51 +140,98 @@ struct Rows {
     per_send: usize,
     frames: Vec<i64>,
     times: Vec<f64>,
-    rows: Vec<Vec<rerun::SerializedComponentBatch>>,
+    /// Rows joined into blocks of [`BLOCK_ROWS`].
+    blocks: Vec<Joined>,
+    /// Rows not joined yet, one each.
+    rows: Vec<Joined>,
+}
+
+/// Rows of an entity joined: per component (in the first row's order), the rows' arrays concatenated, and
+/// each row's length.
+struct Joined {
+    columns: Vec<(rerun::ComponentDescriptor, rerun::external::arrow::array::ArrayRef, Vec<usize>)>,
+}
+
+impl Joined {
+    fn row(row: &dyn rerun::AsComponents) -> Joined {
+        let columns =
+            row.as_serialized_batches().into_iter().map(|b| (b.descriptor, b.array.clone(), vec![b.array.len()]));
+        Joined { columns: columns.collect() }
+    }
+
+    /// `parts` joined in order; every part must hold the same components.
+    fn join(parts: &[Joined], path: &str) -> Result<Joined> {
+        use rerun::external::arrow::array::Array;
+        let Some(first) = parts.first() else { return Ok(Joined { columns: Vec::new() }) };
+        let mut columns = Vec::with_capacity(first.columns.len());
+        for (descriptor, _, _) in &first.columns {
+            let mut arrays: Vec<&dyn Array> = Vec::with_capacity(parts.len());
+            let mut lengths = Vec::new();
+            for part in parts {
+                let (_, array, l) = part
+                    .columns
+                    .iter()
+                    .find(|(d, _, _)| d == descriptor)
+                    .ok_or_else(|| anyhow::anyhow!("{path}: rows with different components"))?;
+                arrays.push(array.as_ref());
+                lengths.extend_from_slice(l);
+            }
+            let joined = rerun::external::arrow::compute::concat(&arrays)?;
+            columns.push((descriptor.clone(), joined, lengths));
+        }
+        Ok(Joined { columns })
+    }
 }
 
 impl Rows {
-    fn new(path: &str, file: bool) -> Rows {
-        let per_send = if file { ROWS_PER_SEND } else { 1 };
-        Rows { path: path.to_owned(), per_send, frames: Vec::new(), times: Vec::new(), rows: Vec::new() }
-    }
-
-    /// Rows of about `bytes` each (spring lines): [`ROWS_PER_SEND`] a chunk at most, and no more than
-    /// [`LINE_BYTES_PER_SEND`] of them.
+    /// Rows of about `bytes` each: as many a chunk as fit in [`ROW_BYTES_PER_SEND`], at most
+    /// [`FRAMES_PER_SEND`] (for a file; for a viewer, one).
     fn sized(path: &str, file: bool, bytes: usize) -> Rows {
-        let mut rows = Rows::new(path, file);
-        rows.per_send = rows.per_send.min((LINE_BYTES_PER_SEND / bytes.max(1)).max(1));
-        rows
+        let per_send = if file { (ROW_BYTES_PER_SEND / bytes.max(1)).clamp(1, FRAMES_PER_SEND) } else { 1 };
+        Rows {
+            path: path.to_owned(),
+            per_send,
+            frames: Vec::new(),
+            times: Vec::new(),
+            blocks: Vec::new(),
+            rows: Vec::new(),
+        }
     }
 
-    /// Adds a row at `frame`, `time` (s); sends the rows once there are enough ([`ROWS_PER_SEND`] for a file).
+    /// Rows of a few numbers each (a scalar, a pose, an arrow).
+    fn new(path: &str, file: bool) -> Rows {
+        Rows::sized(path, file, 64)
+    }
+
+    /// Adds a row at `frame`, `time` (s); sends the rows once there are enough.
     fn push(&mut self, rec: &RecordingStream, frame: u64, time: f64, row: &dyn rerun::AsComponents) -> Result<()> {
         self.frames.push(frame as i64);
         self.times.push(time);
-        self.rows.push(row.as_serialized_batches());
-        if self.rows.len() >= self.per_send {
+        self.rows.push(Joined::row(row));
+        if self.frames.len() >= self.per_send {
             self.send(rec)?;
+        } else if self.rows.len() >= BLOCK_ROWS {
+            let block = Joined::join(&self.rows, &self.path)?;
+            self.blocks.push(block);
+            self.rows.clear();
         }
         Ok(())
     }
 
     /// Sends the rows gathered: per component, the rows' arrays joined, cut at the rows.
     fn send(&mut self, rec: &RecordingStream) -> Result<()> {
-        use rerun::external::arrow::array::Array;
-        let Some(first) = self.rows.first() else { return Ok(()) };
-        let mut columns = Vec::with_capacity(first.len());
-        for component in first {
-            let arrays: Vec<&dyn Array> = self
-                .rows
-                .iter()
-                .map(|row| row.iter().find(|b| b.descriptor == component.descriptor).map(|b| b.array.as_ref()))
-                .collect::<Option<_>>()
-                .ok_or_else(|| anyhow::anyhow!("{}: rows with different components", self.path))?;
-            let lengths: Vec<usize> = arrays.iter().map(|a| a.len()).collect();
-            let joined = rerun::external::arrow::compute::concat(&arrays)?;
-            columns
-                .push(rerun::SerializedComponentBatch::new(joined, component.descriptor.clone()).partitioned(lengths)?);
+        if self.frames.is_empty() {
+            return Ok(());
         }
+        let rows = Joined::join(&self.rows, &self.path)?;
+        self.rows.clear();
+        self.blocks.push(rows);
+        let all = Joined::join(&self.blocks, &self.path)?;
+        self.blocks.clear();
+        let columns = all.columns.into_iter().map(|(descriptor, array, lengths)| {
+            rerun::SerializedComponentBatch::new(array, descriptor).partitioned(lengths)
+        });
+        let columns = columns.collect::<Result<Vec<_>, _>>()?;
         rec.send_columns(
             self.path.as_str(),
             [
@@ -180,7 +240,6 @@ impl Rows {
             ],
             columns,
         )?;
-        self.rows.clear();
         Ok(())
     }
 }
@@ -220,7 +279,7 @@ impl FrameWriter {
         };
         let p = &scene.paths;
         let drawn = Drawn {
-            pinned: Rows::new(&p.pinned, file),
+            pinned: Rows::sized(&p.pinned, file, 12 * cloth.pinned_count()),
             wind: Rows::new(&p.wind, file),
             fixers: p.fixers.iter().map(|s| Rows::new(s, file)).collect(),
             colliders: p.colliders.iter().map(|s| Rows::new(s, file)).collect(),
@@ -230,8 +289,8 @@ impl FrameWriter {
             strain: Rows::new(&p.strain, file),
             iterations: Rows::new(&p.iterations, file),
         };
-        // A line is two points and a colour: 28 bytes.
-        let lines = scene.lines.iter().map(|(path, springs)| Rows::sized(path, file, 28 * springs.len())).collect();
+        // A line is two points, a colour and a list offset: 32 bytes.
+        let lines = scene.lines.iter().map(|(path, springs)| Rows::sized(path, file, 32 * springs.len())).collect();
         let mesh = MeshRows::new(&p.cloth, cloth.nodes(), file);
         let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
         let spare = (pump.is_some() && rayon::current_num_threads() < cores)

@@ -325,7 +325,7 @@ impl Recorder {
         self.rec.send_property("summary", &text_values(&fields)).context("cannot write the recording's summary")
     }
 
-    /// Sends the rows gathered (see [`frame::ROWS_PER_SEND`]), then flushes and closes the stream.
+    /// Sends the rows gathered (see [`frame::FRAMES_PER_SEND`]), then flushes and closes the stream.
     pub fn finish(mut self) -> Result<()> {
         let rows = self.send_rows();
         // The frame writer's handle on the stream goes first, so closing it finishes the file.
@@ -338,7 +338,7 @@ impl Recorder {
     }
 
     /// Sends the rows of small entities gathered so far (their frames are gathered and sent as columns,
-    /// [`frame::ROWS_PER_SEND`] at a time). [`Recorder::finish`] does; a recorder that shares its stream
+    /// [`frame::FRAMES_PER_SEND`] at a time). [`Recorder::finish`] does; a recorder that shares its stream
     /// (a comparison's) must before it goes.
     pub fn send_rows(&mut self) -> Result<()> {
         self.frames.as_mut().map_or(Ok(()), |f| f.send_rows())

@@ -88,11 +88,16 @@ impl Recording {
     /// Decodes a file; fails if it is not a complete, valid recording.
     pub fn read(path: &Path) -> Result<Recording> {
         let file = std::fs::File::open(path).with_context(|| format!("cannot open {}", path.display()))?;
-        let reader = std::io::BufReader::new(file);
+        Recording::decode(std::io::BufReader::new(file), &path.display().to_string())
+    }
+
+    /// Decodes a recording from `reader`, named `name` in errors; fails if it is not a complete, valid
+    /// recording. What `read` does with a file, and the fuzz target (`fuzz-record/`) with bytes.
+    pub fn decode(reader: impl std::io::BufRead, name: &str) -> Result<Recording> {
         let mut out = Recording::default();
         let mut messages = re_log_encoding::DecoderApp::decode_lazy(reader);
         for msg in messages.by_ref() {
-            let msg = msg.with_context(|| format!("{} is not a valid recording", path.display()))?;
+            let msg = msg.with_context(|| format!("{name} is not a valid recording"))?;
             out.messages += 1;
             if let LogMsg::ArrowMsg(store, arrow) = &msg {
                 let chunk = Chunk::from_arrow_msg(arrow).context("cannot decode a chunk")?;
@@ -112,14 +117,11 @@ impl Recording {
             }
         }
         if out.messages == 0 {
-            bail!("{} holds no messages", path.display());
+            bail!("{name} holds no messages");
         }
-        let footers = messages.rrd_manifests().with_context(|| format!("{}: unreadable footer", path.display()))?;
+        let footers = messages.rrd_manifests().with_context(|| format!("{name}: unreadable footer"))?;
         if footers.is_empty() {
-            bail!(
-                "{} has no footer: the recording was not closed properly (cut short or still being written)",
-                path.display()
-            );
+            bail!("{name} has no footer: the recording was not closed properly (cut short or still being written)");
         }
         Ok(out)
     }

@@ -204,9 +204,6 @@ impl Scene {
             let key = apply_override(&mut value, o).map_err(|m| err(None, "", m))?;
             set_keys.push(key);
         }
-        check::check_finite(&toml::Value::Table(value.clone()), "", &mut |key, what| {
-            Err(err(line_of_key(source, key), key, format!("must be a finite number, got {what}")))
-        })?;
         // A key set by `--set` names `--set` as its source, not a line of the file (`fixers.0.center` is
         // `fixers[0].center` in the checks' keys).
         let from_set = |key: &str| {
@@ -219,6 +216,10 @@ impl Scene {
                 hit.then(|| s.clone())
             })
         };
+        check::check_finite(&toml::Value::Table(value.clone()), "", &mut |key, what| match from_set(key) {
+            Some(set) => Err(err(None, key, format!("(from --set {set}) must be a finite number, got {what}"))),
+            None => Err(err(line_of_key(source, key), key, format!("must be a finite number, got {what}"))),
+        })?;
         let text = toml::to_string(&value).unwrap_or_default();
         let de = toml::Deserializer::new(&text);
         let raw: SceneFile = serde_path_to_error::deserialize(de).map_err(|e| {

@@ -1,10 +1,13 @@
-//! The fuzzers' interesting inputs, replayed on every `cargo test`: each file in `tests/fuzz_corpus/scene/`
-//! and `tests/fuzz_corpus/obj/` goes through exactly what the cargo-fuzz targets run (`fuzz/harness.rs`).
+//! The fuzzers' interesting inputs, replayed on every `cargo test`: each file in `tests/fuzz_corpus/<target>/`
+//! goes through exactly what the cargo-fuzz target runs (`fuzz/harness.rs` for `scene`, `set` and `obj`;
+//! `fuzz-record/harness.rs` for `recording`).
 //! Errors are fine; a panic or a broken invariant fails, naming the file. Inputs that once crashed are named
 //! for what broke; the rest are a small minimised corpus that covers the parsers' branches.
 
 #[path = "../../fuzz/harness.rs"]
 mod harness;
+#[path = "../../fuzz-record/harness.rs"]
+mod record_harness;
 
 use super::common::root;
 use std::panic::{catch_unwind, AssertUnwindSafe};
@@ -30,4 +33,14 @@ fn fuzz_corpus_scenes_parse_build_and_step_without_panics() {
 #[test]
 fn fuzz_corpus_obj_meshes_load_and_step_without_panics() {
     replay("obj", harness::obj);
+}
+
+#[test]
+fn fuzz_corpus_set_values_apply_check_and_step_without_panics() {
+    replay("set", harness::set);
+}
+
+#[test]
+fn fuzz_corpus_recordings_read_back_without_panics() {
+    replay("recording", record_harness::recording);
 }
