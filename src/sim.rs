@@ -394,6 +394,25 @@ mod tests {
         Simulation::build(Scene::parse(text, "t.toml", std::path::Path::new("."), "t", &[]).unwrap()).unwrap()
     }
 
+    /// A blown-up run's stretch used to be printed with all its digits (a 138-digit number); large ratios are
+    /// in scientific notation, ordinary ones keep one decimal.
+    #[test]
+    fn a_huge_stretch_is_said_in_scientific_notation() {
+        let mut s = Simulation::build(Scene::default_scene(&[]).unwrap()).unwrap();
+        let sp = &s.cloth.springs;
+        let i = (0..sp.len()).find(|&i| sp.kind[i] == SpringKind::Structural).unwrap();
+        let (a, b, rest) = (sp.a[i] as usize, sp.b[i] as usize, sp.rest[i]);
+        for (stretch, scientific) in [(54.0, false), (2.5e137, true)] {
+            s.state.x[b] = s.state.x[a] + glam::DVec3::X * rest * stretch;
+            let reason = s.check().unwrap_err().reason;
+            let said = reason.split("stretched to ").nth(1).and_then(|r| r.split(' ').next()).unwrap();
+            let one_decimal = said.split_once('.').is_some_and(|(_, d)| d.len() == 1);
+            assert_eq!(said.contains("e137"), scientific, "{reason}");
+            assert!(scientific || one_decimal, "{reason}");
+            assert!(said.len() < 12, "{reason}");
+        }
+    }
+
     #[test]
     fn hanging_scene_pins_one_edge_and_counts_springs() {
         let s = Simulation::build(Scene::default_scene(&[]).unwrap()).unwrap();

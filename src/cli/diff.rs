@@ -44,9 +44,12 @@ struct Compared {
     first: Option<At>,
 }
 
+/// A recording by `verify`'s rules: not one (or missing) is bad input, exit 2; a damaged one exit 1.
 fn read(path: &Path, which: &str) -> Result<Recording, Failure> {
-    Recording::read(path)
-        .map_err(|e| Failure::Input(format!("{which} {}: not a readable drape recording: {e:#}", path.display())))
+    super::verify::read(path).map_err(|e| match e {
+        Failure::Input(m) => Failure::Input(format!("{which} {m}")),
+        other => Failure::Other(anyhow::anyhow!("{which} {}", other.message())),
+    })
 }
 
 /// Cloth entities with positions over time.

@@ -32,9 +32,15 @@ pub fn decode(mut bytes: impl std::io::BufRead, shown: &str) -> Result<Recording
     let head = bytes.fill_buf().map_err(|e| Failure::Input(format!("{shown}: cannot read it: {e}")))?;
     let head = &head[..head.len().min(4)];
     if head.len() < 4 || !RRD_HEADERS.iter().any(|h| **h == *head) {
+        // Text as text (`[simul`), anything else as bytes (`68 f3 08 e2`).
+        let start = if head.iter().all(|b| b.is_ascii_graphic() || *b == b' ') {
+            format!("`{}`", String::from_utf8_lossy(head))
+        } else {
+            head.iter().map(|b| format!("{b:02x}")).collect::<Vec<_>>().join(" ")
+        };
+        let start = if head.is_empty() { "nothing: it is empty".to_owned() } else { start };
         return Err(Failure::Input(format!(
-            "{shown}: not a Rerun recording (an .rrd file starts with `RRF2`; this one starts with {:?})",
-            String::from_utf8_lossy(head)
+            "{shown}: not a Rerun recording (an .rrd file starts with `RRF2`; this one starts with {start})"
         )));
     }
     Recording::decode(bytes, shown).map_err(|e| Failure::Other(anyhow::anyhow!("{shown}: damaged recording: {e:#}")))

@@ -61,8 +61,9 @@ pub struct FrameWriter {
 /// they save in footer.
 pub const MESH_BYTES_PER_SEND: usize = 2 << 20;
 
-/// Frames of the mesh in one chunk, at most: 128 frames of the 121-node cloth are 372 KB.
-pub const MESH_FRAMES_PER_SEND: usize = 128;
+/// Frames of the mesh in one chunk, at most: 32 frames of the 121-node cloth are 93 KB. 128 frames (372 KB)
+/// saved a quarter of the small cloth's chunks but cost it 2 MB of peak memory on 3,000 frames (BENCHMARKS.md).
+pub const MESH_FRAMES_PER_SEND: usize = 32;
 
 /// Frames gathered into one chunk of the spring lines or a small entity for a file, at most. Every chunk
 /// costs the file's footer about 2.5 KiB until the file is closed (Rerun's manifest pads a column for each
@@ -223,11 +224,17 @@ impl Rows {
         if self.frames.is_empty() {
             return Ok(());
         }
-        let rows = Joined::join(&self.rows, &self.path)?;
+        // Joined once: the rows alone when no block was made, else the blocks and the rows as one more.
+        let all = if self.blocks.is_empty() {
+            Joined::join(&self.rows, &self.path)?
+        } else {
+            let rows = Joined::join(&self.rows, &self.path)?;
+            self.blocks.push(rows);
+            let all = Joined::join(&self.blocks, &self.path)?;
+            self.blocks.clear();
+            all
+        };
         self.rows.clear();
-        self.blocks.push(rows);
-        let all = Joined::join(&self.blocks, &self.path)?;
-        self.blocks.clear();
         let columns = all.columns.into_iter().map(|(descriptor, array, lengths)| {
             rerun::SerializedComponentBatch::new(array, descriptor).partitioned(lengths)
         });

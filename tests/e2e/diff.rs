@@ -84,8 +84,8 @@ fn diff_rejects_files_that_are_not_recordings_of_one_scene_with_exit_2() {
     let o = run_in(&dir, &["run", "other.toml", "--save", "other.rrd", "-q"]);
     assert!(o.status.success());
     let cases: [(&[&str], &str); 6] = [
-        (&["diff", "a.rrd", "scene.toml"], "B scene.toml: not a readable drape recording"),
-        (&["diff", "a.rrd", "missing.rrd"], "B missing.rrd: not a readable drape recording"),
+        (&["diff", "a.rrd", "scene.toml"], "B scene.toml: not a Rerun recording"),
+        (&["diff", "a.rrd", "missing.rrd"], "B missing.rrd: cannot open it"),
         (&["diff", "a.rrd", "finer.rrd"], "`world/cloth` has 25 nodes in a.rrd and 36 in finer.rrd"),
         (&["diff", "a.rrd", "other.rrd"], "recordings of different scenes"),
         (&["diff", "a.rrd", "a.rrd", "--entity", "world/fixers/0"], "--entity: a.rrd has no cloth positions at"),
