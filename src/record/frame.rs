@@ -67,9 +67,10 @@ pub const MESH_FRAMES_PER_SEND: usize = 32;
 
 /// Frames gathered into one chunk of the spring lines or a small entity for a file, at most. Every chunk
 /// costs the file's footer about 2.5 KiB until the file is closed (Rerun's manifest pads a column for each
-/// timeline and component of the recording, per chunk), so this bounds how memory grows with the run; what
-/// waits to be sent is held compact ([`BLOCK_ROWS`]): 4096 frames of a scalar are 96 KiB with their times.
-pub const FRAMES_PER_SEND: usize = 4096;
+/// timeline and component of the recording, per chunk), so more frames a chunk is less growth over a long
+/// run; but rows waiting cost about 50 bytes a frame and entity even joined ([`BLOCK_ROWS`]: data, lengths,
+/// times), so this many frames of the small cloth's nine small entities wait in about 0.5 MB.
+pub const FRAMES_PER_SEND: usize = 1024;
 
 /// Frames of the mesh waiting to be sent as one chunk. Every chunk costs the file's footer (its manifest,
 /// kept in memory until the end) about 2.5 KiB, so a chunk per frame of a small mesh would make memory

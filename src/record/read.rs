@@ -94,6 +94,10 @@ impl Recording {
     /// Decodes a recording from `reader`, named `name` in errors; fails if it is not a complete, valid
     /// recording. What `read` does with a file, and the fuzz target (`fuzz-record/`) with bytes.
     pub fn decode(reader: impl std::io::BufRead, name: &str) -> Result<Recording> {
+        guarded(name, || Recording::decode_unguarded(reader, name))
+    }
+
+    fn decode_unguarded(reader: impl std::io::BufRead, name: &str) -> Result<Recording> {
         let mut out = Recording::default();
         let mut messages = re_log_encoding::DecoderApp::decode_lazy(reader);
         for msg in messages.by_ref() {
@@ -180,9 +184,23 @@ impl Recording {
 /// frame `frame`, with `bp` as its blueprint: what a thumbnail of that frame needs.
 pub fn copy_frame(src: &Path, dst: &Path, frame: i64, bp: rerun::blueprint::Blueprint) -> Result<()> {
     let file = std::fs::File::open(src).with_context(|| format!("cannot open {}", src.display()))?;
+    let name = src.display().to_string();
+    let (chunks, recording_id) = guarded(&name, || frame_chunks(std::io::BufReader::new(file), src, frame))?;
+    let rec = rerun::RecordingStreamBuilder::new(super::APP_ID)
+        .recording_id(recording_id)
+        .send_properties(false)
+        .with_blueprint(bp)
+        .save(dst)
+        .with_context(|| format!("cannot write {}", dst.display()))?;
+    rec.send_chunks(chunks);
+    super::close_stream(super::Stream { rec, pump: None })
+}
+
+/// The static chunks of a recording and its rows at `frame`, and its recording id.
+fn frame_chunks(reader: impl std::io::BufRead, src: &Path, frame: i64) -> Result<(Vec<Chunk>, String)> {
     let mut chunks = Vec::new();
     let mut recording_id = String::new();
-    for msg in re_log_encoding::DecoderApp::decode_lazy(std::io::BufReader::new(file)) {
+    for msg in re_log_encoding::DecoderApp::decode_lazy(reader) {
         let msg = msg.with_context(|| format!("{} is not a valid recording", src.display()))?;
         if let LogMsg::ArrowMsg(store, arrow) = &msg {
             if store.is_blueprint() {
@@ -202,14 +220,39 @@ pub fn copy_frame(src: &Path, dst: &Path, frame: i64, bp: rerun::blueprint::Blue
             }
         }
     }
-    let rec = rerun::RecordingStreamBuilder::new(super::APP_ID)
-        .recording_id(recording_id)
-        .send_properties(false)
-        .with_blueprint(bp)
-        .save(dst)
-        .with_context(|| format!("cannot write {}", dst.display()))?;
-    rec.send_chunks(chunks);
-    super::close_stream(super::Stream { rec, pump: None })
+    Ok((chunks, recording_id))
+}
+
+thread_local! {
+    /// Set while this thread decodes under [`guarded`]: its panic hook then stays quiet.
+    static DECODING: std::cell::Cell<bool> = const { std::cell::Cell::new(false) };
+}
+
+/// Runs a decode, turning a panic inside it into an error. Arrow's IPC reader (under Rerun's decoder) panics on
+/// some damaged buffers (an offset past the end of its message: found by fuzzing `drape verify`) where it
+/// should return an error; a damaged file must get one clear message, not a panic. The panic hook in force
+/// (Rust's message, or a fuzzer's abort) is skipped for the decoding thread, once installed around it.
+fn guarded<T>(name: &str, decode: impl FnOnce() -> Result<T>) -> Result<T> {
+    static HOOK: std::sync::Once = std::sync::Once::new();
+    HOOK.call_once(|| {
+        let previous = std::panic::take_hook();
+        std::panic::set_hook(Box::new(move |info| {
+            if !DECODING.with(|d| d.get()) {
+                previous(info);
+            }
+        }));
+    });
+    DECODING.with(|d| d.set(true));
+    let result = std::panic::catch_unwind(std::panic::AssertUnwindSafe(decode));
+    DECODING.with(|d| d.set(false));
+    result.unwrap_or_else(|panic| {
+        let why = panic
+            .downcast_ref::<String>()
+            .map(String::as_str)
+            .or_else(|| panic.downcast_ref::<&str>().copied())
+            .unwrap_or("a panic");
+        bail!("{name} is not a valid recording: its data cannot be decoded ({why})")
+    })
 }
 
 fn flatten(array: &ArrayRef) -> Result<Values> {
