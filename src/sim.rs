@@ -129,6 +129,36 @@ pub struct Simulation {
     pub crossing_seen: bool,
 }
 
+/// Refuses a grid whose nodes would need more memory than is available (about [`BYTES_PER_NODE`] a node), before
+/// anything is built; `drape check` asks too.
+pub fn check_memory(scene: &Scene) -> Result<(), SceneError> {
+    let fail = |key: &str, message: String| SceneError {
+        file: scene.file.clone(),
+        line: crate::scene::line_of_key(&scene.source, key),
+        key: key.to_owned(),
+        message,
+    };
+    if let MeshSource::Grid { cells, .. } = &scene.mesh {
+        let nodes = (cells[0] as u128 + 1) * (cells[1] as u128 + 1);
+        let need = nodes * BYTES_PER_NODE as u128;
+        let have = available_memory();
+        if need > have as u128 {
+            return Err(fail(
+                "cloth.mesh.grid.cells",
+                format!(
+                    "a {} x {} grid has {nodes} nodes and would need about {} of memory (about {BYTES_PER_NODE} \
+                     bytes per node), more than the {} available; use fewer cells",
+                    cells[0],
+                    cells[1],
+                    human_bytes(need),
+                    human_bytes(have as u128)
+                ),
+            ));
+        }
+    }
+    Ok(())
+}
+
 impl Simulation {
     /// Builds the cloth, pins nodes to fixers and prepares the integrator.
     pub fn build(scene: Scene) -> Result<Simulation, SceneError> {
@@ -138,24 +168,7 @@ impl Simulation {
             key: key.to_owned(),
             message,
         };
-        if let MeshSource::Grid { cells, .. } = &scene.mesh {
-            let nodes = (cells[0] as u128 + 1) * (cells[1] as u128 + 1);
-            let need = nodes * BYTES_PER_NODE as u128;
-            let have = available_memory();
-            if need > have as u128 {
-                return Err(fail(
-                    "cloth.mesh.grid.cells",
-                    format!(
-                        "a {} x {} grid has {nodes} nodes and would need about {} of memory (about {BYTES_PER_NODE} \
-                         bytes per node), more than the {} available; use fewer cells",
-                        cells[0],
-                        cells[1],
-                        human_bytes(need),
-                        human_bytes(have as u128)
-                    ),
-                ));
-            }
-        }
+        check_memory(&scene)?;
         let (mesh, stencil) = match &scene.mesh {
             MeshSource::Grid { size, cells, stencil } => (Mesh::grid(*size, *cells), *stencil),
             MeshSource::Obj { path, weld } => {
@@ -432,9 +445,11 @@ impl Simulation {
         let limit = self.scene.divergence_stretch;
         // NaN counts as over the limit.
         if (strain + 1.0).is_nan() || strain + 1.0 > limit {
+            // 54.1 times, or 2.896e137 times: a blown-up run's ratio is not printed as 138 digits.
+            let ratio = strain + 1.0;
+            let ratio = if ratio < 1e6 { format!("{ratio:.1}") } else { format!("{ratio:.3e}") };
             return Err(bad(format!(
-                "a spring is stretched to {:.1} times its rest length (limit {limit}, simulation.divergence_stretch)",
-                strain + 1.0
+                "a spring is stretched to {ratio} times its rest length (limit {limit}, simulation.divergence_stretch)"
             )));
         }
         Ok(())
@@ -552,6 +567,25 @@ mod tests {
 
     fn sim(text: &str) -> Simulation {
         Simulation::build(Scene::parse(text, "t.toml", std::path::Path::new("."), "t", &[]).unwrap()).unwrap()
+    }
+
+    /// A blown-up run's stretch used to be printed with all its digits (a 138-digit number); large ratios are
+    /// in scientific notation, ordinary ones keep one decimal.
+    #[test]
+    fn a_huge_stretch_is_said_in_scientific_notation() {
+        let mut s = Simulation::build(Scene::default_scene(&[]).unwrap()).unwrap();
+        let sp = &s.cloth.springs;
+        let i = (0..sp.len()).find(|&i| sp.kind[i] == SpringKind::Structural).unwrap();
+        let (a, b, rest) = (sp.a[i] as usize, sp.b[i] as usize, sp.rest[i]);
+        for (stretch, scientific) in [(54.0, false), (2.5e137, true)] {
+            s.state.x[b] = s.state.x[a] + glam::DVec3::X * rest * stretch;
+            let reason = s.check().unwrap_err().reason;
+            let said = reason.split("stretched to ").nth(1).and_then(|r| r.split(' ').next()).unwrap();
+            let one_decimal = said.split_once('.').is_some_and(|(_, d)| d.len() == 1);
+            assert_eq!(said.contains("e137"), scientific, "{reason}");
+            assert!(scientific || one_decimal, "{reason}");
+            assert!(said.len() < 12, "{reason}");
+        }
     }
 
     #[test]
