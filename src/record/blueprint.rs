@@ -78,7 +78,9 @@ pub fn single_from(solver: bool, start: Start) -> Blueprint {
         );
     }
     right.push(TextLogView::new("events").with_origin(format!("/{}", Entity::Events.path())).into());
-    let world = Spatial3DView::new("cloth").with_origin("/").with_contents(world_contents(""));
+    // The origin is `world`, where the view coordinates (Y up) are logged.
+    let world =
+        Spatial3DView::new("cloth").with_origin(format!("/{}", Entity::World.path())).with_contents(world_contents(""));
     panels(
         Blueprint::new(
             Horizontal::new([with_key(world), Vertical::new(right).into()]).with_column_shares([0.62, 0.38]),
