@@ -6,7 +6,7 @@
 
 use super::{Failure, VerifyArgs};
 use crate::record::read::Recording;
-use std::io::Read;
+use std::io::{Read, Seek, SeekFrom};
 use std::path::Path;
 
 /// The FourCC headers of `.rrd` files (Rerun's current one and its earlier ones).
@@ -20,10 +20,47 @@ pub fn read(path: &Path) -> Result<Recording, Failure> {
     if path.is_dir() {
         return Err(Failure::Input(format!("{shown}: is a folder, not a recording")));
     }
+    if let Some(why) = framing_error(&mut file) {
+        return Err(Failure::Other(anyhow::anyhow!("{shown}: damaged recording: {why}")));
+    }
+    file.seek(SeekFrom::Start(0)).map_err(|e| Failure::Input(format!("{shown}: cannot read it: {e}")))?;
     let mut head = Vec::with_capacity(4);
     (&mut file).take(4).read_to_end(&mut head).map_err(|e| Failure::Input(format!("{shown}: cannot read it: {e}")))?;
     let rest = std::io::BufReader::new(file);
     decode(std::io::Cursor::new(head).chain(rest), &shown)
+}
+
+/// The `.rrd` framing, walked before decoding: a 12-byte stream header, then messages of a 16-byte header
+/// (kind, then length, little-endian u64s) and `length` bytes, up to the end message. A length beyond the
+/// end of the file is damage that Rerun's decoder would try to allocate (a corrupt length of 5e18 bytes
+/// aborts the process), so it is refused here. Anything else (cut short, unknown kinds, what follows the end
+/// message) is left to the decoder.
+fn framing_error(file: &mut std::fs::File) -> Option<String> {
+    const STREAM_HEADER: u64 = 12;
+    const MESSAGE_HEADER: u64 = 16;
+    let size = file.metadata().ok()?.len();
+    let mut at = STREAM_HEADER;
+    let mut header = [0u8; MESSAGE_HEADER as usize];
+    loop {
+        if at + MESSAGE_HEADER > size {
+            return None;
+        }
+        file.seek(SeekFrom::Start(at)).ok()?;
+        file.read_exact(&mut header).ok()?;
+        let kind = u64::from_le_bytes(header[..8].try_into().ok()?);
+        let len = u64::from_le_bytes(header[8..].try_into().ok()?);
+        // 0 is the end message; above 3 is no kind Rerun 0.36 writes.
+        if kind == 0 || kind > 3 {
+            return None;
+        }
+        let left = size - at - MESSAGE_HEADER;
+        if len > left {
+            return Some(format!(
+                "the message at byte {at} says it is {len} bytes long, but only {left} bytes follow its header"
+            ));
+        }
+        at += MESSAGE_HEADER + len;
+    }
 }
 
 /// Decodes the bytes of a recording named `shown` (a file's path; the fuzz target's name for its input) with

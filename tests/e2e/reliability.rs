@@ -365,3 +365,34 @@ fn check_on_a_huge_grid_estimates_without_building() {
     assert!(out.contains("estimated    9006001 nodes, more than 1000000: counted without building"), "{out}");
     assert!(out.contains("recording    about 74.0 GiB"), "{out}");
 }
+
+/// A message header whose length is corrupt (5e18 bytes): Rerun's decoder would try to allocate it and abort
+/// the process; every command that reads recordings says the file is damaged instead (exit 1), whichever
+/// message it is.
+#[test]
+fn a_corrupt_message_length_is_damage_not_an_abort() {
+    let dir = scratch("corrupt_length");
+    let o = run_in(&dir, &["run", "--duration", "0.2", "--save", "ok.rrd", "-q"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let good = std::fs::read(dir.join("ok.rrd")).unwrap();
+    for nth in [0usize, 4] {
+        // Walk the framing: a 12-byte stream header, then (kind u64, length u64) headers and their bytes.
+        let mut at = 12;
+        for _ in 0..nth {
+            let len = u64::from_le_bytes(good[at + 8..at + 16].try_into().unwrap()) as usize;
+            at += 16 + len;
+        }
+        let mut bad = good.clone();
+        bad[at + 8..at + 16].copy_from_slice(&5_000_000_000_000_000_000u64.to_le_bytes());
+        std::fs::write(dir.join("bad.rrd"), &bad).unwrap();
+        for args in [&["verify", "bad.rrd"][..], &["diff", "ok.rrd", "bad.rrd"][..]] {
+            let o = run_in(&dir, args);
+            assert_eq!(o.status.code(), Some(1), "{args:?}: {}", stderr(&o));
+            let said = format!("{}{}", stdout(&o), stderr(&o));
+            assert!(
+                said.contains(&format!("the message at byte {at} says it is 5000000000000000000 bytes long")),
+                "{said}"
+            );
+        }
+    }
+}
