@@ -226,12 +226,15 @@ impl Rows {
         if self.frames.is_empty() {
             return Ok(());
         }
-        // Joined once: the rows alone when no block was made, else the blocks and the rows as one more.
+        // Joined once: the rows alone when no block was made, else the blocks and the rows (if any are left
+        // over: a multiple of BLOCK_ROWS leaves none) as one more.
         let all = if self.blocks.is_empty() {
             Joined::join(&self.rows, &self.path)?
         } else {
-            let rows = Joined::join(&self.rows, &self.path)?;
-            self.blocks.push(rows);
+            if !self.rows.is_empty() {
+                let rows = Joined::join(&self.rows, &self.path)?;
+                self.blocks.push(rows);
+            }
             let all = Joined::join(&self.blocks, &self.path)?;
             self.blocks.clear();
             all
@@ -580,4 +583,39 @@ fn vec3_batch(flat: ScalarBuffer<f32>, descriptor: rerun::ComponentDescriptor) -
 fn quat(q: glam::DQuat) -> rerun::Quaternion {
     let q = q.as_quat();
     rerun::Quaternion::from_xyzw([q.x, q.y, q.z, q.w])
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::record::read::Recording;
+
+    /// Rows sent at the end of a run: any number of them, a multiple of [`BLOCK_ROWS`] too (which once
+    /// joined an empty block and failed with "rows with different components"), arrive whole and in order.
+    #[test]
+    fn rows_of_any_count_are_sent_whole() {
+        let dir = std::env::temp_dir().join(format!("drape-rows-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        for count in [1, BLOCK_ROWS - 1, BLOCK_ROWS, BLOCK_ROWS + 1, 2 * BLOCK_ROWS, 3 * BLOCK_ROWS + 5] {
+            let path = dir.join(format!("{count}.rrd"));
+            let rec = rerun::RecordingStreamBuilder::new("rows").save(&path).unwrap();
+            let mut rows = Rows::new("world/rows", true);
+            assert!(rows.per_send > count, "all {count} rows wait for the end");
+            for i in 0..count {
+                let row = rerun::Points3D::update_fields().with_positions([[i as f32, 0.0, 0.0]]);
+                rows.push(&rec, i as u64, i as f64, &row).unwrap();
+            }
+            rows.send(&rec).unwrap();
+            assert!(rows.frames.is_empty() && rows.blocks.is_empty() && rows.rows.is_empty());
+            rec.flush_blocking().unwrap();
+            drop(rec);
+            let read = Recording::read(&path).unwrap();
+            let entity = read.entity("world/rows").unwrap();
+            let xs: Vec<f64> = (0..count as i64)
+                .map(|f| entity.at(f, "Points3D:positions").map_or(f64::NAN, |v| v.numbers()[0]))
+                .collect();
+            assert_eq!(xs, (0..count).map(|i| i as f64).collect::<Vec<_>>(), "{count} rows");
+        }
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
 }
