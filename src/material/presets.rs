@@ -1,11 +1,44 @@
 //! Fabric presets: `material = "cotton"` fills `density`, `stretch_modulus`, `shear_modulus`,
 //! `bending_rigidity` and `damping_ratio`; any of those keys given beside it overrides it.
 //!
-//! Values are typical of each fabric, converted from the units fabric testing uses:
+//! **Cotton, denim and polyester are measured fabrics**: Wang, O'Brien and Ramamoorthi (2011), "Data-driven
+//! elastic models for cloth: modeling and measurement", ACM Trans. Graph. 30(4) (SIGGRAPH), measured ten
+//! fabrics and published each as a material file (distributed with their simulator, ARCSim:
+//! `materials/royal-target.json`, `11oz-black-denim.json`, `white-dots-on-blk.json`). A file gives the areal
+//! density (kg/m^2), six rows of stretching coefficients d = (d11, d12, d22, d33) in N/m (row 0 at zero
+//! strain, the same in every direction; rows 1 to 5 at a strain of 1/6 in five directions) and three rows
+//! (0, 45 and 90 degrees) of five bending coefficients k_e (N m, at curvatures 0, 5, ..., 20 /m). The
+//! simulator they were fitted in doubles d and takes, per triangle of rest area A and Green strain e,
 //!
 //! ```text
-//! density           g/m^2 (fabric weight; denim's 12 oz/yd^2 = 407 g/m^2)        x 1e-3  -> kg/m^2
-//! stretch_modulus   Kawabata KES-FB1: the secant modulus at low load, 490 N/m (500 gf/cm) over EMT  -> N/m
+//! W = A ( k11 e11^2 / 2 + k12 e11 e22 + k22 e22^2 / 2 + k33 e12^2 ),   k = 2 d
+//! ```
+//!
+//! and per interior edge of length l between triangles of areas A0 + A1 = a, W = k_e l^2 theta^2 / (8 a).
+//! Converted here, at zero strain and curvature (the small-strain regime a hanging or draped cloth is in):
+//!
+//! ```text
+//! stretch_modulus  uniaxial moduli E1 = k11 - k12^2 / k22, E2 = k22 - k12^2 / k11 (the other direction free),
+//!                  their geometric mean sqrt(E1 E2) (drape's springs are isotropic)          N/m
+//! shear_modulus    W = 2 G e12^2 for engineering shear 2 e12, so G = k33 / 2 = d33             N/m
+//! bending_rigidity B = mean of the three directions' k_e / 8: on an equilateral mesh of edge l, bent to a
+//!                  cylinder of curvature kappa, an edge at angle psi to the axis bends by
+//!                  theta = kappa cos^2(psi) l / sqrt(3) (its triangles' centroids are l / sqrt(3) apart);
+//!                  there are 2 / (sqrt(3) l^2) edges per m^2 in each of three directions, a = sqrt(3) l^2 / 2,
+//!                  and sum cos^4 = 9 / 8, so W per m^2 = k_e kappa^2 / 16 = B kappa^2 / 2 at B = k_e / 8   N m
+//! ```
+//!
+//! As a check, Peirce's bending length (B / (rho g))^(1/3) comes out 19 mm (the cotton twill), 15 mm (the
+//! stretch denim) and 16 mm (the polyester), where cantilever tests of such fabrics give 1.5 to 3 cm. The
+//! test below converts the published rows again. These fabrics are not measured for damping: their
+//! `damping_ratio` is chosen (a tenth of critical at 1 m, less for the lighter ones), as for all presets.
+//!
+//! Silk and wool are not in that database: their values are typical KES-F magnitudes for the class
+//! (Kawabata and Niwa 1989), converted from the units fabric testing uses, not one measured sample:
+//!
+//! ```text
+//! density           g/m^2 (fabric weight)                                           x 1e-3  -> kg/m^2
+//! stretch_modulus   KES-FB1: the secant modulus at low load, 490 N/m (500 gf/cm) over EMT  -> N/m
 //! shear_modulus     Kawabata G, gf/(cm deg)                                        x 56.2  -> N/m
 //! bending_rigidity  Kawabata B, gf cm^2/cm                                         x 9.81e-5 -> N*m
 //! solids (leather, rubber): E_2D = E t, G_2D = E t / (2 (1 + nu)), B = E t^3 / (12 (1 - nu^2))
@@ -36,13 +69,13 @@ pub struct Preset {
 pub const PRESETS: &[Preset] = &[
     Preset {
         name: "cotton",
-        density: 0.12,
-        stretch_modulus: 1.0e4,
-        shear_modulus: 56.0,
-        bending_rigidity: 1.0e-5,
+        density: 0.22,
+        stretch_modulus: 4.05e3,
+        shear_modulus: 105.0,
+        bending_rigidity: 1.5e-5,
         damping_ratio: 0.1,
-        source: "plain-woven cotton shirting, 120 g/m^2: KES-F EMT about 5 %, G about 1 gf/(cm deg), B about \
-                 0.1 gf cm^2/cm (Kawabata & Niwa 1989, J. Text. Inst. 80; Makinen et al., HAPTEX KES-F study)",
+        source: "measured: Wang, O'Brien & Ramamoorthi 2011, \"royal target\" (woven pants fabric, 65 % cotton \
+                 35 % polyester, 220 g/m^2; E1 4033, E2 4070 N/m)",
     },
     Preset {
         name: "silk",
@@ -51,18 +84,18 @@ pub const PRESETS: &[Preset] = &[
         shear_modulus: 20.0,
         bending_rigidity: 2.0e-6,
         damping_ratio: 0.05,
-        source: "silk habotai/crepe de chine, 50 g/m^2: B about 0.02 gf cm^2/cm, G about 0.35 gf/(cm deg) \
-                 (Kawabata & Niwa 1989)",
+        source: "typical, not measured: silk habotai/crepe de chine, 50 g/m^2: B about 0.02 gf cm^2/cm, \
+                 G about 0.35 gf/(cm deg) (KES-F magnitudes, Kawabata & Niwa 1989)",
     },
     Preset {
         name: "denim",
-        density: 0.41,
-        stretch_modulus: 2.5e4,
-        shear_modulus: 170.0,
-        bending_rigidity: 1.5e-4,
+        density: 0.324,
+        stretch_modulus: 912.0,
+        shear_modulus: 53.4,
+        bending_rigidity: 9.8e-6,
         damping_ratio: 0.15,
-        source: "12 oz/yd^2 cotton denim, 407 g/m^2: EMT about 2 %, G about 3 gf/(cm deg), B about \
-                 1.5 gf cm^2/cm (KES-F values for heavy twills, Kawabata & Niwa 1989)",
+        source: "measured: Wang, O'Brien & Ramamoorthi 2011, \"11oz black denim\" (jeans, 99 % cotton 1 % \
+                 spandex, 324 g/m^2; E1 410, E2 2027 N/m: a stretch denim, soft one way)",
     },
     Preset {
         name: "leather",
@@ -81,18 +114,18 @@ pub const PRESETS: &[Preset] = &[
         shear_modulus: 30.0,
         bending_rigidity: 1.0e-5,
         damping_ratio: 0.15,
-        source: "worsted wool suiting, 250 g/m^2: EMT about 7 %, G about 0.5 gf/(cm deg), B about \
-                 0.1 gf cm^2/cm (Kawabata & Niwa 1989, suiting standard)",
+        source: "typical, not measured: worsted wool suiting, 250 g/m^2: EMT about 7 %, G about \
+                 0.5 gf/(cm deg), B about 0.1 gf cm^2/cm (KES-F magnitudes, Kawabata & Niwa 1989)",
     },
     Preset {
         name: "polyester",
-        density: 0.1,
-        stretch_modulus: 1.2e4,
-        shear_modulus: 40.0,
-        bending_rigidity: 8.0e-6,
+        density: 0.128,
+        stretch_modulus: 4.03e3,
+        shear_modulus: 19.2,
+        bending_rigidity: 5.2e-6,
         damping_ratio: 0.08,
-        source: "plain-woven polyester filament, 100 g/m^2: EMT about 4 %, G about 0.7 gf/(cm deg), B about \
-                 0.08 gf cm^2/cm (Kawabata & Niwa 1989; Makinen et al., HAPTEX)",
+        source: "measured: Wang, O'Brien & Ramamoorthi 2011, \"white dots on black\" (tablecloth, 100 % \
+                 polyester, 128 g/m^2; E1 4004, E2 4055 N/m)",
     },
     Preset {
         name: "rubber",
@@ -114,4 +147,42 @@ pub fn find(name: &str) -> Option<&'static Preset> {
 /// The preset names, quoted and separated by `|`, for error messages.
 pub fn names() -> String {
     PRESETS.iter().map(|p| format!("\"{}\"", p.name)).collect::<Vec<_>>().join(" | ")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Wang, O'Brien & Ramamoorthi (2011)'s published material files, the parts the presets use: density,
+    /// the zero-strain stretching row (d11, d12, d22, d33) and the zero-curvature bending coefficient of
+    /// each of the three directions.
+    const MEASURED: [(&str, f64, [f64; 4], [f64; 3]); 3] = [
+        (
+            "cotton",
+            0.220,
+            [2016.55456, 9.170511, 2034.97644, 104.759674],
+            [125.409805e-6, 107.997696e-6, 125.409805e-6],
+        ),
+        ("denim", 0.324, [205.352005, 10.234077, 1013.88629, 53.387184], [64.196457e-6, 73.384567e-6, 96.951576e-6]),
+        ("polyester", 0.128, [2002.08618, 0.345588, 2027.48559, 19.189022], [51.713814e-6, 40.659470e-6, 31.282822e-6]),
+    ];
+
+    /// The measured presets are the module docs' conversion of the published numbers, to 1 %.
+    #[test]
+    fn measured_presets_are_the_published_rows_converted() {
+        for (name, density, d, bending) in MEASURED {
+            let p = find(name).unwrap();
+            let k = d.map(|x| 2.0 * x);
+            let (e1, e2) = (k[0] - k[1] * k[1] / k[2], k[2] - k[1] * k[1] / k[0]);
+            let expected = [density, (e1 * e2).sqrt(), d[3], bending.iter().sum::<f64>() / 3.0 / 8.0];
+            let got = [p.density, p.stretch_modulus, p.shear_modulus, p.bending_rigidity];
+            for (what, (g, e)) in ["density", "stretch", "shear", "bending"].iter().zip(got.iter().zip(expected)) {
+                assert!((g / e - 1.0).abs() < 0.01, "{name} {what}: preset {g}, converted {e}");
+            }
+            assert!(p.source.starts_with("measured: Wang"), "{name}: {}", p.source);
+            // Peirce's bending length of a fabric: 1 to 3 cm for these.
+            let c = (p.bending_rigidity / (p.density * 9.81)).cbrt();
+            assert!((0.01..0.03).contains(&c), "{name}: bending length {c} m");
+        }
+    }
 }
