@@ -351,19 +351,21 @@ fn odd_but_legal_values_give_finite_runs() {
 
 /// `check` on a 3000 x 3000 grid used to build the whole cloth (9 million nodes, tens of seconds and
 /// gigabytes) although it runs nothing; it now counts what it would build, the same counts a build gives.
+/// (A 2000 x 2000 grid here: 3000 x 3000 needs about 21 GiB, which `check` refuses on a machine with less
+/// memory free, as it should; that made the test depend on what else the machine was running.)
 #[test]
 fn check_on_a_huge_grid_estimates_without_building() {
     let dir = scratch("check_huge");
-    let o = run_in(&dir, &["check", "--set", "cloth.mesh.grid.cells=[3000,3000]"]);
+    let o = run_in(&dir, &["check", "--set", "cloth.mesh.grid.cells=[2000,2000]"]);
     assert!(o.status.success(), "{}", stderr(&o));
     let out = stdout(&o);
-    // 3001^2 nodes; every triangle edge a structural
-    // spring (3 * 3000^2 + 2 * 3000), every interior one a bending spring (that less the 4 * 3000 on the rim).
-    assert!(out.contains("nodes        9006001 ("), "{out}");
-    assert!(out.contains("triangles    18000000"), "{out}");
-    assert!(out.contains("springs      54000000 (27006000 structural, 26994000 bending)"), "{out}");
-    assert!(out.contains("estimated    9006001 nodes, more than 1000000: counted without building"), "{out}");
-    assert!(out.contains("recording    about 74.0 GiB"), "{out}");
+    // 2001^2 nodes; every triangle edge a structural
+    // spring (3 * 2000^2 + 2 * 2000), every interior one a bending spring (that less the 4 * 2000 on the rim).
+    assert!(out.contains("nodes        4004001 ("), "{out}");
+    assert!(out.contains("triangles    8000000"), "{out}");
+    assert!(out.contains("springs      24000000 (12004000 structural, 11996000 bending)"), "{out}");
+    assert!(out.contains("estimated    4004001 nodes, more than 1000000: counted without building"), "{out}");
+    assert!(out.contains("recording    about 32.9 GiB"), "{out}");
 }
 
 /// A message header whose length is corrupt (5e18 bytes): Rerun's decoder would try to allocate it and abort
