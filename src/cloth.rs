@@ -153,6 +153,24 @@ pub struct Cloth {
     pub adjacency: Adjacency,
     /// Edges used by more than two triangles (they get no bending spring).
     pub non_manifold_edges: usize,
+    /// The cloths it is made of ([`Cloth::join`]), in order; one covering everything for a single cloth.
+    pub parts: Vec<Part>,
+}
+
+/// One cloth of several joined into one [`Cloth`]: contiguous ranges of its nodes, triangles and springs.
+/// Parts share no node, triangle or spring, so no force, correction or mesh neighbourhood reaches across
+/// them except through contact (self-collision sees two cloths as two parts of one mesh that are never
+/// neighbours).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Part {
+    /// The cloth's name (`[[cloth]] name`); empty for a single `[cloth]`.
+    pub name: String,
+    /// Its nodes.
+    pub nodes: std::ops::Range<usize>,
+    /// Its triangles (their node indices are the joined cloth's).
+    pub triangles: std::ops::Range<usize>,
+    /// Its springs.
+    pub springs: std::ops::Range<usize>,
 }
 
 /// What changes every step.
@@ -230,11 +248,61 @@ impl Cloth {
             inv_mass: mass.iter().map(|m| 1.0 / m).collect(),
             mass,
             pinned_by: vec![None; n],
-            springs,
-            triangles,
+            parts: vec![Part { name: String::new(), nodes: 0..n, triangles: 0..triangles.len(), springs: 0..springs.len() }],
             adjacency: Adjacency { springs: spring_csr, triangles: tri_csr },
+            triangles,
+            springs,
             non_manifold_edges: 0,
         }
+    }
+
+    /// Several cloths as one: `(name, cloth, its positions)` in order, nodes numbered one cloth after the
+    /// other. Masses, springs (stiffness, rest length, kind) and triangles are each cloth's own with its
+    /// node indices shifted, so every node and spring is what it was alone: springs stay sorted by first
+    /// node (a cloth's nodes all come after the previous cloth's), and each node's spring and triangle lists
+    /// hold the same items in the same order, shifted. Rest lengths are measured again from `positions`,
+    /// the same numbers, by the same formula. Pins are kept.
+    pub fn join(cloths: &[(String, Cloth, &[DVec3])]) -> Cloth {
+        let mut mass = Vec::new();
+        let mut list = Vec::new();
+        let mut triangles = Vec::new();
+        let mut positions = Vec::new();
+        let mut pinned = Vec::new();
+        let mut parts = Vec::with_capacity(cloths.len());
+        let (mut non_manifold, mut spring_start) = (0, 0);
+        for (name, c, x) in cloths {
+            let off = mass.len() as u32;
+            let s = &c.springs;
+            list.extend((0..s.len()).map(|i| (s.a[i] + off, s.b[i] + off, s.kind[i], s.stiffness[i])));
+            let t0 = triangles.len();
+            triangles.extend(c.triangles.iter().map(|t| t.map(|i| i + off)));
+            mass.extend_from_slice(&c.mass);
+            positions.extend_from_slice(x);
+            pinned.extend_from_slice(&c.pinned_by);
+            non_manifold += c.non_manifold_edges;
+            parts.push(Part {
+                name: name.clone(),
+                nodes: off as usize..mass.len(),
+                triangles: t0..triangles.len(),
+                springs: spring_start..spring_start + s.len(),
+            });
+            spring_start += s.len();
+        }
+        let mut joined = Cloth::from_parts(mass, list, &positions, triangles);
+        assert_eq!(joined.springs.len(), spring_start, "the cloths' springs are kept, one for one");
+        for (i, p) in pinned.into_iter().enumerate() {
+            if let Some(f) = p {
+                joined.pin(i, f);
+            }
+        }
+        joined.non_manifold_edges = non_manifold;
+        joined.parts = parts;
+        joined
+    }
+
+    /// The part that holds node `i`.
+    pub fn part_of(&self, i: usize) -> usize {
+        self.parts.iter().position(|p| p.nodes.contains(&i)).unwrap_or(0)
     }
 
     /// Number of nodes.

@@ -135,16 +135,17 @@ pub fn check_memory(scene: &Scene) -> Result<(), SceneError> {
     let fail = |key: &str, message: String| SceneError {
         file: scene.file.clone(),
         line: crate::scene::line_of_key(&scene.source, key),
-        key: key.to_owned(),
+        key: crate::scene::dotted_key(key),
         message,
     };
-    if let MeshSource::Grid { cells, .. } = &scene.mesh {
+    for spec in &scene.cloths {
+        let MeshSource::Grid { cells, .. } = &spec.mesh else { continue };
         let nodes = (cells[0] as u128 + 1) * (cells[1] as u128 + 1);
         let need = nodes * BYTES_PER_NODE as u128;
         let have = available_memory();
         if need > have as u128 {
             return Err(fail(
-                "cloth.mesh.grid.cells",
+                &spec.key_of("mesh.grid.cells"),
                 format!(
                     "a {} x {} grid has {nodes} nodes and would need about {} of memory (about {BYTES_PER_NODE} \
                      bytes per node), more than the {} available; use fewer cells",
@@ -159,45 +160,113 @@ pub fn check_memory(scene: &Scene) -> Result<(), SceneError> {
     Ok(())
 }
 
+/// One cloth as built from its table, before any joining.
+struct BuiltCloth {
+    cloth: Cloth,
+    /// Its nodes placed in the world, m.
+    positions: Vec<DVec3>,
+    /// Spring damping d, N*s/m.
+    damping: f64,
+    /// E_2D, N/m.
+    stretch_modulus: f64,
+    /// The mesh's warnings.
+    warnings: Vec<String>,
+}
+
+/// Builds one cloth of the scene: its mesh placed, its material's masses and springs.
+fn build_cloth(scene: &Scene, spec: &crate::scene::ClothSpec) -> Result<BuiltCloth, SceneError> {
+    let fail = |key: &str, message: String| SceneError {
+        file: scene.file.clone(),
+        line: crate::scene::line_of_key(&scene.source, key),
+        key: crate::scene::dotted_key(key),
+        message,
+    };
+    let (mesh, stencil) = match &spec.mesh {
+        MeshSource::Grid { size, cells, stencil } => (Mesh::grid(*size, *cells), *stencil),
+        MeshSource::Obj { path, weld } => {
+            let mesh = Mesh::load_obj(path, *weld)
+                .map_err(|m| fail(&spec.key_of("mesh.obj"), format!("{}: {m}", path.display())))?;
+            (mesh, crate::cloth::SpringPattern::Triangles)
+        }
+    };
+    let positions: Vec<DVec3> = mesh.vertices.iter().map(|v| spec.position + spec.rotation * *v).collect();
+    let built = crate::material::build(&mesh, &positions, stencil, &spec.material)
+        .map_err(|m| fail(&spec.key_of("stretch_modulus"), m))?;
+    let (cloth, damping) = (built.cloth, built.damping);
+    let stretch_modulus = match spec.material.stretch {
+        crate::material::Given::Physical(e) => e,
+        crate::material::Given::PerItem(_) => {
+            crate::material::effective_stretch_modulus(&cloth, &mesh, &positions, stencil)
+        }
+    };
+    // Every number was finite, but a huge mesh far from the origin can still overflow once placed.
+    let finite = positions.iter().all(|p| p.is_finite()) && cloth.springs.rest.iter().all(|l| l.is_finite());
+    if !finite {
+        return Err(fail(
+            &spec.key_of("position"),
+            "the placed cloth does not fit in floating point (a coordinate or a spring length beyond 1.8e308 m): \
+             make the mesh smaller or move it nearer the origin"
+                .into(),
+        ));
+    }
+    Ok(BuiltCloth { cloth, positions, damping, stretch_modulus, warnings: mesh.warnings.clone() })
+}
+
 impl Simulation {
     /// Builds the cloth, pins nodes to fixers and prepares the integrator.
     pub fn build(scene: Scene) -> Result<Simulation, SceneError> {
         let fail = |key: &str, message: String| SceneError {
             file: scene.file.clone(),
             line: crate::scene::line_of_key(&scene.source, key),
-            key: key.to_owned(),
+            key: crate::scene::dotted_key(key),
             message,
         };
         check_memory(&scene)?;
-        let (mesh, stencil) = match &scene.mesh {
-            MeshSource::Grid { size, cells, stencil } => (Mesh::grid(*size, *cells), *stencil),
-            MeshSource::Obj { path, weld } => {
-                let mesh = Mesh::load_obj(path, *weld)
-                    .map_err(|m| fail("cloth.mesh.obj", format!("{}: {m}", path.display())))?;
-                (mesh, crate::cloth::SpringPattern::Triangles)
-            }
-        };
-        let positions: Vec<DVec3> = mesh.vertices.iter().map(|v| scene.position + scene.rotation * *v).collect();
-        let built = crate::material::build(&mesh, &positions, stencil, &scene.material)
-            .map_err(|m| fail("cloth.stretch_modulus", m))?;
-        let (mut cloth, damping) = (built.cloth, built.damping);
-        let stretch_modulus = match scene.material.stretch {
-            crate::material::Given::Physical(e) => e,
-            crate::material::Given::PerItem(_) => {
-                crate::material::effective_stretch_modulus(&cloth, &mesh, &positions, stencil)
-            }
-        };
-        // Every number was finite, but a huge mesh far from the origin can still overflow once placed.
-        let finite = positions.iter().all(|p| p.is_finite()) && cloth.springs.rest.iter().all(|l| l.is_finite());
-        if !finite {
+        let mut built = Vec::with_capacity(scene.cloths.len());
+        for spec in &scene.cloths {
+            built.push(build_cloth(&scene, spec)?);
+        }
+        let several = built.len() > 1;
+        let mut warnings = Vec::new();
+        for (spec, b) in scene.cloths.iter().zip(&built) {
+            let of = match (&spec.name, several) {
+                (Some(name), true) => format!("cloth \"{name}\": "),
+                _ => String::new(),
+            };
+            warnings.extend(b.warnings.iter().map(|w| format!("{of}{w}")));
+        }
+        // Spring damping is one force parameter of the scene: every cloth's must be the same number.
+        let damping = built[0].damping;
+        if let Some((i, b)) = built.iter().enumerate().find(|(_, b)| b.damping != damping) {
+            let spec = &scene.cloths[i];
+            let key = match spec.material.damping {
+                crate::material::Given::Physical(_) => "damping_ratio",
+                crate::material::Given::PerItem(_) => "damping",
+            };
             return Err(fail(
-                "cloth.position",
-                "the placed cloth does not fit in floating point (a coordinate or a spring length beyond 1.8e308 m): \
-                 make the mesh smaller or move it nearer the origin"
-                    .into(),
+                &spec.key_of(key),
+                format!(
+                    "gives spring damping d = {} N*s/m, but cloth 0 has d = {damping} N*s/m: spring damping acts on the \
+                     whole scene, so every cloth needs the same d; give `damping` (N*s/m) the same in every cloth",
+                    b.damping
+                ),
             ));
         }
-        let mut warnings = mesh.warnings.clone();
+        let stretch_modulus = built.iter().map(|b| b.stretch_modulus).fold(f64::INFINITY, f64::min);
+        let (mut cloth, positions) = if several {
+            let parts: Vec<(String, Cloth, &[DVec3])> = scene
+                .cloths
+                .iter()
+                .zip(&built)
+                .map(|(spec, b)| (spec.name.clone().unwrap_or_default(), b.cloth.clone(), &b.positions[..]))
+                .collect();
+            let joined = Cloth::join(&parts);
+            let positions: Vec<DVec3> = built.iter().flat_map(|b| b.positions.iter().copied()).collect();
+            (joined, positions)
+        } else {
+            let b = built.pop().expect("one cloth");
+            (b.cloth, b.positions)
+        };
         if cloth.non_manifold_edges > 0 {
             warnings.push(format!(
                 "{} edge(s) are shared by more than two triangles (non-manifold): each has one structural spring \
@@ -255,6 +324,8 @@ impl Simulation {
         let n = positions.len();
         let rest = positions.clone();
         let state = State { x: positions, v: vec![DVec3::ZERO; n] };
+        // A joined cloth takes the lattice when its springs still form one (Lattice::detect: every slot has
+        // its own stiffness and rest length, so cloths of the same width do), the list otherwise.
         let sweep = Sweep::of(&cloth);
         let integrator = Integrator::new(scene.integrator, scene.settings, &cloth, &sweep);
         let mut schedule: Vec<Event> = Vec::new();

@@ -82,7 +82,7 @@ impl Plan {
         let mut held = vec![0u64; fixers.len()];
         for j in 0..=cells[1] {
             for i in 0..=cells[0] {
-                let p = scene.position + scene.rotation * Mesh::grid_vertex(size, cells, i, j);
+                let p = scene.cloth().position + scene.cloth().rotation * Mesh::grid_vertex(size, cells, i, j);
                 if let Some(f) = fixers.iter().position(|(f, pose)| f.contains(pose, p)) {
                     held[f] += 1;
                 }
@@ -99,7 +99,7 @@ impl Plan {
         let small_size = [size[0] * small[0] as f64 / cells[0] as f64, size[1] * small[1] as f64 / cells[1] as f64];
         let mesh = Mesh::grid(small_size, small);
         // Built from the scene's material as the simulation would (per item, or physical units).
-        let small_cloth = crate::material::build(&mesh, &mesh.vertices, pattern, &scene.material)
+        let small_cloth = crate::material::build(&mesh, &mesh.vertices, pattern, &scene.cloth().material)
             .map_err(|m| Failure::Input(format!("{}: cloth.stretch_modulus: {m}", scene.file)))?;
         let (cloth, damping) = (small_cloth.cloth, small_cloth.damping);
         let nodes = nx * nz;
@@ -152,7 +152,7 @@ fn g4(x: f64) -> String {
 }
 
 /// How the scene gave its material: the preset, physical keys, or per node and per spring.
-fn material_name(s: &crate::scene::Scene) -> String {
+fn material_name(s: &crate::scene::ClothSpec) -> String {
     let m = &s.material;
     if m.per_item_only() {
         "per node and per spring".to_owned()
@@ -163,12 +163,65 @@ fn material_name(s: &crate::scene::Scene) -> String {
     }
 }
 
+/// One cloth's material: its mass, area and node masses, its springs' stiffness ranges; with several
+/// cloths (`part` given) under its name, with its nodes and springs.
+fn print_cloth(sim: &Simulation, spec: &crate::scene::ClothSpec, part: Option<&crate::cloth::Part>) {
+    let c = &sim.cloth;
+    let (nodes, triangles, springs) = match part {
+        Some(p) => (p.nodes.clone(), p.triangles.clone(), p.springs.clone()),
+        None => (0..c.nodes(), 0..c.triangles.len(), 0..c.springs.len()),
+    };
+    let area = crate::material::total_area(&c.triangles[triangles], &sim.rest);
+    let mass: f64 = c.mass[nodes.clone()].iter().sum();
+    let (m_lo, m_hi) = range(&c.mass[nodes.clone()]);
+    let label = match part {
+        Some(p) => {
+            let pinned = nodes.clone().filter(|&i| c.is_pinned(i)).count();
+            let kinds: Vec<String> = SpringKind::ALL
+                .iter()
+                .map(|&k| (k, springs.clone().filter(|&i| c.springs.kind[i] == k).count()))
+                .filter(|(_, n)| *n > 0)
+                .map(|(k, n)| format!("{n} {}", k.name()))
+                .collect();
+            outln!(
+                "cloth        {}: {} nodes ({pinned} pinned), {} springs ({})",
+                p.name,
+                nodes.len(),
+                springs.len(),
+                kinds.join(", ")
+            );
+            "  material  "
+        }
+        None => "material    ",
+    };
+    outln!(
+        "{label} {}: {} kg on {} m^2 ({} kg/m^2), node masses {} to {} kg",
+        material_name(spec),
+        g4(mass),
+        g4(area),
+        g4(mass / area),
+        g4(m_lo),
+        g4(m_hi)
+    );
+    for kind in SpringKind::ALL {
+        let k: Vec<f64> =
+            springs.clone().filter(|&i| c.springs.kind[i] == kind).map(|i| c.springs.stiffness[i]).collect();
+        if !k.is_empty() {
+            let (lo, hi) = range(&k);
+            outln!("  {:<10} k {} to {} N/m", kind.name(), g4(lo), g4(hi));
+        }
+    }
+}
+
 pub fn check(args: CheckArgs) -> Result<(), Failure> {
     args.scene_args.refuse("check", false, false, true)?;
     let scene = args.scene_args.load(args.scene.as_ref())?;
     // The built simulation, or (a grid too large to build for a check) the scene alone.
-    let (plan, built) = match scene.mesh {
-        MeshSource::Grid { size, cells, stencil } if (cells[0] as u64 + 1) * (cells[1] as u64 + 1) > BUILD_NODES => {
+    let one = scene.cloths.len() == 1;
+    let (plan, built) = match scene.cloth().mesh {
+        MeshSource::Grid { size, cells, stencil }
+            if one && (cells[0] as u64 + 1) * (cells[1] as u64 + 1) > BUILD_NODES =>
+        {
             (Plan::grid(&scene, size, cells, stencil)?, Err(scene))
         }
         _ => {
@@ -190,27 +243,13 @@ pub fn check(args: CheckArgs) -> Result<(), Failure> {
     match &built {
         Ok(sim) => {
             let c = &sim.cloth;
-            let area = crate::material::total_area(&c.triangles, &sim.rest);
-            let mass: f64 = c.mass.iter().sum();
-            let (m_lo, m_hi) = range(&c.mass);
-            outln!(
-                "material     {}: {} kg on {} m^2 ({} kg/m^2), node masses {} to {} kg",
-                material_name(s),
-                g4(mass),
-                g4(area),
-                g4(mass / area),
-                g4(m_lo),
-                g4(m_hi)
-            );
-            for kind in SpringKind::ALL {
-                let k: Vec<f64> = (0..c.springs.len())
-                    .filter(|&i| c.springs.kind[i] == kind)
-                    .map(|i| c.springs.stiffness[i])
-                    .collect();
-                if !k.is_empty() {
-                    let (lo, hi) = range(&k);
-                    outln!("  {:<10} k {} to {} N/m", kind.name(), g4(lo), g4(hi));
+            if sim.scene.cloths.len() > 1 {
+                outln!("cloths       {}", sim.scene.cloths.len());
+                for (spec, part) in sim.scene.cloths.iter().zip(&c.parts) {
+                    print_cloth(sim, spec, Some(part));
                 }
+            } else {
+                print_cloth(sim, s.cloth(), None);
             }
             outln!("  stretch    E_2D {} N/m, spring damping d = {} N*s/m", g4(sim.stretch_modulus), g4(sim.damping));
             match sim.expected_hang() {
@@ -226,7 +265,7 @@ pub fn check(args: CheckArgs) -> Result<(), Failure> {
                 ),
             }
         }
-        Err(_) => outln!("material     {}: not built (the cloth is counted, not built)", material_name(s)),
+        Err(_) => outln!("material     {}: not built (the cloth is counted, not built)", material_name(s.cloth())),
     }
     outln!("colliders    {}", s.colliders.len());
     outln!(
@@ -292,14 +331,14 @@ mod tests {
     /// The estimate `check` gives grids too large to build must be what a build would say: the tablecloth
     /// (stencil springs) and the hanging scene (triangles, a fixer), estimated and built.
     fn scene_is_per_item(path: &str) -> bool {
-        Scene::load(std::path::Path::new(path), &[]).unwrap().material.per_item_only()
+        Scene::load(std::path::Path::new(path), &[]).unwrap().cloth().material.per_item_only()
     }
 
     #[test]
     fn a_grid_estimated_without_building_matches_the_built_one() {
         for path in ["scenes/tablecloth.toml", "scenes/hanging.toml", "scenes/curtain.toml"] {
             let scene = Scene::load(std::path::Path::new(path), &[]).unwrap();
-            let MeshSource::Grid { size, cells, stencil } = scene.mesh else { panic!("{path}: a grid") };
+            let MeshSource::Grid { size, cells, stencil } = scene.cloth().mesh else { panic!("{path}: a grid") };
             let estimate =
                 Plan::grid(&scene, size, cells, stencil).unwrap_or_else(|e| panic!("{path}: {}", e.message()));
             let built = Plan::built(&Simulation::build(scene).unwrap());

@@ -47,8 +47,11 @@ pub struct FrameWriter {
     /// A thread for the file's writes when the simulation's pool leaves a core spare (`--threads 1` on a
     /// machine with more): they then overlap the frame's passes there.
     spare: Option<rayon::ThreadPool>,
-    /// Frames of the mesh not sent yet.
-    mesh: MeshRows,
+    /// Frames of the mesh not sent yet, one per cloth ([`crate::cloth::Part`]).
+    mesh: Vec<MeshRows>,
+    /// With several cloths, the joined cloth's positions and normals of the frame, before they are split
+    /// into each cloth's rows.
+    joined: (Vec<f32>, Vec<f32>),
     /// Rows of the small entities drawn (pinned nodes, poses, wind) and plotted, not sent yet.
     drawn: Drawn,
     /// Rows of the spring lines, one per kind drawn (as [`Fixed::lines`]), not sent yet.
@@ -263,7 +266,10 @@ struct Fixed {
     wind_scale: f32,
     /// The cloth's centre at frame 0, m: plane colliders are drawn as a patch under it.
     centre: glam::DVec3,
-    pinned: Vec<usize>,
+    /// The pinned nodes of each cloth.
+    pinned: Vec<Vec<usize>>,
+    /// Each cloth's nodes.
+    parts: Vec<std::ops::Range<usize>>,
     /// Springs drawn of each kind, in order, with their entity paths.
     lines: Vec<(String, Vec<usize>)>,
     paths: Paths,
@@ -282,10 +288,15 @@ impl FrameWriter {
         let (cloth, s) = (&sim.cloth, &sim.cloth.springs);
         // Frames are gathered into chunks for a file (whose footer indexes every chunk), not for a viewer.
         let file = pump.is_some();
-        let lines = SpringKind::ALL
-            .into_iter()
-            .filter(|&k| springs.draws(k) && s.count(k) > 0)
-            .map(|k| (Entity::Springs(k).under(prefix), (0..s.len()).filter(|&i| s.kind[i] == k).collect()))
+        let lines = cloth
+            .parts
+            .iter()
+            .flat_map(|part| {
+                SpringKind::ALL.into_iter().filter_map(move |k| {
+                    let of_kind: Vec<usize> = part.springs.clone().filter(|&i| s.kind[i] == k).collect();
+                    (springs.draws(k) && !of_kind.is_empty()).then(|| (Entity::Springs(k).of_part(prefix, &part.name), of_kind))
+                })
+            })
             .collect();
         let (lo, hi) = super::bounds(sim);
         let wind = &sim.scene.wind;
@@ -301,13 +312,14 @@ impl FrameWriter {
             wind_origin,
             wind_scale,
             centre: (lo + hi) * 0.5,
-            pinned: (0..cloth.nodes()).filter(|&i| cloth.is_pinned(i)).collect(),
+            pinned: cloth.parts.iter().map(|p| p.nodes.clone().filter(|&i| cloth.is_pinned(i)).collect()).collect(),
+            parts: cloth.parts.iter().map(|p| p.nodes.clone()).collect(),
             lines,
-            paths: Paths::new(prefix, sim.fixers.len(), sim.scene.colliders.len()),
+            paths: Paths::new(prefix, &cloth.parts, sim.fixers.len(), sim.scene.colliders.len()),
         };
         let p = &scene.paths;
         let drawn = Drawn {
-            pinned: Rows::sized(&p.pinned, file, 12 * cloth.pinned_count()),
+            pinned: p.pinned.iter().zip(&scene.pinned).map(|(s, n)| Rows::sized(s, file, 12 * n.len())).collect(),
             wind: Rows::new(&p.wind, file),
             fixers: p.fixers.iter().map(|s| Rows::new(s, file)).collect(),
             colliders: p.colliders.iter().map(|s| Rows::new(s, file)).collect(),
@@ -321,7 +333,7 @@ impl FrameWriter {
         };
         // A line is two points, a colour and a list offset: 32 bytes.
         let lines = scene.lines.iter().map(|(path, springs)| Rows::sized(path, file, 32 * springs.len())).collect();
-        let mesh = MeshRows::new(&p.cloth, cloth.nodes(), file);
+        let mesh = p.cloth.iter().zip(&scene.parts).map(|(s, nodes)| MeshRows::new(s, nodes.len(), file)).collect();
         let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
         let spare = (pump.is_some() && rayon::current_num_threads() < cores)
             .then(|| {
@@ -329,17 +341,20 @@ impl FrameWriter {
             })
             .flatten();
         let shading = Normals::new(cloth.nodes(), &cloth.triangles);
-        FrameWriter { rec, pump, shading, scene, spare, mesh, drawn, lines, plotted }
+        FrameWriter { rec, pump, shading, scene, spare, mesh, joined: (Vec::new(), Vec::new()), drawn, lines, plotted }
     }
 
     /// Sends the rows of small entities gathered so far (at the end of a run: [`super::Recorder`] does).
     pub fn send_rows(&mut self) -> Result<()> {
-        self.mesh.send(&self.rec)?;
+        for mesh in &mut self.mesh {
+            mesh.send(&self.rec)?;
+        }
         let Plotted { energy, ledger, strain, iterations, self_contacts } = &mut self.plotted;
         let Drawn { pinned, wind, fixers, colliders } = &mut self.drawn;
         // In the order they were logged: what is drawn, the lines, then the plots.
-        [pinned, wind]
-            .into_iter()
+        pinned
+            .iter_mut()
+            .chain([wind])
             .chain(fixers)
             .chain(colliders)
             .chain(&mut self.lines)
@@ -361,14 +376,14 @@ impl FrameWriter {
         let par = if rayon::current_num_threads() > 1 { Parallel::Yes } else { Parallel::No };
         let (rec, scene) = (&self.rec, &self.scene);
         let (shading, mesh, drawn_rows, line_rows, plotted_rows) =
-            (&mut self.shading, &mut self.mesh, &mut self.drawn, &mut self.lines, &mut self.plotted);
+            (&mut self.shading, (&mut self.mesh, &mut self.joined), &mut self.drawn, &mut self.lines, &mut self.plotted);
         let at_frame = || {
             rec.set_time_sequence("frame", sim.frame as i64);
             rec.set_duration_secs("sim_time", sim.time());
         };
         let mut drawn = || {
             at_frame();
-            log_drawn(rec, scene, shading, mesh, drawn_rows, line_rows, sim, par)
+            log_drawn(rec, scene, shading, (mesh.0.as_mut_slice(), &mut *mesh.1), drawn_rows, line_rows, sim, par)
         };
         let mut plotted = || log_plotted(rec, plotted_rows, sim, par);
         let pump = self.pump.as_ref();
@@ -402,25 +417,41 @@ fn log_drawn(
     rec: &RecordingStream,
     scene: &Fixed,
     shading: &mut Normals,
-    mesh: &mut MeshRows,
+    (meshes, joined): (&mut [MeshRows], &mut (Vec<f32>, Vec<f32>)),
     rows: &mut Drawn,
     lines: &mut [Rows],
     sim: &Simulation,
     par: Parallel,
 ) -> Result<()> {
     let (frame, t, x) = (sim.frame, sim.time(), &sim.state.x);
-    let start = mesh.positions.len();
-    shading.compute(x, &mut mesh.positions, &mut mesh.normals, par);
-    mesh.frames.push(frame as i64);
-    mesh.times.push(t);
-    let positions = mesh.positions[start..].as_chunks::<3>().0;
+    for mesh in meshes.iter_mut() {
+        mesh.frames.push(frame as i64);
+        mesh.times.push(t);
+    }
+    // One cloth: the normals pass writes straight into the rows sent. Several: into one buffer for the
+    // joined cloth (normals never mix cloths: they share no triangle), then each cloth's share copied out.
+    let positions: &[[f32; 3]] = match &mut *meshes {
+        [mesh] => {
+            let start = mesh.positions.len();
+            shading.compute(x, &mut mesh.positions, &mut mesh.normals, par);
+            mesh.positions[start..].as_chunks::<3>().0
+        }
+        _ => {
+            joined.0.clear();
+            joined.1.clear();
+            shading.compute(x, &mut joined.0, &mut joined.1, par);
+            for (mesh, nodes) in meshes.iter_mut().zip(&scene.parts) {
+                mesh.positions.extend_from_slice(&joined.0[3 * nodes.start..3 * nodes.end]);
+                mesh.normals.extend_from_slice(&joined.1[3 * nodes.start..3 * nodes.end]);
+            }
+            joined.0.as_chunks::<3>().0
+        }
+    };
     let Drawn { pinned, wind: wind_rows, fixers: fixer_rows, colliders: collider_rows } = rows;
-    pinned.push(
-        rec,
-        frame,
-        t,
-        &rerun::Points3D::update_fields().with_positions(scene.pinned.iter().map(|&i| positions[i])),
-    )?;
+    for (pins, rows) in scene.pinned.iter().zip(pinned) {
+        let points = rerun::Points3D::update_fields().with_positions(pins.iter().map(|&i| positions[i]));
+        rows.push(rec, frame, t, &points)?;
+    }
     let s = &sim.cloth.springs;
     for ((_, springs), rows) in scene.lines.iter().zip(lines) {
         let strips = springs.iter().map(|&i| [positions[s.a[i] as usize], positions[s.b[i] as usize]]);
@@ -475,15 +506,18 @@ fn log_drawn(
         t,
         &rerun::Arrows3D::from_vectors(vectors).with_origins(origins).with_colors([[120u8, 220, 255]]),
     )?;
-    if mesh.frames.len() >= mesh.per_send {
-        mesh.send(rec)?;
+    for mesh in meshes {
+        if mesh.frames.len() >= mesh.per_send {
+            mesh.send(rec)?;
+        }
     }
     Ok(())
 }
 
 /// The rows of the small entities drawn, by name.
 struct Drawn {
-    pinned: Rows,
+    /// One per cloth.
+    pinned: Vec<Rows>,
     wind: Rows,
     /// One per fixer, in order.
     fixers: Vec<Rows>,
@@ -540,8 +574,10 @@ fn log_plotted(rec: &RecordingStream, rows: &mut Plotted, sim: &Simulation, par:
 
 /// Entity paths logged every frame, built once.
 struct Paths {
-    cloth: String,
-    pinned: String,
+    /// One per cloth.
+    cloth: Vec<String>,
+    /// One per cloth.
+    pinned: Vec<String>,
     fixers: Vec<String>,
     colliders: Vec<String>,
     wind: String,
@@ -553,11 +589,11 @@ struct Paths {
 }
 
 impl Paths {
-    fn new(prefix: &str, fixers: usize, colliders: usize) -> Paths {
+    fn new(prefix: &str, parts: &[crate::cloth::Part], fixers: usize, colliders: usize) -> Paths {
         let p = |e: Entity| e.under(prefix);
         Paths {
-            cloth: p(Entity::Cloth),
-            pinned: p(Entity::Pinned),
+            cloth: parts.iter().map(|part| Entity::Cloth.of_part(prefix, &part.name)).collect(),
+            pinned: parts.iter().map(|part| Entity::Pinned.of_part(prefix, &part.name)).collect(),
             fixers: (0..fixers).map(|i| p(Entity::Fixer(i))).collect(),
             colliders: (0..colliders).map(|i| p(Entity::Collider(i))).collect(),
             wind: p(Entity::Wind),

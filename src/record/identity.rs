@@ -99,7 +99,13 @@ fn scene_properties(sim: &Simulation) -> Vec<(String, String)> {
         ("springs".to_owned(), format!("{}", sim.cloth.springs.len())),
     ];
     // Each quantity as the scene gave it: per node or spring, or as a material property.
-    let m = &s.material;
+    let several = s.cloths.len() > 1;
+    for spec in &s.cloths {
+    let m = &spec.material;
+    let of = match (&spec.name, several) {
+        (Some(name), true) => format!("{name}."),
+        _ => String::new(),
+    };
     for (given, per_item, physical) in [
         (m.mass, "node_mass", "density"),
         (m.stretch, "stiffness", "stretch_modulus"),
@@ -108,9 +114,10 @@ fn scene_properties(sim: &Simulation) -> Vec<(String, String)> {
         (m.damping, "damping", "damping_ratio"),
     ] {
         out.push(match given {
-            Given::PerItem(v) => (per_item.to_owned(), format!("{v}")),
-            Given::Physical(v) => (physical.to_owned(), format!("{v}")),
+            Given::PerItem(v) => (format!("{of}{per_item}"), format!("{v}")),
+            Given::Physical(v) => (format!("{of}{physical}"), format!("{v}")),
         });
+    }
     }
     out.extend([
         ("spring_damping".to_owned(), format!("{}", sim.damping)),

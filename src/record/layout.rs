@@ -11,6 +11,7 @@
 //!                                                                                    positions, normals per frame
 //! Springs(kind)                           <prefix>world/cloth/springs/<kind>         LineStrips3D per frame, by strain
 //! Pinned                                  <prefix>world/cloth/pinned                 Points3D per frame
+//!   (several cloths: these three under <prefix>world/cloth/<name>, one set per cloth, Entity::of_part)
 //! Fixer(i)                                <prefix>world/fixers/<i>                   Boxes3D, pose per frame
 //! Collider(i)                             <prefix>world/colliders/<i>                Boxes3D (plane, box) or
 //!                                                                                    Ellipsoids3D (sphere)
@@ -205,6 +206,20 @@ impl Entity {
         format!("{prefix}{}", self.path())
     }
 
+    /// A cloth's own entity ([`Entity::Cloth`], [`Entity::Springs`], [`Entity::Pinned`]) under `prefix`, for
+    /// the cloth named `part`: the single cloth's path when `part` is empty (`world/cloth/pinned`), else the
+    /// same under `world/cloth/<part>` (`world/cloth/napkin/pinned`). Other entities ignore `part`.
+    pub fn of_part(self, prefix: &str, part: &str) -> String {
+        let path = self.under(prefix);
+        let cloth = Entity::Cloth.under(prefix);
+        match (self, part.is_empty()) {
+            (Entity::Cloth | Entity::Springs(_) | Entity::Pinned, false) => {
+                format!("{cloth}/{part}{}", &path[cloth.len()..])
+            }
+            _ => path,
+        }
+    }
+
     /// The metrics a run plots, in order.
     pub fn metrics() -> Vec<Entity> {
         EnergyTerm::ALL
@@ -276,5 +291,12 @@ mod tests {
         assert_eq!(Entity::Iterations.path(), "metrics/solver/iterations");
         assert_eq!(Entity::SelfContacts.path(), "metrics/contacts/self");
         assert_eq!(Entity::Collider(2).under(""), "world/colliders/2");
+        assert_eq!(Entity::Pinned.of_part("", ""), "world/cloth/pinned");
+        assert_eq!(Entity::Cloth.of_part("", "napkin"), "world/cloth/napkin");
+        assert_eq!(Entity::Pinned.of_part("rk4/", "napkin"), "rk4/world/cloth/napkin/pinned");
+        assert_eq!(
+            Entity::Springs(SpringKind::Structural).of_part("", "napkin"),
+            "world/cloth/napkin/springs/structural"
+        );
     }
 }

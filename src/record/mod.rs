@@ -213,14 +213,17 @@ impl Recorder {
         self.rec.log(self.path(Entity::Error(ErrorTerm::Max)), &rerun::Scalars::single(max))?;
         self.rec.log(self.path(Entity::Error(ErrorTerm::Rms)), &rerun::Scalars::single(rms))?;
         if let Some(scale) = &self.error {
-            let colours: Vec<rerun::Color> = each
-                .iter()
-                .map(|&e| {
-                    let [r, g, b] = scale.colour(e);
-                    rerun::Color::from_rgb(r, g, b)
-                })
-                .collect();
-            self.rec.log(self.path(Entity::Cloth), &rerun::Mesh3D::update_fields().with_vertex_colors(colours))?;
+            for part in &sim.cloth.parts {
+                let colours: Vec<rerun::Color> = each[part.nodes.clone()]
+                    .iter()
+                    .map(|&e| {
+                        let [r, g, b] = scale.colour(e);
+                        rerun::Color::from_rgb(r, g, b)
+                    })
+                    .collect();
+                let path = Entity::Cloth.of_part(&self.prefix, &part.name);
+                self.rec.log(path, &rerun::Mesh3D::update_fields().with_vertex_colors(colours))?;
+            }
         }
         Ok(())
     }
@@ -248,14 +251,20 @@ impl Recorder {
             log_legend(rec, None)?;
         }
         // Vertex colours are multiplied by the albedo: a cloth coloured by its error is not tinted.
-        let c = if self.error.is_some() { [255, 255, 255] } else { self.colour.unwrap_or(sim.scene.color) };
-        rec.log_static(
-            self.path(Entity::Cloth),
-            &rerun::Mesh3D::update_fields()
-                .with_triangle_indices(sim.cloth.triangles.iter().map(|t| rerun::TriangleIndices::from(*t)))
-                .with_albedo_factor(rerun::Rgba32::from_rgb(c[0], c[1], c[2]))
-                .with_face_rendering(rerun::components::MeshFaceRendering::DoubleSided),
-        )?;
+        // Each cloth is a mesh of its own (with several, under `world/cloth/<name>`, in its own colour), its
+        // triangles numbered from its first node.
+        for (part, spec) in sim.cloth.parts.iter().zip(&sim.scene.cloths) {
+            let c = if self.error.is_some() { [255, 255, 255] } else { self.colour.unwrap_or(spec.color) };
+            let first = part.nodes.start as u32;
+            let triangles = sim.cloth.triangles[part.triangles.clone()].iter();
+            rec.log_static(
+                Entity::Cloth.of_part(&self.prefix, &part.name),
+                &rerun::Mesh3D::update_fields()
+                    .with_triangle_indices(triangles.map(|t| rerun::TriangleIndices::from(t.map(|i| i - first))))
+                    .with_albedo_factor(rerun::Rgba32::from_rgb(c[0], c[1], c[2]))
+                    .with_face_rendering(rerun::components::MeshFaceRendering::DoubleSided),
+            )?;
+        }
         // The viewer's camera frames what is drawn: two invisible points span where the cloth can go (its
         // start, and one extent further along gravity, where it can hang to), so it stays in view.
         let (lo, hi) = bounds(sim);
@@ -267,16 +276,21 @@ impl Recorder {
             self.path(Entity::Bounds),
             &rerun::Points3D::new(corners.map(|c| c.as_vec3().to_array())).with_radii([0.0f32]),
         )?;
-        rec.log_static(
-            self.path(Entity::Pinned),
-            &rerun::Points3D::update_fields().with_radii([0.008 * extent(sim) as f32]).with_colors([[255u8, 200, 40]]),
-        )?;
-        for kind in SpringKind::ALL {
-            if self.springs.draws(kind) && sim.cloth.springs.count(kind) > 0 {
-                rec.log_static(
-                    self.path(Entity::Springs(kind)),
-                    &rerun::LineStrips3D::update_fields().with_radii([rerun::Radius::new_ui_points(1.0)]),
-                )?;
+        for part in &sim.cloth.parts {
+            rec.log_static(
+                Entity::Pinned.of_part(&self.prefix, &part.name),
+                &rerun::Points3D::update_fields()
+                    .with_radii([0.008 * extent(sim) as f32])
+                    .with_colors([[255u8, 200, 40]]),
+            )?;
+            let s = &sim.cloth.springs;
+            for kind in SpringKind::ALL {
+                if self.springs.draws(kind) && part.springs.clone().any(|i| s.kind[i] == kind) {
+                    rec.log_static(
+                        Entity::Springs(kind).of_part(&self.prefix, &part.name),
+                        &rerun::LineStrips3D::update_fields().with_radii([rerun::Radius::new_ui_points(1.0)]),
+                    )?;
+                }
             }
         }
         for (i, f) in sim.fixers.iter().enumerate() {

@@ -3,11 +3,11 @@
 //! for the simulation: finite numbers, positive rates and masses, keyframes in time order.
 
 use super::schema::{
-    ClothSection, ColliderSection, FixerSection, PoseKey, SceneFile, SelfCollisionSection, SimulationSection,
+    ClothSection, ClothTables, ColliderSection, FixerSection, PoseKey, SceneFile, SelfCollisionSection, SimulationSection,
     WindSection,
 };
 use super::schema::{DEFAULT_BENDING, DEFAULT_DAMPING, DEFAULT_NODE_MASS, DEFAULT_STIFFNESS};
-use super::{locate::line_of_key, FixerSpec, MeshSource, Scene, SceneError, SelfCollisionSpec};
+use super::{locate::line_of_key, ClothSpec, FixerSpec, MeshSource, Scene, SceneError, SelfCollisionSpec};
 use crate::cloth::SpringPattern;
 use crate::corrections::collider::{Collider, Shape};
 use crate::forces::Precision;
@@ -149,13 +149,7 @@ struct SimulationPart {
 
 /// The `[cloth]` table, checked.
 struct ClothPart {
-    mesh: MeshSource,
-    material: ClothMaterial,
-    node_mass: f64,
-    stiffness: f64,
-    shear_stiffness: f64,
-    bending_stiffness: f64,
-    damping: f64,
+    spec: ClothSpec,
     air_drag: f64,
     strain_limit: Option<f64>,
     strain_passes: u32,
@@ -165,7 +159,9 @@ struct ClothPart {
 pub fn check(raw: SceneFile, source: &str, file: &str, base: &Path, stem: &str) -> Result<Scene, SceneError> {
     let c = Checker { source, file };
     let s = check_simulation(&c, &raw.simulation)?;
-    let cl = check_cloth(&c, &raw.cloth, base)?;
+    let cloths = check_cloths(&c, &raw.cloth, base)?;
+    let first = &cloths[0];
+    let (air_drag, strain_limit, strain_passes) = (first.air_drag, first.strain_limit, first.strain_passes);
     let fixers = check_fixers(&c, &raw.fixers)?;
     let (wind, has_wind) = check_wind(&c, raw.wind.as_ref())?;
     let colliders = check_colliders(&c, &raw.colliders)?;
@@ -185,19 +181,10 @@ pub fn check(raw: SceneFile, source: &str, file: &str, base: &Path, stem: &str) 
         gravity: s.gravity,
         divergence_stretch: s.divergence_stretch,
         precision: s.precision,
-        mesh: cl.mesh,
-        position: DVec3::from(raw.cloth.position),
-        rotation: rotation_from_degrees(raw.cloth.rotation),
-        material: cl.material,
-        node_mass: cl.node_mass,
-        stiffness: cl.stiffness,
-        shear_stiffness: cl.shear_stiffness,
-        bending_stiffness: cl.bending_stiffness,
-        damping: cl.damping,
-        air_drag: cl.air_drag,
-        strain_limit: cl.strain_limit,
-        strain_passes: cl.strain_passes,
-        color: raw.cloth.color,
+        cloths: cloths.into_iter().map(|c| c.spec).collect(),
+        air_drag,
+        strain_limit,
+        strain_passes,
         fixers,
         wind,
         has_wind,
@@ -254,21 +241,100 @@ fn check_simulation(c: &Checker, s: &SimulationSection) -> Result<SimulationPart
     })
 }
 
-/// `[cloth]`: the mesh and the material (per node and per spring).
-fn check_cloth(c: &Checker, cl: &ClothSection, base: &Path) -> Result<ClothPart, SceneError> {
+/// `[cloth]`, or every entry of `[[cloth]]`: names (required with several: letters, digits, `-` and `_`,
+/// unique, not `springs` or `pinned`, which name entities under `world/cloth`), and the keys that act on
+/// the whole scene the same for every cloth (`air_drag`, `max_strain`, `strain_passes`).
+fn check_cloths(c: &Checker, raw: &ClothTables, base: &Path) -> Result<Vec<ClothPart>, SceneError> {
+    let tables = raw.tables();
+    let several = tables.len() > 1;
+    if tables.is_empty() {
+        return c.fail("cloth", "`[[cloth]]` holds no cloth: give at least one `[[cloth]]` table");
+    }
+    let mut parts: Vec<ClothPart> = Vec::with_capacity(tables.len());
+    for (i, cl) in tables.iter().enumerate() {
+        let key = match raw {
+            ClothTables::One(_) => "cloth".to_owned(),
+            ClothTables::Many(_) => format!("cloth[{i}]"),
+        };
+        let name_key = format!("{key}.name");
+        match cl.name.as_deref() {
+            None if several => {
+                return c.fail(
+                    &key,
+                    format!(
+                        "`name` is required when the scene has several cloths (this is cloth {i} of {}): e.g.                          name = \"napkin\"",
+                        tables.len()
+                    ),
+                )
+            }
+            None => {}
+            Some(name) => {
+                let allowed = |ch: char| ch.is_ascii_alphanumeric() || ch == '-' || ch == '_';
+                if name.is_empty() || !name.chars().all(allowed) {
+                    return c.fail(
+                        &name_key,
+                        format!("\"{name}\" is not a cloth name: use letters, digits, `-` and `_` (at least one)"),
+                    );
+                }
+                if name == "springs" || name == "pinned" {
+                    return c.fail(
+                        &name_key,
+                        format!("\"{name}\" is taken: `world/cloth/{name}` is a cloth's own entity; choose another name"),
+                    );
+                }
+                if let Some(j) = parts.iter().position(|p| p.spec.name.as_deref() == Some(name)) {
+                    return c.fail(&name_key, format!("\"{name}\" is already the name of cloth {j}: names must be unique"));
+                }
+            }
+        }
+        let part = check_cloth(c, cl, base, &key)?;
+        if let Some(first) = parts.first() {
+            let agree = [
+                ("air_drag", first.air_drag == part.air_drag),
+                ("max_strain", first.strain_limit == part.strain_limit),
+                ("strain_passes", first.strain_passes == part.strain_passes),
+            ];
+            if let Some((k, _)) = agree.iter().find(|(_, same)| !same) {
+                return c.fail(
+                    &format!("{key}.{k}"),
+                    format!(
+                        "must be the same for every cloth (it acts on the whole scene): cloth 0 has {}, this one {}",
+                        shown_shared(k, first),
+                        shown_shared(k, &part)
+                    ),
+                );
+            }
+        }
+        parts.push(part);
+    }
+    Ok(parts)
+}
+
+/// A scene-wide cloth key's value, as written.
+fn shown_shared(key: &str, p: &ClothPart) -> String {
+    match key {
+        "air_drag" => format!("{}", Shown(p.air_drag)),
+        "max_strain" => p.strain_limit.map_or("none".to_owned(), |m| format!("{}", Shown(m))),
+        _ => p.strain_passes.to_string(),
+    }
+}
+
+/// One cloth table (`key` is `cloth` or `cloth[i]`): the mesh and the material (per node and per spring).
+fn check_cloth(c: &Checker, cl: &ClothSection, base: &Path, key: &str) -> Result<ClothPart, SceneError> {
+    let k = |name: &str| format!("{key}.{name}");
     let mesh = match (&cl.mesh.grid, &cl.mesh.obj) {
         (Some(g), None) => {
-            let size = [c.positive("cloth.mesh.grid.size", g.size[0])?, c.positive("cloth.mesh.grid.size", g.size[1])?];
+            let size = [c.positive(&k("mesh.grid.size"), g.size[0])?, c.positive(&k("mesh.grid.size"), g.size[1])?];
             let max_cells = 1 << 20;
             let cells = [
-                c.count("cloth.mesh.grid.cells", g.cells[0], max_cells)? as usize,
-                c.count("cloth.mesh.grid.cells", g.cells[1], max_cells)? as usize,
+                c.count(&k("mesh.grid.cells"), g.cells[0], max_cells)? as usize,
+                c.count(&k("mesh.grid.cells"), g.cells[1], max_cells)? as usize,
             ];
             let nodes = (cells[0] + 1) * (cells[1] + 1);
             if nodes > crate::mesh::MAX_NODES {
                 let most = crate::mesh::MAX_NODES;
                 return c.fail(
-                    "cloth.mesh.grid.cells",
+                    &k("mesh.grid.cells"),
                     format!("{nodes} nodes is more than drape handles ({most}: node and spring ids are 32-bit)"),
                 );
             }
@@ -277,23 +343,23 @@ fn check_cloth(c: &Checker, cl: &ClothSection, base: &Path) -> Result<ClothPart,
                 "stencil" => SpringPattern::Stencil,
                 other => {
                     return c.fail(
-                        "cloth.mesh.grid.springs",
+                        &k("mesh.grid.springs"),
                         format!("unknown spring layout \"{other}\": use \"triangles\" or \"stencil\""),
                     )
                 }
             };
             if cl.mesh.weld {
-                return c.fail("cloth.mesh.weld", "only applies to OBJ meshes; a grid has no duplicate vertices");
+                return c.fail(&k("mesh.weld"), "only applies to OBJ meshes; a grid has no duplicate vertices");
             }
             MeshSource::Grid { size, cells, stencil }
         }
         (None, Some(obj)) => MeshSource::Obj { path: base.join(obj), weld: cl.mesh.weld },
-        (Some(_), Some(_)) => return c.fail("cloth.mesh", "give either `grid` or `obj`, not both"),
+        (Some(_), Some(_)) => return c.fail(&k("mesh"), "give either `grid` or `obj`, not both"),
         (None, None) => {
-            return c.fail("cloth.mesh", "needs `grid = { size = [x, z], cells = [nx, nz] }` or `obj = \"file.obj\"`")
+            return c.fail(&k("mesh"), "needs `grid = { size = [x, z], cells = [nx, nz] }` or `obj = \"file.obj\"`")
         }
     };
-    let material = check_material(c, cl)?;
+    let material = check_material(c, cl, key)?;
     let per = |g: Given, default: f64| match g {
         Given::PerItem(v) => v,
         Given::Physical(_) => default,
@@ -303,37 +369,41 @@ fn check_cloth(c: &Checker, cl: &ClothSection, base: &Path) -> Result<ClothPart,
     let shear_stiffness = per(material.shear, stiffness);
     let bending_stiffness = per(material.bending, DEFAULT_BENDING);
     let damping = per(material.damping, DEFAULT_DAMPING);
-    let air_drag = c.non_negative("cloth.air_drag", cl.air_drag)?;
+    let air_drag = c.non_negative(&k("air_drag"), cl.air_drag)?;
     let strain_limit = match cl.max_strain {
-        Some(m) => Some(c.non_negative("cloth.max_strain", m)?),
+        Some(m) => Some(c.non_negative(&k("max_strain"), m)?),
         None => None,
     };
-    let strain_passes = c.count("cloth.strain_passes", cl.strain_passes, 1000)?;
+    let strain_passes = c.count(&k("strain_passes"), cl.strain_passes, 1000)?;
 
-    Ok(ClothPart {
+    let spec = ClothSpec {
+        name: cl.name.clone(),
+        key: key.to_owned(),
         mesh,
+        position: DVec3::from(cl.position),
+        rotation: rotation_from_degrees(cl.rotation),
         material,
         node_mass,
         stiffness,
         shear_stiffness,
         bending_stiffness,
         damping,
-        air_drag,
-        strain_limit,
-        strain_passes,
-    })
+        color: cl.color,
+    };
+    Ok(ClothPart { spec, air_drag, strain_limit, strain_passes })
 }
 
 /// The material keys of `[cloth]`: for each quantity the per-node or per-spring key, or the material
 /// property (given, or from the `material` preset), never both given; defaults per node and per spring.
-fn check_material(c: &Checker, cl: &ClothSection) -> Result<ClothMaterial, SceneError> {
+fn check_material(c: &Checker, cl: &ClothSection, key: &str) -> Result<ClothMaterial, SceneError> {
+    let k = |name: &str| format!("{key}.{name}");
     let preset = match cl.material.as_deref() {
         None => None,
         Some(name) => match presets::find(name) {
             Some(p) => Some(p),
             None => {
                 return c.fail(
-                    "cloth.material",
+                    &k("material"),
                     format!("unknown material \"{name}\": use {} (or give the material keys)", presets::names()),
                 )
             }
@@ -348,7 +418,7 @@ fn check_material(c: &Checker, cl: &ClothSection) -> Result<ClothMaterial, Scene
                 what: &str,
                 positive: bool|
      -> Result<Option<Given>, SceneError> {
-        let key = format!("cloth.{phys}");
+        let key = k(phys);
         match (given, item_given) {
             (Some(_), Some(_)) => c.fail(
                 &key,
@@ -362,7 +432,7 @@ fn check_material(c: &Checker, cl: &ClothSection) -> Result<ClothMaterial, Scene
                 Ok(Some(Given::Physical(v)))
             }
             (None, Some(v)) => {
-                let ikey = format!("cloth.{item}");
+                let ikey = k(item);
                 let v = if positive { c.positive(&ikey, v)? } else { c.non_negative(&ikey, v)? };
                 Ok(Some(Given::PerItem(v)))
             }
@@ -375,7 +445,7 @@ fn check_material(c: &Checker, cl: &ClothSection) -> Result<ClothMaterial, Scene
         if (1.0 / m).is_infinite() {
             let m = Shown(m);
             return c
-                .fail("cloth.node_mass", format!("{m} kg is too small: its inverse overflows (use at least 1e-300)"));
+                .fail(&k("node_mass"), format!("{m} kg is too small: its inverse overflows (use at least 1e-300)"));
         }
     }
     let stretch = pick(

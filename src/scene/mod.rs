@@ -27,6 +27,7 @@ pub mod schema;
 pub mod vary;
 
 pub use check::self_collision_thickness;
+pub use schema::ClothTables;
 pub use locate::{edit_distance, line_of_key, line_of_offset};
 
 use crate::cloth::SpringPattern;
@@ -41,6 +42,14 @@ use overrides::apply_override;
 use schema::SceneFile;
 use std::fmt;
 use std::path::{Path, PathBuf};
+
+/// A key as `--set` names it: `cloth[1].stiffness` (how the checks find its line) is `cloth.1.stiffness`.
+pub fn dotted_key(key: &str) -> String {
+    match key.strip_prefix("cloth[").and_then(|rest| rest.split_once(']')) {
+        Some((i, tail)) => format!("cloth.{i}{tail}"),
+        None => key.to_owned(),
+    }
+}
 
 /// The built-in default scene, compiled into the binary.
 pub const DEFAULT_SCENE: &str = include_str!("../../scenes/hanging.toml");
@@ -123,11 +132,38 @@ pub struct Scene {
     pub divergence_stretch: f64,
     /// Float type of the spring pass.
     pub precision: Precision,
+    /// The cloths, in file order: one for `[cloth]`, one per `[[cloth]]` entry.
+    pub cloths: Vec<ClothSpec>,
+    /// N*s/m per node: every cloth's `air_drag` (they must agree: drag is one scene-wide force parameter).
+    pub air_drag: f64,
+    /// Stretch limit (`cloth.max_strain`, a strain), if any; every cloth's (they must agree).
+    pub strain_limit: Option<f64>,
+    /// Limiter passes; every cloth's (they must agree).
+    pub strain_passes: u32,
+    /// Fixers.
+    pub fixers: Vec<FixerSpec>,
+    /// Wind over time (off when the scene has none).
+    pub wind: Wind,
+    /// True when the scene has a `[wind]` table.
+    pub has_wind: bool,
+    /// Obstacles.
+    pub colliders: Vec<Collider>,
+    /// Self-collision, when the scene has `[self_collision]`.
+    pub self_collision: Option<SelfCollisionSpec>,
+}
+
+/// A checked `[cloth]` table (or one entry of `[[cloth]]`).
+#[derive(Clone, Debug)]
+pub struct ClothSpec {
+    /// The cloth's name (`name`), if given; required with several cloths.
+    pub name: Option<String>,
+    /// Where its keys are in the file: `cloth` for `[cloth]`, `cloth[i]` for the i-th `[[cloth]]` entry.
+    pub key: String,
     /// The mesh.
     pub mesh: MeshSource,
-    /// Cloth placement.
+    /// Placement, m.
     pub position: DVec3,
-    /// Cloth orientation.
+    /// Orientation.
     pub rotation: glam::DQuat,
     /// The material, quantity by quantity: per node and per spring, or physical ([`crate::material`]).
     pub material: crate::material::ClothMaterial,
@@ -141,24 +177,15 @@ pub struct Scene {
     pub bending_stiffness: f64,
     /// N*s/m.
     pub damping: f64,
-    /// N*s/m.
-    pub air_drag: f64,
-    /// Stretch limit (the scene's `cloth.max_strain`, a strain), if any.
-    pub strain_limit: Option<f64>,
-    /// Limiter passes.
-    pub strain_passes: u32,
     /// sRGB.
     pub color: [u8; 3],
-    /// Fixers.
-    pub fixers: Vec<FixerSpec>,
-    /// Wind over time (off when the scene has none).
-    pub wind: Wind,
-    /// True when the scene has a `[wind]` table.
-    pub has_wind: bool,
-    /// Obstacles.
-    pub colliders: Vec<Collider>,
-    /// Self-collision, when the scene has `[self_collision]`.
-    pub self_collision: Option<SelfCollisionSpec>,
+}
+
+impl ClothSpec {
+    /// The full key of one of its keys: `cloth.stiffness`, `cloth[1].stiffness`.
+    pub fn key_of(&self, key: &str) -> String {
+        format!("{}.{key}", self.key)
+    }
 }
 
 /// A checked `[self_collision]` section.
@@ -176,6 +203,11 @@ impl Scene {
     /// The step, s: 1 / (frame_rate * substeps).
     pub fn step(&self) -> f64 {
         1.0 / (self.frame_rate * self.substeps as f64)
+    }
+
+    /// The first (with one `[cloth]`, the only) cloth.
+    pub fn cloth(&self) -> &ClothSpec {
+        &self.cloths[0]
     }
 
     /// The last frame index: floor(duration * frame_rate).
@@ -203,8 +235,21 @@ impl Scene {
     }
 
     /// Parses and checks scene text. `file` names it in errors, `base` resolves OBJ paths, `stem` is the
-    /// default name.
+    /// default name. A key inside the i-th `[[cloth]]` is named as `--set` names it, `cloth.i.stiffness`.
     pub fn parse(source: &str, file: &str, base: &Path, stem: &str, overrides: &[String]) -> Result<Scene, SceneError> {
+        Scene::parse_checked(source, file, base, stem, overrides).map_err(|mut e| {
+            e.key = dotted_key(&e.key);
+            e
+        })
+    }
+
+    fn parse_checked(
+        source: &str,
+        file: &str,
+        base: &Path,
+        stem: &str,
+        overrides: &[String],
+    ) -> Result<Scene, SceneError> {
         let err = |line: Option<usize>, key: &str, message: String| SceneError {
             file: file.to_owned(),
             line,
@@ -214,6 +259,16 @@ impl Scene {
         let mut value: toml::Table = toml::from_str(source).map_err(|e: toml::de::Error| {
             let line = e.span().map(|s| line_of_offset(source, s.start));
             let message: Vec<&str> = e.message().lines().map(str::trim).filter(|l| !l.is_empty()).collect();
+            let header = |h: &str| source.lines().position(|l| l.trim_start().starts_with(h)).map(|n| n + 1);
+            if let (Some(_), Some(many)) = (header("[cloth]"), header("[[cloth]]")) {
+                return err(
+                    Some(many),
+                    "cloth",
+                    "both `[cloth]` and `[[cloth]]`: give one cloth as `[cloth]`, or every cloth as `[[cloth]]` \
+                     (each with a `name`)"
+                        .into(),
+                );
+            }
             err(line, "", format!("not valid TOML: {}", message.join("; ")))
         })?;
         let mut set_keys = Vec::new();
@@ -290,7 +345,8 @@ mod tests {
     fn defaults_fill_missing_keys() {
         let s = parse(MINIMAL).unwrap();
         assert_eq!((s.frame_rate, s.substeps, s.integrator), (60.0, 10, IntegratorKind::Symplectic));
-        assert_eq!((s.node_mass, s.stiffness, s.bending_stiffness, s.damping), (1.0, 400.0, 40.0, 0.5));
+        let c = s.cloth();
+        assert_eq!((c.node_mass, c.stiffness, c.bending_stiffness, c.damping), (1.0, 400.0, 40.0, 0.5));
         assert_eq!(s.name, "test");
         assert!((s.step() - 1.0 / 600.0).abs() < 1e-15);
     }
@@ -344,7 +400,7 @@ mod tests {
     #[test]
     fn set_overrides_and_rejects_unknown_keys() {
         let s = Scene::parse(MINIMAL, "t.toml", Path::new("."), "t", &["cloth.stiffness=800".into()]).unwrap();
-        assert_eq!(s.stiffness, 800.0);
+        assert_eq!(s.cloth().stiffness, 800.0);
         let s = Scene::parse(MINIMAL, "t.toml", Path::new("."), "t", &["simulation.integrator=rk4".into()]).unwrap();
         assert_eq!(s.integrator, IntegratorKind::Rk4);
         let e = Scene::parse(MINIMAL, "t.toml", Path::new("."), "t", &["cloth.stifness=800".into()]).unwrap_err();

@@ -13,8 +13,8 @@ pub struct SceneFile {
     /// Time stepping. Default: all defaults.
     #[serde(default)]
     pub simulation: SimulationSection,
-    /// The cloth. Required.
-    pub cloth: ClothSection,
+    /// The cloth: one `[cloth]` table, or several as `[[cloth]]` (each with a `name`). Required.
+    pub cloth: ClothTables,
     /// Boxes that pin the cloth. Default: none.
     #[serde(default)]
     pub fixers: Vec<FixerSection>,
@@ -72,10 +72,55 @@ impl Default for SimulationSection {
     }
 }
 
-/// `[cloth]`: the mesh and its material.
+/// `cloth`: one table (`[cloth]`, as ever) or an array of tables (`[[cloth]]`, several cloths).
+#[derive(Clone, Debug)]
+pub enum ClothTables {
+    /// `[cloth]`.
+    One(Box<ClothSection>),
+    /// `[[cloth]]`, in file order.
+    Many(Vec<ClothSection>),
+}
+
+impl ClothTables {
+    /// The tables, in file order.
+    pub fn tables(&self) -> Vec<&ClothSection> {
+        match self {
+            ClothTables::One(c) => vec![c],
+            ClothTables::Many(list) => list.iter().collect(),
+        }
+    }
+}
+
+/// A table reads as [`ClothTables::One`], an array as [`ClothTables::Many`]; either way serde sees the table
+/// (or each entry) itself, so an error inside one still has its full path (`cloth[1].stiffness`).
+impl<'de> Deserialize<'de> for ClothTables {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct Tables;
+        impl<'de> serde::de::Visitor<'de> for Tables {
+            type Value = ClothTables;
+            fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+                f.write_str("a table `[cloth]` or an array of tables `[[cloth]]`")
+            }
+            fn visit_map<A: serde::de::MapAccess<'de>>(self, map: A) -> Result<ClothTables, A::Error> {
+                let one = ClothSection::deserialize(serde::de::value::MapAccessDeserializer::new(map))?;
+                Ok(ClothTables::One(Box::new(one)))
+            }
+            fn visit_seq<A: serde::de::SeqAccess<'de>>(self, seq: A) -> Result<ClothTables, A::Error> {
+                Vec::<ClothSection>::deserialize(serde::de::value::SeqAccessDeserializer::new(seq)).map(ClothTables::Many)
+            }
+        }
+        d.deserialize_any(Tables)
+    }
+}
+
+/// `[cloth]` (or one `[[cloth]]`): the mesh and its material.
 #[derive(Clone, Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ClothSection {
+    /// Names the cloth in the recording (`world/cloth/<name>`) and in messages: letters, digits, `-` and `_`.
+    /// Required with several cloths (`[[cloth]]`), unique; optional with one, whose recording layout stays
+    /// `world/cloth` (default: none).
+    pub name: Option<String>,
     /// `{ grid = { size, cells, springs } }` or `{ obj = "path.obj", weld = false }`. Required.
     pub mesh: MeshSection,
     /// Where the mesh's origin is placed, m (default `[0, 0, 0]`).
