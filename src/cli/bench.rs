@@ -63,7 +63,7 @@ pub fn bench(args: BenchArgs) -> Result<(), Failure> {
             record::blueprint::single(matches!(
                 sim.scene.integrator,
                 crate::integrator::IntegratorKind::Implicit | crate::integrator::IntegratorKind::Xpbd
-            )),
+            ), &record::cloth_names(&sim)),
             args.compress,
         )
         .map_err(Failure::Other)?;

@@ -160,6 +160,7 @@ pub fn compare(args: CompareArgs) -> Result<(), Failure> {
     let view = record::blueprint::CompareView {
         title: if integrators_only { "integrators side by side" } else { "variants side by side" },
         reference: reference_sim.is_some(),
+        cloths: sims.first().map(record::cloth_names).unwrap_or_default(),
     };
     let stream = record::open_stream(
         &Sink::File(output.temp_path().to_path_buf()),

@@ -56,7 +56,11 @@ fn read(path: &Path, which: &str) -> Result<Recording, Failure> {
 fn cloths(rec: &Recording) -> BTreeSet<String> {
     rec.entities
         .iter()
-        .filter(|(k, e)| (*k == "world/cloth" || k.ends_with("/world/cloth")) && !e.frames_with(POSITIONS).is_empty())
+        .filter(|(k, e)| {
+            // `world/cloth`, `<variant>/world/cloth`, and with several cloths `.../world/cloth/<name>`.
+            let cloth = k.starts_with("world/cloth") || k.contains("/world/cloth");
+            cloth && !e.frames_with(POSITIONS).is_empty()
+        })
         .map(|(k, _)| k.clone())
         .collect()
 }

@@ -299,7 +299,7 @@ fn run_one(
         record::blueprint::single(matches!(
             sim.scene.integrator,
             crate::integrator::IntegratorKind::Implicit | crate::integrator::IntegratorKind::Xpbd
-        )),
+        ), &record::cloth_names(&sim)),
         compress,
     )
     .map_err(Failure::Other)?;

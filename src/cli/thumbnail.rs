@@ -18,19 +18,39 @@ const LAVAPIPE: &str = "/usr/share/vulkan/icd.d/lvp_icd.x86_64.json";
 /// The PNG is written under a temporary name and moved into place when the viewer is done.
 pub fn render(rrd: &Path, png: &Path, frame: Option<i64>) -> Result<(), Failure> {
     let rec = super::verify::read(rrd)?;
-    let runs: Vec<String> = rec
-        .entities
-        .keys()
-        .filter_map(|k| k.strip_suffix(&format!("/{}", Entity::Cloth.path())).map(str::to_owned))
-        .filter(|k| !k.contains('/'))
-        .collect();
+    // The runs (a comparison's variants: `<run>/world/cloth...`) and, with several cloths, their names
+    // (`world/cloth/<name>`, every name but the single cloth's own `springs` and `pinned`).
+    let cloth = Entity::Cloth.path();
+    let (mut runs, mut cloths) = (std::collections::BTreeSet::new(), std::collections::BTreeSet::new());
+    for k in rec.entities.keys() {
+        let (run, rest) = match k.strip_prefix(&cloth) {
+            Some(rest) => ("", rest),
+            None => match k.split_once(&format!("/{cloth}")) {
+                Some((run, rest)) if !run.contains('/') => (run, rest),
+                _ => continue,
+            },
+        };
+        if !rest.is_empty() && !rest.starts_with('/') {
+            continue;
+        }
+        if !run.is_empty() {
+            runs.insert(run.to_owned());
+        }
+        if let Some(name) = rest.strip_prefix('/').and_then(|r| r.split('/').next()) {
+            if name != "springs" && name != "pinned" {
+                cloths.insert(name.to_owned());
+            }
+        }
+    }
+    let cloths: Vec<String> = cloths.into_iter().collect();
     let bp = if runs.is_empty() {
         // Every run names its iterations' series; only implicit and xpbd plot any.
         let solver = rec.entities.get(&Entity::Iterations.path()).is_some_and(|e| !e.frames.is_empty());
-        blueprint::single_from(solver, Start::AtEnd)
+        blueprint::single_from(solver, &cloths, Start::AtEnd)
     } else {
         let view = blueprint::CompareView {
             reference: runs.iter().any(|r| r == "reference"),
+            cloths,
             ..blueprint::CompareView::default()
         };
         let variants: Vec<String> = runs.into_iter().filter(|r| r != "reference").collect();

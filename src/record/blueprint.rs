@@ -44,15 +44,22 @@ fn panels(bp: Blueprint, start: Start) -> Blueprint {
     }
 }
 
-/// Layout for one run; `solver` adds a plot of solver iterations (implicit, xpbd).
-pub fn single(solver: bool) -> Blueprint {
-    single_from(solver, Start::Playing)
+/// Layout for one run; `solver` adds a plot of solver iterations (implicit, xpbd); `cloths` names the
+/// cloths when there are several (their spring lines are hidden too), else is empty.
+pub fn single(solver: bool, cloths: &[String]) -> Blueprint {
+    single_from(solver, cloths, Start::Playing)
 }
 
 /// The 3D view's contents under `prefix`: everything but the spring lines, which hide the cloth (they are
-/// recorded; the blueprint panel's "+" on the view adds `springs` back in one click).
-fn world_contents(prefix: &str) -> Vec<String> {
-    vec![format!("/{}/**", Entity::World.under(prefix)), format!("- /{}/springs/**", Entity::Cloth.under(prefix))]
+/// recorded; the blueprint panel's "+" on the view adds `springs` back in one click), of the single cloth
+/// and of each of `cloths`.
+fn world_contents(prefix: &str, cloths: &[String]) -> Vec<String> {
+    let springs = |name: &str| {
+        let path = Entity::Springs(crate::cloth::SpringKind::Structural).of_part(prefix, name);
+        format!("- /{}/**", path.rsplit_once('/').map_or(path.as_str(), |(folder, _)| folder))
+    };
+    let hidden = std::iter::once(springs("")).chain(cloths.iter().map(|c| springs(c)));
+    std::iter::once(format!("/{}/**", Entity::World.under(prefix))).chain(hidden).collect()
 }
 
 /// The key to the spring lines' colours, for the blueprint's text view.
@@ -60,7 +67,7 @@ pub const STRAIN_KEY: &str = "**Spring lines**, hidden in the 3D view (add `worl
      show them): grey at rest, red stretched (full at 25 % strain), blue compressed (full at -25 %).";
 
 /// Layout for one run, with the time cursor starting as asked.
-pub fn single_from(solver: bool, start: Start) -> Blueprint {
+pub fn single_from(solver: bool, cloths: &[String], start: Start) -> Blueprint {
     let plot = |title: &str, entities: Vec<Entity>| -> rerun::blueprint::ContainerLike {
         TimeSeriesView::new(title)
             .with_origin("/")
@@ -80,7 +87,7 @@ pub fn single_from(solver: bool, start: Start) -> Blueprint {
     right.push(TextLogView::new("events").with_origin(format!("/{}", Entity::Events.path())).into());
     // The origin is `world`, where the view coordinates (Y up) are logged.
     let world =
-        Spatial3DView::new("cloth").with_origin(format!("/{}", Entity::World.path())).with_contents(world_contents(""));
+        Spatial3DView::new("cloth").with_origin(format!("/{}", Entity::World.path())).with_contents(world_contents("", cloths));
     panels(
         Blueprint::new(
             Horizontal::new([with_key(world), Vertical::new(right).into()]).with_column_shares([0.62, 0.38]),
@@ -100,17 +107,19 @@ fn with_key(world: Spatial3DView) -> rerun::blueprint::ContainerLike {
 }
 
 /// What a comparison's layout shows besides its variants.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Debug, PartialEq, Eq)]
 pub struct CompareView {
     /// The 3D view's title.
     pub title: &'static str,
     /// A reference run under `reference/` (hidden in 3D), error plots and the colour key.
     pub reference: bool,
+    /// The cloths' names when there are several, else empty.
+    pub cloths: Vec<String>,
 }
 
 impl Default for CompareView {
     fn default() -> Self {
-        CompareView { title: "variants side by side", reference: false }
+        CompareView { title: "variants side by side", reference: false, cloths: Vec::new() }
     }
 }
 
@@ -143,7 +152,7 @@ pub fn compare_from(runs: &[String], view: &CompareView, start: Start) -> Bluepr
     right.push(Tabs::new([metric("max strain", Entity::Strain, true), logs.into()]).into());
     let world = Spatial3DView::new(view.title)
         .with_origin("/")
-        .with_contents(runs.iter().flat_map(|r| world_contents(&format!("{r}/"))));
+        .with_contents(runs.iter().flat_map(|r| world_contents(&format!("{r}/"), &view.cloths)));
     panels(
         Blueprint::new(Horizontal::new([with_key(world), Vertical::new(right).into()]).with_column_shares([0.6, 0.4])),
         start,

@@ -471,6 +471,12 @@ pub fn log_legend(rec: &RecordingStream, scale: Option<&ErrorScale>) -> Result<(
     Ok(())
 }
 
+/// The cloths' names when the simulation has several (each is recorded under `world/cloth/<name>`), else
+/// none (the one cloth is `world/cloth`).
+pub fn cloth_names(sim: &Simulation) -> Vec<String> {
+    sim.cloth.parts.iter().map(|p| p.name.clone()).filter(|n| !n.is_empty()).collect()
+}
+
 /// Axis-aligned bounds of the cloth's current positions, m.
 pub fn bounds(sim: &Simulation) -> (glam::DVec3, glam::DVec3) {
     let mut lo = glam::DVec3::splat(f64::INFINITY);

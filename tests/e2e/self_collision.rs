@@ -9,16 +9,15 @@ use drape::parallel::Parallel;
 use drape::scene::Scene;
 use drape::sim::Simulation;
 
-/// The shipped scenes with `[self_collision]`.
-const SCENES: [&str; 2] = ["pile", "twist"];
-
-/// Simulated time of each run, s: long enough for the cloth to reach itself (the disabled runs cross well
-/// before it), short enough for six integrators on two cores.
-const DURATION: f64 = 3.0;
+/// The shipped scenes with `[self_collision]`, and the simulated time of each run, s: long enough for the
+/// cloth to reach itself (the disabled runs cross well before it), short enough for six integrators on two
+/// cores (the napkin lands on the tablecloth at 0.2 s and lies still on it by 0.8 s).
+const SCENES: [(&str, f64); 3] = [("pile", 3.0), ("twist", 3.0), ("napkin", 0.8)];
 
 fn build(scene: &str, extra: &[String]) -> Simulation {
     let path = root().join("scenes").join(format!("{scene}.toml"));
-    let mut overrides = vec![format!("simulation.duration={DURATION:?}")];
+    let duration = SCENES.iter().find(|(s, _)| *s == scene).map_or(3.0, |(_, d)| *d);
+    let mut overrides = vec![format!("simulation.duration={duration:?}")];
     overrides.extend_from_slice(extra);
     Simulation::build(Scene::load(&path, &overrides).unwrap()).unwrap()
 }
@@ -40,7 +39,7 @@ fn run_counting(sim: &mut Simulation) -> (Option<(u64, usize)>, usize) {
 
 #[test]
 fn no_triangles_cross_with_any_integrator_and_they_do_without_self_collision() {
-    for scene in SCENES {
+    for (scene, _) in SCENES {
         for kind in IntegratorKind::ALL {
             let mut sim = build(scene, &[format!("simulation.integrator=\"{}\"", kind.name())]);
             let (crossed, most) = run_counting(&mut sim);
@@ -68,9 +67,9 @@ fn hash(sim: &Simulation) -> u64 {
 
 #[test]
 fn self_collision_is_bit_identical_on_one_two_and_three_threads() {
-    for scene in SCENES {
+    for (scene, duration) in SCENES {
         let run = |par: Parallel| {
-            let mut sim = build(scene, &["simulation.duration=2.0".into()]);
+            let mut sim = build(scene, &[format!("simulation.duration={:?}", duration.min(2.0))]);
             sim.par = par;
             let mut hashes = Vec::new();
             while sim.frame < sim.last_frame() {
