@@ -81,16 +81,19 @@ fn parse_build_step(text: &str, overrides: &[String]) {
     assert!(scene.duration.is_finite() && scene.duration > 0.0);
     assert!(scene.substeps >= 1);
     assert!(scene.step().is_finite() && scene.step() > 0.0, "step {}", scene.step());
-    assert!(scene.node_mass.is_finite() && scene.node_mass > 0.0);
-    for k in [scene.stiffness, scene.shear_stiffness, scene.bending_stiffness, scene.damping, scene.air_drag] {
-        assert!(k.is_finite() && k >= 0.0);
-    }
-    match &scene.mesh {
-        // The OBJ loader has its own target; a scene's OBJ path would read whatever file it names.
-        MeshSource::Obj { .. } => return,
-        MeshSource::Grid { cells, .. } => {
-            if (cells[0] as u64 + 1) * (cells[1] as u64 + 1) > MAX_NODES {
-                return;
+    assert!(scene.air_drag.is_finite() && scene.air_drag >= 0.0);
+    for cloth in &scene.cloths {
+        assert!(cloth.node_mass.is_finite() && cloth.node_mass > 0.0);
+        for k in [cloth.stiffness, cloth.shear_stiffness, cloth.bending_stiffness, cloth.damping] {
+            assert!(k.is_finite() && k >= 0.0);
+        }
+        match &cloth.mesh {
+            // The OBJ loader has its own target; a scene's OBJ path would read whatever file it names.
+            MeshSource::Obj { .. } => return,
+            MeshSource::Grid { cells, .. } => {
+                if (cells[0] as u64 + 1) * (cells[1] as u64 + 1) > MAX_NODES {
+                    return;
+                }
             }
         }
     }

@@ -407,6 +407,53 @@ mod tests {
 
     const K: Stiffness = Stiffness { structural: 100.0, shear: 50.0, bending: 10.0 };
 
+    /// Two cloths joined: every node, spring and triangle of each is in the joined cloth, shifted by the
+    /// nodes before it, with its mass, stiffness, rest length, kind and pin; the parts' ranges cover them in
+    /// order; each node's spring and triangle lists are the part's, shifted; no spring joins two cloths.
+    #[test]
+    fn joining_cloths_keeps_each_one_whole_and_apart() {
+        let ma = Mesh::grid([1.0, 1.0], [3, 2]);
+        let xa: Vec<DVec3> = ma.vertices.clone();
+        let mut a = Cloth::build(&ma, &xa, 0.5, K, SpringPattern::Stencil);
+        a.pin(2, 0);
+        let mb = Mesh::grid([0.4, 0.6], [2, 4]);
+        let xb: Vec<DVec3> = mb.vertices.iter().map(|v| *v + DVec3::new(3.0, 1.0, 0.0)).collect();
+        let b = Cloth::build(&mb, &xb, 0.25, Stiffness { structural: 7.0, shear: 3.0, bending: 1.0 }, SpringPattern::Triangles);
+        let j = Cloth::join(&[("a".into(), a.clone(), &xa[..]), ("b".into(), b.clone(), &xb[..])]);
+        let (na, nb) = (a.nodes(), b.nodes());
+        assert_eq!(j.nodes(), na + nb);
+        assert_eq!(j.parts.len(), 2);
+        assert_eq!((j.parts[0].name.as_str(), j.parts[1].name.as_str()), ("a", "b"));
+        assert_eq!((j.parts[0].nodes.clone(), j.parts[1].nodes.clone()), (0..na, na..na + nb));
+        assert_eq!(j.parts[1].triangles, a.triangles.len()..a.triangles.len() + b.triangles.len());
+        assert_eq!(j.parts[1].springs, a.springs.len()..a.springs.len() + b.springs.len());
+        for (p, (c, off)) in [(&a, 0usize), (&b, na)].into_iter().enumerate() {
+            let part = &j.parts[p];
+            assert_eq!(&j.mass[part.nodes.clone()], &c.mass[..]);
+            assert_eq!(&j.inv_mass[part.nodes.clone()], &c.inv_mass[..]);
+            assert_eq!(&j.pinned_by[part.nodes.clone()], &c.pinned_by[..]);
+            for (t, tri) in c.triangles.iter().enumerate() {
+                assert_eq!(j.triangles[part.triangles.start + t], tri.map(|i| i + off as u32));
+            }
+            for s in 0..c.springs.len() {
+                let js = part.springs.start + s;
+                let (cs, sp) = (&c.springs, &j.springs);
+                assert_eq!((sp.a[js], sp.b[js]), (cs.a[s] + off as u32, cs.b[s] + off as u32));
+                assert_eq!((sp.rest[js].to_bits(), sp.stiffness[js], sp.kind[js]), (cs.rest[s].to_bits(), cs.stiffness[s], cs.kind[s]));
+            }
+            for i in 0..c.nodes() {
+                let shift = |items: &[u32], by: usize| items.iter().map(|&x| x + by as u32).collect::<Vec<_>>();
+                assert_eq!(j.adjacency.springs.of(off + i), shift(c.adjacency.springs.of(i), part.springs.start));
+                assert_eq!(j.adjacency.triangles.of(off + i), shift(c.adjacency.triangles.of(i), part.triangles.start));
+                assert_eq!(j.part_of(off + i), p);
+            }
+        }
+        assert!((0..j.springs.len()).all(|s| j.part_of(j.springs.a[s] as usize) == j.part_of(j.springs.b[s] as usize)));
+        assert_eq!(j.pinned_count(), 1);
+        // One cloth alone is one part over everything, unnamed.
+        assert_eq!(a.parts, vec![Part { name: String::new(), nodes: 0..na, triangles: 0..a.triangles.len(), springs: 0..a.springs.len() }]);
+    }
+
     #[test]
     fn stencil_counts_match_provot_layout() {
         for n in [3usize, 4, 7, 16] {

@@ -43,6 +43,23 @@ pub struct Outcome {
 impl Outcome {
     /// The summary as JSON (the `--summary` format).
     pub fn to_json(&self, sim: &Simulation, output: Option<&Path>) -> serde_json::Value {
+        let mut summary = self.fields(sim, output);
+        // With several cloths, each one's name, nodes, springs and mass (kg); one cloth's summary is as ever.
+        let parts = &sim.cloth.parts;
+        if parts.len() > 1 {
+            let cloths: Vec<serde_json::Value> = parts
+                .iter()
+                .map(|p| {
+                    let mass: f64 = sim.cloth.mass[p.nodes.clone()].iter().sum();
+                    json!({"name": p.name, "nodes": p.nodes.len(), "springs": p.springs.len(), "mass": mass})
+                })
+                .collect();
+            summary["cloths"] = serde_json::Value::Array(cloths);
+        }
+        summary
+    }
+
+    fn fields(&self, sim: &Simulation, output: Option<&Path>) -> serde_json::Value {
         json!({
             "scene": sim.scene.name,
             "scene_file": sim.scene.file,

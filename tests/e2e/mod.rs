@@ -20,6 +20,7 @@ mod report;
 mod run;
 mod self_collision;
 mod serve;
+mod several_cloths;
 mod shard;
 mod signals;
 mod tools;
