@@ -20,6 +20,16 @@
 //! all of them and comes from at most a bandwidth of nodes back, so a sweep over the nodes in order can
 //! compute each spring once and sum it at both nodes in ascending spring order (see
 //! [`crate::springs::list`]). The cloth is data only: how its springs are swept is [`crate::springs::Sweep`].
+//!
+//! **Several cloths** (`[[cloth]]`) are one [`Cloth`] of several [`Part`]s ([`Cloth::join`]): each cloth is
+//! built from its own mesh and material as it would be alone, then their nodes are numbered one cloth after
+//! the other. Why one cloth and not a list of them: every force, integrator, correction, the ledger, the
+//! stability bound and self-collision already work on one set of nodes and springs, and keep working
+//! unchanged; the integrators' solves (implicit CG, xpbd sweeps) and self-collision's broad phase span all
+//! cloths at once, so contact between cloths is contact between parts of one mesh that share no node (never
+//! neighbours). What is lost is only what the scene makes one parameter (spring damping, air drag, the
+//! stretch limit), which every cloth must then give the same. The recorder splits the parts back out
+//! (`world/cloth/<name>`).
 
 use crate::mesh::{Mesh, Topology};
 use glam::DVec3;
@@ -248,7 +258,12 @@ impl Cloth {
             inv_mass: mass.iter().map(|m| 1.0 / m).collect(),
             mass,
             pinned_by: vec![None; n],
-            parts: vec![Part { name: String::new(), nodes: 0..n, triangles: 0..triangles.len(), springs: 0..springs.len() }],
+            parts: vec![Part {
+                name: String::new(),
+                nodes: 0..n,
+                triangles: 0..triangles.len(),
+                springs: 0..springs.len(),
+            }],
             adjacency: Adjacency { springs: spring_csr, triangles: tri_csr },
             triangles,
             springs,
@@ -418,7 +433,13 @@ mod tests {
         a.pin(2, 0);
         let mb = Mesh::grid([0.4, 0.6], [2, 4]);
         let xb: Vec<DVec3> = mb.vertices.iter().map(|v| *v + DVec3::new(3.0, 1.0, 0.0)).collect();
-        let b = Cloth::build(&mb, &xb, 0.25, Stiffness { structural: 7.0, shear: 3.0, bending: 1.0 }, SpringPattern::Triangles);
+        let b = Cloth::build(
+            &mb,
+            &xb,
+            0.25,
+            Stiffness { structural: 7.0, shear: 3.0, bending: 1.0 },
+            SpringPattern::Triangles,
+        );
         let j = Cloth::join(&[("a".into(), a.clone(), &xa[..]), ("b".into(), b.clone(), &xb[..])]);
         let (na, nb) = (a.nodes(), b.nodes());
         assert_eq!(j.nodes(), na + nb);
@@ -439,7 +460,10 @@ mod tests {
                 let js = part.springs.start + s;
                 let (cs, sp) = (&c.springs, &j.springs);
                 assert_eq!((sp.a[js], sp.b[js]), (cs.a[s] + off as u32, cs.b[s] + off as u32));
-                assert_eq!((sp.rest[js].to_bits(), sp.stiffness[js], sp.kind[js]), (cs.rest[s].to_bits(), cs.stiffness[s], cs.kind[s]));
+                assert_eq!(
+                    (sp.rest[js].to_bits(), sp.stiffness[js], sp.kind[js]),
+                    (cs.rest[s].to_bits(), cs.stiffness[s], cs.kind[s])
+                );
             }
             for i in 0..c.nodes() {
                 let shift = |items: &[u32], by: usize| items.iter().map(|&x| x + by as u32).collect::<Vec<_>>();
@@ -451,7 +475,15 @@ mod tests {
         assert!((0..j.springs.len()).all(|s| j.part_of(j.springs.a[s] as usize) == j.part_of(j.springs.b[s] as usize)));
         assert_eq!(j.pinned_count(), 1);
         // One cloth alone is one part over everything, unnamed.
-        assert_eq!(a.parts, vec![Part { name: String::new(), nodes: 0..na, triangles: 0..a.triangles.len(), springs: 0..a.springs.len() }]);
+        assert_eq!(
+            a.parts,
+            vec![Part {
+                name: String::new(),
+                nodes: 0..na,
+                triangles: 0..a.triangles.len(),
+                springs: 0..a.springs.len()
+            }]
+        );
     }
 
     #[test]

@@ -86,8 +86,9 @@ pub fn single_from(solver: bool, cloths: &[String], start: Start) -> Blueprint {
     }
     right.push(TextLogView::new("events").with_origin(format!("/{}", Entity::Events.path())).into());
     // The origin is `world`, where the view coordinates (Y up) are logged.
-    let world =
-        Spatial3DView::new("cloth").with_origin(format!("/{}", Entity::World.path())).with_contents(world_contents("", cloths));
+    let world = Spatial3DView::new("cloth")
+        .with_origin(format!("/{}", Entity::World.path()))
+        .with_contents(world_contents("", cloths));
     panels(
         Blueprint::new(
             Horizontal::new([with_key(world), Vertical::new(right).into()]).with_column_shares([0.62, 0.38]),

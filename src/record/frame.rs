@@ -294,7 +294,8 @@ impl FrameWriter {
             .flat_map(|part| {
                 SpringKind::ALL.into_iter().filter_map(move |k| {
                     let of_kind: Vec<usize> = part.springs.clone().filter(|&i| s.kind[i] == k).collect();
-                    (springs.draws(k) && !of_kind.is_empty()).then(|| (Entity::Springs(k).of_part(prefix, &part.name), of_kind))
+                    (springs.draws(k) && !of_kind.is_empty())
+                        .then(|| (Entity::Springs(k).of_part(prefix, &part.name), of_kind))
                 })
             })
             .collect();
@@ -375,8 +376,13 @@ impl FrameWriter {
     pub fn log(&mut self, sim: &Simulation) -> Result<f64> {
         let par = if rayon::current_num_threads() > 1 { Parallel::Yes } else { Parallel::No };
         let (rec, scene) = (&self.rec, &self.scene);
-        let (shading, mesh, drawn_rows, line_rows, plotted_rows) =
-            (&mut self.shading, (&mut self.mesh, &mut self.joined), &mut self.drawn, &mut self.lines, &mut self.plotted);
+        let (shading, mesh, drawn_rows, line_rows, plotted_rows) = (
+            &mut self.shading,
+            (&mut self.mesh, &mut self.joined),
+            &mut self.drawn,
+            &mut self.lines,
+            &mut self.plotted,
+        );
         let at_frame = || {
             rec.set_time_sequence("frame", sim.frame as i64);
             rec.set_duration_secs("sim_time", sim.time());

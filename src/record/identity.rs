@@ -101,23 +101,23 @@ fn scene_properties(sim: &Simulation) -> Vec<(String, String)> {
     // Each quantity as the scene gave it: per node or spring, or as a material property.
     let several = s.cloths.len() > 1;
     for spec in &s.cloths {
-    let m = &spec.material;
-    let of = match (&spec.name, several) {
-        (Some(name), true) => format!("{name}."),
-        _ => String::new(),
-    };
-    for (given, per_item, physical) in [
-        (m.mass, "node_mass", "density"),
-        (m.stretch, "stiffness", "stretch_modulus"),
-        (m.shear, "shear_stiffness", "shear_modulus"),
-        (m.bending, "bending_stiffness", "bending_rigidity"),
-        (m.damping, "damping", "damping_ratio"),
-    ] {
-        out.push(match given {
-            Given::PerItem(v) => (format!("{of}{per_item}"), format!("{v}")),
-            Given::Physical(v) => (format!("{of}{physical}"), format!("{v}")),
-        });
-    }
+        let m = &spec.material;
+        let of = match (&spec.name, several) {
+            (Some(name), true) => format!("{name}."),
+            _ => String::new(),
+        };
+        for (given, per_item, physical) in [
+            (m.mass, "node_mass", "density"),
+            (m.stretch, "stiffness", "stretch_modulus"),
+            (m.shear, "shear_stiffness", "shear_modulus"),
+            (m.bending, "bending_stiffness", "bending_rigidity"),
+            (m.damping, "damping", "damping_ratio"),
+        ] {
+            out.push(match given {
+                Given::PerItem(v) => (format!("{of}{per_item}"), format!("{v}")),
+                Given::Physical(v) => (format!("{of}{physical}"), format!("{v}")),
+            });
+        }
     }
     out.extend([
         ("spring_damping".to_owned(), format!("{}", sim.damping)),

@@ -3,8 +3,8 @@
 //! for the simulation: finite numbers, positive rates and masses, keyframes in time order.
 
 use super::schema::{
-    ClothSection, ClothTables, ColliderSection, FixerSection, PoseKey, SceneFile, SelfCollisionSection, SimulationSection,
-    WindSection,
+    ClothSection, ClothTables, ColliderSection, FixerSection, PoseKey, SceneFile, SelfCollisionSection,
+    SimulationSection, WindSection,
 };
 use super::schema::{DEFAULT_BENDING, DEFAULT_DAMPING, DEFAULT_NODE_MASS, DEFAULT_STIFFNESS};
 use super::{locate::line_of_key, ClothSpec, FixerSpec, MeshSource, Scene, SceneError, SelfCollisionSpec};

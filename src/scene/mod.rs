@@ -27,8 +27,8 @@ pub mod schema;
 pub mod vary;
 
 pub use check::self_collision_thickness;
-pub use schema::ClothTables;
 pub use locate::{edit_distance, line_of_key, line_of_offset};
+pub use schema::ClothTables;
 
 use crate::cloth::SpringPattern;
 use crate::corrections::collider::Collider;

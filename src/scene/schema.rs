@@ -106,7 +106,8 @@ impl<'de> Deserialize<'de> for ClothTables {
                 Ok(ClothTables::One(Box::new(one)))
             }
             fn visit_seq<A: serde::de::SeqAccess<'de>>(self, seq: A) -> Result<ClothTables, A::Error> {
-                Vec::<ClothSection>::deserialize(serde::de::value::SeqAccessDeserializer::new(seq)).map(ClothTables::Many)
+                Vec::<ClothSection>::deserialize(serde::de::value::SeqAccessDeserializer::new(seq))
+                    .map(ClothTables::Many)
             }
         }
         d.deserialize_any(Tables)

@@ -77,7 +77,18 @@ fn each_cloth_has_its_own_mesh_springs_and_pins_and_one_cloth_keeps_the_old_path
     assert_eq!(cloths.iter().map(|c| c["nodes"].as_u64().unwrap()).collect::<Vec<_>>(), [25, 9]);
 
     // One cloth: today's layout, and no per-cloth list.
-    let o = run_in(&dir, &["run", root().join("scenes/hanging.toml").to_str().unwrap(), "--duration", "0.1", "-q", "--summary", "h.json"]);
+    let o = run_in(
+        &dir,
+        &[
+            "run",
+            root().join("scenes/hanging.toml").to_str().unwrap(),
+            "--duration",
+            "0.1",
+            "-q",
+            "--summary",
+            "h.json",
+        ],
+    );
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
     let rec = Recording::read(&dir.join("hanging.rrd")).unwrap();
     assert_eq!(numbers(&rec, "world/cloth", 2, "Mesh3D:vertex_positions").len(), 3 * 121);
@@ -86,7 +97,9 @@ fn each_cloth_has_its_own_mesh_springs_and_pins_and_one_cloth_keeps_the_old_path
     let children: Vec<&String> = rec
         .entities
         .keys()
-        .filter(|k| k.starts_with("world/cloth/") && !k.starts_with("world/cloth/springs/") && *k != "world/cloth/pinned")
+        .filter(|k| {
+            k.starts_with("world/cloth/") && !k.starts_with("world/cloth/springs/") && *k != "world/cloth/pinned"
+        })
         .collect();
     assert!(children.is_empty(), "one cloth has no named parts: {children:?}");
     let summary: serde_json::Value = serde_json::from_slice(&std::fs::read(dir.join("h.json")).unwrap()).unwrap();
@@ -142,7 +155,13 @@ fn energies_and_strain_are_totals_over_the_cloths() {
         let (a, b) = (parts[0][f], parts[1][f]);
         for (q, what) in ["kinetic", "gravitational", "elastic"].into_iter().enumerate() {
             let sum = a[q] + b[q];
-            assert!((row[q] - sum).abs() <= 1e-9 + 1e-6 * sum.abs(), "frame {f}: {what} {} vs {sum} ({} + {})", row[q], a[q], b[q]);
+            assert!(
+                (row[q] - sum).abs() <= 1e-9 + 1e-6 * sum.abs(),
+                "frame {f}: {what} {} vs {sum} ({} + {})",
+                row[q],
+                a[q],
+                b[q]
+            );
         }
         let most = a[3].max(b[3]);
         assert!((row[3] - most).abs() <= 1e-9 + 1e-6 * most, "frame {f}: max strain {} vs {most}", row[3]);
@@ -167,8 +186,17 @@ fn check_compare_diff_and_bench_handle_the_napkin_scene() {
     let o = run_in(
         &dir,
         &[
-            "compare", scene, "--integrators", "symplectic,implicit", "--duration", "0.1", "--reference",
-            "simulation.substeps=20", "--summary", "cmp.json", "-q",
+            "compare",
+            scene,
+            "--integrators",
+            "symplectic,implicit",
+            "--duration",
+            "0.1",
+            "--reference",
+            "simulation.substeps=20",
+            "--summary",
+            "cmp.json",
+            "-q",
         ],
     );
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
