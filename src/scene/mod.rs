@@ -408,6 +408,25 @@ mod tests {
         assert!(e.message.contains("did you mean `stiffness`"), "{e}");
     }
 
+    /// `[[cloth]]`: each table checked into its own spec, in order, with its name and key; `--set` reaches a
+    /// cloth of the array by its index, and errors inside one name it as `--set` would (`cloth.1.stiffness`).
+    #[test]
+    fn several_cloths_are_checked_one_by_one_and_set_by_index() {
+        let two = "[[cloth]]\nname = \"a\"\nmesh = { grid = { size = [1.0, 1.0], cells = [2, 2] } }\n\
+                   [[cloth]]\nname = \"b-2\"\nmesh = { grid = { size = [1.0, 1.0], cells = [3, 3] } }\nstiffness = 9.0\n";
+        let s = Scene::parse(two, "t.toml", Path::new("."), "t", &["cloth.1.position=[0,1,0]".into()]).unwrap();
+        assert_eq!(s.cloths.len(), 2);
+        assert_eq!((s.cloths[0].name.as_deref(), s.cloths[1].name.as_deref()), (Some("a"), Some("b-2")));
+        assert_eq!((s.cloths[0].key.as_str(), s.cloths[1].key.as_str()), ("cloth[0]", "cloth[1]"));
+        assert_eq!((s.cloths[0].stiffness, s.cloths[1].stiffness), (400.0, 9.0));
+        assert_eq!((s.cloths[0].position, s.cloths[1].position), (DVec3::ZERO, DVec3::Y));
+        let e = parse(&two.replace("stiffness = 9.0", "stiffness = -9.0")).unwrap_err();
+        assert_eq!((e.key.as_str(), e.line), ("cloth.1.stiffness", Some(7)), "{e}");
+        // One `[cloth]` is one unnamed cloth, as ever.
+        let one = parse(MINIMAL).unwrap();
+        assert_eq!((one.cloths.len(), one.cloth().name.as_deref(), one.cloth().key.as_str()), (1, None, "cloth"));
+    }
+
     #[test]
     fn integrator_name_lists_valid_ones() {
         let e = parse(&format!("[simulation]\nintegrator = \"rk5\"\n{MINIMAL}")).unwrap_err();
