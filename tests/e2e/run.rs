@@ -48,9 +48,15 @@ fn every_shipped_scene_runs_and_reads_back() {
         assert!(o.status.success(), "{name}: {}", stderr(&o));
         let rec = Recording::read(&out).unwrap();
         let last = scene.last_frame() as i64;
+        // One cloth is `world/cloth`; several are `world/cloth/<name>` each.
+        let cloths: Vec<String> = match &scene.cloths[..] {
+            [_] => vec!["world/cloth".to_owned()],
+            several => several.iter().map(|c| format!("world/cloth/{}", c.name.as_deref().unwrap())).collect(),
+        };
+        for cloth in &cloths {
+            rec.entity(&format!("{cloth}/pinned")).unwrap_or_else(|e| panic!("{name}: {e}"));
+        }
         for entity in [
-            "world/cloth",
-            "world/cloth/pinned",
             "world/wind",
             "metrics/energy/kinetic",
             "metrics/energy/gravitational",
@@ -61,14 +67,16 @@ fn every_shipped_scene_runs_and_reads_back() {
         ] {
             rec.entity(entity).unwrap_or_else(|e| panic!("{name}: {e}"));
         }
-        let cloth = rec.entity("world/cloth").unwrap();
-        assert!(cloth.statics.contains_key("Mesh3D:triangle_indices"), "{name}: indices static");
-        // A viewer reading the file meets the triangles before any positions (which reach the file around
-        // the batcher); otherwise it reports the mesh as broken until they come.
-        let first = |c: &str| rec.first_seen[&("world/cloth".to_owned(), c.to_owned())];
-        assert!(first("Mesh3D:triangle_indices") < first(MESH_POS), "{name}: triangles first");
-        assert_eq!(cloth.frames_with(MESH_POS), (0..=last).collect::<Vec<_>>(), "{name}: one mesh per frame");
-        assert_eq!(cloth.frames_with("Mesh3D:vertex_normals").len() as i64, last + 1);
+        for path in &cloths {
+            let cloth = rec.entity(path).unwrap_or_else(|e| panic!("{name}: {e}"));
+            assert!(cloth.statics.contains_key("Mesh3D:triangle_indices"), "{name}: {path}: indices static");
+            // A viewer reading the file meets the triangles before any positions (which reach the file around
+            // the batcher); otherwise it reports the mesh as broken until they come.
+            let first = |c: &str| rec.first_seen[&(path.clone(), c.to_owned())];
+            assert!(first("Mesh3D:triangle_indices") < first(MESH_POS), "{name}: {path}: triangles first");
+            assert_eq!(cloth.frames_with(MESH_POS), (0..=last).collect::<Vec<_>>(), "{name}: one mesh per frame");
+            assert_eq!(cloth.frames_with("Mesh3D:vertex_normals").len() as i64, last + 1);
+        }
         for (i, _) in scene.fixers.iter().enumerate() {
             let fixer = rec.entity(&format!("world/fixers/{i}")).unwrap();
             assert_eq!(fixer.frames_with("Boxes3D:centers").len() as i64, last + 1, "{name}: fixer pose per frame");
