@@ -20,6 +20,16 @@
 //! all of them and comes from at most a bandwidth of nodes back, so a sweep over the nodes in order can
 //! compute each spring once and sum it at both nodes in ascending spring order (see
 //! [`crate::springs::list`]). The cloth is data only: how its springs are swept is [`crate::springs::Sweep`].
+//!
+//! **Several cloths** (`[[cloth]]`) are one [`Cloth`] of several [`Part`]s ([`Cloth::join`]): each cloth is
+//! built from its own mesh and material as it would be alone, then their nodes are numbered one cloth after
+//! the other. Why one cloth and not a list of them: every force, integrator, correction, the ledger, the
+//! stability bound and self-collision already work on one set of nodes and springs, and keep working
+//! unchanged; the integrators' solves (implicit CG, xpbd sweeps) and self-collision's broad phase span all
+//! cloths at once, so contact between cloths is contact between parts of one mesh that share no node (never
+//! neighbours). What is lost is only what the scene makes one parameter (spring damping, air drag, the
+//! stretch limit), which every cloth must then give the same. The recorder splits the parts back out
+//! (`world/cloth/<name>`).
 
 use crate::mesh::{Mesh, Topology};
 use glam::DVec3;
@@ -153,6 +163,24 @@ pub struct Cloth {
     pub adjacency: Adjacency,
     /// Edges used by more than two triangles (they get no bending spring).
     pub non_manifold_edges: usize,
+    /// The cloths it is made of ([`Cloth::join`]), in order; one covering everything for a single cloth.
+    pub parts: Vec<Part>,
+}
+
+/// One cloth of several joined into one [`Cloth`]: contiguous ranges of its nodes, triangles and springs.
+/// Parts share no node, triangle or spring, so no force, correction or mesh neighbourhood reaches across
+/// them except through contact (self-collision sees two cloths as two parts of one mesh that are never
+/// neighbours).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Part {
+    /// The cloth's name (`[[cloth]] name`); empty for a single `[cloth]`.
+    pub name: String,
+    /// Its nodes.
+    pub nodes: std::ops::Range<usize>,
+    /// Its triangles (their node indices are the joined cloth's).
+    pub triangles: std::ops::Range<usize>,
+    /// Its springs.
+    pub springs: std::ops::Range<usize>,
 }
 
 /// What changes every step.
@@ -230,11 +258,66 @@ impl Cloth {
             inv_mass: mass.iter().map(|m| 1.0 / m).collect(),
             mass,
             pinned_by: vec![None; n],
-            springs,
-            triangles,
+            parts: vec![Part {
+                name: String::new(),
+                nodes: 0..n,
+                triangles: 0..triangles.len(),
+                springs: 0..springs.len(),
+            }],
             adjacency: Adjacency { springs: spring_csr, triangles: tri_csr },
+            triangles,
+            springs,
             non_manifold_edges: 0,
         }
+    }
+
+    /// Several cloths as one: `(name, cloth, its positions)` in order, nodes numbered one cloth after the
+    /// other. Masses, springs (stiffness, rest length, kind) and triangles are each cloth's own with its
+    /// node indices shifted, so every node and spring is what it was alone: springs stay sorted by first
+    /// node (a cloth's nodes all come after the previous cloth's), and each node's spring and triangle lists
+    /// hold the same items in the same order, shifted. Rest lengths are measured again from `positions`,
+    /// the same numbers, by the same formula. Pins are kept.
+    pub fn join(cloths: &[(String, Cloth, &[DVec3])]) -> Cloth {
+        let mut mass = Vec::new();
+        let mut list = Vec::new();
+        let mut triangles = Vec::new();
+        let mut positions = Vec::new();
+        let mut pinned = Vec::new();
+        let mut parts = Vec::with_capacity(cloths.len());
+        let (mut non_manifold, mut spring_start) = (0, 0);
+        for (name, c, x) in cloths {
+            let off = mass.len() as u32;
+            let s = &c.springs;
+            list.extend((0..s.len()).map(|i| (s.a[i] + off, s.b[i] + off, s.kind[i], s.stiffness[i])));
+            let t0 = triangles.len();
+            triangles.extend(c.triangles.iter().map(|t| t.map(|i| i + off)));
+            mass.extend_from_slice(&c.mass);
+            positions.extend_from_slice(x);
+            pinned.extend_from_slice(&c.pinned_by);
+            non_manifold += c.non_manifold_edges;
+            parts.push(Part {
+                name: name.clone(),
+                nodes: off as usize..mass.len(),
+                triangles: t0..triangles.len(),
+                springs: spring_start..spring_start + s.len(),
+            });
+            spring_start += s.len();
+        }
+        let mut joined = Cloth::from_parts(mass, list, &positions, triangles);
+        assert_eq!(joined.springs.len(), spring_start, "the cloths' springs are kept, one for one");
+        for (i, p) in pinned.into_iter().enumerate() {
+            if let Some(f) = p {
+                joined.pin(i, f);
+            }
+        }
+        joined.non_manifold_edges = non_manifold;
+        joined.parts = parts;
+        joined
+    }
+
+    /// The part that holds node `i`.
+    pub fn part_of(&self, i: usize) -> usize {
+        self.parts.iter().position(|p| p.nodes.contains(&i)).unwrap_or(0)
     }
 
     /// Number of nodes.
@@ -338,6 +421,70 @@ mod tests {
     use super::*;
 
     const K: Stiffness = Stiffness { structural: 100.0, shear: 50.0, bending: 10.0 };
+
+    /// Two cloths joined: every node, spring and triangle of each is in the joined cloth, shifted by the
+    /// nodes before it, with its mass, stiffness, rest length, kind and pin; the parts' ranges cover them in
+    /// order; each node's spring and triangle lists are the part's, shifted; no spring joins two cloths.
+    #[test]
+    fn joining_cloths_keeps_each_one_whole_and_apart() {
+        let ma = Mesh::grid([1.0, 1.0], [3, 2]);
+        let xa: Vec<DVec3> = ma.vertices.clone();
+        let mut a = Cloth::build(&ma, &xa, 0.5, K, SpringPattern::Stencil);
+        a.pin(2, 0);
+        let mb = Mesh::grid([0.4, 0.6], [2, 4]);
+        let xb: Vec<DVec3> = mb.vertices.iter().map(|v| *v + DVec3::new(3.0, 1.0, 0.0)).collect();
+        let b = Cloth::build(
+            &mb,
+            &xb,
+            0.25,
+            Stiffness { structural: 7.0, shear: 3.0, bending: 1.0 },
+            SpringPattern::Triangles,
+        );
+        let j = Cloth::join(&[("a".into(), a.clone(), &xa[..]), ("b".into(), b.clone(), &xb[..])]);
+        let (na, nb) = (a.nodes(), b.nodes());
+        assert_eq!(j.nodes(), na + nb);
+        assert_eq!(j.parts.len(), 2);
+        assert_eq!((j.parts[0].name.as_str(), j.parts[1].name.as_str()), ("a", "b"));
+        assert_eq!((j.parts[0].nodes.clone(), j.parts[1].nodes.clone()), (0..na, na..na + nb));
+        assert_eq!(j.parts[1].triangles, a.triangles.len()..a.triangles.len() + b.triangles.len());
+        assert_eq!(j.parts[1].springs, a.springs.len()..a.springs.len() + b.springs.len());
+        for (p, (c, off)) in [(&a, 0usize), (&b, na)].into_iter().enumerate() {
+            let part = &j.parts[p];
+            assert_eq!(&j.mass[part.nodes.clone()], &c.mass[..]);
+            assert_eq!(&j.inv_mass[part.nodes.clone()], &c.inv_mass[..]);
+            assert_eq!(&j.pinned_by[part.nodes.clone()], &c.pinned_by[..]);
+            for (t, tri) in c.triangles.iter().enumerate() {
+                assert_eq!(j.triangles[part.triangles.start + t], tri.map(|i| i + off as u32));
+            }
+            for s in 0..c.springs.len() {
+                let js = part.springs.start + s;
+                let (cs, sp) = (&c.springs, &j.springs);
+                assert_eq!((sp.a[js], sp.b[js]), (cs.a[s] + off as u32, cs.b[s] + off as u32));
+                assert_eq!(
+                    (sp.rest[js].to_bits(), sp.stiffness[js], sp.kind[js]),
+                    (cs.rest[s].to_bits(), cs.stiffness[s], cs.kind[s])
+                );
+            }
+            for i in 0..c.nodes() {
+                let shift = |items: &[u32], by: usize| items.iter().map(|&x| x + by as u32).collect::<Vec<_>>();
+                assert_eq!(j.adjacency.springs.of(off + i), shift(c.adjacency.springs.of(i), part.springs.start));
+                assert_eq!(j.adjacency.triangles.of(off + i), shift(c.adjacency.triangles.of(i), part.triangles.start));
+                assert_eq!(j.part_of(off + i), p);
+            }
+        }
+        assert!((0..j.springs.len()).all(|s| j.part_of(j.springs.a[s] as usize) == j.part_of(j.springs.b[s] as usize)));
+        assert_eq!(j.pinned_count(), 1);
+        // One cloth alone is one part over everything, unnamed.
+        assert_eq!(
+            a.parts,
+            vec![Part {
+                name: String::new(),
+                nodes: 0..na,
+                triangles: 0..a.triangles.len(),
+                springs: 0..a.springs.len()
+            }]
+        );
+    }
 
     #[test]
     fn stencil_counts_match_provot_layout() {
