@@ -6,6 +6,8 @@
 //! scene   bytes -> Scene::parse (with `#! key=value` lines as --set overrides) -> Simulation::build
 //!         -> a few steps when cheap enough
 //! set     byte 0 picks a shipped scene, each further line is a --set value -> Scene::parse -> as `scene`
+//! vary    byte 0 picks a shipped scene, lines `--vary KEY=V1,V2` are axes, the others --set values
+//!         -> Axis::parse -> product -> each variant's scene as `compare` loads it -> as `scene` (two)
 //! obj     bytes -> Mesh::parse_obj (weld off and on) -> topology -> Cloth -> a few steps of two schemes
 //! ```
 
@@ -16,7 +18,8 @@ use drape::forces::{ForceParams, WindNow};
 use drape::integrator::{Integrator, IntegratorKind, IntegratorSettings, System};
 use drape::mesh::Mesh;
 use drape::parallel::Parallel;
-use drape::scene::{MeshSource, Scene};
+use drape::scene::vary::{self, Axis};
+use drape::scene::{MeshSource, Scene, SceneError};
 use drape::sim::Simulation;
 use drape::springs::Sweep;
 use glam::DVec3;
@@ -63,19 +66,110 @@ fn set_key(value: &str) -> Option<String> {
     Some(parts.collect::<String>().trim_start_matches('.').to_owned())
 }
 
-fn parse_build_step(text: &str, overrides: &[String]) {
-    let scene = match Scene::parse(text, "fuzz.toml", Path::new("fuzz-base"), "fuzz", overrides) {
-        Ok(s) => s,
-        Err(e) => {
-            assert!(!e.message.is_empty(), "an error says what is wrong: {e:?}");
-            assert!(!e.to_string().contains('\n'), "an error is one line: {e}");
-            if e.line.is_some() && !e.key.is_empty() {
-                let from_set = overrides.iter().filter_map(|o| set_key(o)).any(|k| k == e.key);
-                assert!(!from_set, "an error about a --set value names --set, not a line of the file: {e}");
-            }
+/// The most variants a `vary` input loads (`compare` refuses more than 64 without `--force`).
+pub const MAX_VARIANTS: usize = 64;
+
+/// `--vary` axes and `--set` values on a shipped scene, as `drape compare` takes them: the first byte picks
+/// the scene; a line `--vary KEY=V1,V2,...` is an axis, any other line a `--set` value. An error from an axis
+/// or the product names `--vary`; the product has one variant per cell, each named uniquely by a valid
+/// entity-path part; each variant's scene (the `--set` values, then the variant's) loads or fails with an
+/// error that names `--vary KEY=V`, never `--set`, for what the variant wrote; the first two that load are
+/// built and stepped as `scene`.
+pub fn vary(data: &[u8]) {
+    let Some((&pick, rest)) = data.split_first() else { return };
+    let Ok(text) = std::str::from_utf8(rest) else { return };
+    let base = SCENES[pick as usize % SCENES.len()];
+    let mut axes = Vec::new();
+    let mut set = Vec::new();
+    for line in text.lines() {
+        match line.strip_prefix("--vary ") {
+            Some(a) => match Axis::parse(a) {
+                Ok(axis) => axes.push(axis),
+                Err(m) => {
+                    assert!(m.starts_with("--vary "), "an axis error names --vary: {m}");
+                    assert!(!m.contains('\n'), "an error is one line: {m}");
+                    return;
+                }
+            },
+            None => set.push(line.to_owned()),
+        }
+    }
+    for a in &axes {
+        assert!(!a.values.is_empty() && a.values.iter().all(|v| !v.is_empty() && v.trim() == v), "{a:?}");
+        assert!(!a.key.is_empty() && a.key.trim() == a.key, "{a:?}");
+        // `compare` refuses a --set of a varied key.
+        if set.iter().filter_map(|o| o.split_once('=')).any(|(k, _)| k.trim() == a.key) {
+            return;
+        }
+    }
+    let count = vary::count(&axes);
+    if count > MAX_VARIANTS {
+        return;
+    }
+    let variants = match vary::product(&axes) {
+        Ok(v) => v,
+        Err(m) => {
+            assert!(m.starts_with("--vary "), "a product error names --vary: {m}");
             return;
         }
     };
+    // One variant per cell, the first axis slowest, each named uniquely by a valid entity-path part.
+    assert_eq!(variants.len(), count, "one variant per cell");
+    for (i, v) in variants.iter().enumerate() {
+        assert!(!v.name.is_empty(), "a variant has a name: {v:?}");
+        let valid = |c: char| c.is_ascii_alphanumeric() || matches!(c, '-' | '_' | '.');
+        assert!(v.name.chars().all(valid), "a name is a valid entity-path part: {}", v.name);
+        assert!(variants[..i].iter().all(|w| w.name != v.name), "names are unique: {}", v.name);
+        assert_eq!(v.values.len(), axes.len());
+        for ((a, &c), (k, val)) in axes.iter().zip(&v.cell).zip(&v.values) {
+            assert!(c < a.values.len() && *k == a.key && *val == a.values[c], "{v:?} of {a:?}");
+        }
+        if i > 0 {
+            assert!(variants[i - 1].cell < v.cell, "the product runs in order: {:?}", v.cell);
+        }
+    }
+    let mut built = 0;
+    for v in &variants {
+        let extra = v.overrides();
+        let overrides: Vec<String> = set.iter().chain(&extra).cloned().collect();
+        match parse_checked(base, &overrides) {
+            Ok(scene) if built < 2 => {
+                built += 1;
+                build_step(scene);
+            }
+            Ok(_) => {}
+            Err(e) => {
+                let m = vary::rename_source(&e.to_string(), &extra, "--vary");
+                for (o, (k, _)) in extra.iter().zip(&v.values) {
+                    let named_set = m.contains(&format!("--set {o}")) || m.contains(&format!("(from --set {k})"));
+                    assert!(!named_set, "an error about what --vary wrote names --vary, not --set: {m}");
+                }
+            }
+        }
+    }
+}
+
+/// Parses `text` with `overrides`; an error must say what is wrong in one line, and must not point at a line
+/// of the file for a key that an override wrote.
+fn parse_checked(text: &str, overrides: &[String]) -> Result<Scene, SceneError> {
+    Scene::parse(text, "fuzz.toml", Path::new("fuzz-base"), "fuzz", overrides).inspect_err(|e| {
+        assert!(!e.message.is_empty(), "an error says what is wrong: {e:?}");
+        assert!(!e.to_string().contains('\n'), "an error is one line: {e}");
+        if e.line.is_some() && !e.key.is_empty() {
+            let from_set = overrides.iter().filter_map(|o| set_key(o)).any(|k| k == e.key);
+            assert!(!from_set, "an error about a --set value names --set, not a line of the file: {e}");
+        }
+    })
+}
+
+fn parse_build_step(text: &str, overrides: &[String]) {
+    if let Ok(scene) = parse_checked(text, overrides) {
+        build_step(scene);
+    }
+}
+
+/// What a checked scene promises, then what building it and a few frames promise.
+fn build_step(scene: Scene) {
     // What a checked scene promises.
     assert!(scene.frame_rate.is_finite() && scene.frame_rate > 0.0);
     assert!(scene.duration.is_finite() && scene.duration > 0.0);

@@ -34,6 +34,7 @@ mod viewer;
 
 use crate::integrator::IntegratorKind;
 use crate::record::SpringLines;
+use crate::scene::vary::rename_source;
 use crate::scene::{Scene, SceneError};
 use clap::{Args, Parser, Subcommand};
 use std::ffi::OsString;
@@ -185,13 +186,6 @@ impl SceneArgs {
     fn load_with(&self, path: Option<&PathBuf>, extra: &[String], option: &str) -> Result<Scene, Failure> {
         let mut overrides = self.overrides()?;
         overrides.extend(extra.iter().cloned());
-        let renamed = |m: String| {
-            extra.iter().fold(m, |m, o| {
-                let key = o.split_once('=').map_or(o.as_str(), |(k, _)| k).trim();
-                m.replace(&format!("(from --set {key})"), &format!("(from {option} {o})"))
-                    .replace(&format!("{key}: --set names a key"), &format!("{key}: {option} names a key"))
-            })
-        };
         let loaded = match path {
             Some(p) => Scene::load(p, &overrides),
             None => Scene::default_scene(&overrides),
@@ -203,7 +197,7 @@ impl SceneArgs {
                 e.message.trim_start_matches("(from --set simulation.duration) ")
             )),
             _ => match Failure::from(e) {
-                Failure::Input(m) if !extra.is_empty() => Failure::Input(renamed(m)),
+                Failure::Input(m) if !extra.is_empty() => Failure::Input(rename_source(&m, extra, option)),
                 other => other,
             },
         })

@@ -20,14 +20,16 @@ pub fn read(path: &Path) -> Result<Recording, Failure> {
     if path.is_dir() {
         return Err(Failure::Input(format!("{shown}: is a folder, not a recording")));
     }
-    if let Some(why) = framing_error(&mut file) {
+    let cannot = |e: std::io::Error| Failure::Input(format!("{shown}: cannot read it: {e}"));
+    let mut head = Vec::with_capacity(4);
+    (&mut file).take(4).read_to_end(&mut head).map_err(cannot)?;
+    not_a_recording(&head, &shown)?;
+    let size = file.metadata().map_err(cannot)?.len();
+    if let Some(why) = framing_error(&mut file, size) {
         return Err(Failure::Other(anyhow::anyhow!("{shown}: damaged recording: {why}")));
     }
-    file.seek(SeekFrom::Start(0)).map_err(|e| Failure::Input(format!("{shown}: cannot read it: {e}")))?;
-    let mut head = Vec::with_capacity(4);
-    (&mut file).take(4).read_to_end(&mut head).map_err(|e| Failure::Input(format!("{shown}: cannot read it: {e}")))?;
-    let rest = std::io::BufReader::new(file);
-    decode(std::io::Cursor::new(head).chain(rest), &shown)
+    file.seek(SeekFrom::Start(0)).map_err(cannot)?;
+    decode_checked(std::io::BufReader::new(file), &shown)
 }
 
 /// The `.rrd` framing, walked before decoding: a 12-byte stream header, then messages of a 16-byte header
@@ -35,10 +37,9 @@ pub fn read(path: &Path) -> Result<Recording, Failure> {
 /// end of the file is damage that Rerun's decoder would try to allocate (a corrupt length of 5e18 bytes
 /// aborts the process), so it is refused here. Anything else (cut short, unknown kinds, what follows the end
 /// message) is left to the decoder.
-fn framing_error(file: &mut std::fs::File) -> Option<String> {
+fn framing_error(file: &mut (impl Read + Seek), size: u64) -> Option<String> {
     const STREAM_HEADER: u64 = 12;
     const MESSAGE_HEADER: u64 = 16;
-    let size = file.metadata().ok()?.len();
     let mut at = STREAM_HEADER;
     let mut header = [0u8; MESSAGE_HEADER as usize];
     loop {
@@ -63,23 +64,36 @@ fn framing_error(file: &mut std::fs::File) -> Option<String> {
     }
 }
 
-/// Decodes the bytes of a recording named `shown` (a file's path; the fuzz target's name for its input) with
-/// `read`'s verdicts: exit 2 when they do not start with an `.rrd` header, exit 1 when they are damaged.
-pub fn decode(mut bytes: impl std::io::BufRead, shown: &str) -> Result<Recording, Failure> {
-    let head = bytes.fill_buf().map_err(|e| Failure::Input(format!("{shown}: cannot read it: {e}")))?;
-    let head = &head[..head.len().min(4)];
-    if head.len() < 4 || !RRD_HEADERS.iter().any(|h| **h == *head) {
-        // Text as text (`[simul`), anything else as bytes (`68 f3 08 e2`).
-        let start = if head.iter().all(|b| b.is_ascii_graphic() || *b == b' ') {
-            format!("`{}`", String::from_utf8_lossy(head))
-        } else {
-            head.iter().map(|b| format!("{b:02x}")).collect::<Vec<_>>().join(" ")
-        };
-        let start = if head.is_empty() { "nothing: it is empty".to_owned() } else { start };
-        return Err(Failure::Input(format!(
-            "{shown}: not a Rerun recording (an .rrd file starts with `RRF2`; this one starts with {start})"
-        )));
+/// Decodes the bytes of a recording named `shown` (the fuzz target's name for its input) by `read`'s rules:
+/// exit 2 when they do not start with an `.rrd` header, exit 1 when they are damaged, the message headers
+/// walked first as for a file (a length past the end of the bytes is damage, not an allocation).
+pub fn decode(data: &[u8], shown: &str) -> Result<Recording, Failure> {
+    not_a_recording(&data[..data.len().min(4)], shown)?;
+    if let Some(why) = framing_error(&mut std::io::Cursor::new(data), data.len() as u64) {
+        return Err(Failure::Other(anyhow::anyhow!("{shown}: damaged recording: {why}")));
     }
+    decode_checked(data, shown)
+}
+
+/// Exit 2 unless `head` (the first 4 bytes) is an `.rrd` header.
+fn not_a_recording(head: &[u8], shown: &str) -> Result<(), Failure> {
+    if head.len() == 4 && RRD_HEADERS.iter().any(|h| **h == *head) {
+        return Ok(());
+    }
+    // Text as text (`[simul`), anything else as bytes (`68 f3 08 e2`).
+    let start = if head.iter().all(|b| b.is_ascii_graphic() || *b == b' ') {
+        format!("`{}`", String::from_utf8_lossy(head))
+    } else {
+        head.iter().map(|b| format!("{b:02x}")).collect::<Vec<_>>().join(" ")
+    };
+    let start = if head.is_empty() { "nothing: it is empty".to_owned() } else { start };
+    Err(Failure::Input(format!(
+        "{shown}: not a Rerun recording (an .rrd file starts with `RRF2`; this one starts with {start})"
+    )))
+}
+
+/// Rerun's decoder on bytes whose header and framing were checked.
+fn decode_checked(bytes: impl std::io::BufRead, shown: &str) -> Result<Recording, Failure> {
     Recording::decode(bytes, shown).map_err(|e| Failure::Other(anyhow::anyhow!("{shown}: damaged recording: {e:#}")))
 }
 

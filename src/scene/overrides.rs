@@ -58,6 +58,18 @@ pub fn apply_override(root: &mut toml::Table, text: &str) -> Result<String, Stri
     }
 }
 
+/// An error `message` from loading a scene with `extra` overrides after the `--set` list, with `option` (e.g.
+/// `--vary`) named as the source of what `extra` wrote instead of `--set`: `(from --set KEY)`, `--set KEY=V:`
+/// and `KEY: --set names a key` become `(from --vary KEY=V)`, `--vary KEY=V:` and `KEY: --vary names a key`.
+pub fn rename_source(message: &str, extra: &[String], option: &str) -> String {
+    extra.iter().fold(message.to_owned(), |m, o| {
+        let key = o.split_once('=').map_or(o.as_str(), |(k, _)| k).trim();
+        m.replace(&format!("(from --set {key})"), &format!("(from {option} {o})"))
+            .replace(&format!("--set {o}:"), &format!("{option} {o}:"))
+            .replace(&format!("{key}: --set names a key"), &format!("{key}: {option} names a key"))
+    })
+}
+
 /// Splits a `--vary` value list (`100,400`, `[0,0,2],[0,0,6]`, `"a,b",rk4`) at its top-level commas: commas
 /// inside brackets, braces or quoted strings do not split. Each value is trimmed; an empty list gives no
 /// values, and an empty item gives an empty value (the caller says which). Unbalanced brackets or an

@@ -10,7 +10,7 @@
 //! Whether a value has the right type for its key is not known here: each variant's scene is loaded with
 //! its values as overrides, so a wrong value gets the scene's own checks and messages.
 
-pub use super::overrides::split_values;
+pub use super::overrides::{rename_source, split_values};
 
 /// The integrator's key, named by its value alone in variant names.
 pub const INTEGRATOR_KEY: &str = "simulation.integrator";

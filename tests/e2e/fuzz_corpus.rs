@@ -1,6 +1,6 @@
 //! The fuzzers' interesting inputs, replayed on every `cargo test`: each file in `tests/fuzz_corpus/<target>/`
-//! goes through exactly what the cargo-fuzz target runs (`fuzz/harness.rs` for `scene`, `set` and `obj`;
-//! `fuzz-record/harness.rs` for `recording`).
+//! goes through exactly what the cargo-fuzz target runs (`fuzz/harness.rs` for `scene`, `set`, `vary` and
+//! `obj`; `fuzz-record/harness.rs` for `recording`).
 //! Errors are fine; a panic or a broken invariant fails, naming the file. Inputs that once crashed are named
 //! for what broke; the rest are a small minimised corpus that covers the parsers' branches.
 
@@ -38,6 +38,11 @@ fn fuzz_corpus_obj_meshes_load_and_step_without_panics() {
 #[test]
 fn fuzz_corpus_set_values_apply_check_and_step_without_panics() {
     replay("set", harness::set);
+}
+
+#[test]
+fn fuzz_corpus_vary_axes_make_variants_that_load_or_name_vary() {
+    replay("vary", harness::vary);
 }
 
 #[test]
