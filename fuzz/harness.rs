@@ -188,7 +188,17 @@ fn build_step(scene: Scene) {
             }
         }
     }
-    let Ok(mut sim) = Simulation::build(scene) else { return };
+    let overrides = scene.overrides.clone();
+    let mut sim = match Simulation::build(scene) {
+        Ok(sim) => sim,
+        Err(e) => {
+            // A build error about a key a --set value wrote names --set, not a line of the file, as a parse
+            // error does.
+            let from_set = overrides.iter().filter_map(|o| set_key(o)).any(|k| k == e.key);
+            assert!(!(from_set && e.line.is_some()), "a build error about a --set value names --set: {e}");
+            return;
+        }
+    };
     // What a built simulation promises: a finite state to start from.
     assert!(sim.state.x.iter().all(|p| p.is_finite()), "initial positions are finite");
     assert!(sim.cloth.springs.rest.iter().all(|l| l.is_finite() && *l >= 0.0), "rest lengths are finite");

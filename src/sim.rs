@@ -132,12 +132,7 @@ pub struct Simulation {
 /// Refuses a grid whose nodes would need more memory than is available (about [`BYTES_PER_NODE`] a node), before
 /// anything is built; `drape check` asks too.
 pub fn check_memory(scene: &Scene) -> Result<(), SceneError> {
-    let fail = |key: &str, message: String| SceneError {
-        file: scene.file.clone(),
-        line: crate::scene::line_of_key(&scene.source, key),
-        key: key.to_owned(),
-        message,
-    };
+    let fail = |key: &str, message: String| scene.error_at(key, message);
     if let MeshSource::Grid { cells, .. } = &scene.mesh {
         let nodes = (cells[0] as u128 + 1) * (cells[1] as u128 + 1);
         let need = nodes * BYTES_PER_NODE as u128;
@@ -162,12 +157,7 @@ pub fn check_memory(scene: &Scene) -> Result<(), SceneError> {
 impl Simulation {
     /// Builds the cloth, pins nodes to fixers and prepares the integrator.
     pub fn build(scene: Scene) -> Result<Simulation, SceneError> {
-        let fail = |key: &str, message: String| SceneError {
-            file: scene.file.clone(),
-            line: crate::scene::line_of_key(&scene.source, key),
-            key: key.to_owned(),
-            message,
-        };
+        let fail = |key: &str, message: String| scene.error_at(key, message);
         check_memory(&scene)?;
         let (mesh, stencil) = match &scene.mesh {
             MeshSource::Grid { size, cells, stencil } => (Mesh::grid(*size, *cells), *stencil),

@@ -100,7 +100,10 @@ pub fn compare(args: CompareArgs) -> Result<(), Failure> {
     let mut sims = Vec::new();
     for v in &variants {
         let scene = args.scene_args.load_with(args.scene.as_ref(), &v.overrides(), option)?;
-        let mut sim = Simulation::build(scene)?;
+        let mut sim = Simulation::build(scene).map_err(|e| match Failure::from(e) {
+            Failure::Input(m) => Failure::Input(vary::rename_source(&m, &v.overrides(), option)),
+            other => other,
+        })?;
         apply_threads(&mut sim, threads);
         sims.push(sim);
     }

@@ -223,16 +223,7 @@ impl Scene {
         }
         // A key set by `--set` names `--set` as its source, not a line of the file (`fixers.0.center` is
         // `fixers[0].center` in the checks' keys).
-        let from_set = |key: &str| {
-            set_keys.iter().rev().find_map(|s: &String| {
-                let k =
-                    s.split('.').map(|p| if p.parse::<usize>().is_ok() { format!("[{p}]") } else { format!(".{p}") });
-                let k = k.collect::<String>().trim_start_matches('.').to_owned();
-                let hit = k == key || key.starts_with(&format!("{k}.")) || k.starts_with(&format!("{key}."));
-                let hit = hit || key.starts_with(&format!("{k}[")) || k.starts_with(&format!("{key}["));
-                hit.then(|| s.clone())
-            })
-        };
+        let from_set = |key: &str| set_key_for(&set_keys, key);
         check::check_finite(&toml::Value::Table(value.clone()), "", &mut |key, what| match from_set(key) {
             Some(set) => Err(err(None, key, format!("(from --set {set}) must be a finite number, got {what}"))),
             None => Err(err(line_of_key(source, key), key, format!("must be a finite number, got {what}"))),
@@ -267,6 +258,30 @@ impl Scene {
         scene.resolved = text;
         Ok(scene)
     }
+
+    /// An error about `key` found after parsing (building the cloth, the memory check): at its line of the
+    /// file, or, when a `--set` value wrote it, naming that value as its source instead.
+    pub fn error_at(&self, key: &str, message: String) -> SceneError {
+        let keys: Vec<String> =
+            self.overrides.iter().map(|o| o.split_once('=').map_or(o.as_str(), |(k, _)| k).trim().to_owned()).collect();
+        let (line, message) = match set_key_for(&keys, key) {
+            Some(set) => (None, format!("(from --set {set}) {message}")),
+            None => (line_of_key(&self.source, key), message),
+        };
+        SceneError { file: self.file.clone(), line, key: key.to_owned(), message }
+    }
+}
+
+/// The last of `set_keys` (key paths as `--set` takes them, `fixers.0.center`) that wrote `key` (as the checks
+/// name keys, `fixers[0].center`), a table holding it or a value inside it.
+fn set_key_for(set_keys: &[String], key: &str) -> Option<String> {
+    set_keys.iter().rev().find_map(|s| {
+        let k = s.split('.').map(|p| if p.parse::<usize>().is_ok() { format!("[{p}]") } else { format!(".{p}") });
+        let k = k.collect::<String>().trim_start_matches('.').to_owned();
+        let hit = k == key || key.starts_with(&format!("{k}.")) || k.starts_with(&format!("{key}."));
+        let hit = hit || key.starts_with(&format!("{k}[")) || k.starts_with(&format!("{key}["));
+        hit.then(|| s.clone())
+    })
 }
 
 #[cfg(test)]
