@@ -9,9 +9,10 @@ fn main() {
 /// glibc's malloc, set for long recordings (BENCHMARKS.md, "Memory on long runs, third pass"): one arena
 /// (`M_ARENA_MAX` 1) instead of one per thread that allocated, and blocks of 128 KiB and more always
 /// mapped on their own (`M_MMAP_THRESHOLD`; glibc otherwise raises that threshold as large blocks are freed,
-/// so the 2 MiB mesh chunks come from the heap and their pages stay resident around the footer's vectors that
-/// grow between them). Together they take 10 x the frames from 1.05-1.09 x to about 1.0-1.07 x the peak
-/// RSS of 300 frames, and 5-7 MB off the peak at 128^2. A setting in the environment (`MALLOC_ARENA_MAX`,
+/// so the 2 MiB mesh buffers come from the heap and its pages stay resident around the footer's vectors that
+/// grow between them). Measured: 3,000 frames against 300 went from 1.11 x to 1.09 x the peak RSS on the
+/// small cloth and stayed 1.06-1.07 x at 128^2, with the worst pairs 1.16 x -> 1.11 x and 1.10 x -> 1.08 x,
+/// and the peak at 128^2 5 MB lower. A setting in the environment (`MALLOC_ARENA_MAX`,
 /// `MALLOC_MMAP_THRESHOLD_`) is left as the user gave it.
 fn tune_allocator() {
     #[cfg(all(target_os = "linux", target_env = "gnu"))]
