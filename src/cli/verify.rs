@@ -165,3 +165,32 @@ fn not_valid(bad: usize) -> &'static str {
         "are not valid recordings"
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// An `.rrd` stream header and one message header of `kind` and `len`, then `body` bytes.
+    fn bytes(kind: u64, len: u64, body: usize) -> Vec<u8> {
+        let mut out = b"RRF2".to_vec();
+        out.extend_from_slice(&[0; 8]);
+        out.extend_from_slice(&kind.to_le_bytes());
+        out.extend_from_slice(&len.to_le_bytes());
+        out.extend(std::iter::repeat_n(0u8, body));
+        out
+    }
+
+    #[test]
+    fn decode_on_bytes_says_a_length_past_the_end_is_damage() {
+        for len in [5_000_000_000_000_000_000, u64::MAX, 11] {
+            let e = decode(&bytes(1, len, 10), "b.rrd").err().expect("refused");
+            assert_eq!(e.code(), 1, "{len}");
+            let said = format!("the message at byte 12 says it is {len} bytes long, but only 10 bytes follow");
+            assert!(e.message().contains(&said), "{}", e.message());
+        }
+        // Not an `.rrd` at all stays exit 2, whatever follows.
+        let mut text = bytes(1, 5_000_000_000_000_000_000, 10);
+        text[..4].copy_from_slice(b"[sim");
+        assert_eq!(decode(&text, "t.rrd").err().expect("refused").code(), 2);
+    }
+}
