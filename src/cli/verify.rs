@@ -183,7 +183,7 @@ mod tests {
     #[test]
     fn decode_on_bytes_says_a_length_past_the_end_is_damage() {
         for len in [5_000_000_000_000_000_000, u64::MAX, 11] {
-            let e = decode(&bytes(1, len, 10), "b.rrd").err().expect("refused");
+            let Err(e) = decode(&bytes(1, len, 10), "b.rrd") else { panic!("{len}: refused") };
             assert_eq!(e.code(), 1, "{len}");
             let said = format!("the message at byte 12 says it is {len} bytes long, but only 10 bytes follow");
             assert!(e.message().contains(&said), "{}", e.message());
@@ -191,6 +191,7 @@ mod tests {
         // Not an `.rrd` at all stays exit 2, whatever follows.
         let mut text = bytes(1, 5_000_000_000_000_000_000, 10);
         text[..4].copy_from_slice(b"[sim");
-        assert_eq!(decode(&text, "t.rrd").err().expect("refused").code(), 2);
+        let Err(e) = decode(&text, "t.rrd") else { panic!("refused") };
+        assert_eq!(e.code(), 2);
     }
 }
