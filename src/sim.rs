@@ -132,12 +132,7 @@ pub struct Simulation {
 /// Refuses a grid whose nodes would need more memory than is available (about [`BYTES_PER_NODE`] a node), before
 /// anything is built; `drape check` asks too.
 pub fn check_memory(scene: &Scene) -> Result<(), SceneError> {
-    let fail = |key: &str, message: String| SceneError {
-        file: scene.file.clone(),
-        line: crate::scene::line_of_key(&scene.source, key),
-        key: crate::scene::dotted_key(key),
-        message,
-    };
+    let fail = |key: &str, message: String| scene.error_at(key, message);
     for spec in &scene.cloths {
         let MeshSource::Grid { cells, .. } = &spec.mesh else { continue };
         let nodes = (cells[0] as u128 + 1) * (cells[1] as u128 + 1);
@@ -215,12 +210,7 @@ fn build_cloth(scene: &Scene, spec: &crate::scene::ClothSpec) -> Result<BuiltClo
 impl Simulation {
     /// Builds the cloth, pins nodes to fixers and prepares the integrator.
     pub fn build(scene: Scene) -> Result<Simulation, SceneError> {
-        let fail = |key: &str, message: String| SceneError {
-            file: scene.file.clone(),
-            line: crate::scene::line_of_key(&scene.source, key),
-            key: crate::scene::dotted_key(key),
-            message,
-        };
+        let fail = |key: &str, message: String| scene.error_at(key, message);
         check_memory(&scene)?;
         let mut built = Vec::with_capacity(scene.cloths.len());
         for spec in &scene.cloths {
