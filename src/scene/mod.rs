@@ -323,7 +323,7 @@ impl Scene {
             Some(set) => (None, format!("(from --set {set}) {message}")),
             None => (line_of_key(&self.source, key), message),
         };
-        SceneError { file: self.file.clone(), line, key: key.to_owned(), message }
+        SceneError { file: self.file.clone(), line, key: dotted_key(key), message }
     }
 }
 
