@@ -1,5 +1,6 @@
 //! `cargo bench --bench self_collision`: what self-collision costs per step, split into detection (broad and
-//! narrow phase) and response (push, friction, motion bound), against the same scene without it. Every
+//! narrow phase, run only when the list's skin is used up) and the per-step rest (the listed primitives
+//! evaluated, the push, friction, the motion bound), against the same scene without it. Every
 //! figure is the minimum over several rounds, the rounds of the cases interleaved, so a noisy shared machine
 //! shows in the spread rather than in the ratio.
 //!
@@ -37,11 +38,23 @@ fn build(case: &Case, on: bool) -> Simulation {
     sim
 }
 
-/// Seconds per step, the minimum over rounds: without, with, detection alone.
-fn measure(case: &Case) -> (f64, f64, f64, usize) {
+/// What one case measured.
+struct Figures {
+    /// Seconds per step, the minimum over rounds: without, with, one detection.
+    without: f64,
+    with: f64,
+    detect: f64,
+    /// Detections per step in the timed steps with self-collision.
+    rate: f64,
+    contacts: usize,
+}
+
+/// The minimum over rounds of each figure.
+fn measure(case: &Case) -> Figures {
     let base = build(case, true);
     let mut best = [f64::INFINITY; 3];
     let mut contacts = 0;
+    let mut rate = 0.0;
     for _ in 0..ROUNDS {
         for (k, on) in [(0, false), (1, true)] {
             let mut sim = build_like(&base, on);
@@ -51,16 +64,20 @@ fn measure(case: &Case) -> (f64, f64, f64, usize) {
             }
             best[k] = best[k].min(t.elapsed().as_secs_f64() / case.steps as f64);
             contacts = contacts.max(sim.self_contacts);
+            if let Some(sc) = &sim.self_collision {
+                rate = sc.detections as f64 / case.steps as f64;
+            }
         }
         let mut sc = base.self_collision.clone().unwrap();
         let t = Instant::now();
         for _ in 0..case.steps {
             sc.begin(&base.state.x);
+            sc.invalidate();
             sc.detect(&base.cloth);
         }
         best[2] = best[2].min(t.elapsed().as_secs_f64() / case.steps as f64);
     }
-    (best[0], best[1], best[2], contacts)
+    Figures { without: best[0], with: best[1], detect: best[2], rate, contacts }
 }
 
 /// A fresh simulation of the same scene at the same state, with or without self-collision.
@@ -104,21 +121,25 @@ fn main() {
         pile(255, 0.002, 1, 3),
     ];
     println!(
-        "{:<16} {:>12} {:>12} {:>8} {:>12} {:>12} {:>9}",
-        "case", "without ms", "with ms", "ratio", "detect ms", "respond ms", "contacts"
+        "{:<16} {:>11} {:>11} {:>7} {:>11} {:>9} {:>11} {:>11} {:>9}",
+        "case", "without ms", "with ms", "ratio", "detect ms", "per step", "detect/st", "rest/st", "contacts"
     );
     for case in cases.iter().filter(|c| filter.as_ref().is_none_or(|f| c.name.contains(f.as_str()))) {
-        let (off, on, detect, contacts) = measure(case);
-        let respond = (on - off - detect).max(0.0);
+        let f = measure(case);
+        // Detection's share of a step, and the rest: listed primitives, push, bound.
+        let detect = f.detect * f.rate;
+        let rest = (f.with - f.without - detect).max(0.0);
         println!(
-            "{:<16} {:>12.3} {:>12.3} {:>8.2} {:>12.3} {:>12.3} {:>9}",
+            "{:<16} {:>11.3} {:>11.3} {:>7.2} {:>11.3} {:>9.3} {:>11.3} {:>11.3} {:>9}",
             case.name,
-            off * 1e3,
-            on * 1e3,
-            on / off,
+            f.without * 1e3,
+            f.with * 1e3,
+            f.with / f.without,
+            f.detect * 1e3,
+            f.rate,
             detect * 1e3,
-            respond * 1e3,
-            contacts
+            rest * 1e3,
+            f.contacts
         );
     }
 }

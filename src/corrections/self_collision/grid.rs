@@ -1,18 +1,21 @@
 //! The broad phase: which triangles' boxes overlap, found with a uniform grid and a counting sort.
 //!
 //! ```text
-//! cell(p)      = floor(p / s)                       s: cell size, m (the mean largest box extent)
-//! bucket(cell) = hash(cell) mod 2^k                 2^k >= 2 x (box, cell) entries
+//! s            = min(largest box extent, 2 x mean box extent) (1 + 1e-9)     cell size, m
+//! cell(b)      = floor(centre(b) / s)                                         one cell per box
+//! slot(cell)   = its index in the dense block of occupied cells, or hash(cell) mod 2^k when that block
+//!                would be more than 8 cells per box
 //! ```
 //!
-//! Every box is entered in each cell it overlaps; the entries are counting-sorted by bucket, in box order
-//! within a bucket, so the table is the same bits whatever the thread count or the run. Two boxes are
-//! compared only where they share a cell, and a pair is reported only in its *reference cell*, the cell of
-//! the lower corner of the two boxes' intersection, so each overlapping pair comes out once. The pairs are
+//! Every box is entered once, in the cell of its centre; the entries are counting-sorted by slot, in box
+//! order within a slot, so the table is the same bits whatever the thread count or the run. A box no wider
+//! than `s` overlaps only boxes whose centres are within `s` of its own along every axis, so in its own
+//! cell or one of the 26 around it: each box is compared with the later boxes of its own cell and with
+//! every box of the 13 cells of the forward half of that shell, so each pair is met once. The pairs are
 //! then sorted, giving exactly the set (and order) a brute-force search over all pairs gives, at a cost of
-//! O(entries + pairs) when boxes are about one cell in size. Different cells that hash to one bucket are told
-//! apart by their coordinates. The few boxes far larger than a cell (a triangle stretched by a pin) stay out
-//! of the grid and are compared with every box.
+//! O(boxes + pairs) when the boxes are of about one size. Different cells that hash to one slot are told
+//! apart by their coordinates. The few boxes wider than `s` (a triangle stretched by a pin) stay out of the
+//! grid and are compared with every box.
 
 use glam::DVec3;
 
@@ -32,6 +35,7 @@ impl Aabb {
     }
 
     /// True when the boxes share a point.
+    #[inline(always)]
     pub fn overlaps(&self, o: &Aabb) -> bool {
         self.lo.cmple(o.hi).all() && o.lo.cmple(self.hi).all()
     }
@@ -40,29 +44,75 @@ impl Aabb {
 /// The grid's tables, kept between steps so a rebuild allocates nothing once warm.
 #[derive(Clone, Debug, Default)]
 pub struct Grid {
-    /// Start of each bucket's run in `entries`, one more than the buckets.
+    /// Start of each slot's run in `entries`, one more than the slots.
     start: Vec<u32>,
-    /// `(box, cell)` grouped by bucket, boxes ascending within a bucket.
+    /// `(box, cell)` grouped by slot, boxes ascending within a slot.
     entries: Vec<(u32, [i64; 3])>,
-    /// Scratch: `(bucket, box, cell)` before the sort.
-    raw: Vec<(u32, u32, [i64; 3])>,
+    /// Scratch: per box, its slot (`u32::MAX`: a big box) and cell.
+    keys: Vec<(u32, [i64; 3])>,
+    /// Scratch: the next free place of each slot while filling.
+    fill: Vec<u32>,
     /// Boxes too big for the grid, ascending.
     big: Vec<u32>,
 }
 
+#[inline(always)]
 fn cell_of(p: DVec3, inv: f64) -> [i64; 3] {
     // Saturating float-to-int casts: a far-away node cannot overflow, it only lands in an extreme cell.
     [(p.x * inv).floor() as i64, (p.y * inv).floor() as i64, (p.z * inv).floor() as i64]
 }
 
+#[inline(always)]
 fn hash(c: [i64; 3]) -> u64 {
     (c[0] as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15)
         ^ (c[1] as u64).wrapping_mul(0xC2B2_AE3D_27D4_EB4F)
         ^ (c[2] as u64).wrapping_mul(0x1656_67B1_9E37_79F9)
 }
 
-/// The most cells one box may span along an axis; bigger boxes are compared with all (see [`Grid::pairs`]).
-const MAX_CELLS_PER_AXIS: i64 = 16;
+/// The 13 cells of the forward half of the shell around a cell: the offsets after (0, 0, 0) in
+/// lexicographic order.
+const FORWARD: [[i64; 3]; 13] = [
+    [0, 0, 1],
+    [0, 1, -1],
+    [0, 1, 0],
+    [0, 1, 1],
+    [1, -1, -1],
+    [1, -1, 0],
+    [1, -1, 1],
+    [1, 0, -1],
+    [1, 0, 0],
+    [1, 0, 1],
+    [1, 1, -1],
+    [1, 1, 0],
+    [1, 1, 1],
+];
+
+/// Where cells go in the table: a dense block of the occupied cells' range, or hashed slots.
+#[derive(Clone, Copy)]
+enum Slots {
+    Dense { lo: [i64; 3], dims: [i64; 3] },
+    Hashed { mask: u64 },
+}
+
+impl Slots {
+    #[inline(always)]
+    fn of(self, c: [i64; 3]) -> Option<u32> {
+        match self {
+            Slots::Dense { lo, dims } => {
+                let mut index = 0i64;
+                for k in 0..3 {
+                    let d = c[k].wrapping_sub(lo[k]);
+                    if d < 0 || d >= dims[k] {
+                        return None;
+                    }
+                    index = index * dims[k] + d;
+                }
+                Some(index as u32)
+            }
+            Slots::Hashed { mask } => Some((hash(c) & mask) as u32),
+        }
+    }
+}
 
 impl Grid {
     /// Every pair `(i, j)`, `i < j`, of overlapping boxes for which `keep(i, j)` holds, sorted, into `out`.
@@ -71,31 +121,35 @@ impl Grid {
         if boxes.len() < 2 {
             return;
         }
-        let mean: f64 = boxes.iter().map(|b| (b.hi - b.lo).max_element()).sum::<f64>() / boxes.len() as f64;
-        let size = mean.max(1e-9);
+        let extent = |b: &Aabb| (b.hi - b.lo).max_element();
+        let mean: f64 = boxes.iter().map(extent).sum::<f64>() / boxes.len() as f64;
+        let largest = boxes.iter().map(extent).fold(0.0, f64::max);
+        let size = (largest.min(2.0 * mean) * (1.0 + 1e-9)).max(1e-9);
         let inv = 1.0 / size;
-        // Boxes spanning more than MAX_CELLS_PER_AXIS cells (a badly stretched triangle) are not entered in
-        // the grid: each is compared with every other box instead.
+        // Boxes wider than a cell (a badly stretched triangle) are not entered in the grid: each is compared
+        // with every other box instead. NaN extents are big too (they overlap nothing).
         self.big.clear();
-        self.raw.clear();
+        self.keys.clear();
+        let (mut lo, mut hi) = ([i64::MAX; 3], [i64::MIN; 3]);
         for (i, b) in boxes.iter().enumerate() {
-            let (lo, hi) = (cell_of(b.lo, inv), cell_of(b.hi, inv));
-            if (0..3).any(|k| hi[k].saturating_sub(lo[k]) >= MAX_CELLS_PER_AXIS) {
+            let e = extent(b);
+            if !(e <= size) {
                 self.big.push(i as u32);
+                self.keys.push((u32::MAX, [0; 3]));
                 continue;
             }
-            for x in lo[0]..=hi[0] {
-                for y in lo[1]..=hi[1] {
-                    for z in lo[2]..=hi[2] {
-                        self.raw.push((0, i as u32, [x, y, z]));
-                    }
-                }
+            let c = cell_of(0.5 * (b.lo + b.hi), inv);
+            for k in 0..3 {
+                lo[k] = lo[k].min(c[k]);
+                hi[k] = hi[k].max(c[k]);
             }
+            self.keys.push((0, c));
         }
+        let entered = boxes.len() - self.big.len();
         for &i in &self.big {
             for j in 0..boxes.len() as u32 {
                 // A pair of two big boxes is taken once, from its lower one.
-                let both_big = self.big.binary_search(&j).is_ok();
+                let both_big = self.keys[j as usize].0 == u32::MAX;
                 if j == i || (both_big && j < i) || !boxes[i as usize].overlaps(&boxes[j as usize]) {
                     continue;
                 }
@@ -105,38 +159,66 @@ impl Grid {
                 }
             }
         }
-        let buckets = (2 * self.raw.len()).next_power_of_two();
-        let mask = buckets as u64 - 1;
-        self.start.clear();
-        self.start.resize(buckets + 1, 0);
-        for e in &mut self.raw {
-            e.0 = (hash(e.2) & mask) as u32;
-            self.start[e.0 as usize + 1] += 1;
-        }
-        for k in 0..buckets {
-            self.start[k + 1] += self.start[k];
-        }
-        self.entries.clear();
-        self.entries.resize(self.raw.len(), (0, [0; 3]));
-        let mut fill: Vec<u32> = self.start[..buckets].to_vec();
-        for &(bucket, i, cell) in &self.raw {
-            self.entries[fill[bucket as usize] as usize] = (i, cell);
-            fill[bucket as usize] += 1;
-        }
-        for k in 0..buckets {
-            let run = &self.entries[self.start[k] as usize..self.start[k + 1] as usize];
-            for (m, &(i, cell)) in run.iter().enumerate() {
-                for &(j, other) in &run[m + 1..] {
-                    if other != cell || !boxes[i as usize].overlaps(&boxes[j as usize]) {
-                        continue;
-                    }
-                    let corner = boxes[i as usize].lo.max(boxes[j as usize].lo);
-                    if cell_of(corner, inv) != cell {
-                        continue;
-                    }
+        if entered > 0 {
+            let dims = [0, 1, 2].map(|k| hi[k].saturating_sub(lo[k]).saturating_add(1));
+            let cells = dims.iter().try_fold(1i64, |acc, &d| acc.checked_mul(d));
+            let slots = match cells {
+                Some(c) if c <= 8 * entered as i64 + 64 => Slots::Dense { lo, dims },
+                _ => Slots::Hashed { mask: (2 * entered).next_power_of_two() as u64 - 1 },
+            };
+            let count = match slots {
+                Slots::Dense { .. } => cells.unwrap() as usize,
+                Slots::Hashed { mask } => mask as usize + 1,
+            };
+            self.start.clear();
+            self.start.resize(count + 1, 0);
+            for key in &mut self.keys {
+                if key.0 != u32::MAX {
+                    key.0 = slots.of(key.1).unwrap();
+                    self.start[key.0 as usize + 1] += 1;
+                }
+            }
+            for k in 0..count {
+                self.start[k + 1] += self.start[k];
+            }
+            self.entries.clear();
+            self.entries.resize(entered, (0, [0; 3]));
+            self.fill.clear();
+            self.fill.extend_from_slice(&self.start[..count]);
+            for (i, &(slot, cell)) in self.keys.iter().enumerate() {
+                if slot != u32::MAX {
+                    self.entries[self.fill[slot as usize] as usize] = (i as u32, cell);
+                    self.fill[slot as usize] += 1;
+                }
+            }
+            let (start, entries) = (&self.start, &self.entries);
+            let run = |slot: u32| &entries[start[slot as usize] as usize..start[slot as usize + 1] as usize];
+            let test = |i: u32, j: u32, out: &mut Vec<(u32, u32)>| {
+                if boxes[i as usize].overlaps(&boxes[j as usize]) {
                     let (a, b) = if i < j { (i, j) } else { (j, i) };
                     if keep(a, b) {
                         out.push((a, b));
+                    }
+                }
+            };
+            for (i, &(slot, cell)) in self.keys.iter().enumerate() {
+                if slot == u32::MAX {
+                    continue;
+                }
+                let i = i as u32;
+                // Its own cell: the later boxes only.
+                for &(j, other) in run(slot) {
+                    if j > i && other == cell {
+                        test(i, j, out);
+                    }
+                }
+                for d in FORWARD {
+                    let near = [0, 1, 2].map(|k| cell[k].wrapping_add(d[k]));
+                    let Some(s) = slots.of(near) else { continue };
+                    for &(j, other) in run(s) {
+                        if other == near {
+                            test(i, j, out);
+                        }
                     }
                 }
             }

@@ -1,45 +1,55 @@
 //! Self-collision: parts of the cloth that are not mesh neighbours are kept `thickness` apart and never pass
 //! through each other, whatever the integrator.
 //!
-//! | quantity            | symbol | unit | where                                   |
-//! |---------------------|--------|------|-----------------------------------------|
-//! | thickness           | d      | m    | [`SelfCollision::thickness`]            |
-//! | friction            | mu     | 1    | [`SelfCollision::friction`]             |
-//! | start of the step   | x0_i   | m    | positions before the integrator ran     |
-//! | anchor              | xa_i   | m    | x0 of the window's first step           |
-//! | last step's motion  | l_i    | m    | &#124;x0_i - x_i(previous step start)&#124; |
+//! | quantity            | symbol | unit | where                                                  |
+//! |---------------------|--------|------|--------------------------------------------------------|
+//! | thickness           | d      | m    | [`SelfCollision::thickness`]                           |
+//! | friction            | mu     | 1    | [`SelfCollision::friction`]                            |
+//! | skin                | s      | m    | [`SelfCollision::skin`], chosen at each detection      |
+//! | reach               | R      | m    | d + s                                                  |
+//! | start of the step   | x0_i   | m    | positions before the integrator ran                    |
+//! | anchor              | xa_i   | m    | x0 of the step of the last detection                   |
+//! | fastest step        | l      | m    | max_i &#124;x_i - x0_i&#124; over the previous step    |
 //!
-//! Detection runs every `K` = [`WINDOW`] steps, on the positions `xa` of that step's start (the anchor);
-//! its contacts and motion bound serve the `K` steps that follow. One step, after the integrator and the
-//! other corrections moved the nodes from `x0` to `x`:
+//! A Verlet list with a skin (as in molecular dynamics, Verlet 1967): detection finds every primitive closer
+//! than the reach R at the anchor; the list then serves every step, with no new detection, while every node
+//! stays within `s / 2` of its anchor position. Only the listed primitives are evaluated and responded to.
 //!
 //! ```text
-//! detection on xa (every K steps):
-//!   margin   m_T = max over T's nodes of (d / 2 + 2 K l_i)        covers the window's motion
-//!   pairs    triangles T1, T2 sharing no node whose boxes grown by m_T overlap   (grid.rs: no O(n^2))
-//!   primitives of each pair: 6 node-triangle and 9 edge-edge (primitives.rs), each evaluated once (by the
-//!            first pair of triangles that reaches it), skipped when their boxes are m_1 + m_2 apart
-//!   contacts the primitives closer than m_1 + m_2, at distance D:  g(x) = n . sum_k w_k x_k
+//! detection (when a node may leave s / 2 of its anchor in the coming step: max |x0 - xa| + 2 l > T):
+//!   skin     s = max(min(2 SKIN_STEPS l, 0.6 e - d), 4 l, d / 4)       e: the shortest rest edge
+//!   pairs    triangles sharing no node whose boxes grown by R / 2 overlap          (grid.rs: no O(n^2))
+//!   list     their 6 node-triangle and 9 edge-edge primitives (primitives.rs) closer than R, sorted, unique
+//! every step, on the start-of-step positions x0:
+//!   each listed primitive at distance D:  g(x) = n . sum_k w_k x_k
 //!            node p against triangle abc:  w = (1, -u, -v, -w)      edge ab against edge cd:  w = (1-s, s, -(1-t), -t)
-//!            n = the unit direction of sum_k w_k xa_k (from the second primitive to the first)
+//!            n = the unit direction of sum_k w_k x0_k (from the second primitive to the first)
 //! response, `PASSES` Jacobi passes, each contact's push gathered per node (Bridson et al. 2002):
 //!   if g < d:  delta = d - g,  W = sum_k w_k^2 / m_k
 //!              dx_k  = (delta / W) (w_k / m_k) n                     the gap opens to d
 //!              r_t   = tangential part of sum_k w_k (x_k - x0_k)     the layers' slide in the step
 //!              dx_k -= min(1, mu delta / |r_t|) (w_k / m_k) r_t / W   Coulomb: slide cut by at most mu delta
 //!   x_i += (sum of its contacts' dx) / (its number of active contacts)
-//! motion bound (what makes tunnelling impossible):
-//!   b_i = min( min over T containing i of 0.9 m_T,  min over contacts containing i of 0.45 D - P )
-//!   |x_i - xa_i| <= b_i, by moving x_i back towards xa_i            P: largest pinned motion since xa
+//! motion bound (what makes tunnelling impossible), each free node moved back towards x0_i until:
+//!   |x_i - x0_i| <= min over listed primitives containing i of (0.45 D - P)      P: largest pinned motion
+//!   |x_i - xa_i| <= H = 0.45 R
 //!   v_i += (x_i - x_i before self-collision) / h
 //! ```
 //!
 //! Why the bound is enough: two triangles start to cross only where a node meets a triangle or an edge meets
 //! an edge, and a point of a primitive is a convex combination of its nodes, so it moves no more than its
-//! fastest node. A primitive D apart at the anchor whose nodes each stay within D / 2 of their anchor
-//! positions cannot close (each step moves along a straight line from x0 to x, and both ends lie in that
-//! ball, so the whole line does); a primitive not evaluated is at least m_1 + m_2 apart and its two sides
-//! stay within 0.9 m_1 and 0.9 m_2. So if no triangles cross at the anchor, none cross in the window. Pinned nodes cannot be held back; their motion is taken out of their pairs' budget.
+//! fastest node. Each step moves a node along a straight line from x0 to x, and a ball holds the whole line
+//! when it holds both ends.
+//! - A listed primitive D apart at x0 whose nodes each stay within 0.45 D of x0 cannot close in the step.
+//! - A primitive not listed was at least R apart at the anchor. While every node stays within `delta` of
+//!   its anchor position, node against triangle: |p - q| >= R - |p - pa| - |q - qa| >= R - 2 delta, where q
+//!   is any point of the triangle (a convex combination of its nodes, so |q - qa| <= delta); edge against
+//!   edge the same with q and p points of the two edges. So with delta <= s / 2 it is no closer than d (it
+//!   needs no response), and with delta <= H = 0.45 R it stays 0.1 R apart (it cannot cross).
+//! So if no triangles cross at the anchor, none cross until the next detection. Detection reruns before a
+//! node would pass T = min(s / 2, 0.4 R) (from the fastest step, twice over), so the hard bound H only bites
+//! on a sudden jerk. Pinned nodes cannot be held back; their motion is taken out of their pairs' budget
+//! and counts towards the next detection.
 //!
 //! Everything is a serial loop over sorted lists: contacts are in a total order (kind, then node indices) and
 //! every node sums its contacts' pushes in that order, so the result is the same bits on any thread count.
@@ -48,7 +58,7 @@ pub mod grid;
 pub mod neighbours;
 pub mod primitives;
 
-use crate::cloth::Cloth;
+use crate::cloth::{Cloth, SpringKind};
 use glam::DVec3;
 use grid::{Aabb, Grid};
 use neighbours::share_vertex;
@@ -57,8 +67,8 @@ use primitives::{edge_edge, point_triangle};
 /// Jacobi passes of the contact push per step.
 pub const PASSES: u32 = 4;
 
-/// Steps per detection (see [`SelfCollision::window`]).
-pub const WINDOW: u32 = 1;
+/// The skin covers this many of the fastest node's steps (each side of a pair moving towards the other).
+pub const SKIN_STEPS: f64 = 8.0;
 
 /// One contact: a node against a triangle (`nodes = [p, a, b, c]`) or an edge against an edge
 /// (`nodes = [a, b, c, d]`), with the weights of its gap `g = n . sum_k w_k x_k`.
@@ -70,14 +80,18 @@ pub struct Contact {
     pub nodes: [u32; 4],
     /// The weights of the gap.
     pub w: [f64; 4],
-    /// Unit normal from the second primitive to the first, at the start of the step.
+    /// Unit normal from the second primitive to the first, at the start of the step (zero: no direction,
+    /// the contact pushes nothing).
     pub n: DVec3,
+    /// Its distance at the start of the step, m.
+    pub distance: f64,
 }
 
 /// What self-collision found in one step.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct SelfReport {
-    /// Pairs of non-neighbour triangles within reach of each other (the broad phase's output).
+    /// Pairs of non-neighbour triangles within reach of each other at the last detection (the broad
+    /// phase's output).
     pub pairs: usize,
     /// Contacts closer than the thickness after the integrator's step (before the push).
     pub contacts: usize,
@@ -90,35 +104,38 @@ pub struct SelfCollision {
     pub thickness: f64,
     /// Coulomb friction coefficient between layers.
     pub friction: f64,
-    /// Steps per detection: the contacts and the motion bound found at an *anchor* serve this many steps.
-    pub window: u32,
-    /// Steps since the last detection (0: detect at this step).
-    since: u32,
+    /// The skin of the current list, m (see the module docs).
+    pub skin: f64,
+    /// Detections run so far.
+    pub detections: u64,
+    /// True when the next [`SelfCollision::detect`] must rebuild the list.
+    stale: bool,
+    /// The shortest rest edge, m (0 until the first detection).
+    shortest: f64,
+    /// Largest |x - xa| and |x - x0| over the nodes after the last step, m.
+    drift: f64,
+    fastest: f64,
     /// Positions at the start of the step, m.
     start: Vec<DVec3>,
     /// Positions at the last detection, m.
     anchor: Vec<DVec3>,
-    /// How far each node moved in the previous step, m.
-    last_move: Vec<f64>,
     grid: Grid,
     boxes: Vec<Aabb>,
-    /// Per triangle: its margin m_T, m.
-    margin: Vec<f64>,
-    /// Candidate triangle pairs.
+    /// Candidate triangle pairs of the last detection.
     pairs: Vec<(u32, u32)>,
-    /// The primitives within reach: their nodes and distance D at the anchor.
-    bounds: Vec<([u32; 4], f64)>,
-    /// The contacts, sorted and unique.
+    /// The listed primitives: (kind, nodes), sorted and unique.
+    list: Vec<(u8, [u32; 4])>,
+    /// The listed primitives evaluated at the start of the step, in the list's order.
     contacts: Vec<Contact>,
-    /// Per node, `start[i]..start[i + 1]` of `items`: (contact * 4 + slot), ascending.
+    /// The nodes of the listed primitives, ascending, and per such node `node_start[k]..node_start[k + 1]`
+    /// of `node_items`: (contact * 4 + slot), ascending.
+    touched: Vec<u32>,
     node_start: Vec<u32>,
     node_items: Vec<u32>,
-    /// Per node: the motion budget b_i from the anchor, m: its margin part (fixed per window), then with
-    /// its pairs' part (each step).
-    base: Vec<f64>,
-    budget: Vec<f64>,
-    /// Scratch: per contact slot, its push; positions before the response.
+    /// Scratch: per contact slot, its push; per contact its motion budget; per touched node its position
+    /// before the response.
     push: Vec<DVec3>,
+    budget: Vec<f64>,
     before: Vec<DVec3>,
 }
 
@@ -130,138 +147,133 @@ fn edges_of(t: [u32; 3]) -> [(u32, u32); 3] {
 impl SelfCollision {
     /// Self-collision with this thickness (m) and friction coefficient.
     pub fn new(thickness: f64, friction: f64) -> SelfCollision {
-        SelfCollision { thickness, friction, window: WINDOW, ..SelfCollision::default() }
+        SelfCollision { thickness, friction, stale: true, ..SelfCollision::default() }
     }
 
-    /// Remembers the positions at the start of a step (call before the integrator).
+    /// The reach R = d + s of the current list, m.
+    pub fn reach(&self) -> f64 {
+        self.thickness + self.skin
+    }
+
+    /// Remembers the positions at the start of a step (call before the integrator), and decides whether
+    /// this step detects anew.
     pub fn begin(&mut self, x: &[DVec3]) {
-        if self.last_move.len() != x.len() {
-            self.last_move = vec![0.0; x.len()];
-        }
         self.start.clear();
         self.start.extend_from_slice(x);
-        if self.since == 0 {
-            self.anchor.clear();
-            self.anchor.extend_from_slice(x);
+        let limit = (0.5 * self.skin).min(0.4 * self.reach());
+        if self.anchor.len() != x.len() || self.drift + 2.0 * self.fastest > limit {
+            self.stale = true;
         }
     }
 
-    /// The contacts of the last detection, in their total order.
+    /// Makes the next [`SelfCollision::detect`] rebuild the list (benchmarks; a changed cloth).
+    pub fn invalidate(&mut self) {
+        self.stale = true;
+    }
+
+    /// The listed primitives evaluated at the start of the last step, in their total order.
     pub fn contacts(&self) -> &[Contact] {
         &self.contacts
     }
 
-    /// The broad and narrow phase on the start-of-step positions: pairs, their distances, contacts and the
-    /// per-node motion budget.
+    /// The broad and narrow phase on the start-of-step positions when the list is stale, then the listed
+    /// primitives evaluated at the start of the step.
     pub fn detect(&mut self, cloth: &Cloth) {
-        if self.since != 0 {
-            return;
+        if self.stale {
+            self.rebuild(cloth);
         }
-        let x0 = &self.anchor;
-        let ahead = 2.0 * self.window as f64;
-        let tris = &cloth.triangles;
-        let half = 0.5 * self.thickness;
-        self.margin.clear();
-        self.boxes.clear();
-        for t in tris {
-            let m = t.iter().map(|&i| half + ahead * self.last_move[i as usize]).fold(0.0, f64::max);
-            self.margin.push(m);
-            self.boxes.push(Aabb::of_triangle(x0[t[0] as usize], x0[t[1] as usize], x0[t[2] as usize], m));
-        }
-        self.grid.pairs(&self.boxes, |i, j| !share_vertex(tris[i as usize], tris[j as usize]), &mut self.pairs);
-        self.bounds.clear();
+        let x0 = &self.start;
         self.contacts.clear();
+        self.contacts.extend(self.list.iter().map(|&(kind, nodes)| evaluate(kind, nodes, x0)));
+    }
+
+    /// Detection: the list of primitives within reach at the anchor (the start of this step).
+    fn rebuild(&mut self, cloth: &Cloth) {
+        self.stale = false;
+        self.detections += 1;
+        self.anchor.clear();
+        self.anchor.extend_from_slice(&self.start);
+        self.drift = 0.0;
+        let tris = &cloth.triangles;
+        if self.shortest == 0.0 {
+            let structural = cloth.springs.kind.iter().zip(&cloth.springs.rest);
+            let rest = structural.filter(|(k, _)| **k == SpringKind::Structural).map(|(_, &r)| r);
+            self.shortest = rest.fold(f64::INFINITY, f64::min);
+            if !self.shortest.is_finite() {
+                let x = &self.anchor;
+                let edges = tris.iter().flat_map(|t| edges_of(*t));
+                self.shortest = edges.map(|(a, b)| x[a as usize].distance(x[b as usize])).fold(f64::INFINITY, f64::min);
+            }
+        }
+        let d = self.thickness;
+        let floor = 0.25 * d;
+        let cap = (0.6 * self.shortest - d).max(floor);
+        // At least the coming step twice over (so the list serves it), however fast: the cap only keeps a
+        // resting cloth's own neighbourhood (non-neighbour triangles about 0.7 e apart) out of the list.
+        self.skin = (2.0 * SKIN_STEPS * self.fastest).min(cap).max(4.0 * self.fastest).max(floor);
+        let reach = self.reach();
+        let x0 = &self.anchor;
         let p = |i: u32| x0[i as usize];
-        let boxes = &self.boxes;
-        let valid = |a: u32, b: u32| {
-            boxes[a as usize].overlaps(&boxes[b as usize]) && !share_vertex(tris[a as usize], tris[b as usize])
-        };
-        let of = |i: u32| cloth.adjacency.triangles.of(i as usize);
-        let of_edge = |e: (u32, u32)| of(e.0).iter().copied().filter(move |&t| tris[t as usize].contains(&e.1));
+        self.boxes.clear();
+        self.boxes.extend(tris.iter().map(|t| Aabb::of_triangle(p(t[0]), p(t[1]), p(t[2]), 0.5 * reach)));
+        self.grid.pairs(&self.boxes, |i, j| !share_vertex(tris[i as usize], tris[j as usize]), &mut self.pairs);
+        // Every primitive of every pair closer than the reach; one primitive is reached from several pairs
+        // (a node from each triangle around it), so the list is sorted and made unique after.
+        self.list.clear();
         for &(i, j) in &self.pairs {
             let (ti, tj) = (tris[i as usize], tris[j as usize]);
-            let reach = self.margin[i as usize] + self.margin[j as usize];
-            for (node_t, node_tri, t, tri) in [(i, ti, j, tj), (j, tj, i, ti)] {
+            for (node_tri, tri) in [(ti, tj), (tj, ti)] {
                 let (lo, hi) = (p(tri[0]).min(p(tri[1])).min(p(tri[2])), p(tri[0]).max(p(tri[1])).max(p(tri[2])));
                 for &q in &node_tri {
                     // Farther than the reach from the triangle's box: farther from the triangle.
                     if box_gap(p(q), p(q), lo, hi) >= reach {
                         continue;
                     }
-                    // Node q against triangle t is reached from every pair (T, t) with T around q: only the
-                    // first such pair evaluates it.
-                    if of(q).iter().copied().find(|&other| valid(other, t)) != Some(node_t) {
-                        continue;
-                    }
-                    let r = point_triangle(p(q), p(tri[0]), p(tri[1]), p(tri[2]));
-                    if r.distance < reach {
-                        let nodes = [q, tri[0], tri[1], tri[2]];
-                        self.bounds.push((nodes, r.distance));
-                        let w = [1.0, -r.bary[0], -r.bary[1], -r.bary[2]];
-                        let face = (p(tri[1]) - p(tri[0])).cross(p(tri[2]) - p(tri[0]));
-                        if let Some(n) = normal(p(q) - r.point, face) {
-                            self.contacts.push(Contact { kind: 0, nodes, w, n });
-                        }
+                    if point_triangle(p(q), p(tri[0]), p(tri[1]), p(tri[2])).distance < reach {
+                        self.list.push((0, [q, tri[0], tri[1], tri[2]]));
                     }
                 }
             }
             for e1 in edges_of(ti) {
                 for e2 in edges_of(tj) {
+                    let (e1, e2) = if e1 < e2 { (e1, e2) } else { (e2, e1) };
                     let (a, b, c, d) = (p(e1.0), p(e1.1), p(e2.0), p(e2.1));
                     if box_gap(a.min(b), a.max(b), c.min(d), c.max(d)) >= reach {
                         continue;
                     }
-                    // The first pair of triangles around the two edges evaluates them.
-                    let first = of_edge(e1)
-                        .flat_map(|a| of_edge(e2).map(move |b| (a.min(b), a.max(b))))
-                        .filter(|&(a, b)| valid(a, b))
-                        .min();
-                    if first != Some((i, j)) {
-                        continue;
-                    }
-                    let (e1, e2) = if e1 < e2 { (e1, e2) } else { (e2, e1) };
-                    let (a, b, c, d) = (p(e1.0), p(e1.1), p(e2.0), p(e2.1));
-                    let r = edge_edge(a, b, c, d);
-                    if r.distance < reach {
-                        let nodes = [e1.0, e1.1, e2.0, e2.1];
-                        self.bounds.push((nodes, r.distance));
-                        let w = [1.0 - r.s, r.s, -(1.0 - r.t), -r.t];
-                        if let Some(n) = normal(r.c1 - r.c2, (b - a).cross(d - c)) {
-                            self.contacts.push(Contact { kind: 1, nodes, w, n });
-                        }
+                    if edge_edge(a, b, c, d).distance < reach {
+                        self.list.push((1, [e1.0, e1.1, e2.0, e2.1]));
                     }
                 }
             }
         }
-        // Each primitive is evaluated once; the total order is by kind, then nodes.
-        self.contacts.sort_unstable_by_key(|c| (c.kind, c.nodes));
-        // Per-node lists by counting sort, contacts ascending within a node.
-        let n = x0.len();
+        self.list.sort_unstable();
+        self.list.dedup();
+        // Per touched node, its primitives' slots by counting sort, ascending.
+        self.touched.clear();
+        self.touched.extend(self.list.iter().flat_map(|(_, nodes)| *nodes));
+        self.touched.sort_unstable();
+        self.touched.dedup();
+        let n = self.touched.len();
         self.node_start.clear();
         self.node_start.resize(n + 1, 0);
-        for c in &self.contacts {
-            for &i in &c.nodes {
-                self.node_start[i as usize + 1] += 1;
+        let rank = |i: u32, touched: &[u32]| touched.binary_search(&i).unwrap();
+        for (_, nodes) in &self.list {
+            for &i in nodes {
+                self.node_start[rank(i, &self.touched) + 1] += 1;
             }
         }
-        for i in 0..n {
-            self.node_start[i + 1] += self.node_start[i];
+        for k in 0..n {
+            self.node_start[k + 1] += self.node_start[k];
         }
         self.node_items.clear();
         self.node_items.resize(self.node_start[n] as usize, 0);
         let mut fill = self.node_start[..n].to_vec();
-        for (c, contact) in self.contacts.iter().enumerate() {
-            for (k, &i) in contact.nodes.iter().enumerate() {
-                self.node_items[fill[i as usize] as usize] = (c * 4 + k) as u32;
-                fill[i as usize] += 1;
-            }
-        }
-        self.base.clear();
-        self.base.resize(n, f64::INFINITY);
-        for (t, tri) in tris.iter().enumerate() {
-            for &i in tri {
-                let b = &mut self.base[i as usize];
-                *b = b.min(0.9 * self.margin[t]);
+        for (c, (_, nodes)) in self.list.iter().enumerate() {
+            for (k, &i) in nodes.iter().enumerate() {
+                let r = rank(i, &self.touched);
+                self.node_items[fill[r] as usize] = (c * 4 + k) as u32;
+                fill[r] += 1;
             }
         }
     }
@@ -273,7 +285,7 @@ impl SelfCollision {
         let im = &cloth.inv_mass;
         let mut report = SelfReport { pairs: self.pairs.len(), contacts: 0 };
         self.before.clear();
-        self.before.extend_from_slice(x);
+        self.before.extend(self.touched.iter().map(|&i| x[i as usize]));
         self.push.clear();
         self.push.resize(self.contacts.len() * 4, DVec3::ZERO);
         for pass in 0..PASSES {
@@ -281,6 +293,9 @@ impl SelfCollision {
             for (c, contact) in self.contacts.iter().enumerate() {
                 let slots = &mut self.push[c * 4..c * 4 + 4];
                 slots.fill(DVec3::ZERO);
+                if contact.n == DVec3::ZERO {
+                    continue;
+                }
                 let mut u = DVec3::ZERO;
                 let mut r = DVec3::ZERO;
                 let mut weight = 0.0;
@@ -310,8 +325,8 @@ impl SelfCollision {
             if active == 0 {
                 break;
             }
-            for (i, xi) in x.iter_mut().enumerate() {
-                let items = &self.node_items[self.node_start[i] as usize..self.node_start[i + 1] as usize];
+            for (k, &i) in self.touched.iter().enumerate() {
+                let items = &self.node_items[self.node_start[k] as usize..self.node_start[k + 1] as usize];
                 let mut sum = DVec3::ZERO;
                 let mut count = 0u32;
                 for &item in items {
@@ -322,35 +337,70 @@ impl SelfCollision {
                     }
                 }
                 if count > 0 {
-                    *xi += sum / count as f64;
+                    x[i as usize] += sum / count as f64;
                 }
             }
         }
-        // The motion bound: pairs first (their pinned motion P is known now), then every free node.
-        let moved = |i: u32| if im[i as usize] == 0.0 { (x[i as usize] - anchor[i as usize]).length() } else { 0.0 };
-        self.budget.clone_from(&self.base);
-        for &(nodes, distance) in &self.bounds {
-            let pinned = nodes.iter().map(|&i| moved(i)).fold(0.0, f64::max);
-            let b = (0.45 * distance - pinned).max(0.0);
-            for &i in &nodes {
-                let slot = &mut self.budget[i as usize];
-                *slot = slot.min(b);
-            }
-        }
-        for i in 0..x.len() {
+        // The listed primitives' bound, from the start of the step (their pinned motion P is known now).
+        let moved = |i: u32| if im[i as usize] == 0.0 { (x[i as usize] - x0[i as usize]).length() } else { 0.0 };
+        self.budget.clear();
+        self.budget.extend(self.contacts.iter().map(|c| {
+            let pinned = c.nodes.iter().map(|&i| moved(i)).fold(0.0, f64::max);
+            (0.45 * c.distance - pinned).max(0.0)
+        }));
+        for (k, &i) in self.touched.iter().enumerate() {
+            let i = i as usize;
             if im[i] != 0.0 {
-                let d = x[i] - anchor[i];
+                let items = &self.node_items[self.node_start[k] as usize..self.node_start[k + 1] as usize];
+                let b = items.iter().map(|&item| self.budget[item as usize / 4]).fold(f64::INFINITY, f64::min);
+                let d = x[i] - x0[i];
                 let len = d.length();
-                if len > self.budget[i] {
-                    x[i] = anchor[i] + d * (self.budget[i] / len);
+                if len > b {
+                    x[i] = x0[i] + d * (b / len);
                 }
             }
-            v[i] += (x[i] - self.before[i]) / h;
-            self.last_move[i] = (x[i] - x0[i]).length();
+            v[i] += (x[i] - self.before[k]) / h;
         }
-        self.since = (self.since + 1) % self.window.max(1);
+        // The list's bound, from the anchor: moved back along the step towards x0 (inside the ball already).
+        let hard = 0.45 * self.reach();
+        let (mut drift, mut fastest) = (0.0f64, 0.0f64);
+        for i in 0..x.len() {
+            let e = x[i] - x0[i];
+            let f = x0[i] - anchor[i];
+            let mut a = f + e;
+            if im[i] != 0.0 && a.length_squared() > hard * hard {
+                // The largest lambda in [0, 1] with |f + lambda e| <= H (x0 is inside: |f| <= H).
+                let (ee, fe) = (e.length_squared(), f.dot(e));
+                let root = (fe * fe - ee * (f.length_squared() - hard * hard)).max(0.0).sqrt();
+                let lambda = if ee > 0.0 { ((root - fe) / ee).clamp(0.0, 1.0) } else { 0.0 };
+                let old = x[i];
+                x[i] = x0[i] + lambda * e;
+                v[i] += (x[i] - old) / h;
+                a = x[i] - anchor[i];
+            }
+            drift = drift.max(a.length_squared());
+            fastest = fastest.max((x[i] - x0[i]).length_squared());
+        }
+        self.drift = drift.sqrt();
+        self.fastest = fastest.sqrt();
         report
     }
+}
+
+/// A listed primitive evaluated at `x`: its weights, normal and distance.
+fn evaluate(kind: u8, nodes: [u32; 4], x: &[DVec3]) -> Contact {
+    let p = |i: u32| x[i as usize];
+    let (w, n, distance) = if kind == 0 {
+        let [q, a, b, c] = nodes;
+        let r = point_triangle(p(q), p(a), p(b), p(c));
+        let face = (p(b) - p(a)).cross(p(c) - p(a));
+        ([1.0, -r.bary[0], -r.bary[1], -r.bary[2]], normal(p(q) - r.point, face), r.distance)
+    } else {
+        let [a, b, c, d] = nodes.map(p);
+        let r = edge_edge(a, b, c, d);
+        ([1.0 - r.s, r.s, -(1.0 - r.t), -r.t], normal(r.c1 - r.c2, (b - a).cross(d - c)), r.distance)
+    };
+    Contact { kind, nodes, w, n: n.unwrap_or(DVec3::ZERO), distance }
 }
 
 /// The distance between the boxes `[lo1, hi1]` and `[lo2, hi2]` (0 when they overlap), m: a lower bound on
