@@ -1,7 +1,7 @@
 //! The broad phase: which triangles' boxes overlap, found with a uniform grid and a counting sort.
 //!
 //! ```text
-//! s            = min(largest box extent, 2 x mean box extent) (1 + 1e-9)     cell size, m
+//! s            = min(largest box extent, 1.25 x mean box extent) (1 + 1e-9)  cell size, m
 //! cell(b)      = floor(centre(b) / s)                                         one cell per box
 //! slot(cell)   = its index in the dense block of occupied cells, or hash(cell) mod 2^k when that block
 //!                would be more than 8 cells per box
@@ -15,9 +15,18 @@
 //! then sorted, giving exactly the set (and order) a brute-force search over all pairs gives, at a cost of
 //! O(boxes + pairs) when the boxes are of about one size. Different cells that hash to one slot are told
 //! apart by their coordinates. The few boxes wider than `s` (a triangle stretched by a pin) stay out of the
-//! grid and are compared with every box.
+//! grid: each is compared with the entered boxes of the cells its box grown by `s / 2` covers (with every
+//! entered box when that is more than 16 cells along an axis), and with the other big ones by a sweep
+//! along x.
 
 use glam::DVec3;
+use rayon::prelude::*;
+
+/// The most cells along an axis a big box's query visits; beyond, it is compared with every entered box.
+const MAX_CELLS_PER_AXIS: i64 = 16;
+
+/// Boxes per rayon task of the grid's query.
+const QUERY_CHUNK: usize = 2048;
 
 /// An axis-aligned box, m.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -52,8 +61,10 @@ pub struct Grid {
     keys: Vec<(u32, [i64; 3])>,
     /// Scratch: the next free place of each slot while filling.
     fill: Vec<u32>,
-    /// Boxes too big for the grid, ascending.
+    /// Boxes too big for the grid.
     big: Vec<u32>,
+    /// Where the last table put its cells.
+    slots: Slots,
 }
 
 #[inline(always)]
@@ -88,10 +99,16 @@ const FORWARD: [[i64; 3]; 13] = [
 ];
 
 /// Where cells go in the table: a dense block of the occupied cells' range, or hashed slots.
-#[derive(Clone, Copy)]
+#[derive(Clone, Copy, Debug)]
 enum Slots {
     Dense { lo: [i64; 3], dims: [i64; 3] },
     Hashed { mask: u64 },
+}
+
+impl Default for Slots {
+    fn default() -> Slots {
+        Slots::Hashed { mask: 0 }
+    }
 }
 
 impl Slots {
@@ -115,8 +132,13 @@ impl Slots {
 }
 
 impl Grid {
+    /// debug
+    pub fn debug(&self) -> String {
+        format!("big {} slots {} entries {}", self.big.len(), self.start.len(), self.entries.len())
+    }
+
     /// Every pair `(i, j)`, `i < j`, of overlapping boxes for which `keep(i, j)` holds, sorted, into `out`.
-    pub fn pairs(&mut self, boxes: &[Aabb], keep: impl Fn(u32, u32) -> bool, out: &mut Vec<(u32, u32)>) {
+    pub fn pairs(&mut self, boxes: &[Aabb], keep: impl Fn(u32, u32) -> bool + Sync, out: &mut Vec<(u32, u32)>) {
         out.clear();
         if boxes.len() < 2 {
             return;
@@ -124,7 +146,7 @@ impl Grid {
         let extent = |b: &Aabb| (b.hi - b.lo).max_element();
         let mean: f64 = boxes.iter().map(extent).sum::<f64>() / boxes.len() as f64;
         let largest = boxes.iter().map(extent).fold(0.0, f64::max);
-        let size = (largest.min(2.0 * mean) * (1.0 + 1e-9)).max(1e-9);
+        let size = (largest.min(1.25 * mean) * (1.0 + 1e-9)).max(1e-9);
         let inv = 1.0 / size;
         // Boxes wider than a cell (a badly stretched triangle) are not entered in the grid: each is compared
         // with every other box instead. NaN extents are big too (they overlap nothing).
@@ -146,26 +168,14 @@ impl Grid {
             self.keys.push((0, c));
         }
         let entered = boxes.len() - self.big.len();
-        for &i in &self.big {
-            for j in 0..boxes.len() as u32 {
-                // A pair of two big boxes is taken once, from its lower one.
-                let both_big = self.keys[j as usize].0 == u32::MAX;
-                if j == i || (both_big && j < i) || !boxes[i as usize].overlaps(&boxes[j as usize]) {
-                    continue;
-                }
-                let (a, b) = if i < j { (i, j) } else { (j, i) };
-                if keep(a, b) {
-                    out.push((a, b));
-                }
-            }
-        }
         if entered > 0 {
             let dims = [0, 1, 2].map(|k| hi[k].saturating_sub(lo[k]).saturating_add(1));
             let cells = dims.iter().try_fold(1i64, |acc, &d| acc.checked_mul(d));
-            let slots = match cells {
+            self.slots = match cells {
                 Some(c) if c <= 8 * entered as i64 + 64 => Slots::Dense { lo, dims },
                 _ => Slots::Hashed { mask: (2 * entered).next_power_of_two() as u64 - 1 },
             };
+            let slots = self.slots;
             let count = match slots {
                 Slots::Dense { .. } => cells.unwrap() as usize,
                 Slots::Hashed { mask } => mask as usize + 1,
@@ -191,7 +201,8 @@ impl Grid {
                     self.fill[slot as usize] += 1;
                 }
             }
-            let (start, entries) = (&self.start, &self.entries);
+            let (start, entries, keys) = (&self.start, &self.entries, &self.keys);
+            let dense = matches!(slots, Slots::Dense { .. });
             let run = |slot: u32| &entries[start[slot as usize] as usize..start[slot as usize + 1] as usize];
             let test = |i: u32, j: u32, out: &mut Vec<(u32, u32)>| {
                 if boxes[i as usize].overlaps(&boxes[j as usize]) {
@@ -201,24 +212,101 @@ impl Grid {
                     }
                 }
             };
-            for (i, &(slot, cell)) in self.keys.iter().enumerate() {
-                if slot == u32::MAX {
-                    continue;
-                }
-                let i = i as u32;
-                // Its own cell: the later boxes only.
-                for &(j, other) in run(slot) {
-                    if j > i && other == cell {
-                        test(i, j, out);
+            // The boxes `range`'s pairs, into `out`. In the dense table a slot is one cell.
+            let query = |range: std::ops::Range<usize>, out: &mut Vec<(u32, u32)>| {
+                for i in range {
+                    let (slot, cell) = keys[i];
+                    if slot == u32::MAX {
+                        continue;
                     }
-                }
-                for d in FORWARD {
-                    let near = [0, 1, 2].map(|k| cell[k].wrapping_add(d[k]));
-                    let Some(s) = slots.of(near) else { continue };
-                    for &(j, other) in run(s) {
-                        if other == near {
+                    let i = i as u32;
+                    // Its own cell: the later boxes only.
+                    for &(j, other) in run(slot) {
+                        if j > i && (dense || other == cell) {
                             test(i, j, out);
                         }
+                    }
+                    for d in FORWARD {
+                        let near = [0, 1, 2].map(|k| cell[k].wrapping_add(d[k]));
+                        let Some(s) = slots.of(near) else { continue };
+                        for &(j, other) in run(s) {
+                            if dense || other == near {
+                                test(i, j, out);
+                            }
+                        }
+                    }
+                }
+            };
+            // In chunks on rayon's pool, concatenated in chunk order (and sorted below): the same pairs
+            // on any thread count.
+            let n = keys.len();
+            if n <= QUERY_CHUNK {
+                query(0..n, out);
+            } else {
+                let parts: Vec<Vec<(u32, u32)>> = (0..n.div_ceil(QUERY_CHUNK))
+                    .into_par_iter()
+                    .map(|c| {
+                        let mut part = Vec::new();
+                        query(c * QUERY_CHUNK..((c + 1) * QUERY_CHUNK).min(n), &mut part);
+                        part
+                    })
+                    .collect();
+                for part in parts {
+                    out.extend_from_slice(&part);
+                }
+            }
+        }
+        // A big box against the entered ones: those overlapping it have their centres within s / 2 of it,
+        // so in the cells of the box grown by s / 2 (or, when that is a great many, every entered box).
+        let (start, entries, keys, slots) = (&self.start, &self.entries, &self.keys, self.slots);
+        for &i in &self.big {
+            let b = boxes[i as usize];
+            let half = DVec3::splat(0.5 * size);
+            let (lo, hi) = (cell_of(b.lo - half, inv), cell_of(b.hi + half, inv));
+            let mut test = |j: u32| {
+                if boxes[i as usize].overlaps(&boxes[j as usize]) {
+                    let (a, b) = if i < j { (i, j) } else { (j, i) };
+                    if keep(a, b) {
+                        out.push((a, b));
+                    }
+                }
+            };
+            if entered == 0 {
+                continue;
+            }
+            if (0..3).any(|k| hi[k].saturating_sub(lo[k]) >= MAX_CELLS_PER_AXIS) {
+                for (j, key) in keys.iter().enumerate() {
+                    if key.0 != u32::MAX {
+                        test(j as u32);
+                    }
+                }
+                continue;
+            }
+            for cx in lo[0]..=hi[0] {
+                for cy in lo[1]..=hi[1] {
+                    for cz in lo[2]..=hi[2] {
+                        let cell = [cx, cy, cz];
+                        let Some(slot) = slots.of(cell) else { continue };
+                        for &(j, other) in &entries[start[slot as usize] as usize..start[slot as usize + 1] as usize] {
+                            if other == cell {
+                                test(j);
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        // Big boxes against each other: a sweep along x.
+        self.big.sort_unstable_by(|&a, &b| boxes[a as usize].lo.x.total_cmp(&boxes[b as usize].lo.x).then(a.cmp(&b)));
+        for (m, &i) in self.big.iter().enumerate() {
+            for &j in &self.big[m + 1..] {
+                if !(boxes[j as usize].lo.x <= boxes[i as usize].hi.x) {
+                    break;
+                }
+                if boxes[i as usize].overlaps(&boxes[j as usize]) {
+                    let (a, b) = if i < j { (i, j) } else { (j, i) };
+                    if keep(a, b) {
+                        out.push((a, b));
                     }
                 }
             }

@@ -19,6 +19,7 @@
 //! detection (when a node may leave s / 2 of its anchor in the coming step: max |x0 - xa| + 2 l > T):
 //!   skin     s = max(min(2 SKIN_STEPS l, 0.6 e - d), 4 l, d / 4)       e: the shortest rest edge
 //!   pairs    triangles sharing no node whose boxes grown by R / 2 overlap          (grid.rs: no O(n^2))
+//!            and that no diagonal (x +- y, x +- z, y +- z) / sqrt(2) separates by R
 //!   list     their 6 node-triangle and 9 edge-edge primitives (primitives.rs) closer than R, sorted, unique
 //! every step, on the start-of-step positions x0:
 //!   each listed primitive at distance D:  g(x) = n . sum_k w_k x_k
@@ -63,12 +64,16 @@ use glam::DVec3;
 use grid::{Aabb, Grid};
 use neighbours::share_vertex;
 use primitives::{edge_edge, point_triangle};
+use rayon::prelude::*;
+
+/// Triangle pairs per rayon task of the narrow phase.
+const NARROW_CHUNK: usize = 1024;
 
 /// Jacobi passes of the contact push per step.
 pub const PASSES: u32 = 4;
 
 /// The skin covers this many of the fastest node's steps (each side of a pair moving towards the other).
-pub const SKIN_STEPS: f64 = 8.0;
+pub const SKIN_STEPS: f64 = 16.0;
 
 /// One contact: a node against a triangle (`nodes = [p, a, b, c]`) or an edge against an edge
 /// (`nodes = [a, b, c, d]`), with the weights of its gap `g = n . sum_k w_k x_k`.
@@ -121,6 +126,7 @@ pub struct SelfCollision {
     anchor: Vec<DVec3>,
     grid: Grid,
     boxes: Vec<Aabb>,
+    diagonals: Vec<Diagonals>,
     /// Candidate triangle pairs of the last detection.
     pairs: Vec<(u32, u32)>,
     /// The listed primitives: (kind, nodes), sorted and unique.
@@ -216,39 +222,70 @@ impl SelfCollision {
         let p = |i: u32| x0[i as usize];
         self.boxes.clear();
         self.boxes.extend(tris.iter().map(|t| Aabb::of_triangle(p(t[0]), p(t[1]), p(t[2]), 0.5 * reach)));
-        self.grid.pairs(&self.boxes, |i, j| !share_vertex(tris[i as usize], tris[j as usize]), &mut self.pairs);
+        self.diagonals.clear();
+        self.diagonals.extend(tris.iter().map(|t| Diagonals::of([p(t[0]), p(t[1]), p(t[2])])));
+        // A pair of boxes that overlap may still lie R apart along a diagonal (on a grid, triangles of
+        // touching cells that share no node are 0.7 cells apart): a separating diagonal drops the pair.
+        let (diagonals, apart) = (&self.diagonals, DIAGONAL_SEPARATION * reach);
+        let keep = |i: u32, j: u32| {
+            !share_vertex(tris[i as usize], tris[j as usize]) && !diagonals[i as usize].apart(&diagonals[j as usize], apart)
+        };
+        self.grid.pairs(&self.boxes, keep, &mut self.pairs);
         // Every primitive of every pair closer than the reach; one primitive is reached from several pairs
         // (a node from each triangle around it), so the list is sorted and made unique after.
         self.list.clear();
-        for &(i, j) in &self.pairs {
-            let (ti, tj) = (tris[i as usize], tris[j as usize]);
-            for (node_tri, tri) in [(ti, tj), (tj, ti)] {
-                let (lo, hi) = (p(tri[0]).min(p(tri[1])).min(p(tri[2])), p(tri[0]).max(p(tri[1])).max(p(tri[2])));
-                for &q in &node_tri {
-                    // Farther than the reach from the triangle's box: farther from the triangle.
-                    if box_gap(p(q), p(q), lo, hi) >= reach {
-                        continue;
+        let narrow = |pairs: &[(u32, u32)], list: &mut Vec<(u8, [u32; 4])>| {
+            for &(i, j) in pairs {
+                let (ti, tj) = (tris[i as usize], tris[j as usize]);
+                for (node_tri, tri) in [(ti, tj), (tj, ti)] {
+                    let (lo, hi) = (p(tri[0]).min(p(tri[1])).min(p(tri[2])), p(tri[0]).max(p(tri[1])).max(p(tri[2])));
+                    for &q in &node_tri {
+                        // Farther than the reach from the triangle's box: farther from the triangle.
+                        if box_gap(p(q), p(q), lo, hi) >= reach {
+                            continue;
+                        }
+                        if point_triangle(p(q), p(tri[0]), p(tri[1]), p(tri[2])).distance < reach {
+                            list.push((0, [q, tri[0], tri[1], tri[2]]));
+                        }
                     }
-                    if point_triangle(p(q), p(tri[0]), p(tri[1]), p(tri[2])).distance < reach {
-                        self.list.push((0, [q, tri[0], tri[1], tri[2]]));
+                }
+                for e1 in edges_of(ti) {
+                    for e2 in edges_of(tj) {
+                        let (e1, e2) = if e1 < e2 { (e1, e2) } else { (e2, e1) };
+                        let (a, b, c, d) = (p(e1.0), p(e1.1), p(e2.0), p(e2.1));
+                        if box_gap(a.min(b), a.max(b), c.min(d), c.max(d)) >= reach {
+                            continue;
+                        }
+                        if edge_edge(a, b, c, d).distance < reach {
+                            list.push((1, [e1.0, e1.1, e2.0, e2.1]));
+                        }
                     }
                 }
             }
-            for e1 in edges_of(ti) {
-                for e2 in edges_of(tj) {
-                    let (e1, e2) = if e1 < e2 { (e1, e2) } else { (e2, e1) };
-                    let (a, b, c, d) = (p(e1.0), p(e1.1), p(e2.0), p(e2.1));
-                    if box_gap(a.min(b), a.max(b), c.min(d), c.max(d)) >= reach {
-                        continue;
-                    }
-                    if edge_edge(a, b, c, d).distance < reach {
-                        self.list.push((1, [e1.0, e1.1, e2.0, e2.1]));
-                    }
-                }
+        };
+        // In chunks on rayon's pool, concatenated in chunk order and sorted: the same list on any thread
+        // count.
+        if self.pairs.len() <= NARROW_CHUNK {
+            narrow(&self.pairs, &mut self.list);
+        } else {
+            let parts: Vec<Vec<(u8, [u32; 4])>> = self
+                .pairs
+                .par_chunks(NARROW_CHUNK)
+                .map(|chunk| {
+                    let mut part = Vec::new();
+                    narrow(chunk, &mut part);
+                    part
+                })
+                .collect();
+            for part in parts {
+                self.list.extend_from_slice(&part);
             }
         }
         self.list.sort_unstable();
         self.list.dedup();
+        if std::env::var_os("DRAPE_SC_DEBUG").is_some() {
+            eprintln!("detect: skin {} fastest {} pairs {} list {} {}", self.skin, self.fastest, self.pairs.len(), self.list.len(), self.grid.debug());
+        }
         // Per touched node, its primitives' slots by counting sort, ascending.
         self.touched.clear();
         self.touched.extend(self.list.iter().flat_map(|(_, nodes)| *nodes));
@@ -384,6 +421,38 @@ impl SelfCollision {
         self.drift = drift.sqrt();
         self.fastest = fastest.sqrt();
         report
+    }
+}
+
+/// Slightly more than sqrt(2): the diagonals below are not unit vectors, so a gap of sqrt(2) R along one
+/// is a gap of R along the unit direction (and the surplus keeps rounding on the safe side).
+const DIAGONAL_SEPARATION: f64 = 1.414_22;
+
+/// A triangle's extent along the six diagonals x + y, x - y, x + z, x - z, y + z, y - z (with the box, an
+/// 18-sided bounding polytope: Klosowski et al. 1998): `lo[k]..hi[k]`, m.
+#[derive(Clone, Copy, Debug, Default)]
+struct Diagonals {
+    lo: [f64; 6],
+    hi: [f64; 6],
+}
+
+impl Diagonals {
+    fn of(p: [DVec3; 3]) -> Diagonals {
+        let mut d = Diagonals { lo: [f64::INFINITY; 6], hi: [f64::NEG_INFINITY; 6] };
+        for q in p {
+            let a = [q.x + q.y, q.x - q.y, q.x + q.z, q.x - q.z, q.y + q.z, q.y - q.z];
+            for k in 0..6 {
+                d.lo[k] = d.lo[k].min(a[k]);
+                d.hi[k] = d.hi[k].max(a[k]);
+            }
+        }
+        d
+    }
+
+    /// True when some diagonal separates the two by at least `gap` (in its own, unnormalised, units).
+    #[inline(always)]
+    fn apart(&self, o: &Diagonals, gap: f64) -> bool {
+        (0..6).any(|k| o.lo[k] - self.hi[k] >= gap || self.lo[k] - o.hi[k] >= gap)
     }
 }
 
