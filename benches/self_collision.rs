@@ -71,8 +71,8 @@ fn measure(case: &Case) -> Figures {
         let mut sc = base.self_collision.clone().unwrap();
         let t = Instant::now();
         for _ in 0..case.steps {
-            sc.begin(&base.state.x);
             sc.invalidate();
+            sc.begin(&base.state.x);
             sc.detect(&base.cloth);
         }
         best[2] = best[2].min(t.elapsed().as_secs_f64() / case.steps as f64);

@@ -9,7 +9,7 @@
 //! | reach               | R      | m    | d + s                                                  |
 //! | start of the step   | x0_i   | m    | positions before the integrator ran                    |
 //! | anchor              | xa_i   | m    | x0 of the step of the last detection                   |
-//! | fastest step        | l      | m    | max_i &#124;x_i - x0_i&#124; over the previous step    |
+//! | fastest step        | l      | m    | h max_i &#124;v_i&#124; after the previous step            |
 //!
 //! A Verlet list with a skin (as in molecular dynamics, Verlet 1967): detection finds every primitive closer
 //! than the reach R at the anchor; the list then serves every step, with no new detection, while every node
@@ -31,9 +31,10 @@
 //!              r_t   = tangential part of sum_k w_k (x_k - x0_k)     the layers' slide in the step
 //!              dx_k -= min(1, mu delta / |r_t|) (w_k / m_k) r_t / W   Coulomb: slide cut by at most mu delta
 //!   x_i += (sum of its contacts' dx) / (its number of active contacts)
-//! motion bound (what makes tunnelling impossible), each free node moved back towards x0_i until:
-//!   |x_i - x0_i| <= min over listed primitives containing i of (0.45 D - P)      P: largest pinned motion
-//!   |x_i - xa_i| <= H = 0.45 R
+//! motion bound (what makes tunnelling impossible), each free node moved back:
+//!   towards xa_i until |x_i - xa_i| <= H = 0.45 R
+//!   then towards x0_i until |x_i - x0_i| <= min over listed primitives containing i of (0.45 D - P)
+//!                                                                        P: largest pinned motion
 //!   v_i += (x_i - x_i before self-collision) / h
 //! ```
 //!
@@ -117,10 +118,11 @@ pub struct SelfCollision {
     stale: bool,
     /// The shortest rest edge, m (0 until the first detection).
     shortest: f64,
-    /// Largest |x - xa| and |x - x0| over the nodes after the last step, m.
+    /// Largest |x - xa| and h |v| over the nodes after the last step, m.
     drift: f64,
     fastest: f64,
-    /// Positions at the start of the step, m.
+    /// Positions at the start of the step, m: every node's at a detection, then only the listed
+    /// primitives' nodes.
     start: Vec<DVec3>,
     /// Positions at the last detection, m.
     anchor: Vec<DVec3>,
@@ -164,15 +166,22 @@ impl SelfCollision {
     /// Remembers the positions at the start of a step (call before the integrator), and decides whether
     /// this step detects anew.
     pub fn begin(&mut self, x: &[DVec3]) {
-        self.start.clear();
-        self.start.extend_from_slice(x);
         let limit = (0.5 * self.skin).min(0.4 * self.reach());
         if self.anchor.len() != x.len() || self.drift + 2.0 * self.fastest > limit {
             self.stale = true;
         }
+        if self.stale {
+            self.start.clear();
+            self.start.extend_from_slice(x);
+        } else {
+            // Only the listed primitives' nodes need their start (the rest is bounded from the anchor).
+            for &i in &self.touched {
+                self.start[i as usize] = x[i as usize];
+            }
+        }
     }
 
-    /// Makes the next [`SelfCollision::detect`] rebuild the list (benchmarks; a changed cloth).
+    /// Makes the next step rebuild the list (benchmarks; a changed cloth): call before [`SelfCollision::begin`].
     pub fn invalidate(&mut self) {
         self.stale = true;
     }
@@ -228,7 +237,8 @@ impl SelfCollision {
         // touching cells that share no node are 0.7 cells apart): a separating diagonal drops the pair.
         let (diagonals, apart) = (&self.diagonals, DIAGONAL_SEPARATION * reach);
         let keep = |i: u32, j: u32| {
-            !share_vertex(tris[i as usize], tris[j as usize]) && !diagonals[i as usize].apart(&diagonals[j as usize], apart)
+            !share_vertex(tris[i as usize], tris[j as usize])
+                && !diagonals[i as usize].apart(&diagonals[j as usize], apart)
         };
         self.grid.pairs(&self.boxes, keep, &mut self.pairs);
         // Every primitive of every pair closer than the reach; one primitive is reached from several pairs
@@ -284,7 +294,14 @@ impl SelfCollision {
         self.list.sort_unstable();
         self.list.dedup();
         if std::env::var_os("DRAPE_SC_DEBUG").is_some() {
-            eprintln!("detect: skin {} fastest {} pairs {} list {} {}", self.skin, self.fastest, self.pairs.len(), self.list.len(), self.grid.debug());
+            eprintln!(
+                "detect: skin {} fastest {} pairs {} list {} {}",
+                self.skin,
+                self.fastest,
+                self.pairs.len(),
+                self.list.len(),
+                self.grid.debug()
+            );
         }
         // Per touched node, its primitives' slots by counting sort, ascending.
         self.touched.clear();
@@ -378,7 +395,26 @@ impl SelfCollision {
                 }
             }
         }
-        // The listed primitives' bound, from the start of the step (their pinned motion P is known now).
+        for (k, &i) in self.touched.iter().enumerate() {
+            v[i as usize] += (x[i as usize] - self.before[k]) / h;
+        }
+        // The list's bound, from the anchor: moved back towards the anchor position.
+        let hard = 0.45 * self.reach();
+        let (mut drift, mut fastest) = (0.0f64, 0.0f64);
+        for i in 0..x.len() {
+            let mut a = x[i] - anchor[i];
+            let len2 = a.length_squared();
+            if im[i] != 0.0 && len2 > hard * hard {
+                let old = x[i];
+                a *= hard / len2.sqrt();
+                x[i] = anchor[i] + a;
+                v[i] += (x[i] - old) / h;
+            }
+            drift = drift.max(a.length_squared());
+            fastest = fastest.max(v[i].length_squared());
+        }
+        // The listed primitives' bound, from the start of the step (their pinned motion P is known now):
+        // moved back towards x0, which is inside the anchor's ball, so the node stays inside it.
         let moved = |i: u32| if im[i as usize] == 0.0 { (x[i as usize] - x0[i as usize]).length() } else { 0.0 };
         self.budget.clear();
         self.budget.extend(self.contacts.iter().map(|c| {
@@ -393,37 +429,19 @@ impl SelfCollision {
                 let d = x[i] - x0[i];
                 let len = d.length();
                 if len > b {
+                    let old = x[i];
                     x[i] = x0[i] + d * (b / len);
+                    v[i] += (x[i] - old) / h;
                 }
             }
-            v[i] += (x[i] - self.before[k]) / h;
-        }
-        // The list's bound, from the anchor: moved back along the step towards x0 (inside the ball already).
-        let hard = 0.45 * self.reach();
-        let (mut drift, mut fastest) = (0.0f64, 0.0f64);
-        for i in 0..x.len() {
-            let e = x[i] - x0[i];
-            let f = x0[i] - anchor[i];
-            let mut a = f + e;
-            if im[i] != 0.0 && a.length_squared() > hard * hard {
-                // The largest lambda in [0, 1] with |f + lambda e| <= H (x0 is inside: |f| <= H).
-                let (ee, fe) = (e.length_squared(), f.dot(e));
-                let root = (fe * fe - ee * (f.length_squared() - hard * hard)).max(0.0).sqrt();
-                let lambda = if ee > 0.0 { ((root - fe) / ee).clamp(0.0, 1.0) } else { 0.0 };
-                let old = x[i];
-                x[i] = x0[i] + lambda * e;
-                v[i] += (x[i] - old) / h;
-                a = x[i] - anchor[i];
-            }
-            drift = drift.max(a.length_squared());
-            fastest = fastest.max((x[i] - x0[i]).length_squared());
+            drift = drift.max((x[i] - anchor[i]).length_squared());
+            fastest = fastest.max(v[i].length_squared());
         }
         self.drift = drift.sqrt();
-        self.fastest = fastest.sqrt();
+        self.fastest = fastest.sqrt() * h;
         report
     }
 }
-
 /// Slightly more than sqrt(2): the diagonals below are not unit vectors, so a gap of sqrt(2) R along one
 /// is a gap of R along the unit direction (and the surplus keeps rounding on the safe side).
 const DIAGONAL_SEPARATION: f64 = 1.414_22;
