@@ -132,11 +132,6 @@ impl Slots {
 }
 
 impl Grid {
-    /// debug
-    pub fn debug(&self) -> String {
-        format!("big {} slots {} entries {}", self.big.len(), self.start.len(), self.entries.len())
-    }
-
     /// Every pair `(i, j)`, `i < j`, of overlapping boxes for which `keep(i, j)` holds, sorted, into `out`.
     pub fn pairs(&mut self, boxes: &[Aabb], keep: impl Fn(u32, u32) -> bool + Sync, out: &mut Vec<(u32, u32)>) {
         out.clear();

@@ -293,16 +293,6 @@ impl SelfCollision {
         }
         self.list.sort_unstable();
         self.list.dedup();
-        if std::env::var_os("DRAPE_SC_DEBUG").is_some() {
-            eprintln!(
-                "detect: skin {} fastest {} pairs {} list {} {}",
-                self.skin,
-                self.fastest,
-                self.pairs.len(),
-                self.list.len(),
-                self.grid.debug()
-            );
-        }
         // Per touched node, its primitives' slots by counting sort, ascending.
         self.touched.clear();
         self.touched.extend(self.list.iter().flat_map(|(_, nodes)| *nodes));
