@@ -150,7 +150,7 @@ impl Grid {
         let (mut lo, mut hi) = ([i64::MAX; 3], [i64::MIN; 3]);
         for (i, b) in boxes.iter().enumerate() {
             let e = extent(b);
-            if !(e <= size) {
+            if e.is_nan() || e > size {
                 self.big.push(i as u32);
                 self.keys.push((u32::MAX, [0; 3]));
                 continue;
@@ -295,7 +295,8 @@ impl Grid {
         self.big.sort_unstable_by(|&a, &b| boxes[a as usize].lo.x.total_cmp(&boxes[b as usize].lo.x).then(a.cmp(&b)));
         for (m, &i) in self.big.iter().enumerate() {
             for &j in &self.big[m + 1..] {
-                if !(boxes[j as usize].lo.x <= boxes[i as usize].hi.x) {
+                let (next, end) = (boxes[j as usize].lo.x, boxes[i as usize].hi.x);
+                if next.is_nan() || end.is_nan() || next > end {
                     break;
                 }
                 if boxes[i as usize].overlaps(&boxes[j as usize]) {

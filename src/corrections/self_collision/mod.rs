@@ -48,6 +48,7 @@
 //!   is any point of the triangle (a convex combination of its nodes, so |q - qa| <= delta); edge against
 //!   edge the same with q and p points of the two edges. So with delta <= s / 2 it is no closer than d (it
 //!   needs no response), and with delta <= H = 0.45 R it stays 0.1 R apart (it cannot cross).
+//!
 //! So if no triangles cross at the anchor, none cross until the next detection. Detection reruns before a
 //! node would pass T = min(s / 2, 0.4 R) (from the fastest step, twice over), so the hard bound H only bites
 //! on a sudden jerk. Pinned nodes cannot be held back; their motion is taken out of their pairs' budget
@@ -449,9 +450,9 @@ impl Diagonals {
         let mut d = Diagonals { lo: [f64::INFINITY; 6], hi: [f64::NEG_INFINITY; 6] };
         for q in p {
             let a = [q.x + q.y, q.x - q.y, q.x + q.z, q.x - q.z, q.y + q.z, q.y - q.z];
-            for k in 0..6 {
-                d.lo[k] = d.lo[k].min(a[k]);
-                d.hi[k] = d.hi[k].max(a[k]);
+            for (k, a) in a.into_iter().enumerate() {
+                d.lo[k] = d.lo[k].min(a);
+                d.hi[k] = d.hi[k].max(a);
             }
         }
         d
