@@ -32,11 +32,13 @@ pub fn read(path: &Path) -> Result<Recording, Failure> {
     decode_checked(std::io::BufReader::new(file), &shown)
 }
 
-/// The `.rrd` framing, walked before decoding: a 12-byte stream header, then messages of a 16-byte header
-/// (kind, then length, little-endian u64s) and `length` bytes, up to the end message. A length beyond the
-/// end of the file is damage that Rerun's decoder would try to allocate (a corrupt length of 5e18 bytes
-/// aborts the process), so it is refused here. Anything else (cut short, unknown kinds, what follows the end
-/// message) is left to the decoder.
+/// The `.rrd` framing, walked before decoding as Rerun's decoder walks it: a 12-byte stream header, then
+/// messages of a 16-byte header (kind, then length, little-endian u64s) and `length` bytes. The end message
+/// (kind 0) has a length and a payload too (the footer). Where a message header does not decode (a kind above
+/// 3), the decoder looks for another stream header there (recordings can be concatenated), so the walk goes
+/// on after one. A length beyond the end of the file is damage that Rerun's decoder would try to allocate
+/// (a corrupt length of 5e18 bytes aborts the process), so it is refused here; anything else (cut short,
+/// bytes that are neither) is left to the decoder.
 fn framing_error(file: &mut (impl Read + Seek), size: u64) -> Option<String> {
     const STREAM_HEADER: u64 = 12;
     const MESSAGE_HEADER: u64 = 16;
@@ -50,8 +52,12 @@ fn framing_error(file: &mut (impl Read + Seek), size: u64) -> Option<String> {
         file.read_exact(&mut header).ok()?;
         let kind = u64::from_le_bytes(header[..8].try_into().ok()?);
         let len = u64::from_le_bytes(header[8..].try_into().ok()?);
-        // 0 is the end message; above 3 is no kind Rerun 0.36 writes.
-        if kind == 0 || kind > 3 {
+        // 0 (the end), 1, 2, 3 are the kinds Rerun 0.36 writes; anything else is read as a stream header.
+        if kind > 3 {
+            if RRD_HEADERS.iter().any(|h| **h == header[..4]) {
+                at += STREAM_HEADER;
+                continue;
+            }
             return None;
         }
         let left = size - at - MESSAGE_HEADER;
