@@ -54,3 +54,17 @@ pub fn listing(dir: &Path) -> Vec<String> {
     v.sort();
     v
 }
+
+/// The built-in scene on a 60 x 60 grid (light nodes, so it stays stable) for ten minutes of simulated time:
+/// far longer than the test runs (the signal tests of signals.rs and reliability.rs stop it).
+/// (The seed's per-spring stiffness: the default scene's cotton would need more substeps at 60 x 60.)
+pub const LONG_RUN: [&str; 8] = [
+    "--duration",
+    "600",
+    "--set",
+    "cloth.mesh.grid.cells=[60,60]",
+    "--set",
+    "cloth.node_mass=0.03",
+    "--set",
+    "cloth.stiffness=400.0",
+];

@@ -156,19 +156,6 @@ fn stale_partial_files_of_dead_processes_are_removed_by_the_next_run() {
     Recording::read(&dir.join("k.rrd")).expect("the new recording is whole");
 }
 
-/// The long scene of tests/e2e/signals.rs: a 60 x 60 grid for ten minutes of simulated time.
-/// (The seed's per-spring stiffness: the default scene's cotton would need more substeps at 60 x 60.)
-const LONG: [&str; 8] = [
-    "--duration",
-    "600",
-    "--set",
-    "cloth.mesh.grid.cells=[60,60]",
-    "--set",
-    "cloth.node_mass=0.03",
-    "--set",
-    "cloth.stiffness=400.0",
-];
-
 fn wait_for_partial(dir: &Path, child: &mut Child) {
     let start = Instant::now();
     loop {
@@ -217,7 +204,7 @@ fn interrupt(dir: &Path, args: &[&str], signals: &[&str], gap: Duration) -> (Opt
 fn compare_interrupted_by(signal: &str) {
     let dir = scratch(&format!("compare_{signal}"));
     let mut args = vec!["compare", "--integrators", "symplectic,verlet", "--save", "c.rrd", "--summary", "c.json"];
-    args.extend(LONG);
+    args.extend(LONG_RUN);
     let (code, err) = interrupt(&dir, &args, &[signal], Duration::ZERO);
     assert_eq!(code, Some(130), "SIG{signal}: stderr:\n{err}");
     assert!(err.contains("interrupted: symplectic interrupted at frame "), "{err}");
@@ -254,7 +241,7 @@ fn run_all_interrupted_by(signal: &str) {
         std::fs::write(dir.join(format!("scenes/{name}.toml")), text).unwrap();
     }
     let mut args = vec!["run", "--all", "scenes", "--out-dir", "out", "-q"];
-    args.extend(LONG);
+    args.extend(LONG_RUN);
     let (code, err) = interrupt(&dir, &args, &[signal], Duration::ZERO);
     assert_eq!(code, Some(130), "SIG{signal}: stderr:\n{err}");
     assert!(err.contains("interrupted during a.toml at frame "), "{err}");
@@ -290,7 +277,7 @@ fn run_all_interrupted_by_sigterm_exits_130_with_whole_files() {
 fn a_signal_twice_in_a_moment_still_keeps_the_recording_and_a_later_second_one_stops_at_once() {
     let dir = scratch("signal_twice");
     let mut args = vec!["run", "--save", "t.rrd"];
-    args.extend(LONG);
+    args.extend(LONG_RUN);
     let (code, err) = interrupt(&dir, &args, &["TERM", "TERM"], Duration::from_millis(50));
     assert_eq!(code, Some(130), "{err}");
     assert!(err.contains("interrupted at frame ") && !err.contains("twice"), "{err}");

@@ -10,20 +10,6 @@ use std::path::Path;
 use std::process::Stdio;
 use std::time::{Duration, Instant};
 
-/// The built-in scene on a 60 x 60 grid (light nodes, so it stays stable) for ten minutes of simulated time:
-/// far longer than the test runs.
-/// (The seed's per-spring stiffness: the default scene's cotton would need more substeps at 60 x 60.)
-const LONG_RUN: [&str; 8] = [
-    "--duration",
-    "600",
-    "--set",
-    "cloth.mesh.grid.cells=[60,60]",
-    "--set",
-    "cloth.node_mass=0.03",
-    "--set",
-    "cloth.stiffness=400.0",
-];
-
 /// Waits until the run is writing its recording (so the signal handler is installed and frames are being
 /// simulated), then about a second more.
 fn wait_until_recording(dir: &Path, child: &mut std::process::Child) {
