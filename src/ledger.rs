@@ -198,7 +198,7 @@ impl Ledger {
             self.old_x[i] = x0;
             let (x1, v1) = (state.x[i], state.v[i]);
             if x1 == x0 && v1 == v0 {
-                // Noted but not moved (a journal of every node, for a correction that cannot tell).
+                // Noted but not moved (a correction notes the nodes it may move).
                 continue;
             }
             self.touched.push(i as u32);

@@ -87,14 +87,6 @@ impl Journal {
         Journal { on: true, entries: Vec::new() }
     }
 
-    /// Notes every node's state (for a correction that cannot tell which nodes it will move; the ledger
-    /// skips those it did not).
-    pub fn note_all(&mut self, x: &[DVec3], v: &[DVec3]) {
-        if self.on {
-            self.entries.extend(x.iter().zip(v).enumerate().map(|(i, (x, v))| (i as u32, *x, *v)));
-        }
-    }
-
     /// Notes node `i`'s state before it changes.
     #[inline(always)]
     pub fn note(&mut self, i: usize, x: DVec3, v: DVec3) {
@@ -147,10 +139,7 @@ pub fn apply_noted(
             Correction::SelfCollision => {
                 if let Some(sc) = c.self_collision.as_deref_mut() {
                     sc.detect(c.cloth);
-                    // The response moves nodes all over its contact list: every node is noted, and the
-                    // ledger books those that moved.
-                    journal.note_all(x, v);
-                    report.self_contacts = sc.respond(c.cloth, x, v, h);
+                    report.self_contacts = sc.respond(c.cloth, x, v, h, journal);
                 }
             }
         }

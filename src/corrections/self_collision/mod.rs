@@ -59,12 +59,15 @@
 
 pub mod grid;
 pub mod neighbours;
+pub mod patches;
 pub mod primitives;
 
 use crate::cloth::{Cloth, SpringKind};
+use crate::corrections::Journal;
 use glam::DVec3;
 use grid::{Aabb, Grid};
 use neighbours::share_vertex;
+use patches::Patches;
 use primitives::{edge_edge, point_triangle};
 use rayon::prelude::*;
 
@@ -111,23 +114,26 @@ pub struct SelfCollision {
     pub thickness: f64,
     /// Coulomb friction coefficient between layers.
     pub friction: f64,
-    /// The skin of the current list, m (see the module docs).
-    pub skin: f64,
+    /// Per node, its skin in the current list, m (see the module docs).
+    pub skins: Vec<f64>,
     /// Detections run so far.
     pub detections: u64,
     /// True when the next [`SelfCollision::detect`] must rebuild the list.
     stale: bool,
     /// The shortest rest edge, m (0 until the first detection).
     shortest: f64,
-    /// Largest |x - xa| and h |v| over the nodes after the last step, m.
-    drift: f64,
-    fastest: f64,
+    /// Per node, h |v| after the last step, m.
+    fastest: Vec<f64>,
+    /// Per triangle, the largest skin of its nodes, m.
+    tri_skin: Vec<f64>,
     /// Positions at the start of the step, m: every node's at a detection, then only the listed
     /// primitives' nodes.
     start: Vec<DVec3>,
     /// Positions at the last detection, m.
     anchor: Vec<DVec3>,
     grid: Grid,
+    /// The cloth's grid patches, which leave provably contact-free triangles out of detection.
+    patches: Patches,
     boxes: Vec<Aabb>,
     diagonals: Vec<Diagonals>,
     /// Candidate triangle pairs of the last detection.
@@ -159,16 +165,16 @@ impl SelfCollision {
         SelfCollision { thickness, friction, stale: true, ..SelfCollision::default() }
     }
 
-    /// The reach R = d + s of the current list, m.
+    /// The largest reach d + s_i over the nodes of the current list, m.
     pub fn reach(&self) -> f64 {
-        self.thickness + self.skin
+        self.thickness + self.skins.iter().copied().fold(0.0, f64::max)
     }
 
     /// Remembers the positions at the start of a step (call before the integrator), and decides whether
     /// this step detects anew.
     pub fn begin(&mut self, x: &[DVec3]) {
-        let limit = (0.5 * self.skin).min(0.4 * self.reach());
-        if self.anchor.len() != x.len() || self.drift + 2.0 * self.fastest > limit {
+        // (The end of the previous step's response decided whether a node may leave its skin in this one.)
+        if self.anchor.len() != x.len() {
             self.stale = true;
         }
         if self.stale {
@@ -209,7 +215,6 @@ impl SelfCollision {
         self.detections += 1;
         self.anchor.clear();
         self.anchor.extend_from_slice(&self.start);
-        self.drift = 0.0;
         let tris = &cloth.triangles;
         if self.shortest == 0.0 {
             let structural = cloth.springs.kind.iter().zip(&cloth.springs.rest);
@@ -224,33 +229,61 @@ impl SelfCollision {
         let d = self.thickness;
         let floor = 0.25 * d;
         let cap = (0.6 * self.shortest - d).max(floor);
-        // At least the coming step twice over (so the list serves it), however fast: the cap only keeps a
-        // resting cloth's own neighbourhood (non-neighbour triangles about 0.7 e apart) out of the list.
-        self.skin = (2.0 * SKIN_STEPS * self.fastest).min(cap).max(4.0 * self.fastest).max(floor);
-        let reach = self.reach();
+        // Each node's skin covers at least its coming step twice over (so the list serves it), however fast:
+        // the cap only keeps a resting cloth's own neighbourhood (non-neighbour triangles about 0.7 e apart)
+        // out of the list.
+        let n = self.anchor.len();
+        self.fastest.resize(n, 0.0);
+        self.skins.clear();
+        self.skins.extend(self.fastest.iter().map(|&l| (2.0 * SKIN_STEPS * l).min(cap).max(4.0 * l).max(floor)));
+        let skins = &self.skins;
+        let top = |nodes: &[u32]| nodes.iter().map(|&i| skins[i as usize]).fold(0.0, f64::max);
+        self.tri_skin.clear();
+        self.tri_skin.extend(tris.iter().map(|t| top(t)));
         let x0 = &self.anchor;
         let p = |i: u32| x0[i as usize];
+        // Only the hot triangles (patches.rs: the rest provably holds no primitive within reach) enter the
+        // broad phase, and a pair of them inside one certified rectangle of patches is dropped.
+        self.patches.classify(cloth, x0, d, skins);
+        let (hot, patches, tri_skin) = (&self.patches.hot, &self.patches, &self.tri_skin);
         self.boxes.clear();
-        self.boxes.extend(tris.iter().map(|t| Aabb::of_triangle(p(t[0]), p(t[1]), p(t[2]), 0.5 * reach)));
+        self.boxes.extend(hot.iter().map(|&t| {
+            let margin = 0.5 * (d + tri_skin[t as usize]);
+            let t = tris[t as usize];
+            Aabb::of_triangle(p(t[0]), p(t[1]), p(t[2]), margin)
+        }));
         self.diagonals.clear();
-        self.diagonals.extend(tris.iter().map(|t| Diagonals::of([p(t[0]), p(t[1]), p(t[2])])));
+        self.diagonals.extend(hot.iter().map(|&t| {
+            let t = tris[t as usize];
+            Diagonals::of([p(t[0]), p(t[1]), p(t[2])])
+        }));
         // A pair of boxes that overlap may still lie R apart along a diagonal (on a grid, triangles of
         // touching cells that share no node are 0.7 cells apart): a separating diagonal drops the pair.
-        let (diagonals, apart) = (&self.diagonals, DIAGONAL_SEPARATION * reach);
+        let diagonals = &self.diagonals;
         let keep = |i: u32, j: u32| {
-            !share_vertex(tris[i as usize], tris[j as usize])
-                && !diagonals[i as usize].apart(&diagonals[j as usize], apart)
+            let (ti, tj) = (hot[i as usize], hot[j as usize]);
+            let reach = d + 0.5 * (tri_skin[ti as usize] + tri_skin[tj as usize]);
+            !share_vertex(tris[ti as usize], tris[tj as usize])
+                && !diagonals[i as usize].apart(&diagonals[j as usize], DIAGONAL_SEPARATION * reach)
+                && !patches.certified(ti, tj)
         };
         self.grid.pairs(&self.boxes, keep, &mut self.pairs);
-        // Every primitive of every pair closer than the reach; one primitive is reached from several pairs
-        // (a node from each triangle around it), so the list is sorted and made unique after.
+        // Back to triangle ids (ascending, as the hot list is, so the pairs stay sorted).
+        for pair in &mut self.pairs {
+            *pair = (hot[pair.0 as usize], hot[pair.1 as usize]);
+        }
+        // Every primitive of every pair closer than its reach d + (s_1 + s_2) / 2 (s: the largest skin of each
+        // side's nodes); one primitive is reached from several pairs (a node from each triangle around it),
+        // so the list is sorted and made unique after.
         self.list.clear();
         let narrow = |pairs: &[(u32, u32)], list: &mut Vec<(u8, [u32; 4])>| {
             for &(i, j) in pairs {
                 let (ti, tj) = (tris[i as usize], tris[j as usize]);
                 for (node_tri, tri) in [(ti, tj), (tj, ti)] {
                     let (lo, hi) = (p(tri[0]).min(p(tri[1])).min(p(tri[2])), p(tri[0]).max(p(tri[1])).max(p(tri[2])));
+                    let side = top(&tri);
                     for &q in &node_tri {
+                        let reach = d + 0.5 * (skins[q as usize] + side);
                         // Farther than the reach from the triangle's box: farther from the triangle.
                         if box_gap(p(q), p(q), lo, hi) >= reach {
                             continue;
@@ -263,11 +296,12 @@ impl SelfCollision {
                 for e1 in edges_of(ti) {
                     for e2 in edges_of(tj) {
                         let (e1, e2) = if e1 < e2 { (e1, e2) } else { (e2, e1) };
-                        let (a, b, c, d) = (p(e1.0), p(e1.1), p(e2.0), p(e2.1));
-                        if box_gap(a.min(b), a.max(b), c.min(d), c.max(d)) >= reach {
+                        let reach = d + 0.5 * (top(&[e1.0, e1.1]) + top(&[e2.0, e2.1]));
+                        let (a, b, c, e) = (p(e1.0), p(e1.1), p(e2.0), p(e2.1));
+                        if box_gap(a.min(b), a.max(b), c.min(e), c.max(e)) >= reach {
                             continue;
                         }
-                        if edge_edge(a, b, c, d).distance < reach {
+                        if edge_edge(a, b, c, e).distance < reach {
                             list.push((1, [e1.0, e1.1, e2.0, e2.1]));
                         }
                     }
@@ -324,13 +358,25 @@ impl SelfCollision {
     }
 
     /// The response: pushes contacts to `thickness` with friction, then bounds every free node's motion so
-    /// nothing tunnels; velocities follow the position changes over `h` (s).
-    pub fn respond(&mut self, cloth: &Cloth, x: &mut [DVec3], v: &mut [DVec3], h: f64) -> SelfReport {
+    /// nothing tunnels; velocities follow the position changes over `h` (s). Every node it may move is
+    /// noted in `journal` first, in ascending order.
+    pub fn respond(
+        &mut self,
+        cloth: &Cloth,
+        x: &mut [DVec3],
+        v: &mut [DVec3],
+        h: f64,
+        journal: &mut Journal,
+    ) -> SelfReport {
         let (x0, anchor) = (&self.start, &self.anchor);
         let im = &cloth.inv_mass;
         let mut report = SelfReport { pairs: self.pairs.len(), contacts: 0 };
         self.before.clear();
         self.before.extend(self.touched.iter().map(|&i| x[i as usize]));
+        for &i in &self.touched {
+            journal.note(i as usize, x[i as usize], v[i as usize]);
+        }
+        let noted = journal.entries.len();
         self.push.clear();
         self.push.resize(self.contacts.len() * 4, DVec3::ZERO);
         for pass in 0..PASSES {
@@ -389,20 +435,30 @@ impl SelfCollision {
         for (k, &i) in self.touched.iter().enumerate() {
             v[i as usize] += (x[i as usize] - self.before[k]) / h;
         }
-        // The list's bound, from the anchor: moved back towards the anchor position.
-        let hard = 0.45 * self.reach();
-        let (mut drift, mut fastest) = (0.0f64, 0.0f64);
+        // The list's bound, from the anchor: moved back towards the anchor position. Then whether a node may
+        // leave its skin in the coming step (its drift plus its step twice over past T_i), which makes the
+        // next step detect anew.
+        let d = self.thickness;
+        let (skins, fastest) = (&self.skins, &mut self.fastest);
+        let mut stale = false;
+        // (`again`: a second look at a node after its push; it keeps the larger step.)
+        let mut trigger = |i: usize, a: DVec3, v: DVec3, again: bool| {
+            let (s, l) = (skins[i], h * v.length());
+            fastest[i] = if again { fastest[i].max(l) } else { l };
+            stale |= a.length() + 2.0 * fastest[i] > (0.5 * s).min(0.4 * (d + s));
+        };
         for i in 0..x.len() {
+            let hard = 0.45 * (d + skins[i]);
             let mut a = x[i] - anchor[i];
             let len2 = a.length_squared();
             if im[i] != 0.0 && len2 > hard * hard {
+                journal.note(i, x[i], v[i]);
                 let old = x[i];
                 a *= hard / len2.sqrt();
                 x[i] = anchor[i] + a;
                 v[i] += (x[i] - old) / h;
             }
-            drift = drift.max(a.length_squared());
-            fastest = fastest.max(v[i].length_squared());
+            trigger(i, a, v[i], false);
         }
         // The listed primitives' bound, from the start of the step (their pinned motion P is known now):
         // moved back towards x0, which is inside the anchor's ball, so the node stays inside it.
@@ -425,11 +481,14 @@ impl SelfCollision {
                     v[i] += (x[i] - old) / h;
                 }
             }
-            drift = drift.max((x[i] - anchor[i]).length_squared());
-            fastest = fastest.max(v[i].length_squared());
+            trigger(i, x[i] - anchor[i], v[i], true);
         }
-        self.drift = drift.sqrt();
-        self.fastest = fastest.sqrt() * h;
+        if journal.entries.len() > noted && noted > 0 {
+            // The bound's nodes after the listed ones: ascending again (stable, so a node's first note, its
+            // state before self-collision, stays first).
+            journal.entries.sort_by_key(|e| e.0);
+        }
+        self.stale |= stale;
         report
     }
 }
@@ -529,7 +588,7 @@ mod tests {
             p.y -= 1.0;
         }
         sc.detect(&cloth);
-        sc.respond(&cloth, &mut x, &mut v, 0.01);
+        sc.respond(&cloth, &mut x, &mut v, 0.01, &mut Journal::default());
         for (i, p) in x.iter().enumerate().skip(3) {
             assert!(p.y > 0.0, "node {i} went through: {p}");
         }
@@ -543,7 +602,7 @@ mod tests {
         let mut x = x0.clone();
         let mut v = vec![DVec3::ZERO; 6];
         sc.detect(&cloth);
-        let report = sc.respond(&cloth, &mut x, &mut v, 0.01);
+        let report = sc.respond(&cloth, &mut x, &mut v, 0.01, &mut Journal::default());
         assert!(report.contacts > 0 && report.pairs == 1, "{report:?}");
         let gap = x[3].y - x[0].y;
         assert!(gap > 0.004 && gap <= 0.01 + 1e-12, "gap {gap}");
@@ -563,7 +622,7 @@ mod tests {
                 p.x += 0.002;
             }
             sc.detect(&cloth);
-            sc.respond(&cloth, &mut x, &mut v, 0.01);
+            sc.respond(&cloth, &mut x, &mut v, 0.01, &mut Journal::default());
             (x[3].x - x[0].x) - 0.1
         };
         let (free, held) = (slide(0.0), slide(1.0));
