@@ -72,7 +72,7 @@ fn measure(case: &Case) -> Figures {
         let t = Instant::now();
         for _ in 0..case.steps {
             sc.invalidate();
-            sc.begin(&base.state.x);
+            sc.begin(&base.state.x, &base.state.v, base.h);
             sc.detect(&base.cloth);
         }
         best[2] = best[2].min(t.elapsed().as_secs_f64() / case.steps as f64);

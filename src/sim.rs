@@ -416,7 +416,7 @@ impl Simulation {
         let t1 = (self.steps + 1) as f64 * self.h;
         let h = self.h;
         if let Some(sc) = &mut self.self_collision {
-            sc.begin(&self.state.x);
+            sc.begin(&self.state.x, &self.state.v, h);
         }
         let sys = System { cloth: &self.cloth, sweep: &self.sweep, forces: self.force_params(t0), par: self.par };
         let report = self.integrator.step(&sys, &mut self.state, h);

@@ -122,8 +122,12 @@ pub struct SelfCollision {
     stale: bool,
     /// The shortest rest edge, m (0 until the first detection).
     shortest: f64,
-    /// Per node, h |v| after the last step, m.
+    /// Per node, h |v - vf| after the last step, m: its step in the list's frame.
     fastest: Vec<f64>,
+    /// The list's frame: it moves `frame` (m) each step from the anchor, and `since` steps have passed
+    /// since the detection (see the module docs).
+    frame: DVec3,
+    since: u64,
     /// Per triangle, the largest skin of its nodes, m.
     tri_skin: Vec<f64>,
     /// Positions at the start of the step, m: every node's at a detection, then only the listed
@@ -170,9 +174,10 @@ impl SelfCollision {
         self.thickness + self.skins.iter().copied().fold(0.0, f64::max)
     }
 
-    /// Remembers the positions at the start of a step (call before the integrator), and decides whether
-    /// this step detects anew.
-    pub fn begin(&mut self, x: &[DVec3]) {
+    /// Remembers the positions at the start of a step of `h` (s) (call before the integrator), and decides
+    /// whether this step detects anew; at a detection, the list's frame takes the nodes' typical velocity
+    /// from `v` (m/s).
+    pub fn begin(&mut self, x: &[DVec3], v: &[DVec3], h: f64) {
         // (The end of the previous step's response decided whether a node may leave its skin in this one.)
         if self.anchor.len() != x.len() {
             self.stale = true;
@@ -180,12 +185,23 @@ impl SelfCollision {
         if self.stale {
             self.start.clear();
             self.start.extend_from_slice(x);
+            self.since = 0;
+            let vf = typical(v);
+            self.frame = h * vf;
+            self.fastest.clear();
+            self.fastest.extend(v.iter().map(|&v| h * (v - vf).length()));
         } else {
+            self.since += 1;
             // Only the listed primitives' nodes need their start (the rest is bounded from the anchor).
             for &i in &self.touched {
                 self.start[i as usize] = x[i as usize];
             }
         }
+    }
+
+    /// Triangles that entered the last detection's broad phase (the rest were certified: patches.rs).
+    pub fn hot_triangles(&self) -> usize {
+        self.patches.hot.len()
     }
 
     /// Makes the next step rebuild the list (benchmarks; a changed cloth): call before [`SelfCollision::begin`].
@@ -232,10 +248,13 @@ impl SelfCollision {
         // Each node's skin covers at least its coming step twice over (so the list serves it), however fast:
         // the cap only keeps a resting cloth's own neighbourhood (non-neighbour triangles about 0.7 e apart)
         // out of the list.
-        let n = self.anchor.len();
-        self.fastest.resize(n, 0.0);
+        // When the fastest node's own two steps already pass the cap, the list cannot outlive the coming step
+        // (that node alone ends it), and larger skins elsewhere would only lengthen it: then every node takes
+        // just its own coming step twice over.
+        let fastest = self.fastest.iter().copied().fold(0.0, f64::max);
+        let steps = if 4.0 * fastest > cap { 4.0 } else { 2.0 * SKIN_STEPS };
         self.skins.clear();
-        self.skins.extend(self.fastest.iter().map(|&l| (2.0 * SKIN_STEPS * l).min(cap).max(4.0 * l).max(floor)));
+        self.skins.extend(self.fastest.iter().map(|&l| (steps * l).min(cap).max(4.0 * l).max(floor)));
         let skins = &self.skins;
         let top = |nodes: &[u32]| nodes.iter().map(|&i| skins[i as usize]).fold(0.0, f64::max);
         self.tri_skin.clear();
@@ -439,26 +458,21 @@ impl SelfCollision {
         // leave its skin in the coming step (its drift plus its step twice over past T_i), which makes the
         // next step detect anew.
         let d = self.thickness;
-        let (skins, fastest) = (&self.skins, &mut self.fastest);
+        let skins = &self.skins;
+        // The frame now and at the start of the coming step, and its velocity.
+        let (frame, next, vf) = (self.since as f64 * self.frame, (self.since + 1) as f64 * self.frame, self.frame / h);
         let mut stale = false;
-        // (`again`: a second look at a node after its push; it keeps the larger step.)
-        let mut trigger = |i: usize, a: DVec3, v: DVec3, again: bool| {
-            let (s, l) = (skins[i], h * v.length());
-            fastest[i] = if again { fastest[i].max(l) } else { l };
-            stale |= a.length() + 2.0 * fastest[i] > (0.5 * s).min(0.4 * (d + s));
-        };
         for i in 0..x.len() {
             let hard = 0.45 * (d + skins[i]);
-            let mut a = x[i] - anchor[i];
+            let a = x[i] - anchor[i] - frame;
             let len2 = a.length_squared();
             if im[i] != 0.0 && len2 > hard * hard {
                 journal.note(i, x[i], v[i]);
                 let old = x[i];
-                a *= hard / len2.sqrt();
-                x[i] = anchor[i] + a;
+                x[i] = anchor[i] + frame + a * (hard / len2.sqrt());
                 v[i] += (x[i] - old) / h;
             }
-            trigger(i, a, v[i], false);
+            stale = stale || leaves(x[i] - anchor[i] - next, h * (v[i] - vf), d, skins[i]);
         }
         // The listed primitives' bound, from the start of the step (their pinned motion P is known now):
         // moved back towards x0, which is inside the anchor's ball, so the node stays inside it.
@@ -481,7 +495,7 @@ impl SelfCollision {
                     v[i] += (x[i] - old) / h;
                 }
             }
-            trigger(i, x[i] - anchor[i], v[i], true);
+            stale = stale || leaves(x[i] - anchor[i] - next, h * (v[i] - vf), d, self.skins[i]);
         }
         if journal.entries.len() > noted && noted > 0 {
             // The bound's nodes after the listed ones: ascending again (stable, so a node's first note, its
@@ -522,6 +536,37 @@ impl Diagonals {
     fn apart(&self, o: &Diagonals, gap: f64) -> bool {
         (0..6).any(|k| o.lo[k] - self.hi[k] >= gap || self.lo[k] - o.hi[k] >= gap)
     }
+}
+
+/// True when a node `drift` (m) from its place in the list's frame, stepping `step` (m) in that frame, may
+/// leave its skin `s` (m) in the coming step: |drift| + 2 |step| > T = min(s / 2, 0.4 (d + s)) (`d` the
+/// thickness, m). Most nodes are told by squares alone (both under T / 2).
+#[inline(always)]
+fn leaves(drift: DVec3, step: DVec3, d: f64, s: f64) -> bool {
+    let t = (0.5 * s).min(0.4 * (d + s));
+    let (q, l2) = (drift.length_squared(), step.length_squared());
+    if 4.0 * q <= t * t && 16.0 * l2 <= t * t {
+        return false;
+    }
+    q.sqrt() + 2.0 * l2.sqrt() > t
+}
+
+/// The nodes' typical velocity, m/s: per axis the median over at most 256 of them, evenly spaced (any vector
+/// is correct, see the module docs; this one moves with the bulk of the cloth and ignores a few pins).
+fn typical(v: &[DVec3]) -> DVec3 {
+    if v.is_empty() {
+        return DVec3::ZERO;
+    }
+    let stride = v.len().div_ceil(256);
+    let mut axis: Vec<f64> = Vec::with_capacity(256);
+    let mut median = |k: usize| {
+        axis.clear();
+        axis.extend(v.iter().step_by(stride).map(|v| v[k]));
+        let mid = axis.len() / 2;
+        *axis.select_nth_unstable_by(mid, f64::total_cmp).1
+    };
+    let m = DVec3::new(median(0), median(1), median(2));
+    if m.is_finite() { m } else { DVec3::ZERO }
 }
 
 /// A listed primitive evaluated at `x`: its weights, normal and distance.
@@ -581,7 +626,7 @@ mod tests {
         // The upper triangle moves 1 m down in one step (far more than the thickness): it must stop above.
         let (cloth, x0) = layers(0.05);
         let mut sc = SelfCollision::new(0.01, 0.0);
-        sc.begin(&x0);
+        sc.begin(&x0, &[DVec3::ZERO; 6], 0.01);
         let mut x = x0.clone();
         let mut v = vec![DVec3::ZERO; 6];
         for p in &mut x[3..6] {
@@ -598,7 +643,7 @@ mod tests {
     fn close_layers_are_pushed_to_the_thickness_equally() {
         let (cloth, x0) = layers(0.004);
         let mut sc = SelfCollision::new(0.01, 0.0);
-        sc.begin(&x0);
+        sc.begin(&x0, &[DVec3::ZERO; 6], 0.01);
         let mut x = x0.clone();
         let mut v = vec![DVec3::ZERO; 6];
         sc.detect(&cloth);
@@ -615,7 +660,7 @@ mod tests {
         let slide = |mu: f64| {
             let (cloth, x0) = layers(0.008);
             let mut sc = SelfCollision::new(0.01, mu);
-            sc.begin(&x0);
+            sc.begin(&x0, &[DVec3::ZERO; 6], 0.01);
             let mut x = x0.clone();
             let mut v = vec![DVec3::ZERO; 6];
             for p in &mut x[3..6] {
