@@ -47,6 +47,8 @@ struct Figures {
     /// Detections per step in the timed steps with self-collision.
     rate: f64,
     contacts: usize,
+    /// Triangles that entered the broad phase at the last detection (the rest were certified).
+    hot: usize,
 }
 
 /// The minimum over rounds of each figure.
@@ -55,6 +57,7 @@ fn measure(case: &Case) -> Figures {
     let mut best = [f64::INFINITY; 3];
     let mut contacts = 0;
     let mut rate = 0.0;
+    let mut hot = 0;
     for _ in 0..ROUNDS {
         for (k, on) in [(0, false), (1, true)] {
             let mut sim = build_like(&base, on);
@@ -66,6 +69,7 @@ fn measure(case: &Case) -> Figures {
             contacts = contacts.max(sim.self_contacts);
             if let Some(sc) = &sim.self_collision {
                 rate = sc.detections as f64 / case.steps as f64;
+                hot = sc.hot_triangles();
             }
         }
         let mut sc = base.self_collision.clone().unwrap();
@@ -77,7 +81,7 @@ fn measure(case: &Case) -> Figures {
         }
         best[2] = best[2].min(t.elapsed().as_secs_f64() / case.steps as f64);
     }
-    Figures { without: best[0], with: best[1], detect: best[2], rate, contacts }
+    Figures { without: best[0], with: best[1], detect: best[2], rate, contacts, hot }
 }
 
 /// A fresh simulation of the same scene at the same state, with or without self-collision.
@@ -90,6 +94,12 @@ fn build_like(base: &Simulation, on: bool) -> Simulation {
         sim.self_collision = None;
     }
     sim
+}
+
+/// The triangles of a case's cloth.
+fn case_triangles(case: &Case) -> usize {
+    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join(case.scene);
+    Simulation::build(Scene::load(&path, &case.overrides).unwrap()).unwrap().cloth.triangles.len()
 }
 
 fn main() {
@@ -121,8 +131,8 @@ fn main() {
         pile(255, 0.002, 1, 3),
     ];
     println!(
-        "{:<16} {:>11} {:>11} {:>7} {:>11} {:>9} {:>11} {:>11} {:>9}",
-        "case", "without ms", "with ms", "ratio", "detect ms", "per step", "detect/st", "rest/st", "contacts"
+        "{:<16} {:>11} {:>11} {:>7} {:>11} {:>9} {:>11} {:>11} {:>9} {:>15}",
+        "case", "without ms", "with ms", "ratio", "detect ms", "per step", "detect/st", "rest/st", "contacts", "hot triangles"
     );
     for case in cases.iter().filter(|c| filter.as_ref().is_none_or(|f| c.name.contains(f.as_str()))) {
         let f = measure(case);
@@ -130,7 +140,7 @@ fn main() {
         let detect = f.detect * f.rate;
         let rest = (f.with - f.without - detect).max(0.0);
         println!(
-            "{:<16} {:>11.3} {:>11.3} {:>7.2} {:>11.3} {:>9.3} {:>11.3} {:>11.3} {:>9}",
+            "{:<16} {:>11.3} {:>11.3} {:>7.2} {:>11.3} {:>9.3} {:>11.3} {:>11.3} {:>9} {:>15}",
             case.name,
             f.without * 1e3,
             f.with * 1e3,
@@ -139,7 +149,8 @@ fn main() {
             f.rate,
             detect * 1e3,
             rest * 1e3,
-            f.contacts
+            f.contacts,
+            format!("{} of {}", f.hot, case_triangles(case))
         );
     }
 }

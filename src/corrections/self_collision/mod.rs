@@ -1,25 +1,31 @@
 //! Self-collision: parts of the cloth that are not mesh neighbours are kept `thickness` apart and never pass
 //! through each other, whatever the integrator.
 //!
-//! | quantity            | symbol | unit | where                                                  |
-//! |---------------------|--------|------|--------------------------------------------------------|
-//! | thickness           | d      | m    | [`SelfCollision::thickness`]                           |
-//! | friction            | mu     | 1    | [`SelfCollision::friction`]                            |
-//! | skin                | s      | m    | [`SelfCollision::skin`], chosen at each detection      |
-//! | reach               | R      | m    | d + s                                                  |
-//! | start of the step   | x0_i   | m    | positions before the integrator ran                    |
-//! | anchor              | xa_i   | m    | x0 of the step of the last detection                   |
-//! | fastest step        | l      | m    | h max_i &#124;v_i&#124; after the previous step            |
+//! | quantity            | symbol | unit | where                                                        |
+//! |---------------------|--------|------|--------------------------------------------------------------|
+//! | thickness           | d      | m    | [`SelfCollision::thickness`]                                 |
+//! | friction            | mu     | 1    | [`SelfCollision::friction`]                                  |
+//! | skin of node i      | s_i    | m    | [`SelfCollision::skins`], chosen at each detection           |
+//! | reach of node i     | R_i    | m    | d + s_i                                                      |
+//! | start of the step   | x0_i   | m    | positions before the integrator ran                          |
+//! | anchor              | xa_i   | m    | x0 of the step of the last detection                         |
+//! | frame               | c_k    | m    | k f: where the list's frame is k steps after the detection   |
+//! | frame's step        | f      | m    | h vf, vf the nodes' typical (per-axis median) velocity       |
+//! | node's step         | l_i    | m    | h &#124;v_i - vf&#124;: its step in the frame                        |
 //!
-//! A Verlet list with a skin (as in molecular dynamics, Verlet 1967): detection finds every primitive closer
-//! than the reach R at the anchor; the list then serves every step, with no new detection, while every node
-//! stays within `s / 2` of its anchor position. Only the listed primitives are evaluated and responded to.
+//! A Verlet list with a skin per node (as in molecular dynamics, Verlet 1967), in a frame that moves with the
+//! cloth: detection finds every primitive closer than its reach at the anchor; the list then serves every
+//! step, with no new detection, while every node stays within `s_i / 2` of its anchor position carried
+//! along by the frame, `xa_i + c_k`. Only the listed primitives are evaluated and responded to.
 //!
 //! ```text
-//! detection (when a node may leave s / 2 of its anchor in the coming step: max |x0 - xa| + 2 l > T):
-//!   skin     s = max(min(2 SKIN_STEPS l, 0.6 e - d), 4 l, d / 4)       e: the shortest rest edge
-//!   pairs    triangles sharing no node whose boxes grown by R / 2 overlap          (grid.rs: no O(n^2))
-//!            and that no diagonal (x +- y, x +- z, y +- z) / sqrt(2) separates by R
+//! detection (when a node may leave s_i / 2 in the coming step: |x_i - xa_i - c_(k+1)| + 2 l_i > T_i):
+//!   skin     s_i = max(min(K l_i, 0.6 e - d), 4 l_i, d / 4)        e: the shortest rest edge
+//!            K = 2 SKIN_STEPS, or 4 when 4 max_j l_j > 0.6 e - d (the fastest node ends the list anyway)
+//!   primitive reach  R = d + (S_1 + S_2) / 2, S the largest skin of each side's nodes
+//!   patches  grid cloths' patches that provably hold nothing within reach are left out (patches.rs)
+//!   pairs    the other triangles sharing no node whose boxes, each grown by (d + S_t) / 2, overlap
+//!            (grid.rs: no O(n^2)) and that no diagonal (x +- y, x +- z, y +- z) / sqrt(2) separates by R
 //!   list     their 6 node-triangle and 9 edge-edge primitives (primitives.rs) closer than R, sorted, unique
 //! every step, on the start-of-step positions x0:
 //!   each listed primitive at distance D:  g(x) = n . sum_k w_k x_k
@@ -32,7 +38,7 @@
 //!              dx_k -= min(1, mu delta / |r_t|) (w_k / m_k) r_t / W   Coulomb: slide cut by at most mu delta
 //!   x_i += (sum of its contacts' dx) / (its number of active contacts)
 //! motion bound (what makes tunnelling impossible), each free node moved back:
-//!   towards xa_i until |x_i - xa_i| <= H = 0.45 R
+//!   towards xa_i + c_k until |x_i - xa_i - c_k| <= H_i = 0.45 R_i
 //!   then towards x0_i until |x_i - x0_i| <= min over listed primitives containing i of (0.45 D - P)
 //!                                                                        P: largest pinned motion
 //!   v_i += (x_i - x_i before self-collision) / h
@@ -43,19 +49,24 @@
 //! fastest node. Each step moves a node along a straight line from x0 to x, and a ball holds the whole line
 //! when it holds both ends.
 //! - A listed primitive D apart at x0 whose nodes each stay within 0.45 D of x0 cannot close in the step.
-//! - A primitive not listed was at least R apart at the anchor. While every node stays within `delta` of
-//!   its anchor position, node against triangle: |p - q| >= R - |p - pa| - |q - qa| >= R - 2 delta, where q
-//!   is any point of the triangle (a convex combination of its nodes, so |q - qa| <= delta); edge against
-//!   edge the same with q and p points of the two edges. So with delta <= s / 2 it is no closer than d (it
-//!   needs no response), and with delta <= H = 0.45 R it stays 0.1 R apart (it cannot cross).
+//! - A primitive not listed was at least R = d + (S_1 + S_2) / 2 apart at the anchor. Any vector c may be
+//!   taken from every node's motion: p - q = (pa - qa) + (p - pa - c) - (q - qa - c), and a point of a
+//!   primitive moves, less c, by a convex combination of its nodes' motions less c (the weights sum to 1).
+//!   So while every node stays within `delta_i` of xa_i + c, the two are at least R - D_1 - D_2 apart, D the
+//!   largest delta of each side's nodes. With delta_i <= s_i / 2 that is at least d (no response needed);
+//!   with delta_i <= H_i = 0.45 R_i it is at least 0.1 R (they cannot cross).
 //!
-//! So if no triangles cross at the anchor, none cross until the next detection. Detection reruns before a
-//! node would pass T = min(s / 2, 0.4 R) (from the fastest step, twice over), so the hard bound H only bites
-//! on a sudden jerk. Pinned nodes cannot be held back; their motion is taken out of their pairs' budget
-//! and counts towards the next detection.
+//! So if no triangles cross at the anchor, none cross until the next detection. The frame c_k = k f is
+//! fixed at the detection, so the coming step's ball is known when a step ends: the start of every step lies
+//! inside its ball (the trigger keeps it within T_i = min(s_i / 2, 0.4 R_i) < H_i), and the second bound,
+//! towards x0, keeps a node in it. A cloth falling or carried as a whole moves with the frame and keeps its
+//! list; only its deformation uses up the skins. Detection reruns before a node would pass T_i (from its
+//! step, twice over), so the hard bound only bites on a sudden jerk. Pinned nodes cannot be held back; their
+//! motion is taken out of their pairs' budget and counts towards the next detection.
 //!
 //! Everything is a serial loop over sorted lists: contacts are in a total order (kind, then node indices) and
-//! every node sums its contacts' pushes in that order, so the result is the same bits on any thread count.
+//! every node sums its contacts' pushes in that order, so the result is the same bits on any thread count
+//! (the frame's velocity is a median, which does not depend on an order either).
 
 pub mod grid;
 pub mod neighbours;
@@ -619,6 +630,72 @@ mod tests {
         ];
         let springs = vec![(0, 1, SpringKind::Structural, 1.0)];
         (Cloth::from_parts(vec![1.0; 6], springs, &x, vec![[0, 1, 2], [3, 4, 5]]), x)
+    }
+
+    /// Every primitive of every pair of triangles sharing no node that is closer than its reach, by brute
+    /// force over all pairs: what detection must list.
+    fn brute_force_list(cloth: &Cloth, x: &[DVec3], d: f64, skins: &[f64]) -> Vec<(u8, [u32; 4])> {
+        let tris = &cloth.triangles;
+        let top = |nodes: &[u32]| nodes.iter().map(|&i| skins[i as usize]).fold(0.0, f64::max);
+        let p = |i: u32| x[i as usize];
+        let mut list = Vec::new();
+        for (a, ta) in tris.iter().enumerate() {
+            for tb in &tris[a + 1..] {
+                if share_vertex(*ta, *tb) {
+                    continue;
+                }
+                for (nodes, tri) in [(ta, tb), (tb, ta)] {
+                    for &q in nodes {
+                        let reach = d + 0.5 * (skins[q as usize] + top(tri));
+                        if point_triangle(p(q), p(tri[0]), p(tri[1]), p(tri[2])).distance < reach {
+                            list.push((0, [q, tri[0], tri[1], tri[2]]));
+                        }
+                    }
+                }
+                for e1 in edges_of(*ta) {
+                    for e2 in edges_of(*tb) {
+                        let (e1, e2) = if e1 < e2 { (e1, e2) } else { (e2, e1) };
+                        let reach = d + 0.5 * (top(&[e1.0, e1.1]) + top(&[e2.0, e2.1]));
+                        if edge_edge(p(e1.0), p(e1.1), p(e2.0), p(e2.1)).distance < reach {
+                            list.push((1, [e1.0, e1.1, e2.0, e2.1]));
+                        }
+                    }
+                }
+            }
+        }
+        list.sort_unstable();
+        list.dedup();
+        list
+    }
+
+    /// Detection (patches, grid, diagonals, narrow phase) lists exactly what brute force lists, on a flat, a
+    /// wavy and a folded grid cloth with skins that differ from node to node, and a second cloth beside it.
+    #[test]
+    fn detection_lists_what_brute_force_lists() {
+        use crate::mesh::Mesh;
+        let mesh = Mesh::grid([1.2, 0.8], [24, 16]);
+        let shapes: [fn(DVec3) -> DVec3; 3] = [
+            |p| p,
+            |p| DVec3::new(p.x, 0.08 * (9.0 * p.x).sin() * (7.0 * p.z).cos(), p.z),
+            |p| if p.x < 0.1 { p } else { DVec3::new(0.2 - p.x, -0.012, p.z + 0.3 * p.x * p.x) },
+        ];
+        for (k, shape) in shapes.iter().enumerate() {
+            let a: Vec<DVec3> = mesh.vertices.iter().map(|&p| shape(p)).collect();
+            let b: Vec<DVec3> = mesh.vertices.iter().map(|&p| shape(p) + DVec3::new(0.3, 0.015, 0.1)).collect();
+            let part = |x: &[DVec3]| Cloth::from_parts(vec![1.0; x.len()], vec![(0, 1, SpringKind::Structural, 1.0)], x, mesh.triangles.clone());
+            let cloth = Cloth::join(&[("a".into(), part(&a), &a), ("b".into(), part(&b), &b)]);
+            let x: Vec<DVec3> = a.iter().chain(&b).copied().collect();
+            // Velocities that give every node its own skin (some at the floor, some at the cap).
+            let v: Vec<DVec3> = (0..x.len()).map(|i| DVec3::new(0.0, ((i * 7919) % 13) as f64 * 0.02, 0.0)).collect();
+            let mut sc = SelfCollision::new(0.01, 0.3);
+            sc.begin(&x, &v, 0.01);
+            sc.detect(&cloth);
+            let expected = brute_force_list(&cloth, &x, 0.01, &sc.skins);
+            assert!(!expected.is_empty() || k == 0, "shape {k}: nothing within reach");
+            assert_eq!(sc.list, expected, "shape {k}");
+            let spread = sc.skins.iter().copied().fold(0.0, f64::max) - sc.skins.iter().copied().fold(1.0, f64::min);
+            assert!(spread > 0.0, "shape {k}: the skins are all one");
+        }
     }
 
     #[test]
