@@ -175,8 +175,8 @@ fn build_step(scene: Scene) {
     assert!(scene.duration.is_finite() && scene.duration > 0.0);
     assert!(scene.substeps >= 1);
     assert!(scene.step().is_finite() && scene.step() > 0.0, "step {}", scene.step());
-    assert!(scene.air_drag.is_finite() && scene.air_drag >= 0.0);
     for cloth in &scene.cloths {
+        assert!(cloth.air_drag.is_finite() && cloth.air_drag >= 0.0);
         assert!(cloth.node_mass.is_finite() && cloth.node_mass > 0.0);
         for k in [cloth.stiffness, cloth.shear_stiffness, cloth.bending_stiffness, cloth.damping] {
             assert!(k.is_finite() && k >= 0.0);
@@ -212,7 +212,7 @@ fn build_step(scene: Scene) {
         IntegratorKind::Xpbd => 1 + sim.scene.settings.xpbd.iterations as u64,
         _ => 1,
     };
-    let limiter = sim.scene.strain_limit.map_or(0, |_| sim.scene.strain_passes as u64);
+    let limiter = sim.scene.cloths.iter().map(|c| c.strain_limit.map_or(0, |_| c.strain_passes as u64)).max().unwrap_or(0);
     let per_frame = sim.scene.substeps as u64 * per_step * (solver + limiter + sim.scene.colliders.len() as u64);
     let frames = (MAX_WORK / per_frame.max(1)).min(3).min(sim.last_frame());
     for _ in 0..frames {
@@ -266,10 +266,10 @@ fn step_cloth(mesh: &Mesh, finite: bool) {
     let k = Stiffness { structural: 100.0, shear: 100.0, bending: 10.0 };
     let mut cloth = Cloth::build(mesh, &mesh.vertices, 1.0, k, SpringPattern::Triangles);
     cloth.pin(0, 0);
+    cloth.air_drag = drape::cloth::AirDrag::Uniform(0.01);
     let forces = ForceParams {
         gravity: DVec3::new(0.0, -9.81, 0.0),
         damping: 0.5,
-        air_drag: 0.01,
         wind: WindNow { velocity: DVec3::new(3.0, 1.0, 2.0), friction: 0.8, enabled: true },
         precision: Default::default(),
     };

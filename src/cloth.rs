@@ -8,6 +8,7 @@
 //! | inverse mass  | w_i    | 1/kg | [`Cloth::inv_mass`], 0 pinned |
 //! | rest length   | l0_s   | m    | [`Springs::rest`]             |
 //! | stiffness     | k_s    | N/m  | [`Springs::stiffness`]        |
+//! | air drag      | c_a,i  | N s/m| [`Cloth::air_drag`]           |
 //!
 //! What is fixed after build ([`Cloth`]: springs, rest lengths, masses, triangles, adjacency) is kept apart
 //! from what changes every step ([`State`]). Springs are stored as a structure of arrays and sorted by their
@@ -27,9 +28,11 @@
 //! stability bound and self-collision already work on one set of nodes and springs, and keep working
 //! unchanged; the integrators' solves (implicit CG, xpbd sweeps) and self-collision's broad phase span all
 //! cloths at once, so contact between cloths is contact between parts of one mesh that share no node (never
-//! neighbours). What is lost is only what the scene makes one parameter (spring damping, air drag, the
-//! stretch limit), which every cloth must then give the same. The recorder splits the parts back out
-//! (`world/cloth/<name>`).
+//! neighbours). What a cloth's table says of itself stays its own: masses, springs and the air drag per
+//! node ([`AirDrag`]: one number while every cloth gives the same, one per node when they differ), and the
+//! stretch limit per part ([`crate::corrections::stretch_limit`]). Only spring damping is still one number
+//! for the whole scene (the spring kernel takes one `d`), which every cloth must then give the same. The
+//! recorder splits the parts back out (`world/cloth/<name>`).
 
 use crate::mesh::{Mesh, Topology};
 use glam::DVec3;
@@ -165,6 +168,59 @@ pub struct Cloth {
     pub non_manifold_edges: usize,
     /// The cloths it is made of ([`Cloth::join`]), in order; one covering everything for a single cloth.
     pub parts: Vec<Part>,
+    /// Air drag coefficient c_a of each node, N*s/m (`air_drag`; default 0): see [`crate::forces::drag`].
+    pub air_drag: AirDrag,
+}
+
+/// The air drag coefficient c_a of every node, N*s/m. One number when every node has the same (a single
+/// cloth, or several that agree): the force pipeline, the implicit solve and the ledger then run exactly as
+/// with a scalar. One per node when the cloths of a scene give different values.
+#[derive(Clone, Debug, PartialEq)]
+pub enum AirDrag {
+    /// Every node's c_a, N*s/m.
+    Uniform(f64),
+    /// Node i's c_a is entry i, N*s/m.
+    PerNode(Vec<f64>),
+}
+
+impl Default for AirDrag {
+    fn default() -> Self {
+        AirDrag::Uniform(0.0)
+    }
+}
+
+impl AirDrag {
+    /// Node `i`'s coefficient, N*s/m.
+    #[inline(always)]
+    pub fn at(&self, i: usize) -> f64 {
+        match self {
+            AirDrag::Uniform(c) => *c,
+            AirDrag::PerNode(c) => c[i],
+        }
+    }
+
+    /// True when no node has any drag.
+    pub fn is_zero(&self) -> bool {
+        match self {
+            AirDrag::Uniform(c) => *c == 0.0,
+            AirDrag::PerNode(c) => c.iter().all(|&c| c == 0.0),
+        }
+    }
+
+    /// The coefficients of consecutive runs of nodes, `(nodes, c_a)` in order, as one: a single number when
+    /// they all agree (bit for bit), else one per node.
+    pub fn of_runs(runs: &[(usize, f64)]) -> AirDrag {
+        match runs.first() {
+            Some(&(_, c)) if runs.iter().all(|r| r.1.to_bits() == c.to_bits()) => AirDrag::Uniform(c),
+            None => AirDrag::default(),
+            _ => AirDrag::PerNode(runs.iter().flat_map(|&(n, c)| std::iter::repeat(c).take(n)).collect()),
+        }
+    }
+
+    /// The coefficients of the nodes in `nodes`, one per node (every entry the same for [`AirDrag::Uniform`]).
+    pub fn of_nodes(&self, nodes: std::ops::Range<usize>) -> Vec<f64> {
+        nodes.map(|i| self.at(i)).collect()
+    }
 }
 
 /// One cloth of several joined into one [`Cloth`]: contiguous ranges of its nodes, triangles and springs.
@@ -268,6 +324,7 @@ impl Cloth {
             triangles,
             springs,
             non_manifold_edges: 0,
+            air_drag: AirDrag::default(),
         }
     }
 
@@ -276,7 +333,7 @@ impl Cloth {
     /// node indices shifted, so every node and spring is what it was alone: springs stay sorted by first
     /// node (a cloth's nodes all come after the previous cloth's), and each node's spring and triangle lists
     /// hold the same items in the same order, shifted. Rest lengths are measured again from `positions`,
-    /// the same numbers, by the same formula. Pins are kept.
+    /// the same numbers, by the same formula. Pins are kept, and so is each node's air drag.
     pub fn join(cloths: &[(String, Cloth, &[DVec3])]) -> Cloth {
         let mut mass = Vec::new();
         let mut list = Vec::new();
@@ -284,6 +341,8 @@ impl Cloth {
         let mut positions = Vec::new();
         let mut pinned = Vec::new();
         let mut parts = Vec::with_capacity(cloths.len());
+        let mut drag: Vec<f64> = Vec::new();
+        let mut uniform = Vec::with_capacity(cloths.len());
         let (mut non_manifold, mut spring_start) = (0, 0);
         for (name, c, x) in cloths {
             let off = mass.len() as u32;
@@ -294,6 +353,11 @@ impl Cloth {
             mass.extend_from_slice(&c.mass);
             positions.extend_from_slice(x);
             pinned.extend_from_slice(&c.pinned_by);
+            drag.extend(c.air_drag.of_nodes(0..c.nodes()));
+            uniform.push(match c.air_drag {
+                AirDrag::Uniform(a) => Some((c.nodes(), a)),
+                AirDrag::PerNode(_) => None,
+            });
             non_manifold += c.non_manifold_edges;
             parts.push(Part {
                 name: name.clone(),
@@ -312,6 +376,10 @@ impl Cloth {
         }
         joined.non_manifold_edges = non_manifold;
         joined.parts = parts;
+        joined.air_drag = match uniform.into_iter().collect::<Option<Vec<_>>>() {
+            Some(runs) => AirDrag::of_runs(&runs),
+            None => AirDrag::PerNode(drag),
+        };
         joined
     }
 
@@ -440,8 +508,19 @@ mod tests {
             Stiffness { structural: 7.0, shear: 3.0, bending: 1.0 },
             SpringPattern::Triangles,
         );
+        a.air_drag = AirDrag::Uniform(0.125);
+        let mut b = b;
+        b.air_drag = AirDrag::Uniform(0.5);
         let j = Cloth::join(&[("a".into(), a.clone(), &xa[..]), ("b".into(), b.clone(), &xb[..])]);
         let (na, nb) = (a.nodes(), b.nodes());
+        // Each node keeps its own cloth's drag: one per node when the cloths differ, one number when they agree.
+        assert_eq!(j.air_drag, AirDrag::PerNode([vec![0.125; na], vec![0.5; nb]].concat()));
+        b.air_drag = AirDrag::Uniform(0.125);
+        let same = Cloth::join(&[("a".into(), a.clone(), &xa[..]), ("b".into(), b.clone(), &xb[..])]);
+        assert_eq!(same.air_drag, AirDrag::Uniform(0.125));
+        let three = Cloth::join(&[("j".into(), j.clone(), &[xa.clone(), xb.clone()].concat()[..]), ("b".into(), b.clone(), &xb[..])]);
+        assert_eq!(three.air_drag, AirDrag::PerNode([vec![0.125; na], vec![0.5; nb], vec![0.125; nb]].concat()));
+        b.air_drag = AirDrag::Uniform(0.5);
         assert_eq!(j.nodes(), na + nb);
         assert_eq!(j.parts.len(), 2);
         assert_eq!((j.parts[0].name.as_str(), j.parts[1].name.as_str()), ("a", "b"));

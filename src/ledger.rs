@@ -28,7 +28,7 @@
 //!                                                   triangle dragged by a pinned node books it in I)
 //! ```
 //!
-//! `d` spring damping (N s/m), `c_a` air drag (N s/m), `v_w` the air's velocity (m/s), `F_t` the wind force on
+//! `d` spring damping (N s/m), `c_a` air drag (N s/m; each node its own cloth's, [`crate::cloth::AirDrag`]), `v_w` the air's velocity (m/s), `F_t` the wind force on
 //! triangle t ([`crate::forces::wind`]). The step's work is the trapezoid rule over the states after two
 //! successive steps (one evaluation of the rates per step), so it is second-order accurate in `h`, whatever
 //! the integrator.
@@ -50,7 +50,7 @@
 //! of what was dissipated; explicit Euler's drift grows (it creates energy), implicit Euler's is negative
 //! (numerical damping).
 
-use crate::cloth::{Cloth, State};
+use crate::cloth::{AirDrag, Cloth, State};
 use crate::corrections::{Correction, Journal};
 use crate::forces::ForceParams;
 use crate::measure::chunked;
@@ -284,22 +284,43 @@ fn rates_of(cloth: &Cloth, sweep: &Sweep, state: &State, p: &ForceParams, pinned
         diss += p.damping * sum;
     }
     let air = p.wind.air_velocity();
-    if p.air_drag != 0.0 {
-        let parts = chunked(x.len(), |r| {
-            r.fold(
-                (0.0, 0.0),
-                |(d, i), k| {
-                    if w[k] != 0.0 {
-                        (d + v[k].length_squared(), i + air.dot(v[k]))
-                    } else {
-                        (d, i)
-                    }
-                },
-            )
-        });
-        let (d, i) = parts.into_iter().fold((0.0, 0.0), |(a, b), (c, e)| (a + c, b + e));
-        diss += p.air_drag * d;
-        inj += p.air_drag * i;
+    match &cloth.air_drag {
+        AirDrag::Uniform(c) if *c != 0.0 => {
+            let parts = chunked(x.len(), |r| {
+                r.fold(
+                    (0.0, 0.0),
+                    |(d, i), k| {
+                        if w[k] != 0.0 {
+                            (d + v[k].length_squared(), i + air.dot(v[k]))
+                        } else {
+                            (d, i)
+                        }
+                    },
+                )
+            });
+            let (d, i) = parts.into_iter().fold((0.0, 0.0), |(a, b), (c, e)| (a + c, b + e));
+            diss += c * d;
+            inj += c * i;
+        }
+        AirDrag::Uniform(_) => {}
+        // Each node's own coefficient (several cloths that differ): c_a,k inside the sums.
+        AirDrag::PerNode(c) => {
+            let parts = chunked(x.len(), |r| {
+                r.fold(
+                    (0.0, 0.0),
+                    |(d, i), k| {
+                        if w[k] != 0.0 {
+                            (d + c[k] * v[k].length_squared(), i + c[k] * air.dot(v[k]))
+                        } else {
+                            (d, i)
+                        }
+                    },
+                )
+            });
+            let (d, i) = parts.into_iter().fold((0.0, 0.0), |(a, b), (c, e)| (a + c, b + e));
+            diss += d;
+            inj += i;
+        }
     }
     if p.wind.blows() {
         let tris = &cloth.triangles;
@@ -361,7 +382,6 @@ mod tests {
         let p = ForceParams {
             gravity: DVec3::new(0.0, -9.81, 0.0),
             damping: 2.0,
-            air_drag: 0.0,
             wind: WindNow::default(),
             precision: Precision::F64,
         };
@@ -411,12 +431,19 @@ mod tests {
 
     #[test]
     fn drag_in_still_air_only_dissipates_and_moving_air_on_a_still_cloth_only_injects() {
-        let (cloth, mut state, mut p) = fixture();
+        let (mut cloth, mut state, mut p) = fixture();
         p.damping = 0.0;
-        p.air_drag = 0.5;
+        cloth.air_drag = AirDrag::Uniform(0.5);
         let r = rates_of(&cloth, &Sweep::list(&cloth), &state, &p, &pinned_springs(&cloth));
         let free: f64 = (1..cloth.nodes()).map(|i| state.v[i].length_squared()).sum();
         assert!((r.dissipated - 0.5 * free).abs() <= 1e-12 * free);
+        assert_eq!(r.injected, 0.0);
+        // Each node its own coefficient: c_a,i |v_i|^2 summed over the free nodes.
+        let c = |i: usize| [0.0, 0.5, 2.0][i % 3];
+        cloth.air_drag = AirDrag::PerNode((0..cloth.nodes()).map(c).collect());
+        let r = rates_of(&cloth, &Sweep::list(&cloth), &state, &p, &pinned_springs(&cloth));
+        let free: f64 = (1..cloth.nodes()).map(|i| c(i) * state.v[i].length_squared()).sum();
+        assert!(free > 0.0 && (r.dissipated - free).abs() <= 1e-12 * free, "{} vs {free}", r.dissipated);
         assert_eq!(r.injected, 0.0);
         state.v.iter_mut().for_each(|v| *v = DVec3::ZERO);
         p.wind = WindNow { velocity: DVec3::new(0.0, 0.0, 3.0), friction: 1.0, enabled: true };

@@ -16,9 +16,10 @@
 //! After every frame the state is checked: a position or velocity that is not finite, or a spring longer
 //! than `divergence_stretch` times its rest length, is a [`Divergence`].
 
-use crate::cloth::{Cloth, State};
+use crate::cloth::{AirDrag, Cloth, State};
 use crate::corrections::fixer::Fixer;
 use crate::corrections::self_collision::SelfCollision;
+use crate::corrections::stretch_limit::StretchLimit;
 use crate::corrections::{self, Corrections, Journal};
 use crate::forces::ForceParams;
 use crate::integrator::{Integrator, IntegratorKind, System};
@@ -120,6 +121,9 @@ pub struct Simulation {
     /// The cloth's stretch modulus E_2D, N/m: the scene's `stretch_modulus`, or what its springs amount to
     /// ([`crate::material::effective_stretch_modulus`]).
     pub stretch_modulus: f64,
+    /// Each cloth's stretch limit (`max_strain`, `strain_passes`), one per part of [`Simulation::cloth`] in
+    /// order; `None` for a cloth without `max_strain`.
+    pub stretch_limits: Vec<Option<StretchLimit>>,
     /// Self-collision and its buffers, when the scene has `[self_collision]` with `enabled = true`.
     pub self_collision: Option<SelfCollision>,
     /// Self-contacts (node-triangle and edge-edge pairs closer than the thickness) found in the last step.
@@ -187,7 +191,8 @@ fn build_cloth(scene: &Scene, spec: &crate::scene::ClothSpec) -> Result<BuiltClo
     let positions: Vec<DVec3> = mesh.vertices.iter().map(|v| spec.position + spec.rotation * *v).collect();
     let built = crate::material::build(&mesh, &positions, stencil, &spec.material)
         .map_err(|m| fail(&spec.key_of("stretch_modulus"), m))?;
-    let (cloth, damping) = (built.cloth, built.damping);
+    let (mut cloth, damping) = (built.cloth, built.damping);
+    cloth.air_drag = AirDrag::Uniform(spec.air_drag);
     let stretch_modulus = match spec.material.stretch {
         crate::material::Given::Physical(e) => e,
         crate::material::Given::PerItem(_) => {
@@ -345,10 +350,14 @@ impl Simulation {
         let params = ForceParams {
             gravity: scene.gravity,
             damping,
-            air_drag: scene.air_drag,
             wind: scene.wind.at(0.0),
             precision: scene.precision,
         };
+        let stretch_limits = scene
+            .cloths
+            .iter()
+            .map(|c| c.strain_limit.map(|max_strain| StretchLimit { max_strain, passes: c.strain_passes }))
+            .collect();
         let total = Energy::of(&cloth, &sweep, &state, scene.gravity).total();
         let ledger = Some(Ledger::new(&cloth, &sweep, &state, &params, total));
         Ok(Simulation {
@@ -371,6 +380,7 @@ impl Simulation {
             rest,
             damping,
             stretch_modulus,
+            stretch_limits,
             self_collision,
             self_contacts: 0,
             crossing_seen: false,
@@ -398,7 +408,6 @@ impl Simulation {
         ForceParams {
             gravity: self.scene.gravity,
             damping: self.damping,
-            air_drag: self.scene.air_drag,
             wind: self.scene.wind.at(t),
             precision: self.scene.precision,
         }
@@ -426,7 +435,7 @@ impl Simulation {
         let mut corrections = Corrections {
             cloth: &self.cloth,
             fixers: &self.fixers,
-            stretch_limit: self.scene.strain_limit.map(|limit| (limit, self.scene.strain_passes)),
+            stretch_limit: &self.stretch_limits,
             colliders: &self.scene.colliders,
             self_collision: self.self_collision.as_mut(),
         };
@@ -535,7 +544,7 @@ impl Simulation {
 
     /// Gershgorin bounds on the stiffest free node's frequency and damping rate.
     pub fn stability(&self) -> Stability {
-        Stability::estimate(&self.cloth, self.damping, self.scene.air_drag)
+        Stability::estimate(&self.cloth, self.damping)
     }
 
     /// The substeps that would bring the step under the stability limit of `kind`, if the current step is
@@ -744,14 +753,21 @@ mod tests {
         let mut cloth = Cloth::from_parts(vec![1.0, m1, m2], springs, &x, vec![]);
         cloth.pin(0, 0);
         let (d, c_a) = (0.2, 0.05);
-        let st = Stability::estimate(&cloth, d, c_a);
+        cloth.air_drag = crate::cloth::AirDrag::Uniform(c_a);
+        let st = Stability::estimate(&cloth, d);
         let omega2: f64 = (2.0 * (k1 + k2) / m1).max(2.0 * k2 / m2);
         assert_eq!(st.omega_max, omega2.sqrt());
         assert_eq!(st.damping_rate, ((2.0 * 2.0 * d + c_a) / m1).max((2.0 * d + c_a) / m2));
         // Symplectic Euler's limit is 2 / w_max (the damping limit 2 / rate is far above it here).
         assert_eq!(st.limit(IntegratorKind::Symplectic), Some(2.0 / omega2.sqrt()));
         assert_eq!(st.limit(IntegratorKind::Implicit), None);
+        // Each node's own drag (several cloths): node 2's c_a is its own.
+        cloth.air_drag = crate::cloth::AirDrag::PerNode(vec![0.0, c_a, 40.0]);
+        let rate = Stability::estimate(&cloth, d).damping_rate;
+        assert_eq!(rate, ((2.0 * 2.0 * d + c_a) / m1).max((2.0 * d + 40.0) / m2));
+        assert!(rate > st.damping_rate);
         // Without damping, explicit Euler is never stable.
-        assert_eq!(Stability::estimate(&cloth, 0.0, 0.0).limit(IntegratorKind::Explicit), Some(0.0));
+        cloth.air_drag = crate::cloth::AirDrag::Uniform(0.0);
+        assert_eq!(Stability::estimate(&cloth, 0.0).limit(IntegratorKind::Explicit), Some(0.0));
     }
 }

@@ -2,8 +2,8 @@
 //!
 //! ```text
 //! w_max^2 <= max over free nodes i of 2 sum_j k_ij / m_i      (Gershgorin: rad^2/s^2, k N/m, m kg)
-//! rate    <= max over free nodes i of (2 n_i d + c_a) / m_i   (1/s; n_i springs at i, d damping N s/m,
-//!                                                              c_a air drag N s/m)
+//! rate    <= max over free nodes i of (2 n_i d + c_a,i) / m_i (1/s; n_i springs at i, d damping N s/m,
+//!                                                              c_a,i node i's air drag N s/m)
 //! ```
 //!
 //! Each scheme turns the two bounds into a step limit ([`IntegratorKind::step_limit`]); `drape check` prints
@@ -32,8 +32,9 @@ impl Stability {
 }
 
 impl Stability {
-    /// The bounds for `cloth` with spring damping `damping` (N s/m) and air drag `air_drag` (N s/m).
-    pub fn estimate(cloth: &Cloth, damping: f64, air_drag: f64) -> Stability {
+    /// The bounds for `cloth` with spring damping `damping` (N s/m) and the cloth's own air drag per node
+    /// ([`Cloth::air_drag`], N s/m).
+    pub fn estimate(cloth: &Cloth, damping: f64) -> Stability {
         let s = &cloth.springs;
         let mut k_sum = vec![0.0f64; cloth.nodes()];
         let mut springs_at = vec![0u32; cloth.nodes()];
@@ -51,7 +52,7 @@ impl Stability {
             }
             let m = cloth.mass[i];
             omega2 = omega2.max(2.0 * k_sum[i] / m);
-            rate = rate.max((2.0 * springs_at[i] as f64 * damping + air_drag) / m);
+            rate = rate.max((2.0 * springs_at[i] as f64 * damping + cloth.air_drag.at(i)) / m);
         }
         Stability { omega_max: omega2.sqrt(), damping_rate: rate }
     }

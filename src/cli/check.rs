@@ -101,14 +101,15 @@ impl Plan {
         // Built from the scene's material as the simulation would (per item, or physical units).
         let small_cloth = crate::material::build(&mesh, &mesh.vertices, pattern, &scene.cloth().material)
             .map_err(|m| Failure::Input(format!("{}: cloth.stretch_modulus: {m}", scene.file)))?;
-        let (cloth, damping) = (small_cloth.cloth, small_cloth.damping);
+        let (mut cloth, damping) = (small_cloth.cloth, small_cloth.damping);
+        cloth.air_drag = crate::cloth::AirDrag::Uniform(scene.cloth().air_drag);
         let nodes = nx * nz;
         Ok(Plan {
             nodes,
             pinned: held.iter().sum(),
             triangles: 2 * (nx - 1) * (nz - 1),
             springs: grid_spring_counts(pattern, nx, nz),
-            stability: Stability::estimate(&cloth, damping, scene.air_drag),
+            stability: Stability::estimate(&cloth, damping),
             h: scene.step(),
             warnings: Vec::new(),
             estimated: Some(format!(
@@ -164,7 +165,7 @@ fn material_name(s: &crate::scene::ClothSpec) -> String {
 }
 
 /// One cloth's material: its mass, area and node masses, its springs' stiffness ranges; with several
-/// cloths (`part` given) under its name, with its nodes and springs.
+/// cloths (`part` given) under its name, with its nodes and springs, its air drag and its stretch limit.
 fn print_cloth(sim: &Simulation, spec: &crate::scene::ClothSpec, part: Option<&crate::cloth::Part>) {
     let c = &sim.cloth;
     let (nodes, triangles, springs) = match part {
@@ -210,6 +211,13 @@ fn print_cloth(sim: &Simulation, spec: &crate::scene::ClothSpec, part: Option<&c
             let (lo, hi) = range(&k);
             outln!("  {:<10} k {} to {} N/m", kind.name(), g4(lo), g4(hi));
         }
+    }
+    if part.is_some() {
+        let limit = match spec.strain_limit {
+            Some(m) => format!("max_strain {} ({} passes a step)", g4(m), spec.strain_passes),
+            None => "no max_strain".to_owned(),
+        };
+        outln!("  drag       air_drag {} N*s/m per node, {limit}", g4(spec.air_drag));
     }
 }
 

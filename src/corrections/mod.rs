@@ -54,8 +54,9 @@ pub struct Corrections<'a> {
     pub cloth: &'a Cloth,
     /// The fixers with the nodes they hold.
     pub fixers: &'a [Fixer],
-    /// The stretch limit, a strain, and the limiter's passes per step; `None`: no limiter.
-    pub stretch_limit: Option<(f64, u32)>,
+    /// Each part's stretch limit and passes per step (`stretch_limit[p]` for part `p` of the cloth); empty
+    /// or `None`: no limiter on that part.
+    pub stretch_limit: &'a [Option<stretch_limit::StretchLimit>],
     /// The obstacles.
     pub colliders: &'a [Collider],
     /// Self-collision with its buffers (it remembered the step's start); `None`: off.
@@ -135,9 +136,7 @@ pub fn apply_noted(
                 }
             }
             Correction::StretchLimit => {
-                if let Some((limit, passes)) = c.stretch_limit {
-                    stretch_limit::limit_strain(c.cloth, limit, passes, h, x, v, journal);
-                }
+                stretch_limit::limit_strain(c.cloth, c.stretch_limit, h, x, v, journal);
             }
             Correction::Colliders => {
                 for collider in c.colliders {

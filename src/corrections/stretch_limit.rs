@@ -10,28 +10,64 @@
 //!     stop early once no spring is above the limit
 //! ```
 //!
-//! `s_max` is the scene's `cloth.max_strain` (a strain, dimensionless); `h` the step (s).
+//! `s_max` is the cloth's `max_strain` (a strain, dimensionless), `passes` its `strain_passes`; `h` the step (s).
+//!
+//! **Several cloths** ([`crate::cloth::Part`]): each cloth has its own limit and its own passes, and the
+//! limiter runs part by part, each over its own springs only, with its own early stop. Parts share no node
+//! and no spring, so a pass over one cannot move another: every cloth ends the step exactly where the limiter
+//! would leave it alone (not "the largest passes for all", which would run a cloth more passes than it asked
+//! for and change its motion, nor one sweep over all springs with one stop, which would tie one cloth's
+//! passes to another's worst strain). A cloth with no `max_strain` is not visited.
 
 use super::Journal;
 use crate::cloth::Cloth;
 use glam::DVec3;
+use std::ops::Range;
 
-/// Provot's stretch limiter: for `passes` sweeps, every spring longer than (1 + strain_limit) l0 has its free
-/// endpoints moved back to that length (split by inverse mass), and their velocities corrected by dx / h.
+/// One cloth's stretch limit: springs kept below (1 + `max_strain`) l0, in at most `passes` sweeps a step.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct StretchLimit {
+    /// The largest strain l / l0 - 1 allowed (dimensionless, >= 0): the cloth's `max_strain`.
+    pub max_strain: f64,
+    /// Sweeps over the cloth's springs per step, at most (`strain_passes`, default 4).
+    pub passes: u32,
+}
+
+/// Provot's stretch limiter on every part of `cloth` with a limit (`limits[p]` for part `p`; parts beyond
+/// `limits`, and `None`, are not limited): for that part's `passes` sweeps, every one of its springs longer
+/// than (1 + max_strain) l0 has its free endpoints moved back to that length (split by inverse mass), and
+/// their velocities corrected by dx / h.
 pub fn limit_strain(
     cloth: &Cloth,
-    strain_limit: f64,
-    passes: u32,
+    limits: &[Option<StretchLimit>],
     h: f64,
     x: &mut [DVec3],
     v: &mut [DVec3],
     journal: &mut Journal,
 ) {
+    for (part, limit) in cloth.parts.iter().zip(limits) {
+        if let Some(limit) = limit {
+            limit_springs(cloth, part.springs.clone(), *limit, h, x, v, journal);
+        }
+    }
+}
+
+/// The limiter over the springs `springs` (one part's) alone.
+fn limit_springs(
+    cloth: &Cloth,
+    springs: Range<usize>,
+    limit: StretchLimit,
+    h: f64,
+    x: &mut [DVec3],
+    v: &mut [DVec3],
+    journal: &mut Journal,
+) {
+    let StretchLimit { max_strain: strain_limit, passes } = limit;
     let s = &cloth.springs;
     let w = &cloth.inv_mass;
     for _ in 0..passes {
         let mut worst = 0.0f64;
-        for i in 0..s.len() {
+        for i in springs.clone() {
             let (a, b) = (s.a[i] as usize, s.b[i] as usize);
             let wsum = w[a] + w[b];
             if wsum == 0.0 {

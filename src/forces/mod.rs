@@ -7,6 +7,10 @@
 //! | wind      | [`wind`]      | each triangle     | N    |
 //! | air drag  | [`drag`]      | each node         | N    |
 //!
+//! The parameters that are one number for the whole scene at an instant (gravity, spring damping, the wind)
+//! are [`ForceParams`]; what belongs to nodes and springs (masses, stiffnesses, each node's air drag
+//! coefficient, [`crate::cloth::AirDrag`]) is the [`Cloth`]'s.
+//!
 //! A node's total is built in one fixed order:
 //!
 //! ```text
@@ -35,7 +39,7 @@ pub mod wind;
 pub use spring::spring_force;
 pub use wind::{wind_force, WindNow};
 
-use crate::cloth::{Cloth, Csr};
+use crate::cloth::{AirDrag, Cloth, Csr};
 use crate::parallel::{map_into, ByBlock, Deliver, EachNode, NodeOut, Parallel};
 use crate::springs::kernel::Real;
 use crate::springs::lattice::BLOCK;
@@ -50,8 +54,6 @@ pub struct ForceParams {
     pub gravity: DVec3,
     /// Spring damping d, N*s/m, along each spring.
     pub damping: f64,
-    /// Air drag c_a per node, N*s/m.
-    pub air_drag: f64,
     /// The wind.
     pub wind: WindNow,
     /// The precision of the spring pass on a lattice cloth ([`crate::springs::lattice`]).
@@ -94,7 +96,9 @@ pub struct NodeForces<'a> {
     triangles_of: &'a Csr,
     triangle: Option<&'a [DVec3]>,
     air: DVec3,
-    drag: f64,
+    drag: &'a AirDrag,
+    /// Some node has drag (found once here: [`NodeEnds::finishes`] is asked once per block).
+    drag_on: bool,
 }
 
 impl<'a> NodeForces<'a> {
@@ -124,7 +128,8 @@ impl<'a> NodeForces<'a> {
             triangles_of: &cloth.adjacency.triangles,
             triangle: wind_on.then_some(&triangle[..]),
             air: p.wind.air_velocity(),
-            drag: p.air_drag,
+            drag: &cloth.air_drag,
+            drag_on: !cloth.air_drag.is_zero(),
         }
     }
 
@@ -151,12 +156,12 @@ impl NodeEnds for NodeForces<'_> {
     #[inline(always)]
     fn finish(&self, i: usize, f: DVec3) -> DVec3 {
         let f = self.add_wind(i, f);
-        drag::add_drag(f, self.drag, self.v[i], self.air)
+        drag::add_drag(f, self.drag.at(i), self.v[i], self.air)
     }
 
     #[inline(always)]
     fn finishes(&self) -> bool {
-        self.triangle.is_some() || self.drag != 0.0
+        self.triangle.is_some() || self.drag_on
     }
 
     /// Gravity plus the springs a block at a time, component by component (vectorised): the bits of

@@ -1,7 +1,7 @@
 //! The pipeline against the seed's way of summing forces, on both spring engines and any number of threads.
 
 use super::*;
-use crate::cloth::{Cloth, SpringPattern, Stiffness};
+use crate::cloth::{AirDrag, Cloth, SpringPattern, Stiffness};
 use crate::mesh::Mesh;
 use crate::springs::list;
 
@@ -52,7 +52,6 @@ fn internal_forces_conserve_momentum() {
     let params = ForceParams {
         gravity: DVec3::ZERO,
         damping: 2.0,
-        air_drag: 0.0,
         wind: WindNow { velocity: DVec3::new(0.0, 3.0, 1.0), friction: 0.7, enabled: false },
         precision: Precision::F64,
     };
@@ -121,7 +120,8 @@ fn first_difference(a: &[DVec3], b: &[DVec3]) -> Option<(usize, DVec3, DVec3)> {
 pub(crate) fn loaded_grid(cells: [usize; 2]) -> (Cloth, Vec<DVec3>, Vec<DVec3>, ForceParams) {
     let mesh = Mesh::grid([cells[0] as f64 * 0.1, cells[1] as f64 * 0.1], cells);
     let k = Stiffness { structural: 1000.0, shear: 800.0, bending: 300.0 };
-    let cloth = Cloth::build(&mesh, &mesh.vertices, 0.1, k, SpringPattern::Stencil);
+    let mut cloth = Cloth::build(&mesh, &mesh.vertices, 0.1, k, SpringPattern::Stencil);
+    cloth.air_drag = AirDrag::Uniform(0.1);
     let mut x: Vec<DVec3> = mesh.vertices.iter().enumerate().map(|(i, p)| *p + 0.01 * (i as f64).sin()).collect();
     let v: Vec<DVec3> = (0..x.len()).map(|i| DVec3::new((i as f64 * 0.1).cos(), 0.3, -(i as f64).sin())).collect();
     // A zero-length spring (both ends at one point) and a non-finite position.
@@ -131,7 +131,6 @@ pub(crate) fn loaded_grid(cells: [usize; 2]) -> (Cloth, Vec<DVec3>, Vec<DVec3>, 
     let params = ForceParams {
         gravity: DVec3::new(0.0, -9.81, 0.0),
         damping: 10.0,
-        air_drag: 0.1,
         wind: WindNow { velocity: DVec3::new(1.0, 0.5, 2.0), friction: 0.5, enabled: true },
         precision: Precision::F64,
     };
@@ -174,14 +173,14 @@ fn any_number_of_parts_gives_the_same_bits() {
 fn parallel_gather_is_bit_identical_to_sequential() {
     let mesh = Mesh::grid([3.0, 3.0], [60, 60]);
     let k = Stiffness { structural: 1000.0, shear: 1000.0, bending: 1000.0 };
-    let cloth = Cloth::build(&mesh, &mesh.vertices, 0.1, k, SpringPattern::Stencil);
+    let mut cloth = Cloth::build(&mesh, &mesh.vertices, 0.1, k, SpringPattern::Stencil);
+    cloth.air_drag = AirDrag::Uniform(0.1);
     let sweep = Sweep::of(&cloth);
     let x: Vec<DVec3> = mesh.vertices.iter().enumerate().map(|(i, p)| *p + 0.01 * (i as f64).sin()).collect();
     let v: Vec<DVec3> = (0..x.len()).map(|i| DVec3::splat((i as f64 * 0.1).cos())).collect();
     let params = ForceParams {
         gravity: DVec3::new(0.0, -9.81, 0.0),
         damping: 10.0,
-        air_drag: 0.1,
         wind: WindNow { velocity: DVec3::new(1.0, 0.5, 2.0), friction: 0.5, enabled: true },
         precision: Precision::F64,
     };
@@ -233,5 +232,40 @@ fn lattice_path_gives_the_same_bits_on_any_number_of_parts() {
             assert!(scratch.lattice.len() + scratch.lattice32.len() > 0);
             assert_eq!(first_difference(&seq, &par), None, "{precision:?}, {threads} threads");
         }
+    }
+}
+
+/// Air drag per node (several cloths that give different `air_drag`): each node's force is, bit for bit, the
+/// force it gets when every node has its coefficient, on both spring engines and on one or more threads; a
+/// node whose coefficient is 0 gets no drag at all.
+#[test]
+fn drag_per_node_acts_on_each_node_with_its_own_coefficient() {
+    let (mut cloth, mut x, v, params) = loaded_grid([13, 9]);
+    let last = x.len() - 1;
+    x[last].y = 0.5;
+    let values = [0.0, 0.1, 0.35];
+    let of = |i: usize| values[(i / 7) % 3];
+    for sweep in [Sweep::of(&cloth), Sweep::list(&cloth)] {
+        let mut alike = Vec::new();
+        for c in values {
+            cloth.air_drag = AirDrag::Uniform(c);
+            let mut out = vec![DVec3::ZERO; x.len()];
+            total_forces(&cloth, &sweep, &params, &x, &v, &mut ForceScratch::default(), &mut out, Parallel::No);
+            alike.push(out);
+        }
+        assert_ne!(bits(&alike[0]), bits(&alike[2]), "drag changes the forces");
+        cloth.air_drag = AirDrag::PerNode((0..x.len()).map(of).collect());
+        for par in [Parallel::No, Parallel::Yes] {
+            let mut out = vec![DVec3::ZERO; x.len()];
+            total_forces(&cloth, &sweep, &params, &x, &v, &mut ForceScratch::default(), &mut out, par);
+            for (i, f) in out.iter().enumerate() {
+                let k = values.iter().position(|&c| c == of(i)).unwrap();
+                assert_eq!(bits(&[*f]), bits(&[alike[k][i]]), "node {i} ({par:?}, lattice {})", sweep.lattice().is_some());
+            }
+        }
+        cloth.air_drag = AirDrag::PerNode(vec![0.0; x.len()]);
+        let mut out = vec![DVec3::ZERO; x.len()];
+        total_forces(&cloth, &sweep, &params, &x, &v, &mut ForceScratch::default(), &mut out, Parallel::No);
+        assert_eq!(bits(&out), bits(&alike[0]), "all zero per node is no drag");
     }
 }

@@ -17,7 +17,8 @@
 //! K_ab = -K_aa,  K_bb = K_aa,  likewise for D
 //! ```
 //!
-//! Air drag adds -c_a I to D on every node; wind is treated explicitly. The system matrix is symmetric positive
+//! Air drag adds -c_a,i I to D on every node i (its own cloth's coefficient, [`crate::cloth::AirDrag`]), so
+//! the system's diagonal is m_i + h c_a,i; wind is treated explicitly. The system matrix is symmetric positive
 //! definite, solved matrix-free with preconditioned conjugate gradients: each product gathers
 //! `C_s (p_a - p_b)` per spring, where `C_s = -(h D_aa + h^2 K_aa) = alpha I + beta u u^T`. The preconditioner
 //! is block Jacobi (each node's 3x3 diagonal block inverted). Pinned nodes are held by the constraint filter
@@ -31,7 +32,7 @@
 //! Stability: unconditional for the linear problem; the price is numerical damping that grows with h.
 
 use super::{StepReport, System};
-use crate::cloth::{Cloth, State};
+use crate::cloth::{AirDrag, Cloth, State};
 use crate::forces::ForceScratch;
 use crate::parallel::{map_into, Parallel};
 use crate::springs::lattice::{self, Jacobian};
@@ -162,7 +163,7 @@ impl Implicit {
         // Forces and per-spring Jacobians at the start of the step.
         crate::forces::total_forces(cloth, sys.sweep, &sys.forces, x, v, &mut self.scratch, &mut self.f, par);
         let w = &cloth.inv_mass;
-        let diag_extra = h * sys.forces.air_drag;
+        let diag_extra = DiagExtra::of(&cloth.air_drag, h);
         if let Sweep::Lattice(lat) = sys.sweep {
             // The same blocks and products, spring by spring, over the lattice's classes (SIMD).
             lat.jacobian(x, h, d, &mut self.jacobian);
@@ -182,7 +183,7 @@ impl Implicit {
                 *pm = if w[i] == 0.0 {
                     DMat3::ZERO
                 } else {
-                    (DMat3::from_diagonal(DVec3::splat(cloth.mass[i] + diag_extra)) + lat.diagonal_block(jac, i))
+                    (DMat3::from_diagonal(DVec3::splat(cloth.mass[i] + diag_extra.at(i))) + lat.diagonal_block(jac, i))
                         .inverse()
                 };
             });
@@ -226,7 +227,7 @@ impl Implicit {
                     *pm = DMat3::ZERO;
                     return;
                 }
-                let mut m = DMat3::from_diagonal(DVec3::splat(cloth.mass[i] + diag_extra));
+                let mut m = DMat3::from_diagonal(DVec3::splat(cloth.mass[i] + diag_extra.at(i)));
                 for &s in cloth.adjacency.springs.of(i) {
                     let bl = blocks[s as usize];
                     let uu = DMat3::from_cols(bl.u * bl.u.x, bl.u * bl.u.y, bl.u * bl.u.z);
@@ -292,6 +293,31 @@ impl Implicit {
     }
 }
 
+/// What air drag adds to node i's diagonal of the system matrix, h c_a,i (kg): one number for a cloth whose
+/// nodes all have the same drag (computed once, as before there were several cloths), else per node.
+#[derive(Clone, Copy, Debug)]
+enum DiagExtra<'a> {
+    Uniform(f64),
+    PerNode(&'a [f64], f64),
+}
+
+impl<'a> DiagExtra<'a> {
+    fn of(drag: &'a AirDrag, h: f64) -> Self {
+        match drag {
+            AirDrag::Uniform(c) => DiagExtra::Uniform(h * c),
+            AirDrag::PerNode(c) => DiagExtra::PerNode(c, h),
+        }
+    }
+
+    #[inline(always)]
+    fn at(self, i: usize) -> f64 {
+        match self {
+            DiagExtra::Uniform(e) => e,
+            DiagExtra::PerNode(c, h) => h * c[i],
+        }
+    }
+}
+
 /// `dv += alpha c`, `r -= alpha q`, `s = P r`, returning `r . s` summed per chunk in order.
 #[allow(clippy::too_many_arguments)]
 fn fused_update(
@@ -351,7 +377,7 @@ fn apply(
     springs: &Sweep,
     blocks: &[Linearised],
     jacobian: &Jacobian,
-    diag_extra: f64,
+    diag_extra: DiagExtra,
     par: Parallel,
     p: &[DVec3],
     scratch: &mut ForceScratch,
@@ -364,7 +390,7 @@ fn apply(
             let filter = |q: &mut &mut [DVec3], k: usize, i: usize, acc: DVec3| {
                 q[k] = if w[i] == 0.0 { DVec3::ZERO } else { acc }
             };
-            let init = |i: usize| (m[i] + diag_extra) * p[i];
+            let init = |i: usize| (m[i] + diag_extra.at(i)) * p[i];
             return lat.product(jacobian, lattice::Matrix::System, p, init, par, &mut scratch.lattice, q, filter);
         }
         Sweep::List(list) => list,
@@ -381,7 +407,7 @@ fn apply(
                 bl.alpha * d + bl.beta * bl.u.dot(d) * bl.u
             })
         },
-        |i| (m[i] + diag_extra) * p[i],
+        |i| (m[i] + diag_extra.at(i)) * p[i],
         |q, k, i, acc| q[k] = if w[i] == 0.0 { DVec3::ZERO } else { acc },
     );
 }

@@ -13,7 +13,6 @@ fn params(gravity: f64, damping: f64) -> ForceParams {
     ForceParams {
         gravity: DVec3::new(0.0, -gravity, 0.0),
         damping,
-        air_drag: 0.0,
         wind: WindNow::default(),
         precision: Precision::F64,
     }

@@ -105,10 +105,10 @@ fn stretch_under_tension(cloth: &Cloth, x0: &[DVec3], w: f64, t: f64) -> f64 {
         .fold(0.0, f64::max);
     let h = 0.5 / (2.0 * k_max).sqrt();
     // Drag near critical for the slowest mode, spring damping for the fastest.
+    cloth.air_drag = crate::cloth::AirDrag::Uniform(4.0 * k_sum.sqrt() / (n as f64).sqrt());
     let params = ForceParams {
         gravity: DVec3::ZERO,
         damping: 0.5 * (k_max / 2.0).sqrt(),
-        air_drag: 4.0 * k_sum.sqrt() / (n as f64).sqrt(),
         wind: WindNow::default(),
         precision: Default::default(),
     };

@@ -12,6 +12,7 @@
 //! when it ends. The viewer's selection panel shows them.
 
 use crate::material::Given;
+use crate::scene::ClothSpec;
 use crate::sim::Simulation;
 
 /// The identity of one recording.
@@ -84,6 +85,22 @@ impl Identity {
     }
 }
 
+/// A key every cloth has: one `key` when all cloths give the same value (shown only if `when_same`), else
+/// one `<name>.key` per cloth that has a value. `None`: the cloth has no such value (no `max_strain`).
+fn per_cloth(
+    cloths: &[ClothSpec],
+    key: &str,
+    when_same: bool,
+    value: impl Fn(&ClothSpec) -> Option<String>,
+) -> Vec<(String, String)> {
+    let values: Vec<Option<String>> = cloths.iter().map(value).collect();
+    if values.iter().all(|v| *v == values[0]) {
+        return values[0].clone().filter(|_| when_same).map(|v| (key.to_owned(), v)).into_iter().collect();
+    }
+    let named = cloths.iter().enumerate().zip(values);
+    named.filter_map(|((i, c), v)| v.map(|v| (format!("{}.{key}", c.name.clone().unwrap_or(i.to_string())), v))).collect()
+}
+
 /// The resolved scene's main values, as text.
 fn scene_properties(sim: &Simulation) -> Vec<(String, String)> {
     let s = &sim.scene;
@@ -119,15 +136,14 @@ fn scene_properties(sim: &Simulation) -> Vec<(String, String)> {
             });
         }
     }
+    out.push(("spring_damping".to_owned(), format!("{}", sim.damping)));
+    out.extend(per_cloth(&s.cloths, "air_drag", true, |c| Some(format!("{}", c.air_drag))));
     out.extend([
-        ("spring_damping".to_owned(), format!("{}", sim.damping)),
-        ("air_drag".to_owned(), format!("{}", s.air_drag)),
         ("overrides".to_owned(), s.overrides.join(" ")),
         ("drape_version".to_owned(), env!("CARGO_PKG_VERSION").to_owned()),
     ]);
-    if let Some(limit) = s.strain_limit {
-        out.push(("max_strain".to_owned(), format!("{limit}")));
-    }
+    out.extend(per_cloth(&s.cloths, "max_strain", true, |c| c.strain_limit.map(|l| format!("{l}"))));
+    out.extend(per_cloth(&s.cloths, "strain_passes", false, |c| c.strain_limit.map(|_| c.strain_passes.to_string())));
     out
 }
 

@@ -147,21 +147,11 @@ struct SimulationPart {
     precision: Precision,
 }
 
-/// The `[cloth]` table, checked.
-struct ClothPart {
-    spec: ClothSpec,
-    air_drag: f64,
-    strain_limit: Option<f64>,
-    strain_passes: u32,
-}
-
 /// Checks a whole scene file into a [`Scene`], section by section.
 pub fn check(raw: SceneFile, source: &str, file: &str, base: &Path, stem: &str) -> Result<Scene, SceneError> {
     let c = Checker { source, file };
     let s = check_simulation(&c, &raw.simulation)?;
     let cloths = check_cloths(&c, &raw.cloth, base)?;
-    let first = &cloths[0];
-    let (air_drag, strain_limit, strain_passes) = (first.air_drag, first.strain_limit, first.strain_passes);
     let fixers = check_fixers(&c, &raw.fixers)?;
     let (wind, has_wind) = check_wind(&c, raw.wind.as_ref())?;
     let colliders = check_colliders(&c, &raw.colliders)?;
@@ -181,10 +171,7 @@ pub fn check(raw: SceneFile, source: &str, file: &str, base: &Path, stem: &str) 
         gravity: s.gravity,
         divergence_stretch: s.divergence_stretch,
         precision: s.precision,
-        cloths: cloths.into_iter().map(|c| c.spec).collect(),
-        air_drag,
-        strain_limit,
-        strain_passes,
+        cloths,
         fixers,
         wind,
         has_wind,
@@ -242,15 +229,15 @@ fn check_simulation(c: &Checker, s: &SimulationSection) -> Result<SimulationPart
 }
 
 /// `[cloth]`, or every entry of `[[cloth]]`: names (required with several: letters, digits, `-` and `_`,
-/// unique, not `springs` or `pinned`, which name entities under `world/cloth`), and the keys that act on
-/// the whole scene the same for every cloth (`air_drag`, `max_strain`, `strain_passes`).
-fn check_cloths(c: &Checker, raw: &ClothTables, base: &Path) -> Result<Vec<ClothPart>, SceneError> {
+/// unique, not `springs` or `pinned`, which name entities under `world/cloth`); each table's keys are its
+/// own (`air_drag`, `max_strain` and `strain_passes` act on that cloth alone).
+fn check_cloths(c: &Checker, raw: &ClothTables, base: &Path) -> Result<Vec<ClothSpec>, SceneError> {
     let tables = raw.tables();
     let several = tables.len() > 1;
     if tables.is_empty() {
         return c.fail("cloth", "`[[cloth]]` holds no cloth: give at least one `[[cloth]]` table");
     }
-    let mut parts: Vec<ClothPart> = Vec::with_capacity(tables.len());
+    let mut parts: Vec<ClothSpec> = Vec::with_capacity(tables.len());
     for (i, cl) in tables.iter().enumerate() {
         let key = match raw {
             ClothTables::One(_) => "cloth".to_owned(),
@@ -282,45 +269,19 @@ fn check_cloths(c: &Checker, raw: &ClothTables, base: &Path) -> Result<Vec<Cloth
                         format!("\"{name}\" is taken: `world/cloth/{name}` is a cloth's own entity; choose another name"),
                     );
                 }
-                if let Some(j) = parts.iter().position(|p| p.spec.name.as_deref() == Some(name)) {
+                if let Some(j) = parts.iter().position(|p| p.name.as_deref() == Some(name)) {
                     return c.fail(&name_key, format!("\"{name}\" is already the name of cloth {j}: names must be unique"));
                 }
             }
         }
         let part = check_cloth(c, cl, base, &key)?;
-        if let Some(first) = parts.first() {
-            let agree = [
-                ("air_drag", first.air_drag == part.air_drag),
-                ("max_strain", first.strain_limit == part.strain_limit),
-                ("strain_passes", first.strain_passes == part.strain_passes),
-            ];
-            if let Some((k, _)) = agree.iter().find(|(_, same)| !same) {
-                return c.fail(
-                    &format!("{key}.{k}"),
-                    format!(
-                        "must be the same for every cloth (it acts on the whole scene): cloth 0 has {}, this one {}",
-                        shown_shared(k, first),
-                        shown_shared(k, &part)
-                    ),
-                );
-            }
-        }
         parts.push(part);
     }
     Ok(parts)
 }
 
-/// A scene-wide cloth key's value, as written.
-fn shown_shared(key: &str, p: &ClothPart) -> String {
-    match key {
-        "air_drag" => format!("{}", Shown(p.air_drag)),
-        "max_strain" => p.strain_limit.map_or("none".to_owned(), |m| format!("{}", Shown(m))),
-        _ => p.strain_passes.to_string(),
-    }
-}
-
 /// One cloth table (`key` is `cloth` or `cloth[i]`): the mesh and the material (per node and per spring).
-fn check_cloth(c: &Checker, cl: &ClothSection, base: &Path, key: &str) -> Result<ClothPart, SceneError> {
+fn check_cloth(c: &Checker, cl: &ClothSection, base: &Path, key: &str) -> Result<ClothSpec, SceneError> {
     let k = |name: &str| format!("{key}.{name}");
     let mesh = match (&cl.mesh.grid, &cl.mesh.obj) {
         (Some(g), None) => {
@@ -376,7 +337,7 @@ fn check_cloth(c: &Checker, cl: &ClothSection, base: &Path, key: &str) -> Result
     };
     let strain_passes = c.count(&k("strain_passes"), cl.strain_passes, 1000)?;
 
-    let spec = ClothSpec {
+    Ok(ClothSpec {
         name: cl.name.clone(),
         key: key.to_owned(),
         mesh,
@@ -388,9 +349,11 @@ fn check_cloth(c: &Checker, cl: &ClothSection, base: &Path, key: &str) -> Result
         shear_stiffness,
         bending_stiffness,
         damping,
+        air_drag,
+        strain_limit,
+        strain_passes,
         color: cl.color,
-    };
-    Ok(ClothPart { spec, air_drag, strain_limit, strain_passes })
+    })
 }
 
 /// The material keys of `[cloth]`: for each quantity the per-node or per-spring key, or the material

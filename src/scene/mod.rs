@@ -134,12 +134,6 @@ pub struct Scene {
     pub precision: Precision,
     /// The cloths, in file order: one for `[cloth]`, one per `[[cloth]]` entry.
     pub cloths: Vec<ClothSpec>,
-    /// N*s/m per node: every cloth's `air_drag` (they must agree: drag is one scene-wide force parameter).
-    pub air_drag: f64,
-    /// Stretch limit (`cloth.max_strain`, a strain), if any; every cloth's (they must agree).
-    pub strain_limit: Option<f64>,
-    /// Limiter passes; every cloth's (they must agree).
-    pub strain_passes: u32,
     /// Fixers.
     pub fixers: Vec<FixerSpec>,
     /// Wind over time (off when the scene has none).
@@ -177,6 +171,12 @@ pub struct ClothSpec {
     pub bending_stiffness: f64,
     /// N*s/m.
     pub damping: f64,
+    /// Air drag c_a, N*s/m per node of this cloth (`air_drag`, default 0).
+    pub air_drag: f64,
+    /// Stretch limit of this cloth's springs (`max_strain`, a strain), if any.
+    pub strain_limit: Option<f64>,
+    /// Passes of the stretch limiter over this cloth's springs per step (`strain_passes`, default 4).
+    pub strain_passes: u32,
     /// sRGB.
     pub color: [u8; 3],
 }

@@ -125,7 +125,7 @@ fn zero_area_triangles_catch_no_wind_and_stay_finite() {
     // With no gravity and no drag the only force would be the wind, and there is none on a zero-area cloth.
     let mut sim = build("zero_area_still", mesh, "", "", None);
     sim.scene.gravity = glam::DVec3::ZERO;
-    sim.scene.air_drag = 0.0;
+    std::sync::Arc::make_mut(&mut sim.cloth).air_drag = drape::cloth::AirDrag::Uniform(0.0);
     let start = sim.state.x.clone();
     for _ in 0..10 {
         sim.advance_frame().unwrap();
