@@ -1,7 +1,8 @@
 //! Several cloths in one scene (`[[cloth]]`): the recording's layout read back (each cloth's mesh, springs
 //! and pinned points under `world/cloth/<name>`, in its own colour; one cloth keeps `world/cloth`), energies
-//! and strain that are totals over the cloths (against runs of each cloth alone, before they touch), and
-//! `check`, `compare`, `diff` and `bench` on the napkin scene.
+//! and strain that are totals over the cloths (against runs of each cloth alone, before they touch), each
+//! cloth's own air drag and stretch limit (two cloths that differ move as each alone), and `check`,
+//! `compare`, `diff` and `bench` on the napkin scene.
 
 use super::common::*;
 use drape::record::read::Recording;
@@ -228,4 +229,123 @@ fn check_compare_diff_and_bench_handle_the_napkin_scene() {
     let o = run_in(&dir, &["bench", scene, "--frames", "2", "--warmup", "0"]);
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
     assert!(stdout(&o).contains("706 nodes"), "{}", stdout(&o));
+}
+
+/// Two cloths with keys of their own: `a` with strong air drag and a stretch limit of 2 % in 2 passes, `b`
+/// with no drag and no limit; each held along one edge by its own fixer, 3 m apart, in a wind.
+const OWN_A: &str = r#"
+[[cloth]]
+name = "a"
+mesh = { grid = { size = [1.0, 1.0], cells = [4, 4] } }
+position = [0.0, 1.0, 0.0]
+node_mass = 0.05
+stiffness = 60.0
+air_drag = 0.3
+max_strain = 0.02
+strain_passes = 2
+[[fixers]]
+center = [-0.5, 1.0, 0.0]
+half_extents = [0.05, 0.05, 0.6]
+"#;
+const OWN_B: &str = r#"
+[[cloth]]
+name = "b"
+mesh = { grid = { size = [0.6, 0.6], cells = [3, 3] } }
+position = [3.0, 1.0, 0.0]
+node_mass = 0.05
+stiffness = 60.0
+[[fixers]]
+center = [2.7, 1.0, 0.0]
+half_extents = [0.05, 0.05, 0.4]
+"#;
+
+/// The scene of `cloths` (each with its fixer) under `integrator`; CG solved far below the test's tolerance.
+fn own_keys(integrator: &str, cloths: &[&str]) -> String {
+    let head = format!(
+        "name = \"own\"\n[simulation]\nintegrator = \"{integrator}\"\nduration = 0.5\ncg_tolerance = 1e-12\n\
+         cg_max_iterations = 5000\n[wind]\nvelocity = [1.0, 0.0, 2.0]\nfriction = 0.5\n"
+    );
+    head + &cloths.concat()
+}
+
+/// Each cloth's `air_drag`, `max_strain` and `strain_passes` act on that cloth alone: two cloths that give
+/// different values move, frame by frame, as each does alone (positions within 1e-6 m; energies, the energy
+/// ledger's dissipated and injected work, and the largest strain as the sums and the larger of the two
+/// alone), with symplectic Euler and with implicit Euler (whose solve has each node's drag on its diagonal).
+/// The values matter: the limited cloth stays near 2 % strain while the other, as soft, passes 5 %. `check`
+/// and the summary give each cloth's own values.
+#[test]
+fn cloths_with_their_own_drag_and_stretch_limit_move_as_each_alone() {
+    let dir = scratch("several_cloths_own_keys");
+    let series = |rec: &Recording, f: i64| {
+        let value = |e: &str| numbers(rec, e, f, "Scalars:scalars")[0];
+        [
+            "metrics/energy/kinetic",
+            "metrics/energy/gravitational",
+            "metrics/energy/elastic",
+            "metrics/energy/dissipated",
+            "metrics/energy/injected",
+        ]
+        .map(value)
+    };
+    for integrator in ["symplectic", "implicit"] {
+        let run = |file: &str, text: &str, extra: &[&str]| {
+            std::fs::write(dir.join(file), text).unwrap();
+            let out = file.replace(".toml", ".rrd");
+            let o = run_in(&dir, &[&["run", file, "-q", "--save", &out][..], extra].concat());
+            assert_eq!(o.status.code(), Some(0), "{integrator} {file}: {}", stderr(&o));
+            Recording::read(&dir.join(out)).unwrap()
+        };
+        let both = run(&format!("both-{integrator}.toml"), &own_keys(integrator, &[OWN_A, OWN_B]), &[
+            "--summary",
+            "both.json",
+        ]);
+        let alone = [
+            ("a", run(&format!("a-{integrator}.toml"), &own_keys(integrator, &[OWN_A]), &[])),
+            ("b", run(&format!("b-{integrator}.toml"), &own_keys(integrator, &[OWN_B]), &[])),
+        ];
+        let frames = both.entity("metrics/energy/total").unwrap().frames_with("Scalars:scalars").len() as i64;
+        assert_eq!(frames, 31, "{integrator}: frames 0 to 30");
+        let mut peak = [0.0f64; 2];
+        for f in 0..frames {
+            for (name, rec) in &alone {
+                let (x, y) = (
+                    numbers(&both, &format!("world/cloth/{name}"), f, "Mesh3D:vertex_positions"),
+                    numbers(rec, "world/cloth", f, "Mesh3D:vertex_positions"),
+                );
+                assert_eq!(x.len(), y.len());
+                let worst = x.iter().zip(&y).map(|(p, q)| (p - q).abs()).fold(0.0, f64::max);
+                assert!(worst <= 1e-6, "{integrator} frame {f}: cloth {name} is {worst} m from its run alone");
+            }
+            let (total, a, b) = (series(&both, f), series(&alone[0].1, f), series(&alone[1].1, f));
+            for q in 0..5 {
+                let sum = a[q] + b[q];
+                assert!(
+                    (total[q] - sum).abs() <= 1e-9 + 1e-6 * sum.abs(),
+                    "{integrator} frame {f}: series {q} is {} for both, {} + {} alone",
+                    total[q],
+                    a[q],
+                    b[q]
+                );
+            }
+            let strain = |rec: &Recording| numbers(rec, "metrics/strain/max", f, "Scalars:scalars")[0];
+            let (sa, sb) = (strain(&alone[0].1), strain(&alone[1].1));
+            assert!((strain(&both) - sa.max(sb)).abs() <= 1e-9, "{integrator} frame {f}: max strain");
+            peak = [peak[0].max(sa), peak[1].max(sb)];
+        }
+        assert!(peak[0] < 0.03 && peak[1] > 0.05, "{integrator}: the stretch limit holds a alone: {peak:?}");
+        let last = series(&alone[0].1, frames - 1)[3];
+        assert!(last > 10.0 * series(&alone[1].1, frames - 1)[3], "{integrator}: a's drag dissipates: {last}");
+    }
+    let summary: serde_json::Value = serde_json::from_slice(&std::fs::read(dir.join("both.json")).unwrap()).unwrap();
+    let cloths = summary["cloths"].as_array().unwrap();
+    let own = |key: &str| cloths.iter().map(|c| c[key].clone()).collect::<Vec<_>>();
+    assert_eq!(own("air_drag"), [serde_json::json!(0.3), serde_json::json!(0.0)]);
+    assert_eq!(own("max_strain"), [serde_json::json!(0.02), serde_json::Value::Null]);
+    assert_eq!(own("strain_passes"), [serde_json::json!(2), serde_json::json!(4)]);
+    let o = run_in(&dir, &["check", "both-symplectic.toml"]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let out = stdout(&o);
+    assert!(out.contains("  drag       air_drag 0.3 N*s/m per node, max_strain 0.02 (2 passes a step)"), "{out}");
+    assert!(out.contains("  drag       air_drag 0 N*s/m per node, no max_strain"), "{out}");
 }
