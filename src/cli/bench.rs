@@ -60,13 +60,7 @@ pub fn bench(args: BenchArgs) -> Result<(), Failure> {
         let stream = record::open_stream(
             &Sink::File(out.temp_path().to_path_buf()),
             &crate::record::identity::Identity::of_run(&sim, None),
-            record::blueprint::single(
-                matches!(
-                    sim.scene.integrator,
-                    crate::integrator::IntegratorKind::Implicit | crate::integrator::IntegratorKind::Xpbd
-                ),
-                &record::cloth_names(&sim),
-            ),
+            record::blueprint::single_view(&record::blueprint::SingleView::of(&sim)),
             args.compress,
         )
         .map_err(Failure::Other)?;

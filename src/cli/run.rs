@@ -323,13 +323,7 @@ fn run_one(
     let stream = record::open_stream(
         &stream_sink,
         &identity,
-        record::blueprint::single(
-            matches!(
-                sim.scene.integrator,
-                crate::integrator::IntegratorKind::Implicit | crate::integrator::IntegratorKind::Xpbd
-            ),
-            &record::cloth_names(&sim),
-        ),
+        record::blueprint::single_view(&record::blueprint::SingleView::of(&sim)),
         compress,
     )
     .map_err(Failure::Other)?;

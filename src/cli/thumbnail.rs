@@ -45,8 +45,13 @@ pub fn render(rrd: &Path, png: &Path, frame: Option<i64>) -> Result<(), Failure>
     let cloths: Vec<String> = cloths.into_iter().collect();
     let bp = if runs.is_empty() {
         // Every run names its iterations' series; only implicit and xpbd plot any.
-        let solver = rec.entities.get(&Entity::Iterations.path()).is_some_and(|e| !e.frames.is_empty());
-        blueprint::single_from(solver, &cloths, Start::AtEnd)
+        let plotted = |e: Entity| rec.entities.get(&e.path()).is_some_and(|e| !e.frames.is_empty());
+        let view = blueprint::SingleView {
+            solver: plotted(Entity::Iterations),
+            self_contacts: plotted(Entity::SelfContacts),
+            cloths,
+        };
+        blueprint::single_from(&view, Start::AtEnd)
     } else {
         let view = blueprint::CompareView {
             reference: runs.iter().any(|r| r == "reference"),

@@ -1,7 +1,8 @@
 //! The Rerun blueprints sent with every recording: how the viewer lays out a run or a comparison.
 //!
 //! A single run: the 3D world on the left (spring lines hidden: they hide the cloth); energy, energy
-//! ledger, strain (and solver iterations) plots and the event log on the right. A comparison: one 3D view
+//! ledger, strain (and solver iterations, and with `[self_collision]` the self-contact pairs per frame)
+//! plots and the event log on the right. A comparison: one 3D view
 //! holding every variant, and plots that overlay each metric across the variants (one series per variant,
 //! named by it, in its colour): with a reference, its distance first and a key to the cloth colours under
 //! the 3D view. The time panel starts on the `frame` timeline.
@@ -44,10 +45,39 @@ fn panels(bp: Blueprint, start: Start) -> Blueprint {
     }
 }
 
-/// Layout for one run; `solver` adds a plot of solver iterations (implicit, xpbd); `cloths` names the
-/// cloths when there are several (their spring lines are hidden too), else is empty.
+/// What a single run's layout plots besides the energies, the ledger and the strain.
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub struct SingleView {
+    /// A plot of solver iterations per step (implicit, xpbd).
+    pub solver: bool,
+    /// A plot of self-contact pairs per frame (`metrics/contacts/self`; scenes with `[self_collision]`).
+    pub self_contacts: bool,
+    /// The cloths' names when there are several (their spring lines are hidden too), else empty.
+    pub cloths: Vec<String>,
+}
+
+impl SingleView {
+    /// What `sim`'s recording plots: solver iterations for implicit and xpbd, self contacts with
+    /// `[self_collision]`, and its cloths' names.
+    pub fn of(sim: &crate::sim::Simulation) -> SingleView {
+        use crate::integrator::IntegratorKind;
+        SingleView {
+            solver: matches!(sim.scene.integrator, IntegratorKind::Implicit | IntegratorKind::Xpbd),
+            self_contacts: sim.scene.self_collision.is_some(),
+            cloths: super::cloth_names(sim),
+        }
+    }
+}
+
+/// Layout for one run: a plot of solver iterations when `solver`, the cloths' names in `cloths` (see
+/// [`SingleView`]); no self-contact plot.
 pub fn single(solver: bool, cloths: &[String]) -> Blueprint {
-    single_from(solver, cloths, Start::Playing)
+    single_view(&SingleView { solver, self_contacts: false, cloths: cloths.to_vec() })
+}
+
+/// Layout for one run that plots what `view` asks for.
+pub fn single_view(view: &SingleView) -> Blueprint {
+    single_from(view, Start::Playing)
 }
 
 /// The 3D view's contents under `prefix`: everything but the spring lines, which hide the cloth (they are
@@ -67,7 +97,7 @@ pub const STRAIN_KEY: &str = "**Spring lines**, hidden in the 3D view (add `worl
      show them): grey at rest, red stretched (full at 25 % strain), blue compressed (full at -25 %).";
 
 /// Layout for one run, with the time cursor starting as asked.
-pub fn single_from(solver: bool, cloths: &[String], start: Start) -> Blueprint {
+pub fn single_from(view: &SingleView, start: Start) -> Blueprint {
     let plot = |title: &str, entities: Vec<Entity>| -> rerun::blueprint::ContainerLike {
         TimeSeriesView::new(title)
             .with_origin("/")
@@ -79,16 +109,23 @@ pub fn single_from(solver: bool, cloths: &[String], start: Start) -> Blueprint {
         plot("energy ledger (J)", LedgerTerm::ALL.map(Entity::Ledger).to_vec()),
         TimeSeriesView::new("max strain").with_origin(format!("/{}", Group::Strain.path())).into(),
     ];
-    if solver {
-        right.push(
-            TimeSeriesView::new("solver iterations per step").with_origin(format!("/{}", Group::Solver.path())).into(),
-        );
+    // Both: side by side in one row (with titles short enough for half the column), so the plots and the
+    // event log keep their height.
+    let both = view.solver && view.self_contacts;
+    let solver = view.solver.then(|| -> rerun::blueprint::ContainerLike {
+        let title = if both { "solver iterations" } else { "solver iterations per step" };
+        TimeSeriesView::new(title).with_origin(format!("/{}", Group::Solver.path())).into()
+    });
+    let contacts = view.self_contacts.then(|| plot("self contacts", vec![Entity::SelfContacts]));
+    match (solver, contacts) {
+        (Some(s), Some(c)) => right.push(Horizontal::new([s, c]).into()),
+        (s, c) => right.extend(s.into_iter().chain(c)),
     }
     right.push(TextLogView::new("events").with_origin(format!("/{}", Entity::Events.path())).into());
     // The origin is `world`, where the view coordinates (Y up) are logged.
     let world = Spatial3DView::new("cloth")
         .with_origin(format!("/{}", Entity::World.path()))
-        .with_contents(world_contents("", cloths));
+        .with_contents(world_contents("", &view.cloths));
     panels(
         Blueprint::new(
             Horizontal::new([with_key(world), Vertical::new(right).into()]).with_column_shares([0.62, 0.38]),

@@ -337,7 +337,9 @@ impl Recorder {
         // quantity has a colour of its own.
         let run = self.prefix.trim_end_matches('/');
         let errors = self.error.map(|_| ErrorTerm::ALL.map(Entity::Error)).into_iter().flatten();
-        for m in Entity::metrics().into_iter().chain(errors) {
+        // The self-contact count is plotted only when the scene has self-collision (frame.rs logs it then).
+        let contacts = sim.scene.self_collision.map(|_| Entity::SelfContacts);
+        for m in Entity::metrics().into_iter().chain(errors).chain(contacts) {
             let (name, [r, g, b]) = match self.colour {
                 Some(c) if !run.is_empty() => (run.to_owned(), c),
                 _ => (layout::series_name(m), layout::series_colour(m)),
