@@ -73,6 +73,8 @@ pub struct Recording {
     pub entities: BTreeMap<String, Entity>,
     /// Entity paths found in blueprint stores.
     pub blueprint_entities: Vec<String>,
+    /// Every text in the blueprint stores, in order (view names, their origins and contents' queries, ...).
+    pub blueprint_texts: Vec<String>,
     /// `sim_time` (s) of each frame.
     pub sim_time: BTreeMap<i64, f64>,
     /// Number of messages decoded.
@@ -110,6 +112,14 @@ impl Recording {
                 }
                 if store.is_blueprint() {
                     out.blueprint_entities.push(chunk.entity_path().to_string());
+                    for column in chunk.components().0.values() {
+                        let list = &column.list_array;
+                        for row in (0..chunk.num_rows()).filter(|&r| !list.is_null(r)) {
+                            if let Ok(Values::Texts(t)) = flatten(&list.value(row)) {
+                                out.blueprint_texts.extend(t);
+                            }
+                        }
+                    }
                 } else {
                     let entity = chunk.entity_path().to_string().trim_start_matches('/').to_owned();
                     for column in chunk.components().0.values() {

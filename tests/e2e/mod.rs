@@ -1,5 +1,6 @@
 mod bad_input;
 mod bench;
+mod blueprint;
 mod ci_mode;
 mod cli_catalogue;
 mod colliders;

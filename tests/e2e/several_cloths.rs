@@ -343,6 +343,16 @@ fn cloths_with_their_own_drag_and_stretch_limit_move_as_each_alone() {
     assert_eq!(own("air_drag"), [serde_json::json!(0.3), serde_json::json!(0.0)]);
     assert_eq!(own("max_strain"), [serde_json::json!(0.02), serde_json::Value::Null]);
     assert_eq!(own("strain_passes"), [serde_json::json!(2), serde_json::json!(4)]);
+    // The recording's `scene` property names each cloth's value where they differ.
+    let rec = Recording::read(&dir.join("both-symplectic.rrd")).unwrap();
+    let props = &rec.entity("__properties/scene").unwrap().statics;
+    let prop = |key: &str| props.get(key).map(|v| v.texts().join(" "));
+    assert_eq!(
+        ["a.air_drag", "b.air_drag", "a.max_strain", "a.strain_passes", "b.max_strain", "air_drag"].map(prop),
+        [Some("0.3".into()), Some("0".into()), Some("0.02".into()), Some("2".into()), None, None],
+        "{:?}",
+        props.keys().collect::<Vec<_>>()
+    );
     let o = run_in(&dir, &["check", "both-symplectic.toml"]);
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
     let out = stdout(&o);

@@ -1,0 +1,44 @@
+//! The layout sent with a run, read back from the recording's blueprint store: the self-contact plot is
+//! there exactly when the scene has `[self_collision]`, with its series named and coloured, and shares a
+//! row with the solver iterations when both are plotted.
+
+use super::common::*;
+use drape::record::read::Recording;
+
+fn record(dir: &std::path::Path, scene: &str, out: &str, extra: &[&str]) -> Recording {
+    let scene = root().join("scenes").join(scene);
+    let args = [&["run", scene.to_str().unwrap(), "--duration", "0.1", "-q", "--save", out][..], extra].concat();
+    let o = run_in(dir, &args);
+    assert_eq!(o.status.code(), Some(0), "{out}: {}", stderr(&o));
+    Recording::read(&dir.join(out)).unwrap()
+}
+
+/// How many times `text` is among the blueprint's texts (view names, origins, contents).
+fn count(rec: &Recording, text: &str) -> usize {
+    rec.blueprint_texts.iter().filter(|t| t.as_str() == text).count()
+}
+
+#[test]
+fn the_self_contact_plot_is_in_the_layout_only_with_self_collision() {
+    let dir = scratch("blueprint_self_contacts");
+    let pile = record(&dir, "pile.toml", "pile.rrd", &[]);
+    assert_eq!(count(&pile, "self contacts"), 1, "one view named so: {:?}", pile.blueprint_texts);
+    assert_eq!(count(&pile, "/metrics/contacts/self"), 1, "its contents: {:?}", pile.blueprint_texts);
+    assert_eq!(count(&pile, "solver iterations per step"), 0, "symplectic has no solver plot");
+    // The series has the fixed name and colour of a single run's plot (not the viewer's hash of its path).
+    let series = pile.entity("metrics/contacts/self").unwrap();
+    assert_eq!(series.statics["SeriesLines:names"].texts(), ["self contacts"]);
+    let rgba = series.statics["SeriesLines:colors"].numbers()[0] as u32;
+    assert_eq!([rgba >> 24, (rgba >> 16) & 255, (rgba >> 8) & 255], [86, 180, 233], "sky blue");
+    assert!(!series.frames_with("Scalars:scalars").is_empty(), "and it is plotted every frame");
+    // Implicit on the same scene: the solver's plot and the contacts' side by side, the shorter title.
+    let implicit = record(&dir, "pile.toml", "implicit.rrd", &["--integrator", "implicit"]);
+    assert_eq!(count(&implicit, "self contacts"), 1, "{:?}", implicit.blueprint_texts);
+    assert_eq!(count(&implicit, "solver iterations"), 1, "{:?}", implicit.blueprint_texts);
+    // No [self_collision]: no plot, no series.
+    let hanging = record(&dir, "hanging.toml", "hanging.rrd", &["--integrator", "implicit"]);
+    assert_eq!(count(&hanging, "self contacts"), 0, "{:?}", hanging.blueprint_texts);
+    assert_eq!(count(&hanging, "/metrics/contacts/self"), 0);
+    assert_eq!(count(&hanging, "solver iterations per step"), 1, "{:?}", hanging.blueprint_texts);
+    assert!(hanging.entity("metrics/contacts/self").is_err(), "no self-contact series without self-collision");
+}
