@@ -212,7 +212,8 @@ fn build_step(scene: Scene) {
         IntegratorKind::Xpbd => 1 + sim.scene.settings.xpbd.iterations as u64,
         _ => 1,
     };
-    let limiter = sim.scene.cloths.iter().map(|c| c.strain_limit.map_or(0, |_| c.strain_passes as u64)).max().unwrap_or(0);
+    let limiter =
+        sim.scene.cloths.iter().map(|c| c.strain_limit.map_or(0, |_| c.strain_passes as u64)).max().unwrap_or(0);
     let per_frame = sim.scene.substeps as u64 * per_step * (solver + limiter + sim.scene.colliders.len() as u64);
     let frames = (MAX_WORK / per_frame.max(1)).min(3).min(sim.last_frame());
     for _ in 0..frames {

@@ -213,7 +213,7 @@ impl AirDrag {
         match runs.first() {
             Some(&(_, c)) if runs.iter().all(|r| r.1.to_bits() == c.to_bits()) => AirDrag::Uniform(c),
             None => AirDrag::default(),
-            _ => AirDrag::PerNode(runs.iter().flat_map(|&(n, c)| std::iter::repeat(c).take(n)).collect()),
+            _ => AirDrag::PerNode(runs.iter().flat_map(|&(n, c)| std::iter::repeat_n(c, n)).collect()),
         }
     }
 
@@ -518,7 +518,10 @@ mod tests {
         b.air_drag = AirDrag::Uniform(0.125);
         let same = Cloth::join(&[("a".into(), a.clone(), &xa[..]), ("b".into(), b.clone(), &xb[..])]);
         assert_eq!(same.air_drag, AirDrag::Uniform(0.125));
-        let three = Cloth::join(&[("j".into(), j.clone(), &[xa.clone(), xb.clone()].concat()[..]), ("b".into(), b.clone(), &xb[..])]);
+        let three = Cloth::join(&[
+            ("j".into(), j.clone(), &[xa.clone(), xb.clone()].concat()[..]),
+            ("b".into(), b.clone(), &xb[..]),
+        ]);
         assert_eq!(three.air_drag, AirDrag::PerNode([vec![0.125; na], vec![0.5; nb], vec![0.125; nb]].concat()));
         b.air_drag = AirDrag::Uniform(0.5);
         assert_eq!(j.nodes(), na + nb);

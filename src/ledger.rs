@@ -286,18 +286,16 @@ fn rates_of(cloth: &Cloth, sweep: &Sweep, state: &State, p: &ForceParams, pinned
     let air = p.wind.air_velocity();
     match &cloth.air_drag {
         AirDrag::Uniform(c) if *c != 0.0 => {
-            let parts = chunked(x.len(), |r| {
-                r.fold(
-                    (0.0, 0.0),
-                    |(d, i), k| {
+            let parts =
+                chunked(x.len(), |r| {
+                    r.fold((0.0, 0.0), |(d, i), k| {
                         if w[k] != 0.0 {
                             (d + v[k].length_squared(), i + air.dot(v[k]))
                         } else {
                             (d, i)
                         }
-                    },
-                )
-            });
+                    })
+                });
             let (d, i) = parts.into_iter().fold((0.0, 0.0), |(a, b), (c, e)| (a + c, b + e));
             diss += c * d;
             inj += c * i;
@@ -306,16 +304,13 @@ fn rates_of(cloth: &Cloth, sweep: &Sweep, state: &State, p: &ForceParams, pinned
         // Each node's own coefficient (several cloths that differ): c_a,k inside the sums.
         AirDrag::PerNode(c) => {
             let parts = chunked(x.len(), |r| {
-                r.fold(
-                    (0.0, 0.0),
-                    |(d, i), k| {
-                        if w[k] != 0.0 {
-                            (d + c[k] * v[k].length_squared(), i + c[k] * air.dot(v[k]))
-                        } else {
-                            (d, i)
-                        }
-                    },
-                )
+                r.fold((0.0, 0.0), |(d, i), k| {
+                    if w[k] != 0.0 {
+                        (d + c[k] * v[k].length_squared(), i + c[k] * air.dot(v[k]))
+                    } else {
+                        (d, i)
+                    }
+                })
             });
             let (d, i) = parts.into_iter().fold((0.0, 0.0), |(a, b), (c, e)| (a + c, b + e));
             diss += d;

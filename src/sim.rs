@@ -347,12 +347,8 @@ impl Simulation {
             Parallel::No
         };
         let h = scene.step();
-        let params = ForceParams {
-            gravity: scene.gravity,
-            damping,
-            wind: scene.wind.at(0.0),
-            precision: scene.precision,
-        };
+        let params =
+            ForceParams { gravity: scene.gravity, damping, wind: scene.wind.at(0.0), precision: scene.precision };
         let stretch_limits = scene
             .cloths
             .iter()

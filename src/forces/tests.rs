@@ -260,7 +260,12 @@ fn drag_per_node_acts_on_each_node_with_its_own_coefficient() {
             total_forces(&cloth, &sweep, &params, &x, &v, &mut ForceScratch::default(), &mut out, par);
             for (i, f) in out.iter().enumerate() {
                 let k = values.iter().position(|&c| c == of(i)).unwrap();
-                assert_eq!(bits(&[*f]), bits(&[alike[k][i]]), "node {i} ({par:?}, lattice {})", sweep.lattice().is_some());
+                assert_eq!(
+                    bits(&[*f]),
+                    bits(&[alike[k][i]]),
+                    "node {i} ({par:?}, lattice {})",
+                    sweep.lattice().is_some()
+                );
             }
         }
         cloth.air_drag = AirDrag::PerNode(vec![0.0; x.len()]);

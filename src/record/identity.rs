@@ -98,7 +98,9 @@ fn per_cloth(
         return values[0].clone().filter(|_| when_same).map(|v| (key.to_owned(), v)).into_iter().collect();
     }
     let named = cloths.iter().enumerate().zip(values);
-    named.filter_map(|((i, c), v)| v.map(|v| (format!("{}.{key}", c.name.clone().unwrap_or(i.to_string())), v))).collect()
+    named
+        .filter_map(|((i, c), v)| v.map(|v| (format!("{}.{key}", c.name.clone().unwrap_or(i.to_string())), v)))
+        .collect()
 }
 
 /// The resolved scene's main values, as text.

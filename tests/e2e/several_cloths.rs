@@ -296,10 +296,11 @@ fn cloths_with_their_own_drag_and_stretch_limit_move_as_each_alone() {
             assert_eq!(o.status.code(), Some(0), "{integrator} {file}: {}", stderr(&o));
             Recording::read(&dir.join(out)).unwrap()
         };
-        let both = run(&format!("both-{integrator}.toml"), &own_keys(integrator, &[OWN_A, OWN_B]), &[
-            "--summary",
-            "both.json",
-        ]);
+        let both = run(
+            &format!("both-{integrator}.toml"),
+            &own_keys(integrator, &[OWN_A, OWN_B]),
+            &["--summary", "both.json"],
+        );
         let alone = [
             ("a", run(&format!("a-{integrator}.toml"), &own_keys(integrator, &[OWN_A]), &[])),
             ("b", run(&format!("b-{integrator}.toml"), &own_keys(integrator, &[OWN_B]), &[])),
