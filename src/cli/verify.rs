@@ -13,7 +13,8 @@ use std::path::Path;
 const RRD_HEADERS: [&[u8; 4]; 3] = [b"RRF2", b"RRF1", b"RRF0"];
 
 /// Reads a recording for any command: a missing file or one that is not a recording is bad input (exit 2),
-/// a damaged recording a failure (exit 1).
+/// a damaged recording a failure (exit 1). Every length in it is bounded before it is decoded
+/// ([`crate::record::bounds`]), so damage is said, never allocated.
 pub fn read(path: &Path) -> Result<Recording, Failure> {
     let shown = path.display().to_string();
     let mut file = std::fs::File::open(path).map_err(|e| Failure::Input(format!("{shown}: cannot open it: {e}")))?;
@@ -25,60 +26,21 @@ pub fn read(path: &Path) -> Result<Recording, Failure> {
     (&mut file).take(4).read_to_end(&mut head).map_err(cannot)?;
     not_a_recording(&head, &shown)?;
     let size = file.metadata().map_err(cannot)?.len();
-    if let Some(why) = framing_error(&mut file, size) {
-        return Err(Failure::Other(anyhow::anyhow!("{shown}: damaged recording: {why}")));
-    }
     file.seek(SeekFrom::Start(0)).map_err(cannot)?;
-    decode_checked(std::io::BufReader::new(file), &shown)
-}
-
-/// The `.rrd` framing, walked before decoding as Rerun's decoder walks it: a 12-byte stream header, then
-/// messages of a 16-byte header (kind, then length, little-endian u64s) and `length` bytes. The end message
-/// (kind 0) has a length and a payload too (the footer). Where a message header does not decode (a kind above
-/// 3), the decoder looks for another stream header there (recordings can be concatenated), so the walk goes
-/// on after one. A length beyond the end of the file is damage that Rerun's decoder would try to allocate
-/// (a corrupt length of 5e18 bytes aborts the process), so it is refused here; anything else (cut short,
-/// bytes that are neither) is left to the decoder.
-fn framing_error(file: &mut (impl Read + Seek), size: u64) -> Option<String> {
-    const STREAM_HEADER: u64 = 12;
-    const MESSAGE_HEADER: u64 = 16;
-    let mut at = STREAM_HEADER;
-    let mut header = [0u8; MESSAGE_HEADER as usize];
-    loop {
-        if at + MESSAGE_HEADER > size {
-            return None;
-        }
-        file.seek(SeekFrom::Start(at)).ok()?;
-        file.read_exact(&mut header).ok()?;
-        let kind = u64::from_le_bytes(header[..8].try_into().ok()?);
-        let len = u64::from_le_bytes(header[8..].try_into().ok()?);
-        // 0 (the end), 1, 2, 3 are the kinds Rerun 0.36 writes; anything else is read as a stream header.
-        if kind > 3 {
-            if RRD_HEADERS.iter().any(|h| **h == header[..4]) {
-                at += STREAM_HEADER;
-                continue;
-            }
-            return None;
-        }
-        let left = size - at - MESSAGE_HEADER;
-        if len > left {
-            return Some(format!(
-                "the message at byte {at} says it is {len} bytes long, but only {left} bytes follow its header"
-            ));
-        }
-        at += MESSAGE_HEADER + len;
-    }
+    damaged(Recording::load(file, size, &shown), &shown)
 }
 
 /// Decodes the bytes of a recording named `shown` (the fuzz target's name for its input) by `read`'s rules:
-/// exit 2 when they do not start with an `.rrd` header, exit 1 when they are damaged, the message headers
-/// walked first as for a file (a length past the end of the bytes is damage, not an allocation).
+/// exit 2 when they do not start with an `.rrd` header, exit 1 when they are damaged (a length that does
+/// not fit in the bytes is damage, not an allocation).
 pub fn decode(data: &[u8], shown: &str) -> Result<Recording, Failure> {
     not_a_recording(&data[..data.len().min(4)], shown)?;
-    if let Some(why) = framing_error(&mut std::io::Cursor::new(data), data.len() as u64) {
-        return Err(Failure::Other(anyhow::anyhow!("{shown}: damaged recording: {why}")));
-    }
-    decode_checked(data, shown)
+    damaged(Recording::load(std::io::Cursor::new(data), data.len() as u64, shown), shown)
+}
+
+/// A recording that does not decode is damaged: exit 1.
+fn damaged(read: anyhow::Result<Recording>, shown: &str) -> Result<Recording, Failure> {
+    read.map_err(|e| Failure::Other(anyhow::anyhow!("{shown}: damaged recording: {e:#}")))
 }
 
 /// Exit 2 unless `head` (the first 4 bytes) is an `.rrd` header.
@@ -96,11 +58,6 @@ fn not_a_recording(head: &[u8], shown: &str) -> Result<(), Failure> {
     Err(Failure::Input(format!(
         "{shown}: not a Rerun recording (an .rrd file starts with `RRF2`; this one starts with {start})"
     )))
-}
-
-/// Rerun's decoder on bytes whose header and framing were checked.
-fn decode_checked(bytes: impl std::io::BufRead, shown: &str) -> Result<Recording, Failure> {
-    Recording::decode(bytes, shown).map_err(|e| Failure::Other(anyhow::anyhow!("{shown}: damaged recording: {e:#}")))
 }
 
 /// How the runs in a recording ended, from its events: `diverged at frame ...` and `run interrupted at

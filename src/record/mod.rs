@@ -9,6 +9,7 @@
 //! [`frame::FrameWriter`], between two frames of the simulation. A file is written by [`sink::RrdFile`].
 
 pub mod blueprint;
+pub mod bounds;
 pub mod frame;
 pub mod identity;
 pub mod layout;

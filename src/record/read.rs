@@ -1,15 +1,18 @@
-//! Reading a recording back with Rerun's own decoder (`re_log_encoding`), for tests, `drape verify` and CI.
+//! Reading a recording back with Rerun's own decoder (`re_log_encoding`), for tests, `drape verify` and CI;
+//! every length the recording claims bounded first by [`bounds::check`], so that a damaged file is an error.
 //!
 //! A recording decodes into stores (the data and the blueprint); each store into entities; each entity into
 //! its static components and, per `frame`, the components logged at that frame, flattened to numbers or
 //! texts. This is what the end-to-end tests compare against the simulation.
 
+use super::bounds;
 use anyhow::{bail, Context, Result};
 use rerun::external::arrow::array::{self as arrow_array, Array, ArrayRef};
 use rerun::external::arrow::datatypes::DataType;
 use rerun::external::re_log_types::LogMsg;
 use rerun::log::Chunk;
 use std::collections::BTreeMap;
+use std::io::{Read, Seek, SeekFrom};
 use std::path::Path;
 
 /// Decoded component values.
@@ -88,16 +91,25 @@ impl Recording {
     /// Decodes a file; fails if it is not a complete, valid recording.
     pub fn read(path: &Path) -> Result<Recording> {
         let file = std::fs::File::open(path).with_context(|| format!("cannot open {}", path.display()))?;
-        Recording::decode(std::io::BufReader::new(file), &path.display().to_string())
+        let size = file.metadata().with_context(|| format!("cannot read {}", path.display()))?.len();
+        Recording::load(file, size, &path.display().to_string())
     }
 
-    /// Decodes a recording from `reader`, named `name` in errors; fails if it is not a complete, valid
-    /// recording. What `read` does with a file, and the fuzz target (`fuzz-record/`) with bytes.
-    pub fn decode(reader: impl std::io::BufRead, name: &str) -> Result<Recording> {
-        guarded(name, || Recording::decode_unguarded(reader, name))
+    /// Decodes the recording of `size` bytes in `source`, named `name` in errors; fails if it is not a
+    /// complete, valid recording. Every length it claims is bounded first ([`bounds::check`]: a length that
+    /// does not fit is said as it is, without the name), so damage is an error, never an allocation that
+    /// aborts. What `read` does with a file, `drape verify` with a file, and the fuzz target with bytes.
+    pub fn load(source: impl Read + Seek, size: u64, name: &str) -> Result<Recording> {
+        let mut source = std::io::BufReader::new(source);
+        guarded(name, || {
+            bounds::check(&mut source, size).map_err(anyhow::Error::msg)?;
+            source.seek(SeekFrom::Start(0)).with_context(|| format!("cannot read {name}"))?;
+            Recording::decode(source, name)
+        })
     }
 
-    fn decode_unguarded(reader: impl std::io::BufRead, name: &str) -> Result<Recording> {
+    /// Rerun's decoder on a recording whose lengths were bounded.
+    fn decode(reader: impl std::io::BufRead, name: &str) -> Result<Recording> {
         let mut out = Recording::default();
         let mut messages = re_log_encoding::DecoderApp::decode_lazy(reader);
         for msg in messages.by_ref() {
@@ -186,7 +198,13 @@ impl Recording {
 pub fn copy_frame(src: &Path, dst: &Path, frame: i64, bp: rerun::blueprint::Blueprint) -> Result<()> {
     let file = std::fs::File::open(src).with_context(|| format!("cannot open {}", src.display()))?;
     let name = src.display().to_string();
-    let (chunks, recording_id) = guarded(&name, || frame_chunks(std::io::BufReader::new(file), src, frame))?;
+    let size = file.metadata().with_context(|| format!("cannot read {name}"))?.len();
+    let mut source = std::io::BufReader::new(file);
+    let (chunks, recording_id) = guarded(&name, || {
+        bounds::check(&mut source, size).map_err(|why| anyhow::anyhow!("{name}: damaged recording: {why}"))?;
+        source.seek(SeekFrom::Start(0)).with_context(|| format!("cannot read {name}"))?;
+        frame_chunks(source, src, frame)
+    })?;
     let rec = rerun::RecordingStreamBuilder::new(super::APP_ID)
         .recording_id(recording_id)
         .send_properties(false)
