@@ -305,3 +305,258 @@ fn record_batch(batch: ipc::RecordBatch, body: usize) -> Result<(), Damage> {
     }
     Ok(())
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rerun::external::arrow::array::{ArrayRef, Int32Array, NullArray, RecordBatch};
+    use rerun::external::arrow::ipc::reader::StreamReader;
+    use rerun::external::arrow::ipc::writer::StreamWriter;
+    use std::sync::Arc;
+
+    /// A real Arrow IPC stream of one batch (the schema, the batch, the end marker), as Rerun writes one:
+    /// an Int32 column and a Null column of `rows` rows.
+    fn ipc_bytes(rows: usize) -> Vec<u8> {
+        let x: ArrayRef = Arc::new(Int32Array::from_iter_values(0..rows as i32));
+        let n: ArrayRef = Arc::new(NullArray::new(rows));
+        let batch = RecordBatch::try_from_iter([("x", x), ("n", n)]).unwrap();
+        let mut out = Vec::new();
+        let mut writer = StreamWriter::try_new(&mut out, &batch.schema()).unwrap();
+        writer.write(&batch).unwrap();
+        writer.finish().unwrap();
+        drop(writer);
+        out
+    }
+
+    /// Where IPC message `k`'s metadata starts in `data`, and how long it is.
+    fn metadata_of(data: &[u8], k: usize) -> (usize, usize) {
+        let mut at = 0;
+        for i in 0..=k {
+            assert_eq!(data[at..at + 4], [0xff; 4], "the writer writes the continuation marker");
+            let len = i32::from_le_bytes(data[at + 4..at + 8].try_into().unwrap()) as usize;
+            if i == k {
+                return (at + 8, len);
+            }
+            at += 8 + len + ipc::root_as_message(&data[at + 8..at + 8 + len]).unwrap().bodyLength() as usize;
+        }
+        unreachable!()
+    }
+
+    /// `data` with the i64 that `place` finds in IPC message `k`'s metadata (a byte offset into it) set to
+    /// `value`: a flatbuffer field changed where it is stored, so the message still verifies.
+    fn with_i64(mut data: Vec<u8>, k: usize, value: i64, place: fn(ipc::Message, &[u8]) -> usize) -> Vec<u8> {
+        let (start, len) = metadata_of(&data, k);
+        let meta = &data[start..start + len];
+        let at = start + place(ipc::root_as_message(meta).unwrap(), meta);
+        data[at..at + 8].copy_from_slice(&value.to_le_bytes());
+        assert!(ipc::root_as_message(&data[start..start + len]).is_ok(), "still a valid flatbuffer");
+        data
+    }
+
+    fn body_length(m: ipc::Message, _: &[u8]) -> usize {
+        stored(m._tab.loc(), m._tab.vtable().get(ipc::Message::VT_BODYLENGTH))
+    }
+
+    fn row_count(m: ipc::Message, _: &[u8]) -> usize {
+        let table = m.header_as_record_batch().unwrap()._tab;
+        stored(table.loc(), table.vtable().get(ipc::RecordBatch::VT_LENGTH))
+    }
+
+    /// Where a table's scalar field is: the table's place plus the field's offset in its vtable (0 for a
+    /// field at its default, which is not stored at all).
+    fn stored(table: usize, offset: u16) -> usize {
+        assert_ne!(offset, 0, "the field is stored");
+        table + offset as usize
+    }
+
+    /// Node 1 (the Null column): a FieldNode is (length, null_count), 16 bytes.
+    fn null_column_length(m: ipc::Message, meta: &[u8]) -> usize {
+        let nodes = m.header_as_record_batch().unwrap().nodes().unwrap();
+        nodes.bytes().as_ptr() as usize - meta.as_ptr() as usize + 16
+    }
+
+    fn null_column_null_count(m: ipc::Message, meta: &[u8]) -> usize {
+        null_column_length(m, meta) + 8
+    }
+
+    /// Buffer 1 (the Int32 values): a Buffer is (offset, length), 16 bytes.
+    fn values_buffer_length(m: ipc::Message, meta: &[u8]) -> usize {
+        let buffers = m.header_as_record_batch().unwrap().buffers().unwrap();
+        buffers.bytes().as_ptr() as usize - meta.as_ptr() as usize + 16 + 8
+    }
+
+    fn damage(data: &[u8]) -> String {
+        ipc_stream(data, Reads::FirstBatch).expect_err("damage")
+    }
+
+    /// A Null column beside real data is no false alarm, and Arrow reads the same bytes.
+    #[test]
+    fn a_real_ipc_stream_passes() {
+        for rows in [0, 1, 1000] {
+            let data = ipc_bytes(rows);
+            assert_eq!(ipc_stream(&data, Reads::FirstBatch), Ok(()));
+            assert_eq!(ipc_stream(&data, Reads::Schema), Ok(()));
+            let batch = StreamReader::try_new(&data[..], None).unwrap().next().unwrap().unwrap();
+            assert_eq!(batch.num_rows(), rows);
+        }
+    }
+
+    /// The finding of 15 Dec 2026: a body of a terabyte, which Arrow allocates before reading it (the
+    /// process aborted). Negative lengths too (Arrow casts them to usize).
+    #[test]
+    fn an_ipc_body_longer_than_the_bytes_after_it_is_damage() {
+        let good = ipc_bytes(10);
+        let (start, len) = metadata_of(&good, 1);
+        let body = ipc::root_as_message(&good[start..start + len]).unwrap().bodyLength();
+        let left = good.len() - start - len;
+        for claim in [1 << 40, left as i64 + 1, -1] {
+            let e = damage(&with_i64(good.clone(), 1, claim, body_length));
+            let said = format!("says its body is {claim} bytes, but only {left} bytes follow its metadata");
+            assert!(e.starts_with(&format!("its IPC message 1 (at byte {}", start - 8)) && e.ends_with(&said), "{e}");
+        }
+        // Exactly what follows is allowed (the end marker then counts as body: Arrow reads it so).
+        assert_eq!(ipc_stream(&with_i64(good.clone(), 1, left as i64, body_length), Reads::FirstBatch), Ok(()));
+        assert!(body < left as i64);
+    }
+
+    #[test]
+    fn ipc_metadata_longer_than_the_bytes_after_it_is_damage() {
+        let mut bad = ipc_bytes(10);
+        let (start, _) = metadata_of(&bad, 1);
+        bad[start - 4..start].copy_from_slice(&i32::MAX.to_le_bytes());
+        let left = bad.len() - start;
+        assert_eq!(
+            damage(&bad),
+            format!(
+                "its IPC message 1 (at byte {}) says its metadata is 2147483647 bytes, but only {left} bytes follow",
+                start - 8
+            )
+            .replace(") says", " of the Arrow data) says")
+        );
+    }
+
+    /// A batch or an array claiming 1e15 rows in a body of a few bytes: a Null array of that length needs no
+    /// bytes, and what reads it allocates per row.
+    #[test]
+    fn rows_beyond_what_the_body_holds_are_damage() {
+        let good = ipc_bytes(10);
+        let (start, len) = metadata_of(&good, 1);
+        let body = ipc::root_as_message(&good[start..start + len]).unwrap().bodyLength();
+        let most = 8 * body + 64;
+        let e = damage(&with_i64(good.clone(), 1, 1_000_000_000_000_000, row_count));
+        assert!(
+            e.ends_with(&format!("says it has 1000000000000000 rows, but its {body}-byte body holds at most {most}")),
+            "{e}"
+        );
+        let e = damage(&with_i64(good.clone(), 1, most + 1, null_column_length));
+        assert!(
+            e.ends_with(&format!(
+                "says its array 1 has {} rows, but its {body}-byte body holds at most {most}",
+                most + 1
+            )),
+            "{e}"
+        );
+        let e = damage(&with_i64(good.clone(), 1, -5, row_count));
+        assert!(e.contains("says it has -5 rows"), "{e}");
+        // At the bound it is not this check's business (Arrow then finds the columns of another length).
+        assert_eq!(ipc_stream(&with_i64(good.clone(), 1, most, null_column_length), Reads::FirstBatch), Ok(()));
+        let e = damage(&with_i64(good, 1, 11, null_column_null_count));
+        assert!(e.ends_with("says its array 1 of 10 rows has 11 nulls"), "{e}");
+    }
+
+    #[test]
+    fn a_buffer_outside_the_body_is_damage() {
+        let good = ipc_bytes(10);
+        let (start, len) = metadata_of(&good, 1);
+        let body = ipc::root_as_message(&good[start..start + len]).unwrap().bodyLength();
+        for claim in [1 << 40, body + 1, -1, i64::MAX] {
+            let e = damage(&with_i64(good.clone(), 1, claim, values_buffer_length));
+            assert!(e.contains(&format!("says its buffer 1 is {claim} bytes from byte ")), "{e}");
+            assert!(e.ends_with(&format!("of its body, which is {body} bytes")), "{e}");
+        }
+    }
+
+    /// An Arrow message (kind 2) as Rerun writes it with `--compress`: LZ4 of an IPC stream.
+    fn lz4_msg(ipc: &[u8], claimed: u64) -> Bytes {
+        let msg = ArrowMsg {
+            compression: ProtoCompression::Lz4 as i32,
+            uncompressed_size: claimed,
+            encoding: Encoding::ArrowIpc as i32,
+            payload: lz4_flex::block::compress(ipc).into(),
+            ..Default::default()
+        };
+        msg.encode_to_vec().into()
+    }
+
+    /// Rerun resizes a buffer to the claimed size before decompressing into it; LZ4 makes at most 255 bytes
+    /// of one, so a claim above that is damage, and the stream inside is walked after decompressing.
+    #[test]
+    fn an_lz4_size_above_255_per_compressed_byte_is_damage() {
+        let data = ipc_bytes(1000);
+        let packed = lz4_flex::block::compress(&data).len() as u64;
+        let most = 255 * packed;
+        assert_eq!(arrow_msg(lz4_msg(&data, data.len() as u64), 12), Ok(()));
+        // Within the bound (zeros after the stream: Arrow reads the end marker first).
+        assert_eq!(arrow_msg(lz4_msg(&data, most), 12), Ok(()));
+        for claim in [most + 1, 1 << 40, u64::MAX] {
+            let e = arrow_msg(lz4_msg(&data, claim), 12).unwrap_err();
+            let said = format!(
+                "the Arrow message at byte 12 says it is {claim} bytes once LZ4-decompressed, but its {packed} \
+                 compressed bytes make at most {most} (255 per byte)"
+            );
+            assert_eq!(e, said);
+        }
+        // The IPC stream inside the LZ4 block is bounded too.
+        let bad = with_i64(data, 1, 1 << 40, body_length);
+        let e = arrow_msg(lz4_msg(&bad, bad.len() as u64), 12).unwrap_err();
+        assert!(
+            e.starts_with("the Arrow message at byte 12: its IPC message 1 ") && e.contains("body is 1099511627776"),
+            "{e}"
+        );
+    }
+
+    /// A real recording, written by drape's sink (LZ4 or not), passes; a stream footer that says it points
+    /// to 4e9 footers (Rerun collects a Vec of that many entries: about 100 GB) is damage; a second stream
+    /// after the first is walked too.
+    #[test]
+    fn a_real_recording_passes_and_its_stream_footer_and_a_second_stream_are_bounded() {
+        let dir = std::env::temp_dir().join(format!("drape-bounds-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        for compress in [false, true] {
+            let path = dir.join(format!("b-{compress}.rrd"));
+            let (file, pump) = crate::record::sink::RrdFile::create(&path, compress).unwrap();
+            let rec = rerun::RecordingStreamBuilder::new("drape-test").buffered().unwrap();
+            rec.set_sink(Box::new(file));
+            for frame in 0..5 {
+                rec.set_time_sequence("frame", frame);
+                rec.log("p", &rerun::Points3D::new([[frame as f32, 0.0, 0.0]])).unwrap();
+                rec.flush_blocking().unwrap();
+                pump.write_pending().unwrap();
+            }
+            drop(rec);
+            let good = std::fs::read(&path).unwrap();
+            let check = |b: &[u8]| super::check(&mut std::io::Cursor::new(b), b.len() as u64);
+            assert_eq!(check(&good), Ok(()), "compress {compress}");
+            let n = good.len();
+            assert_eq!((&good[n - 12..n - 8], &good[n - 8..n - 4]), (&b"RRF2"[..], &b"FOOT"[..]));
+            let mut bad = good.clone();
+            bad[n - 4..].copy_from_slice(&u32::MAX.to_le_bytes());
+            let said = format!(
+                "the stream footer at byte {} says it points to 4294967295 footers, but it has room for one",
+                n - 32
+            );
+            assert_eq!(check(&bad), Err(said));
+            // Two recordings one after the other (`cat a.rrd b.rrd`): the second is read as well.
+            let twice = [good.clone(), good.clone()].concat();
+            assert_eq!(check(&twice), Ok(()));
+            let mut bad = twice;
+            bad[n + 12 + 8..n + 12 + 16].copy_from_slice(&5_000_000_000_000_000_000u64.to_le_bytes());
+            let e = check(&bad).unwrap_err();
+            assert!(
+                e.starts_with(&format!("the message at byte {} says it is 5000000000000000000 bytes", n + 12)),
+                "{e}"
+            );
+        }
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+}
