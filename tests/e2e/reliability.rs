@@ -355,6 +355,46 @@ fn check_on_a_huge_grid_estimates_without_building() {
     assert!(out.contains("recording    about 32.9 GiB"), "{out}");
 }
 
+/// Lengths inside well-framed messages that Rerun's decoder or Arrow under it allocated before reading (each
+/// of these aborted the process, exit 134, "memory allocation of ... bytes failed"): every command that reads
+/// recordings says which message claims what (exit 1). The inputs are the fuzz corpus's.
+#[test]
+fn lengths_inside_messages_are_damage_not_an_abort() {
+    let dir = scratch("claimed_lengths");
+    let o = run_in(&dir, &["run", "--duration", "0.2", "--save", "ok.rrd", "-q"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let cases = [
+        (
+            "arrow_ipc_body_claims_1099511627648_bytes",
+            "the Arrow message at byte 568: its IPC message 1 (at byte 1536 of the Arrow data) says its body is \
+             1099511627648 bytes, but only 392 bytes follow its metadata",
+        ),
+        (
+            "lz4_uncompressed_size_claims_1099511627776_bytes",
+            "the Arrow message at byte 568 says it is 1099511627776 bytes once LZ4-decompressed, but its 1290 \
+             compressed bytes make at most 328950 (255 per byte)",
+        ),
+        (
+            "stream_footer_claims_4294967295_footers",
+            "the stream footer at byte 28 says it points to 4294967295 footers, but it has room for one",
+        ),
+        (
+            "second_stream_after_a_footer_length_5e18",
+            "the message at byte 72 says it is 5000000000000000000 bytes long, but only 16 bytes follow its header",
+        ),
+    ];
+    for (file, why) in cases {
+        std::fs::copy(root().join("tests/fuzz_corpus/recording").join(file), dir.join(file)).unwrap();
+        for args in [&["verify", file][..], &["diff", "ok.rrd", file], &["thumbnail", file]] {
+            let o = run_in(&dir, args);
+            let said = format!("{}{}", stdout(&o), stderr(&o));
+            assert_eq!(o.status.code(), Some(1), "{args:?}: {said}");
+            assert!(said.contains(file) && said.contains(&format!("damaged recording: {why}")), "{args:?}: {said}");
+        }
+    }
+    assert!(!dir.join("arrow_ipc_body_claims_1099511627648_bytes.png").exists());
+}
+
 /// A message header whose length is corrupt (5e18 bytes): Rerun's decoder would try to allocate it and abort
 /// the process; every command that reads recordings says the file is damaged instead (exit 1), whichever
 /// message it is.
