@@ -44,10 +44,10 @@
 use re_log_encoding::external::lz4_flex;
 use re_protos::common::v1alpha1::ext::Compression;
 use re_protos::common::v1alpha1::{Compression as ProtoCompression, DataframePart, EncoderVersion};
-use re_protos::external::prost::{bytes::Bytes, Message as _};
+use re_protos::external::prost::bytes::{Bytes, BytesMut};
+use re_protos::external::prost::Message as _;
 use re_protos::log_msg::v1alpha1::{ArrowMsg, Encoding, RrdFooter};
 use rerun::external::arrow::ipc;
-use std::borrow::Cow;
 use std::io::{Read, Seek, SeekFrom};
 
 /// What is wrong with a recording, in words: which message, what it claims and what holds it.
@@ -67,6 +67,9 @@ const LZ4_MAX_RATIO: u64 = 255;
 pub fn check(source: &mut (impl Read + Seek), size: u64) -> Result<(), Damage> {
     let mut source = Cursor { source, pos: None };
     let source = &mut source;
+    // One buffer for every payload and one for every decompressed payload, reused: a fresh allocation of
+    // each message's size costs page faults that are most of the walk's time.
+    let (mut buf, mut lz4) = (BytesMut::new(), Vec::new());
     let mut at = 0;
     let mut header = [0u8; MESSAGE_HEADER as usize];
     'streams: loop {
@@ -97,15 +100,18 @@ pub fn check(source: &mut (impl Read + Seek), size: u64) -> Result<(), Damage> {
             }
             if kind == 2 || (kind == 0 && len > 0) {
                 // `len` is at most the rest of the file, so reading it allocates only bytes that are there.
-                let mut payload = vec![0u8; len as usize];
-                if !read_at(source, at + MESSAGE_HEADER, &mut payload) {
+                buf.clear();
+                buf.resize(len as usize, 0);
+                if !read_at(source, at + MESSAGE_HEADER, &mut buf) {
                     return Ok(());
                 }
-                let payload = Bytes::from(payload);
+                // Decoded without a copy (prost slices a `Bytes` payload); dropped before the next message,
+                // so that `buf` has its allocation back.
+                let payload = buf.split().freeze();
                 if kind == 2 {
-                    arrow_msg(payload, at)?;
+                    arrow_msg(payload, at, &mut lz4)?;
                 } else {
-                    footer(payload, at)?;
+                    footer(payload, at, &mut lz4)?;
                 }
             }
             at += MESSAGE_HEADER + len;
@@ -150,21 +156,21 @@ fn read_at(source: &mut Cursor<impl Read + Seek>, at: u64, buf: &mut [u8]) -> bo
 }
 
 /// An Arrow message (kind 2): its payload, decompressed as Rerun will, and the IPC stream in it.
-fn arrow_msg(payload: Bytes, at: u64) -> Result<(), Damage> {
+fn arrow_msg(payload: Bytes, at: u64, lz4: &mut Vec<u8>) -> Result<(), Damage> {
     let Ok(msg) = ArrowMsg::decode(payload) else { return Ok(()) };
     if msg.encoding() != Encoding::ArrowIpc {
         return Ok(());
     }
     let what = format!("the Arrow message at byte {at}");
-    let Some(data) = decompressed(&msg.payload, msg.compression().into(), msg.uncompressed_size, &what)? else {
+    let Some(data) = decompressed(&msg.payload, msg.compression().into(), msg.uncompressed_size, &what, lz4)? else {
         return Ok(());
     };
-    ipc_stream(&data, Reads::FirstBatch).map_err(|e| format!("{what}: {e}"))
+    ipc_stream(data, Reads::FirstBatch).map_err(|e| format!("{what}: {e}"))
 }
 
 /// The end message's payload (the footer): each manifest's schema and data are Arrow IPC streams too,
 /// decoded by `rrd_manifests()`.
-fn footer(payload: Bytes, at: u64) -> Result<(), Damage> {
+fn footer(payload: Bytes, at: u64, lz4: &mut Vec<u8>) -> Result<(), Damage> {
     let Ok(footer) = RrdFooter::decode(payload) else { return Ok(()) };
     for (i, manifest) in footer.manifests.iter().enumerate() {
         let what = format!("the footer (the end message at byte {at}), manifest {i}");
@@ -172,33 +178,34 @@ fn footer(payload: Bytes, at: u64) -> Result<(), Damage> {
             ipc_stream(schema, Reads::Schema).map_err(|e| format!("{what}, its schema: {e}"))?;
         }
         if let Some(data) = &manifest.data {
-            dataframe_part(data, &format!("{what}, its data"))?;
+            dataframe_part(data, &format!("{what}, its data"), lz4)?;
         }
     }
     Ok(())
 }
 
 /// A footer manifest's data, decoded as `re_protos` does (`TryFrom<&DataframePart> for RecordBatch`).
-fn dataframe_part(part: &DataframePart, what: &str) -> Result<(), Damage> {
+fn dataframe_part(part: &DataframePart, what: &str, lz4: &mut Vec<u8>) -> Result<(), Damage> {
     let (EncoderVersion::V0, Some(payload)) = (part.encoder_version(), &part.payload) else { return Ok(()) };
     let Ok(compression) = ProtoCompression::try_from(part.compression) else { return Ok(()) };
-    let Some(data) = decompressed(payload, compression.into(), part.uncompressed_size, what)? else {
+    let Some(data) = decompressed(payload, compression.into(), part.uncompressed_size, what, lz4)? else {
         return Ok(());
     };
-    ipc_stream(&data, Reads::FirstBatch).map_err(|e| format!("{what}: {e}"))
+    ipc_stream(data, Reads::FirstBatch).map_err(|e| format!("{what}: {e}"))
 }
 
 /// The bytes Arrow will read: the payload itself, or for LZ4 a buffer of the claimed size decompressed
-/// into, as Rerun makes it (`None` where LZ4 fails: the decoder says so). Damage when the claimed size is
-/// more than LZ4 can make of the payload.
+/// into, as Rerun makes it (in `lz4`; `None` where LZ4 fails: the decoder says so). Damage when the
+/// claimed size is more than LZ4 can make of the payload.
 fn decompressed<'a>(
     payload: &'a [u8],
     compression: Compression,
     claimed: u64,
     what: &str,
-) -> Result<Option<Cow<'a, [u8]>>, Damage> {
+    lz4: &'a mut Vec<u8>,
+) -> Result<Option<&'a [u8]>, Damage> {
     if compression == Compression::Off {
-        return Ok(Some(Cow::Borrowed(payload)));
+        return Ok(Some(payload));
     }
     let most = payload.len() as u64 * LZ4_MAX_RATIO;
     if claimed > most {
@@ -208,8 +215,10 @@ fn decompressed<'a>(
             payload.len()
         ));
     }
-    let mut out = vec![0u8; claimed as usize];
-    Ok(lz4_flex::block::decompress_into(payload, &mut out).ok().map(|_| Cow::Owned(out)))
+    // Zeros where LZ4 writes less, as in Rerun's buffer.
+    lz4.clear();
+    lz4.resize(claimed as usize, 0);
+    Ok(lz4_flex::block::decompress_into(payload, lz4).ok().map(|_| &lz4[..]))
 }
 
 /// How far Arrow's `StreamReader` reads an IPC stream.
@@ -495,11 +504,11 @@ mod tests {
         let data = ipc_bytes(1000);
         let packed = lz4_flex::block::compress(&data).len() as u64;
         let most = 255 * packed;
-        assert_eq!(arrow_msg(lz4_msg(&data, data.len() as u64), 12), Ok(()));
+        assert_eq!(arrow_msg(lz4_msg(&data, data.len() as u64), 12, &mut Vec::new()), Ok(()));
         // Within the bound (zeros after the stream: Arrow reads the end marker first).
-        assert_eq!(arrow_msg(lz4_msg(&data, most), 12), Ok(()));
+        assert_eq!(arrow_msg(lz4_msg(&data, most), 12, &mut Vec::new()), Ok(()));
         for claim in [most + 1, 1 << 40, u64::MAX] {
-            let e = arrow_msg(lz4_msg(&data, claim), 12).unwrap_err();
+            let e = arrow_msg(lz4_msg(&data, claim), 12, &mut Vec::new()).unwrap_err();
             let said = format!(
                 "the Arrow message at byte 12 says it is {claim} bytes once LZ4-decompressed, but its {packed} \
                  compressed bytes make at most {most} (255 per byte)"
@@ -508,7 +517,7 @@ mod tests {
         }
         // The IPC stream inside the LZ4 block is bounded too.
         let bad = with_i64(data, 1, 1 << 40, body_length);
-        let e = arrow_msg(lz4_msg(&bad, bad.len() as u64), 12).unwrap_err();
+        let e = arrow_msg(lz4_msg(&bad, bad.len() as u64), 12, &mut Vec::new()).unwrap_err();
         assert!(
             e.starts_with("the Arrow message at byte 12: its IPC message 1 ") && e.contains("body is 1099511627776"),
             "{e}"
