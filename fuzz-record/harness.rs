@@ -3,9 +3,9 @@
 //! found it. A verdict is fine; a panic, or a broken promise asserted here, is a finding.
 //!
 //! ```text
-//! recording   bytes -> cli::verify::decode (the `.rrd` header, the message headers walked as for a file,
-//!             then Rerun's decoder and record::read's flattening of every chunk) -> what verify prints
-//!             (entities, last frame, how the runs ended)
+//! recording   bytes -> cli::verify::decode (the `.rrd` header, every claimed length bounded by
+//!             record::bounds as for a file, then Rerun's decoder and record::read's flattening of every
+//!             chunk) -> what verify prints (entities, last frame, how the runs ended)
 //! ```
 
 use drape::cli::verify;

@@ -40,6 +40,10 @@
 //!   stream), and in an Arrow payload the IPC messages as `StreamReader` reads them: the schema, then
 //!   dictionary batches up to the first record batch (Rerun reads one), or the schema alone for a footer's
 //!   schema.
+//! - **Cost**: the file is read twice, and LZ4 payloads decompressed twice (Rerun's decoder gives no hook
+//!   between its protobuf and its Arrow steps). On the tablecloth's recording (64 MB, 183 messages)
+//!   `drape verify` took 0.16 s of CPU before and 0.19 s after (medians of 9 runs), 0.15 and 0.19 s with
+//!   `--compress` (34 MB).
 
 use re_log_encoding::external::lz4_flex;
 use re_protos::common::v1alpha1::ext::Compression;
