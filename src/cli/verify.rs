@@ -133,10 +133,11 @@ fn not_valid(bad: usize) -> &'static str {
 mod tests {
     use super::*;
 
-    /// An `.rrd` stream header and one message header of `kind` and `len`, then `body` bytes.
+    /// An `.rrd` stream header (version 0, options: uncompressed, protobuf) and one message header of `kind`
+    /// and `len`, then `body` bytes.
     fn bytes(kind: u64, len: u64, body: usize) -> Vec<u8> {
         let mut out = b"RRF2".to_vec();
-        out.extend_from_slice(&[0; 8]);
+        out.extend_from_slice(&[0, 0, 0, 0, 0, 2, 0, 0]);
         out.extend_from_slice(&kind.to_le_bytes());
         out.extend_from_slice(&len.to_le_bytes());
         out.extend(std::iter::repeat_n(0u8, body));

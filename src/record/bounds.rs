@@ -40,6 +40,11 @@
 //!   stream), and in an Arrow payload the IPC messages as `StreamReader` reads them: the schema, then
 //!   dictionary batches up to the first record batch (Rerun reads one), or the schema alone for a footer's
 //!   schema.
+//! - **No false alarms**: each bound refuses only what the decoder would fail on, panic on or abort on
+//!   anyway (a body past the bytes fails its read, a buffer outside the body panics in a slice, too many
+//!   nulls fail Arrow's validation, a stream footer of two entries panics), except the row bound, which
+//!   also refuses a batch of bufferless columns longer than its bytes: never a Rerun chunk, which has a
+//!   row-id column. Real recordings of every shipped scene pass (and `bounds`' tests check one).
 //! - **Cost**: the file is read twice, and LZ4 payloads decompressed twice (Rerun's decoder gives no hook
 //!   between its protobuf and its Arrow steps). On the tablecloth's recording (64 MB, 183 messages)
 //!   `drape verify` took 0.16 s of CPU before and 0.19 s after (medians of 9 runs), 0.15 and 0.19 s with
