@@ -20,16 +20,17 @@
 //! RecordBatch buffers (offset, length)            slices of the body                    inside the body
 //! RecordBatch.length, FieldNode.length (rows)     arrays of that many rows downstream   8 rows per body byte + 64
 //! FieldNode.null_count                            null bitmaps                          the node's length
-//! RecordBatch.compression (per-buffer codec)      Vec::with_capacity(8-byte prefix)     none: Rerun never writes it
+//! RecordBatch.compression (per-buffer codec)      Vec::with_capacity(8-byte prefix) *   none: Rerun never writes it
+//!                                                 * with arrow-ipc's lz4/zstd features, which this build has not
 //! ```
 //!
 //! Why these bounds:
-//! - **LZ4**: a block is sequences of a token, literals and a match; a match of length `4 + 15 + sum e_i`
-//!   costs one extension byte `e_i <= 255` per 255 bytes it writes, and every other byte writes at most one
-//!   (literals) or a fixed 19 (token and 2-byte offset: 3 bytes). So `n` compressed bytes decompress to at
-//!   most `255 n` (the LZ4 block format, lz4.github.io/lz4/lz4_Block_format); a claim above that is damage.
-//!   It is a bound, not the exact size: a claim within it is allocated as Rerun would (at most 255 times
-//!   the message's own bytes).
+//! - **LZ4**: a block is sequences of a token byte, literal-length extension bytes, the literals, a 2-byte
+//!   offset and match-length extension bytes. A sequence writes its literals (one byte each) and a match
+//!   of `4 + 15 + sum e_i` bytes, every extension byte `e_i <= 255`: the 3 fixed bytes write at most 19,
+//!   every other byte at most 255. So `n` compressed bytes make at most `255 n` (the LZ4 block format,
+//!   lz4.github.io/lz4/lz4_Block_format); a claim above that is damage. It is a bound, not the exact size:
+//!   a claim within it is allocated as Rerun would (at most 255 times the message's own bytes).
 //! - **Rows**: every array that holds data spends at least one bit per row in a buffer of the body (a
 //!   validity or boolean bitmap; values, offsets and ids more), and every Rerun chunk has a row-id column
 //!   (16 bytes a row). Only arrays without buffers (Null, zero-width) can be longer than their bytes, and
