@@ -132,7 +132,16 @@ fn main() {
     ];
     println!(
         "{:<16} {:>11} {:>11} {:>7} {:>11} {:>9} {:>11} {:>11} {:>9} {:>15}",
-        "case", "without ms", "with ms", "ratio", "detect ms", "per step", "detect/st", "rest/st", "contacts", "hot triangles"
+        "case",
+        "without ms",
+        "with ms",
+        "ratio",
+        "detect ms",
+        "per step",
+        "detect/st",
+        "rest/st",
+        "contacts",
+        "hot triangles"
     );
     for case in cases.iter().filter(|c| filter.as_ref().is_none_or(|f| c.name.contains(f.as_str()))) {
         let f = measure(case);

@@ -577,7 +577,11 @@ fn typical(v: &[DVec3]) -> DVec3 {
         *axis.select_nth_unstable_by(mid, f64::total_cmp).1
     };
     let m = DVec3::new(median(0), median(1), median(2));
-    if m.is_finite() { m } else { DVec3::ZERO }
+    if m.is_finite() {
+        m
+    } else {
+        DVec3::ZERO
+    }
 }
 
 /// A listed primitive evaluated at `x`: its weights, normal and distance.
@@ -682,7 +686,14 @@ mod tests {
         for (k, shape) in shapes.iter().enumerate() {
             let a: Vec<DVec3> = mesh.vertices.iter().map(|&p| shape(p)).collect();
             let b: Vec<DVec3> = mesh.vertices.iter().map(|&p| shape(p) + DVec3::new(0.3, 0.015, 0.1)).collect();
-            let part = |x: &[DVec3]| Cloth::from_parts(vec![1.0; x.len()], vec![(0, 1, SpringKind::Structural, 1.0)], x, mesh.triangles.clone());
+            let part = |x: &[DVec3]| {
+                Cloth::from_parts(
+                    vec![1.0; x.len()],
+                    vec![(0, 1, SpringKind::Structural, 1.0)],
+                    x,
+                    mesh.triangles.clone(),
+                )
+            };
             let cloth = Cloth::join(&[("a".into(), part(&a), &a), ("b".into(), part(&b), &b)]);
             let x: Vec<DVec3> = a.iter().chain(&b).copied().collect();
             // Velocities that give every node its own skin (some at the floor, some at the cap).

@@ -140,7 +140,11 @@ impl Patches {
         if pa == u32::MAX || pb == u32::MAX {
             return false;
         }
-        if pa == pb { self.alone[pa as usize] } else { self.patches_certified(pa, pb) }
+        if pa == pb {
+            self.alone[pa as usize]
+        } else {
+            self.patches_certified(pa, pb)
+        }
     }
 
     /// Fits every patch at positions `x`, certifies patches and their neighbours for the reach d + s (m;
@@ -164,15 +168,17 @@ impl Patches {
             let m = fits[base].m;
             let eps = members
                 .iter()
-                .map(|&k| ((fits[k].m[0] - m[0]).length_squared() + (fits[k].m[1] - m[1]).length_squared()).sqrt() + fits[k].eps)
+                .map(|&k| {
+                    ((fits[k].m[0] - m[0]).length_squared() + (fits[k].m[1] - m[1]).length_squared()).sqrt()
+                        + fits[k].eps
+                })
                 .fold(0.0, f64::max);
             let sigma = sigma_min(m);
             sigma - eps >= rho + 1e-9 * (m[0].length() + m[1].length())
         };
         self.alone.clear();
         self.with.clear();
-        for p in 0..count {
-            let (s, [pi, pj]) = place[p];
+        for (p, &(s, [pi, pj])) in place.iter().enumerate() {
             let sheet = &sheets[s as usize];
             let at = |i: i64, j: i64| {
                 (i >= 0 && j >= 0 && (i as usize) < sheet.dims[0] && (j as usize) < sheet.dims[1])
@@ -293,7 +299,7 @@ fn sigma_min(m: [DVec3; 2]) -> f64 {
 /// The cells `[cx, cz]` when `triangles` (of nodes `node0..node0 + nodes`) are exactly those of
 /// [`crate::mesh::Mesh::grid`], in its order.
 fn grid_cells(triangles: &[[u32; 3]], node0: usize, nodes: usize) -> Option<[usize; 2]> {
-    if triangles.is_empty() || triangles.len() % 2 != 0 {
+    if triangles.is_empty() || !triangles.len().is_multiple_of(2) {
         return None;
     }
     // cx cz = cells and (cx + 1)(cz + 1) = nodes, so cx + cz = nodes - 1 - cells: the roots of a quadratic.
@@ -305,16 +311,18 @@ fn grid_cells(triangles: &[[u32; 3]], node0: usize, nodes: usize) -> Option<[usi
         return None;
     }
     let candidates = [(sum + root) / 2, (sum - root) / 2];
-    candidates.into_iter().filter(|&cx| cx > 0 && cells % cx == 0).map(|cx| [cx, cells / cx]).find(|&[cx, cz]| {
-        let id = |i: usize, j: usize| (node0 + j * (cx + 1) + i) as u32;
-        (0..cz).all(|j| {
-            (0..cx).all(|i| {
-                let t = 2 * (j * cx + i);
-                triangles[t] == [id(i, j), id(i, j + 1), id(i + 1, j)]
-                    && triangles[t + 1] == [id(i + 1, j), id(i, j + 1), id(i + 1, j + 1)]
+    candidates.into_iter().filter(|&cx| cx > 0 && cells.is_multiple_of(cx)).map(|cx| [cx, cells / cx]).find(
+        |&[cx, cz]| {
+            let id = |i: usize, j: usize| (node0 + j * (cx + 1) + i) as u32;
+            (0..cz).all(|j| {
+                (0..cx).all(|i| {
+                    let t = 2 * (j * cx + i);
+                    triangles[t] == [id(i, j), id(i, j + 1), id(i + 1, j)]
+                        && triangles[t + 1] == [id(i + 1, j), id(i, j + 1), id(i + 1, j + 1)]
+                })
             })
-        })
-    })
+        },
+    )
 }
 
 #[cfg(test)]
@@ -381,16 +389,12 @@ mod tests {
     fn certified_pairs_are_never_within_reach() {
         let cells = [16, 12];
         let mesh = Mesh::grid([1.6, 1.2], cells);
-        let shapes: [(&str, Box<dyn Fn(DVec3) -> DVec3>); 3] = [
-            ("flat", Box::new(|p| p)),
-            ("curved", Box::new(|p: DVec3| DVec3::new(p.x, 0.3 * (2.0 * p.x).sin(), p.z))),
-            (
-                "folded",
-                Box::new(|p: DVec3| {
-                    // Folded over at x = 0.2 onto a layer 0.03 m below.
-                    if p.x < 0.2 { p } else { DVec3::new(0.4 - p.x, -0.03, p.z) }
-                }),
-            ),
+        // Flat; curved; folded over at x = 0.2 onto a layer 0.03 m below.
+        type Shape = fn(DVec3) -> DVec3;
+        let shapes: [(&str, Shape); 3] = [
+            ("flat", |p| p),
+            ("curved", |p| DVec3::new(p.x, 0.3 * (2.0 * p.x).sin(), p.z)),
+            ("folded", |p| if p.x < 0.2 { p } else { DVec3::new(0.4 - p.x, -0.03, p.z) }),
         ];
         for (name, shape) in shapes {
             let x: Vec<DVec3> = mesh.vertices.iter().map(|&p| shape(p)).collect();
