@@ -9,6 +9,7 @@
 //! | rest length   | l0_s   | m    | [`Springs::rest`]             |
 //! | stiffness     | k_s    | N/m  | [`Springs::stiffness`]        |
 //! | air drag      | c_a,i  | N s/m| [`Cloth::air_drag`]           |
+//! | spring damping| d_s    | N s/m| [`Cloth::spring_damping`]     |
 //!
 //! What is fixed after build ([`Cloth`]: springs, rest lengths, masses, triangles, adjacency) is kept apart
 //! from what changes every step ([`State`]). Springs are stored as a structure of arrays and sorted by their
@@ -30,8 +31,9 @@
 //! cloths at once, so contact between cloths is contact between parts of one mesh that share no node (never
 //! neighbours). What a cloth's table says of itself stays its own: masses, springs and the air drag per
 //! node ([`AirDrag`]: one number while every cloth gives the same, one per node when they differ), and the
-//! stretch limit per part ([`crate::corrections::stretch_limit`]). Only spring damping is still one number
-//! for the whole scene (the spring kernel takes one `d`), which every cloth must then give the same. The
+//! stretch limit per part ([`crate::corrections::stretch_limit`]), and the spring damping d per spring
+//! ([`Cloth::spring_damping`]: `None` while every cloth gives the same d, which the force parameters then
+//! carry as one number, [`crate::forces::ForceParams::damping`]; one d per spring when they differ). The
 //! recorder splits the parts back out (`world/cloth/<name>`).
 
 use crate::mesh::{Mesh, Topology};
@@ -170,6 +172,12 @@ pub struct Cloth {
     pub parts: Vec<Part>,
     /// Air drag coefficient c_a of each node, N*s/m (`air_drag`; default 0): see [`crate::forces::drag`].
     pub air_drag: AirDrag,
+    /// Spring damping d of each spring, N*s/m, when the cloths joined into this one give different values
+    /// ([`Cloth::set_part_damping`]); every pass that damps (forces, the implicit solve's Jacobian, xpbd, the
+    /// ledger, the stability bound) then takes spring s's d from entry s, and the cloth takes the list path
+    /// ([`crate::springs::Sweep::of`]). `None`: every spring has the one d of
+    /// [`crate::forces::ForceParams::damping`] (a single cloth, or several that agree: today's bits and speed).
+    pub spring_damping: Option<Vec<f64>>,
 }
 
 /// The air drag coefficient c_a of every node, N*s/m. One number when every node has the same (a single
@@ -325,6 +333,31 @@ impl Cloth {
             springs,
             non_manifold_edges: 0,
             air_drag: AirDrag::default(),
+            spring_damping: None,
+        }
+    }
+
+    /// Gives each part ([`Cloth::parts`], in order) its spring damping `d[p]`, N*s/m: none per spring
+    /// ([`Cloth::spring_damping`] `None`) when every part has the same d bit for bit, else one d per spring.
+    pub fn set_part_damping(&mut self, d: &[f64]) {
+        assert_eq!(d.len(), self.parts.len(), "one damping per part");
+        self.spring_damping = if d.iter().all(|x| x.to_bits() == d[0].to_bits()) {
+            None
+        } else {
+            let mut per = vec![0.0; self.springs.len()];
+            for (part, &dp) in self.parts.iter().zip(d) {
+                per[part.springs.clone()].iter_mut().for_each(|e| *e = dp);
+            }
+            Some(per)
+        };
+    }
+
+    /// Spring `s`'s damping, N*s/m: its own ([`Cloth::spring_damping`]) or else `d`, the scene's one value.
+    #[inline(always)]
+    pub fn damping_of(&self, s: usize, d: f64) -> f64 {
+        match &self.spring_damping {
+            Some(per) => per[s],
+            None => d,
         }
     }
 
@@ -566,6 +599,28 @@ mod tests {
                 springs: 0..a.springs.len()
             }]
         );
+    }
+
+    /// Each part's spring damping lands on exactly its own springs; parts that agree keep one number.
+    #[test]
+    fn each_part_damps_its_own_springs() {
+        let ma = Mesh::grid([1.0, 1.0], [3, 2]);
+        let mb = Mesh::grid([0.4, 0.6], [2, 4]);
+        let (a, b) = (
+            Cloth::build(&ma, &ma.vertices, 0.5, K, SpringPattern::Stencil),
+            Cloth::build(&mb, &mb.vertices, 0.25, K, SpringPattern::Triangles),
+        );
+        let mut j = Cloth::join(&[("a".into(), a.clone(), &ma.vertices[..]), ("b".into(), b.clone(), &mb.vertices[..])]);
+        assert_eq!(j.spring_damping, None);
+        j.set_part_damping(&[0.5, 0.5]);
+        assert_eq!((j.spring_damping.as_ref(), j.damping_of(3, 0.5)), (None, 0.5));
+        j.set_part_damping(&[0.5, 2.0]);
+        let (na, nb) = (a.springs.len(), b.springs.len());
+        assert_eq!(j.spring_damping, Some([vec![0.5; na], vec![2.0; nb]].concat()));
+        assert_eq!((j.damping_of(na - 1, 9.0), j.damping_of(na, 9.0)), (0.5, 2.0));
+        // Signed zeros differ in bits: one d per spring (the same forces, but no silent merge).
+        j.set_part_damping(&[0.0, -0.0]);
+        assert!(j.spring_damping.is_some());
     }
 
     #[test]

@@ -28,7 +28,8 @@
 //!                                                   triangle dragged by a pinned node books it in I)
 //! ```
 //!
-//! `d` spring damping (N s/m), `c_a` air drag (N s/m; each node its own cloth's, [`crate::cloth::AirDrag`]), `v_w` the air's velocity (m/s), `F_t` the wind force on
+//! `d` spring damping (N s/m; each spring its own cloth's d when the cloths differ,
+//! [`crate::cloth::Cloth::spring_damping`]), `c_a` air drag (N s/m; each node its own cloth's, [`crate::cloth::AirDrag`]), `v_w` the air's velocity (m/s), `F_t` the wind force on
 //! triangle t ([`crate::forces::wind`]). The step's work is the trapezoid rule over the states after two
 //! successive steps (one evaluation of the rates per step), so it is second-order accurate in `h`, whatever
 //! the integrator.
@@ -231,6 +232,41 @@ impl Ledger {
     }
 }
 
+/// Spring damping's dissipation and injection rates (W) when each spring has its own d (`per`, N s/m;
+/// several cloths that differ, [`Cloth::spring_damping`]): the module docs' sums with each term's own d_s,
+/// D = sum over springs with a free end of d_s s^2, I = the fixers' work at pinned ends. In fixed chunks.
+fn damping_rates_per_spring(cloth: &Cloth, per: &[f64], state: &State, pinned_springs: &[u32]) -> (f64, f64) {
+    let (x, v, w, s) = (&state.x, &state.v, &cloth.inv_mass, &cloth.springs);
+    // d_s ((v_a - v_b) . (x_a - x_b))^2 / l^2 of spring k, with (v_a - v_b) . (x_a - x_b) and (x_a - x_b),
+    // l^2; None for a spring too short to have a direction.
+    let term = |k: usize| {
+        let (a, b) = (s.a[k] as usize, s.b[k] as usize);
+        let d = x[a] - x[b];
+        let l2 = d.length_squared();
+        let dv = (v[a] - v[b]).dot(d);
+        (l2 > f64::MIN_POSITIVE).then_some((per[k] * dv * dv / l2, dv, d, l2))
+    };
+    let parts = chunked(s.len(), |r| r.fold(0.0, |acc, k| term(k).map_or(acc, |(t, ..)| acc + t)));
+    let (mut diss, mut inj) = (parts.into_iter().fold(0.0, |a, b| a + b), 0.0);
+    for &k in pinned_springs {
+        let k = k as usize;
+        let Some((t, dv, d, l2)) = term(k) else { continue };
+        let (a, b) = (s.a[k] as usize, s.b[k] as usize);
+        let (free_a, free_b) = (w[a] != 0.0, w[b] != 0.0);
+        if !(free_a || free_b) {
+            diss -= t;
+            continue;
+        }
+        if !free_a {
+            inj += per[k] * dv * d.dot(v[a]) / l2;
+        }
+        if !free_b {
+            inj -= per[k] * dv * d.dot(v[b]) / l2;
+        }
+    }
+    (diss, inj)
+}
+
 /// The dissipation and injection rates of the forces at `state` (see the module docs), W, with
 /// `pinned_springs` the springs with a pinned end. Summed in fixed chunks ([`crate::measure::chunked`]): the
 /// same bits on any number of threads.
@@ -238,7 +274,9 @@ fn rates_of(cloth: &Cloth, sweep: &Sweep, state: &State, p: &ForceParams, pinned
     let (x, v, w) = (&state.x, &state.v, &cloth.inv_mass);
     let s = &cloth.springs;
     let (mut diss, mut inj) = (0.0, 0.0);
-    if p.damping != 0.0 {
+    if let Some(per) = &cloth.spring_damping {
+        (diss, inj) = damping_rates_per_spring(cloth, per, state, pinned_springs);
+    } else if p.damping != 0.0 {
         // s^2 = ((v_a - v_b) . d)^2 / l^2 for every spring (no square root), then the springs with a pinned
         // end put right: none dissipates between two pinned nodes, and a pinned end is the fixer's work.
         let mut sum = match sweep.lattice() {
@@ -408,6 +446,39 @@ mod tests {
         assert!((r.injected - inj).abs() <= 1e-12 * diss, "{} vs {inj}", r.injected);
         // What the springs' damping does to the free nodes is exactly the injected minus the dissipated.
         assert!((power - (r.injected - r.dissipated)).abs() <= 1e-12 * diss);
+    }
+
+    /// Each spring its own d (several cloths that differ): each term weighs with its spring's d, and the
+    /// books still balance against the spring law's power with that d.
+    #[test]
+    fn springs_with_their_own_damping_dissipate_each_with_its_own_d() {
+        let (mut cloth, state, p) = fixture();
+        let per: Vec<f64> = (0..cloth.springs.len()).map(|k| 0.5 + 0.25 * (k % 7) as f64).collect();
+        cloth.spring_damping = Some(per.clone());
+        let s = &cloth.springs;
+        let (mut diss, mut inj, mut power) = (0.0, 0.0, 0.0);
+        for k in 0..s.len() {
+            let (a, b) = (s.a[k] as usize, s.b[k] as usize);
+            let u = (state.x[a] - state.x[b]).normalize();
+            let rel = (state.v[a] - state.v[b]).dot(u);
+            diss += per[k] * rel * rel;
+            let fa = crate::forces::spring_force(state.x[a], state.x[b], state.v[a], state.v[b], 0.0, 1.0, per[k]);
+            for (node, f) in [(a, fa), (b, -fa)] {
+                if cloth.inv_mass[node] != 0.0 {
+                    power += f.dot(state.v[node]);
+                } else {
+                    inj += -f.dot(state.v[node]);
+                }
+            }
+        }
+        let r = rates_of(&cloth, &Sweep::of(&cloth), &state, &p, &pinned_springs(&cloth));
+        assert!((r.dissipated - diss).abs() <= 1e-12 * diss, "{} vs {diss}", r.dissipated);
+        assert!((r.injected - inj).abs() <= 1e-12 * diss, "{} vs {inj}", r.injected);
+        assert!((power - (r.injected - r.dissipated)).abs() <= 1e-12 * diss);
+        // Not the scene's one d (2 N s/m) on every spring.
+        cloth.spring_damping = None;
+        let uniform = rates_of(&cloth, &Sweep::of(&cloth), &state, &p, &pinned_springs(&cloth));
+        assert!((uniform.dissipated - r.dissipated).abs() > 1e-3 * diss);
     }
 
     #[test]

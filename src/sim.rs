@@ -116,8 +116,12 @@ pub struct Simulation {
     journal: Journal,
     /// Node positions at t = 0, m (rest lengths come from them).
     pub rest: Vec<DVec3>,
-    /// Spring damping d, N*s/m: the scene's `damping`, or derived from its `damping_ratio`.
+    /// Spring damping d, N*s/m: the scene's `damping`, or derived from its `damping_ratio`; with several
+    /// cloths, cloth 0's (every spring's while they agree; else each spring has its own,
+    /// [`Cloth::spring_damping`], and [`Simulation::cloth_damping`] says each cloth's).
     pub damping: f64,
+    /// Each cloth's spring damping d, N*s/m, one per part of [`Simulation::cloth`] in order.
+    pub cloth_damping: Vec<f64>,
     /// The cloth's stretch modulus E_2D, N/m: the scene's `stretch_modulus`, or what its springs amount to
     /// ([`crate::material::effective_stretch_modulus`]).
     pub stretch_modulus: f64,
@@ -230,23 +234,10 @@ impl Simulation {
             };
             warnings.extend(b.warnings.iter().map(|w| format!("{of}{w}")));
         }
-        // Spring damping is one force parameter of the scene: every cloth's must be the same number.
-        let damping = built[0].damping;
-        if let Some((i, b)) = built.iter().enumerate().find(|(_, b)| b.damping != damping) {
-            let spec = &scene.cloths[i];
-            let key = match spec.material.damping {
-                crate::material::Given::Physical(_) => "damping_ratio",
-                crate::material::Given::PerItem(_) => "damping",
-            };
-            return Err(fail(
-                &spec.key_of(key),
-                format!(
-                    "gives spring damping d = {} N*s/m, but cloth 0 has d = {damping} N*s/m: spring damping acts on the \
-                     whole scene, so every cloth needs the same d; give `damping` (N*s/m) the same in every cloth",
-                    b.damping
-                ),
-            ));
-        }
+        // Spring damping is each cloth's own: one d for the force parameters while every cloth agrees (the
+        // one-value fast path), one per spring when they differ (Cloth::set_part_damping, after the join).
+        let cloth_damping: Vec<f64> = built.iter().map(|b| b.damping).collect();
+        let damping = cloth_damping[0];
         let stretch_modulus = built.iter().map(|b| b.stretch_modulus).fold(f64::INFINITY, f64::min);
         let (mut cloth, positions) = if several {
             let parts: Vec<(String, Cloth, &[DVec3])> = scene
@@ -320,7 +311,9 @@ impl Simulation {
         let rest = positions.clone();
         let state = State { x: positions, v: vec![DVec3::ZERO; n] };
         // A joined cloth takes the lattice when its springs still form one (Lattice::detect: every slot has
-        // its own stiffness and rest length, so cloths of the same width do), the list otherwise.
+        // its own stiffness and rest length, so cloths of the same width do) and its cloths share one spring
+        // damping, the list otherwise.
+        cloth.set_part_damping(&cloth_damping);
         let sweep = Sweep::of(&cloth);
         let integrator = Integrator::new(scene.integrator, scene.settings, &cloth, &sweep);
         let mut schedule: Vec<Event> = Vec::new();
@@ -375,6 +368,7 @@ impl Simulation {
             journal: Journal::on(),
             rest,
             damping,
+            cloth_damping,
             stretch_modulus,
             stretch_limits,
             self_collision,
@@ -762,6 +756,11 @@ mod tests {
         let rate = Stability::estimate(&cloth, d).damping_rate;
         assert_eq!(rate, ((2.0 * 2.0 * d + c_a) / m1).max((2.0 * d + 40.0) / m2));
         assert!(rate > st.damping_rate);
+        // Each spring's own damping (several cloths that differ): node 1 sums both of its springs' d.
+        cloth.spring_damping = Some(vec![0.2, 3.0]);
+        let rate = Stability::estimate(&cloth, d).damping_rate;
+        assert_eq!(rate, ((2.0 * (0.2 + 3.0) + c_a) / m1).max((2.0 * 3.0 + 40.0) / m2));
+        cloth.spring_damping = None;
         // Without damping, explicit Euler is never stable.
         cloth.air_drag = crate::cloth::AirDrag::Uniform(0.0);
         assert_eq!(Stability::estimate(&cloth, 0.0).limit(IntegratorKind::Explicit), Some(0.0));

@@ -4,6 +4,8 @@
 //! w_max^2 <= max over free nodes i of 2 sum_j k_ij / m_i      (Gershgorin: rad^2/s^2, k N/m, m kg)
 //! rate    <= max over free nodes i of (2 n_i d + c_a,i) / m_i (1/s; n_i springs at i, d damping N s/m,
 //!                                                              c_a,i node i's air drag N s/m)
+//! rate    <= max over free nodes i of (2 sum_s d_s + c_a,i) / m_i  (each spring s at i its own d_s, when
+//!                                                                   the cloths of a scene damp differently)
 //! ```
 //!
 //! Each scheme turns the two bounds into a step limit ([`IntegratorKind::step_limit`]); `drape check` prints
@@ -32,16 +34,21 @@ impl Stability {
 }
 
 impl Stability {
-    /// The bounds for `cloth` with spring damping `damping` (N s/m) and the cloth's own air drag per node
-    /// ([`Cloth::air_drag`], N s/m).
+    /// The bounds for `cloth` with spring damping `damping` (N s/m; or each spring's own,
+    /// [`Cloth::spring_damping`]) and the cloth's own air drag per node ([`Cloth::air_drag`], N s/m).
     pub fn estimate(cloth: &Cloth, damping: f64) -> Stability {
         let s = &cloth.springs;
         let mut k_sum = vec![0.0f64; cloth.nodes()];
         let mut springs_at = vec![0u32; cloth.nodes()];
+        // Each node's sum of its springs' own damping (N s/m), only when springs have their own.
+        let mut d_sum = vec![0.0f64; if cloth.spring_damping.is_some() { cloth.nodes() } else { 0 }];
         for i in 0..s.len() {
             for n in [s.a[i], s.b[i]] {
                 k_sum[n as usize] += s.stiffness[i];
                 springs_at[n as usize] += 1;
+                if let Some(per) = &cloth.spring_damping {
+                    d_sum[n as usize] += per[i];
+                }
             }
         }
         let mut omega2 = 0.0f64;
@@ -52,7 +59,11 @@ impl Stability {
             }
             let m = cloth.mass[i];
             omega2 = omega2.max(2.0 * k_sum[i] / m);
-            rate = rate.max((2.0 * springs_at[i] as f64 * damping + cloth.air_drag.at(i)) / m);
+            let springs_d = match cloth.spring_damping {
+                Some(_) => 2.0 * d_sum[i],
+                None => 2.0 * springs_at[i] as f64 * damping,
+            };
+            rate = rate.max((springs_d + cloth.air_drag.at(i)) / m);
         }
         Stability { omega_max: omega2.sqrt(), damping_rate: rate }
     }

@@ -165,8 +165,10 @@ fn material_name(s: &crate::scene::ClothSpec) -> String {
 }
 
 /// One cloth's material: its mass, area and node masses, its springs' stiffness ranges; with several
-/// cloths (`part` given) under its name, with its nodes and springs, its air drag and its stretch limit.
-fn print_cloth(sim: &Simulation, spec: &crate::scene::ClothSpec, part: Option<&crate::cloth::Part>) {
+/// cloths (`part` given, with the cloth's spring damping d, N*s/m) under its name, with its nodes and
+/// springs, its spring damping, air drag and stretch limit.
+fn print_cloth(sim: &Simulation, spec: &crate::scene::ClothSpec, part: Option<(&crate::cloth::Part, f64)>) {
+    let (part, damping) = (part.map(|p| p.0), part.map(|p| p.1));
     let c = &sim.cloth;
     let (nodes, triangles, springs) = match part {
         Some(p) => (p.nodes.clone(), p.triangles.clone(), p.springs.clone()),
@@ -218,6 +220,9 @@ fn print_cloth(sim: &Simulation, spec: &crate::scene::ClothSpec, part: Option<&c
             None => "no max_strain".to_owned(),
         };
         outln!("  drag       air_drag {} N*s/m per node, {limit}", g4(spec.air_drag));
+        if let Some(d) = damping {
+            outln!("  damping    spring damping d = {} N*s/m", g4(d));
+        }
     }
 }
 
@@ -253,13 +258,17 @@ pub fn check(args: CheckArgs) -> Result<(), Failure> {
             let c = &sim.cloth;
             if sim.scene.cloths.len() > 1 {
                 outln!("cloths       {}", sim.scene.cloths.len());
-                for (spec, part) in sim.scene.cloths.iter().zip(&c.parts) {
-                    print_cloth(sim, spec, Some(part));
+                for ((spec, part), &d) in sim.scene.cloths.iter().zip(&c.parts).zip(&sim.cloth_damping) {
+                    print_cloth(sim, spec, Some((part, d)));
                 }
             } else {
                 print_cloth(sim, s.cloth(), None);
             }
-            outln!("  stretch    E_2D {} N/m, spring damping d = {} N*s/m", g4(sim.stretch_modulus), g4(sim.damping));
+            let damping = match c.spring_damping {
+                None => format!("spring damping d = {} N*s/m", g4(sim.damping)),
+                Some(_) => "spring damping each cloth's own (above)".to_owned(),
+            };
+            outln!("  stretch    E_2D {} N/m, {damping}", g4(sim.stretch_modulus));
             match sim.expected_hang() {
                 Some(h) => outln!(
                     "static sag   hanging {:.3} m from its fixers: stretches about {} m, strain {:.3} % at the top \

@@ -44,20 +44,22 @@ impl Outcome {
     /// The summary as JSON (the `--summary` format).
     pub fn to_json(&self, sim: &Simulation, output: Option<&Path>) -> serde_json::Value {
         let mut summary = self.fields(sim, output);
-        // With several cloths, each one's name, nodes, springs and mass (kg), and its own air drag (N*s/m),
-        // stretch limit and limiter passes; one cloth's summary is as ever.
+        // With several cloths, each one's name, nodes, springs and mass (kg), and its own spring damping d and
+        // air drag (N*s/m), stretch limit and limiter passes; one cloth's summary is as ever.
         let parts = &sim.cloth.parts;
         if parts.len() > 1 {
             let cloths: Vec<serde_json::Value> = parts
                 .iter()
                 .zip(&sim.scene.cloths)
-                .map(|(p, spec)| {
+                .zip(&sim.cloth_damping)
+                .map(|((p, spec), damping)| {
                     let mass: f64 = sim.cloth.mass[p.nodes.clone()].iter().sum();
                     json!({
                         "name": p.name,
                         "nodes": p.nodes.len(),
                         "springs": p.springs.len(),
                         "mass": mass,
+                        "damping": damping,
                         "air_drag": spec.air_drag,
                         "max_strain": spec.strain_limit,
                         "strain_passes": spec.strain_passes,

@@ -52,7 +52,8 @@ use std::ops::Range;
 pub struct ForceParams {
     /// Gravitational acceleration, m/s^2.
     pub gravity: DVec3,
-    /// Spring damping d, N*s/m, along each spring.
+    /// Spring damping d, N*s/m, along each spring (of every spring, unless the cloth gives each its own,
+    /// [`Cloth::spring_damping`]).
     pub damping: f64,
     /// The wind.
     pub wind: WindNow,
@@ -241,6 +242,8 @@ fn forces_delivered<O: NodeOut, D: Deliver<O>>(
     let ends = NodeForces::new(cloth, p, x, v, triangle, par);
     let d = p.damping;
     match sweep {
+        // Sweep::of gives a cloth with damping per spring the list (the lattice takes one d).
+        Sweep::Lattice(_) if cloth.spring_damping.is_some() => panic!("a lattice sweep for springs damped apart"),
         Sweep::Lattice(lat) => match p.precision {
             Precision::F64 => lattice::sweep(lat, x, v, d, par, lattice, &ends, out, deliver),
             Precision::F32 => lattice::sweep(lat, x, v, d, par, lattice32, &ends, out, deliver),
@@ -250,7 +253,10 @@ fn forces_delivered<O: NodeOut, D: Deliver<O>>(
             par,
             pending,
             out,
-            |nodes, pending, f| list::spring_forces(springs, x, v, d, nodes, pending, f),
+            |nodes, pending, f| match &cloth.spring_damping {
+                None => list::spring_forces(springs, x, v, |_| d, nodes, pending, f),
+                Some(per) => list::spring_forces(springs, x, v, |s| per[s], nodes, pending, f),
+            },
             |i| ends.start(i),
             |out, k, i, f| {
                 let f = ends.finish(i, f);

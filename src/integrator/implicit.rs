@@ -13,7 +13,7 @@
 //! ```text
 //! K_aa = -k ( c (I - u u^T) + u u^T ),  c = max(0, 1 - l0/l)    (c clamped: the definiteness fix of
 //!                                                                 Choi & Ko 2002 for compressed springs)
-//! D_aa = -d u u^T
+//! D_aa = -d_s u u^T                                              (d_s the spring's damping, N s/m)
 //! K_ab = -K_aa,  K_bb = K_aa,  likewise for D
 //! ```
 //!
@@ -28,6 +28,8 @@
 //! On a cloth with a lattice ([`crate::springs::lattice`]) the blocks are kept per offset class and the
 //! products run in SIMD over the classes ([`crate::springs::lattice::Lattice::product`]); otherwise per
 //! spring, with the general sweep of [`crate::springs::list`]. Same formulas; the two differ only in the order a node adds its springs.
+//! Every spring has the scene's one d unless its cloth gives its own ([`Cloth::spring_damping`], several
+//! cloths that differ): then the cloth has no lattice, and each spring's block takes its own d_s.
 //!
 //! Stability: unconditional for the linear problem; the price is numerical damping that grows with h.
 
@@ -201,7 +203,7 @@ impl Implicit {
                 let u = delta / l;
                 let c = (1.0 - sp.rest[s] / l).max(0.0);
                 let (ka, kb) = (k * c, k * (1.0 - c));
-                *bl = Linearised { u, alpha: h * h * ka, beta: h * d + h * h * kb, ka, kb };
+                *bl = Linearised { u, alpha: h * h * ka, beta: h * cloth.damping_of(s, d) + h * h * kb, ka, kb };
             });
             // b = h (f0 + h K v0), filtered; K v gathered per node from K_aa (v_a - v_b) per spring.
             let blocks = &self.blocks;

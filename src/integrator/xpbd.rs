@@ -2,7 +2,8 @@
 //! Compliant Constrained Dynamics"), the method of Houdini Vellum and modern game cloth.
 //!
 //! Every spring (structural, shear and bending alike) is a distance constraint C = |p_a - p_b| - l0 with
-//! compliance alpha = 1/k (m/N) and damping beta = d. Per step:
+//! compliance alpha = 1/k (m/N) and damping beta = d (N s/m; the spring's own d_s when cloths of a scene
+//! differ, [`crate::cloth::Cloth::spring_damping`]). Per step:
 //!
 //! ```text
 //! v   <- v + h a_ext                      gravity, wind, air drag (no spring forces)
@@ -94,7 +95,7 @@ impl Xpbd {
                     // as k = 0.
                     continue;
                 }
-                let gamma = d / (k * h);
+                let gamma = cloth.damping_of(s, d) / (k * h);
                 let moved = u.dot((self.p[a] - st.x[a]) - (self.p[b] - st.x[b]));
                 let dl = (-c - alpha_t * self.lambda[s] - gamma * moved) / ((1.0 + gamma) * wsum + alpha_t);
                 self.p[a] += w[a] * dl * u;

@@ -138,7 +138,14 @@ fn scene_properties(sim: &Simulation) -> Vec<(String, String)> {
             });
         }
     }
-    out.push(("spring_damping".to_owned(), format!("{}", sim.damping)));
+    // Spring damping d: one value when every cloth's is the same, else `<name>.spring_damping` per cloth.
+    if sim.cloth_damping.iter().all(|d| d.to_bits() == sim.damping.to_bits()) {
+        out.push(("spring_damping".to_owned(), format!("{}", sim.damping)));
+    } else {
+        for (i, (c, d)) in s.cloths.iter().zip(&sim.cloth_damping).enumerate() {
+            out.push((format!("{}.spring_damping", c.name.clone().unwrap_or(i.to_string())), format!("{d}")));
+        }
+    }
     out.extend(per_cloth(&s.cloths, "air_drag", true, |c| Some(format!("{}", c.air_drag))));
     out.extend([
         ("overrides".to_owned(), s.overrides.join(" ")),

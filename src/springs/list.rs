@@ -240,12 +240,13 @@ pub fn each_spring(
 /// [`sweep`]'s `springs` for the spring force: [`each_spring`] with the kernel's body
 /// ([`spring_lane`], the bits of [`crate::forces::spring::spring_force`]), two springs of a node at a time
 /// so that their square roots and divisions overlap (packed into SIMD lanes where the compiler can).
+/// `d(s)` is spring s's damping, N s/m (`|_| d` for one value: inlined, the same code as a constant).
 #[inline(always)]
 pub fn spring_forces(
     list: &SpringList,
     x: &[DVec3],
     v: &[DVec3],
-    d: f64,
+    d: impl Fn(usize) -> f64,
     nodes: Range<usize>,
     pending: &mut Pending,
     f: &mut [DVec3],
@@ -258,7 +259,7 @@ pub fn spring_forces(
         // `nodes` entries (checked above), and s is a spring of the list.
         let (xb, vb, k, l0) =
             unsafe { (*x.get_unchecked(bs), *v.get_unchecked(bs), *k.get_unchecked(s), *rest.get_unchecked(s)) };
-        DVec3::from_array(spring_lane((xa - xb).to_array(), (va - vb).to_array(), k, l0, d))
+        DVec3::from_array(spring_lane((xa - xb).to_array(), (va - vb).to_array(), k, l0, d(s)))
     };
     for (j, i) in nodes.enumerate() {
         let (xa, va) = (x[i], v[i]);

@@ -5,7 +5,10 @@
 //!   index offset, no index arrays.
 //! - [`list`]: the general path, for any mesh: springs sorted by their first node, swept node by node.
 //!
-//! [`Sweep`] is the engine a cloth gets ([`Sweep::of`] picks the lattice when the springs form one). The two
+//! [`Sweep`] is the engine a cloth gets ([`Sweep::of`] picks the lattice when the springs form one and all
+//! share one damping d; a joined cloth whose parts damp differently, [`Cloth::spring_damping`], takes the
+//! list, whose kernel reads each spring's d: correct, a little slower, while the lattice's classes keep their
+//! one-`d` SIMD body and today's bits). The two
 //! paths differ only in how they sweep springs: both start each node from the force pipeline's start
 //! value and hand it to the pipeline's finish ([`NodeEnds`], implemented by [`crate::forces::NodeForces`]),
 //! so a force added to the pipeline acts on every cloth.
@@ -57,8 +60,11 @@ pub enum Sweep {
 }
 
 impl Sweep {
-    /// The lattice when the cloth's springs form one, the list otherwise.
+    /// The lattice when the cloth's springs form one and share one damping, the list otherwise.
     pub fn of(cloth: &Cloth) -> Sweep {
+        if cloth.spring_damping.is_some() {
+            return Sweep::list(cloth);
+        }
         match Lattice::detect(cloth.nodes(), &cloth.springs) {
             Some(lat) => Sweep::Lattice(lat),
             None => Sweep::list(cloth),

@@ -231,8 +231,9 @@ fn check_compare_diff_and_bench_handle_the_napkin_scene() {
     assert!(stdout(&o).contains("706 nodes"), "{}", stdout(&o));
 }
 
-/// Two cloths with keys of their own: `a` with strong air drag and a stretch limit of 2 % in 2 passes, `b`
-/// with no drag and no limit; each held along one edge by its own fixer, 3 m apart, in a wind.
+/// Two cloths with keys of their own: `a` with strong air drag, a stretch limit of 2 % in 2 passes and the
+/// default spring damping (0.5 N*s/m), `b` with no drag, no limit and a fifth of the spring damping; each
+/// held along one edge by its own fixer, 3 m apart, in a wind.
 const OWN_A: &str = r#"
 [[cloth]]
 name = "a"
@@ -254,6 +255,7 @@ mesh = { grid = { size = [0.6, 0.6], cells = [3, 3] } }
 position = [3.0, 1.0, 0.0]
 node_mass = 0.05
 stiffness = 60.0
+damping = 0.1
 [[fixers]]
 center = [2.7, 1.0, 0.0]
 half_extents = [0.05, 0.05, 0.4]
@@ -268,12 +270,14 @@ fn own_keys(integrator: &str, cloths: &[&str]) -> String {
     head + &cloths.concat()
 }
 
-/// Each cloth's `air_drag`, `max_strain` and `strain_passes` act on that cloth alone: two cloths that give
-/// different values move, frame by frame, as each does alone (positions within 1e-6 m; energies, the energy
-/// ledger's dissipated and injected work, and the largest strain as the sums and the larger of the two
-/// alone), with symplectic Euler and with implicit Euler (whose solve has each node's drag on its diagonal).
-/// The values matter: the limited cloth stays near 2 % strain while the other, as soft, passes 5 %. `check`
-/// and the summary give each cloth's own values.
+/// Each cloth's `air_drag`, `max_strain`, `strain_passes` and spring `damping` act on that cloth alone: two
+/// cloths that give different values move, frame by frame, as each does alone (positions within 1e-6 m;
+/// energies, the energy ledger's dissipated and injected work, and the largest strain as the sums and the
+/// larger of the two alone), with symplectic Euler, with implicit Euler (whose solve has each node's drag
+/// on its diagonal and each spring's own damping in its Jacobian) and with xpbd (each constraint its own
+/// damping). The values matter: the limited cloth stays near 2 % strain while the other, as soft, passes
+/// 5 %; `b` alone with `a`'s damping dissipates otherwise. `check` and the summary give each cloth's own
+/// values.
 #[test]
 fn cloths_with_their_own_drag_and_stretch_limit_move_as_each_alone() {
     let dir = scratch("several_cloths_own_keys");
@@ -288,7 +292,7 @@ fn cloths_with_their_own_drag_and_stretch_limit_move_as_each_alone() {
         ]
         .map(value)
     };
-    for integrator in ["symplectic", "implicit"] {
+    for integrator in ["symplectic", "implicit", "xpbd"] {
         let run = |file: &str, text: &str, extra: &[&str]| {
             std::fs::write(dir.join(file), text).unwrap();
             let out = file.replace(".toml", ".rrd");
@@ -337,6 +341,10 @@ fn cloths_with_their_own_drag_and_stretch_limit_move_as_each_alone() {
         assert!(peak[0] < 0.03 && peak[1] > 0.05, "{integrator}: the stretch limit holds a alone: {peak:?}");
         let last = series(&alone[0].1, frames - 1)[3];
         assert!(last > 10.0 * series(&alone[1].1, frames - 1)[3], "{integrator}: a's drag dissipates: {last}");
+        // b's own damping matters: with a's (the default) it dissipates otherwise.
+        let soft = run(&format!("b-soft-{integrator}.toml"), &own_keys(integrator, &[&OWN_B.replace("damping = 0.1\n", "")]), &[]);
+        let (own, other) = (series(&alone[1].1, frames - 1)[3], series(&soft, frames - 1)[3]);
+        assert!((own - other).abs() > 0.1 * own, "{integrator}: b's damping: {own} J, with a's {other} J");
     }
     let summary: serde_json::Value = serde_json::from_slice(&std::fs::read(dir.join("both.json")).unwrap()).unwrap();
     let cloths = summary["cloths"].as_array().unwrap();
@@ -344,6 +352,7 @@ fn cloths_with_their_own_drag_and_stretch_limit_move_as_each_alone() {
     assert_eq!(own("air_drag"), [serde_json::json!(0.3), serde_json::json!(0.0)]);
     assert_eq!(own("max_strain"), [serde_json::json!(0.02), serde_json::Value::Null]);
     assert_eq!(own("strain_passes"), [serde_json::json!(2), serde_json::json!(4)]);
+    assert_eq!(own("damping"), [serde_json::json!(0.5), serde_json::json!(0.1)]);
     // The recording's `scene` property names each cloth's value where they differ.
     let rec = Recording::read(&dir.join("both-symplectic.rrd")).unwrap();
     let props = &rec.entity("__properties/scene").unwrap().statics;
@@ -354,9 +363,16 @@ fn cloths_with_their_own_drag_and_stretch_limit_move_as_each_alone() {
         "{:?}",
         props.keys().collect::<Vec<_>>()
     );
+    assert_eq!(
+        ["a.spring_damping", "b.spring_damping", "spring_damping"].map(prop),
+        [Some("0.5".into()), Some("0.1".into()), None]
+    );
     let o = run_in(&dir, &["check", "both-symplectic.toml"]);
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
     let out = stdout(&o);
     assert!(out.contains("  drag       air_drag 0.3 N*s/m per node, max_strain 0.02 (2 passes a step)"), "{out}");
     assert!(out.contains("  drag       air_drag 0 N*s/m per node, no max_strain"), "{out}");
+    assert!(out.contains("  damping    spring damping d = 0.5 N*s/m\n"), "{out}");
+    assert!(out.contains("  damping    spring damping d = 0.1 N*s/m\n"), "{out}");
+    assert!(out.contains("spring damping each cloth's own (above)"), "{out}");
 }
