@@ -610,7 +610,8 @@ mod tests {
             Cloth::build(&ma, &ma.vertices, 0.5, K, SpringPattern::Stencil),
             Cloth::build(&mb, &mb.vertices, 0.25, K, SpringPattern::Triangles),
         );
-        let mut j = Cloth::join(&[("a".into(), a.clone(), &ma.vertices[..]), ("b".into(), b.clone(), &mb.vertices[..])]);
+        let mut j =
+            Cloth::join(&[("a".into(), a.clone(), &ma.vertices[..]), ("b".into(), b.clone(), &mb.vertices[..])]);
         assert_eq!(j.spring_damping, None);
         j.set_part_damping(&[0.5, 0.5]);
         assert_eq!((j.spring_damping.as_ref(), j.damping_of(3, 0.5)), (None, 0.5));

@@ -274,3 +274,50 @@ fn drag_per_node_acts_on_each_node_with_its_own_coefficient() {
         assert_eq!(bits(&out), bits(&alike[0]), "all zero per node is no drag");
     }
 }
+
+/// Two cloths of the same width, joined: one lattice while they share one spring damping; with each its
+/// own d the list, and every node's force has the bits it has in its cloth alone with that cloth's d (on
+/// one thread and on many).
+#[test]
+fn each_cloth_of_a_joined_cloth_is_damped_with_its_own_d() {
+    let mesh = Mesh::grid([1.0, 1.0], [6, 5]);
+    let k = Stiffness { structural: 300.0, shear: 80.0, bending: 30.0 };
+    let xa: Vec<DVec3> =
+        mesh.vertices.iter().enumerate().map(|(i, p)| *p + 0.03 * (i as f64).sin() * DVec3::Y).collect();
+    let xb: Vec<DVec3> = mesh.vertices.iter().map(|p| *p + DVec3::new(3.0, 0.2, 0.0)).collect();
+    let a = Cloth::build(&mesh, &xa, 0.2, k, SpringPattern::Stencil);
+    let b = Cloth::build(&mesh, &xb, 0.1, k, SpringPattern::Stencil);
+    let mut j = Cloth::join(&[("a".into(), a.clone(), &xa[..]), ("b".into(), b.clone(), &xb[..])]);
+    j.set_part_damping(&[2.0, 2.0]);
+    assert!(Sweep::of(&j).lattice().is_some(), "cloths of one width that agree keep the lattice");
+    j.set_part_damping(&[2.0, 0.25]);
+    let sweep = Sweep::of(&j);
+    assert!(sweep.lattice().is_none(), "cloths damped apart take the list");
+    let vel = |n: usize, s: f64| (0..n).map(|i| DVec3::new((i as f64 * s).cos(), 0.4, (i as f64).sin())).collect();
+    let (va, vb): (Vec<DVec3>, Vec<DVec3>) = (vel(xa.len(), 0.7), vel(xb.len(), 1.3));
+    let p = |damping| ForceParams {
+        gravity: DVec3::new(0.0, -9.81, 0.0),
+        damping,
+        wind: WindNow::default(),
+        precision: Precision::F64,
+    };
+    let forces = |c: &Cloth, s: &Sweep, d: f64, x: &[DVec3], v: &[DVec3], par| {
+        let mut out = vec![DVec3::ZERO; x.len()];
+        total_forces(c, s, &p(d), x, v, &mut ForceScratch::default(), &mut out, par);
+        out
+    };
+    let alone = [
+        forces(&a, &Sweep::list(&a), 2.0, &xa, &va, Parallel::No),
+        forces(&b, &Sweep::list(&b), 0.25, &xb, &vb, Parallel::No),
+    ]
+    .concat();
+    let (x, v) = ([xa.clone(), xb.clone()].concat(), [va.clone(), vb.clone()].concat());
+    for par in [Parallel::No, Parallel::Yes] {
+        // The scene's one d (cloth 0's) is ignored where the springs have their own.
+        assert_eq!(forces(&j, &sweep, 2.0, &x, &v, par), alone);
+    }
+    // Not what one d on both gives.
+    let mut one = j.clone();
+    one.spring_damping = None;
+    assert_ne!(forces(&one, &Sweep::list(&one), 2.0, &x, &v, Parallel::No), alone);
+}

@@ -342,7 +342,11 @@ fn cloths_with_their_own_drag_and_stretch_limit_move_as_each_alone() {
         let last = series(&alone[0].1, frames - 1)[3];
         assert!(last > 10.0 * series(&alone[1].1, frames - 1)[3], "{integrator}: a's drag dissipates: {last}");
         // b's own damping matters: with a's (the default) it dissipates otherwise.
-        let soft = run(&format!("b-soft-{integrator}.toml"), &own_keys(integrator, &[&OWN_B.replace("damping = 0.1\n", "")]), &[]);
+        let soft = run(
+            &format!("b-soft-{integrator}.toml"),
+            &own_keys(integrator, &[&OWN_B.replace("damping = 0.1\n", "")]),
+            &[],
+        );
         let (own, other) = (series(&alone[1].1, frames - 1)[3], series(&soft, frames - 1)[3]);
         assert!((own - other).abs() > 0.1 * own, "{integrator}: b's damping: {own} J, with a's {other} J");
     }

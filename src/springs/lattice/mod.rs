@@ -25,6 +25,13 @@
 //! block's nodes gather. A thread's part of the nodes starts `reach` nodes early (its halo), so that it
 //! computes the springs arriving in it from the part before.
 //!
+//! Every spring of a lattice has the one damping `d` of the force parameters. A joined cloth whose cloths
+//! give different spring damping ([`crate::cloth::Cloth::spring_damping`]) is never swept here
+//! ([`super::Sweep::of`] gives it the list, whose kernel reads each spring's d): correct, about twice as
+//! slow per spring, and it leaves this path's SIMD body and bits as they are for one cloth and for cloths
+//! that agree. (Splitting each class's runs at the parts' node ranges, one d per run, would keep the lattice
+//! for them; not done.)
+//!
 //! Files: this one detects a lattice and holds its classes; `sweep.rs` is the force sweep (the spring kernel
 //! of [`super::kernel`] per class, then each node gathers and the force pipeline finishes it); `measure.rs`
 //! the per-frame measures (elastic energy, stretch); `jacobian.rs` the implicit integrator's linearised
