@@ -457,6 +457,7 @@ mod tests {
         cloth.spring_damping = Some(per.clone());
         let s = &cloth.springs;
         let (mut diss, mut inj, mut power) = (0.0, 0.0, 0.0);
+        #[allow(clippy::needless_range_loop)] // several arrays indexed alike
         for k in 0..s.len() {
             let (a, b) = (s.a[k] as usize, s.b[k] as usize);
             let u = (state.x[a] - state.x[b]).normalize();
