@@ -543,16 +543,7 @@ mod tests {
         std::fs::create_dir_all(&dir).unwrap();
         for compress in [false, true] {
             let path = dir.join(format!("b-{compress}.rrd"));
-            let (file, pump) = crate::record::sink::RrdFile::create(&path, compress).unwrap();
-            let rec = rerun::RecordingStreamBuilder::new("drape-test").buffered().unwrap();
-            rec.set_sink(Box::new(file));
-            for frame in 0..5 {
-                rec.set_time_sequence("frame", frame);
-                rec.log("p", &rerun::Points3D::new([[frame as f32, 0.0, 0.0]])).unwrap();
-                rec.flush_blocking().unwrap();
-                pump.write_pending().unwrap();
-            }
-            drop(rec);
+            crate::record::sink::write_five_points(&path, compress);
             let good = std::fs::read(&path).unwrap();
             let check = |b: &[u8]| super::check(&mut std::io::Cursor::new(b), b.len() as u64);
             assert_eq!(check(&good), Ok(()), "compress {compress}");

@@ -168,6 +168,21 @@ impl LogSink for RrdFile {
     }
 }
 
+/// Writes a small recording through the sink (tests): five frames of one point at `p`, pumped and flushed.
+#[cfg(test)]
+pub fn write_five_points(path: &Path, compress: bool) {
+    let (file, pump) = RrdFile::create(path, compress).unwrap();
+    let rec = rerun::RecordingStreamBuilder::new("drape-test").buffered().unwrap();
+    rec.set_sink(Box::new(file));
+    for frame in 0..5 {
+        rec.set_time_sequence("frame", frame);
+        rec.log("p", &rerun::Points3D::new([[frame as f32, 0.0, 0.0]])).unwrap();
+        rec.flush_blocking().unwrap();
+        pump.write_pending().unwrap();
+    }
+    rec.flush_blocking().unwrap();
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -180,17 +195,7 @@ mod tests {
         std::fs::create_dir_all(&dir).unwrap();
         for compress in [false, true] {
             let path = dir.join(format!("s-{compress}.rrd"));
-            let (file, pump) = RrdFile::create(&path, compress).unwrap();
-            let rec = rerun::RecordingStreamBuilder::new("drape-test").buffered().unwrap();
-            rec.set_sink(Box::new(file));
-            for frame in 0..5 {
-                rec.set_time_sequence("frame", frame);
-                rec.log("p", &rerun::Points3D::new([[frame as f32, 0.0, 0.0]])).unwrap();
-                rec.flush_blocking().unwrap();
-                pump.write_pending().unwrap();
-            }
-            rec.flush_blocking().unwrap();
-            drop(rec);
+            write_five_points(&path, compress);
             let chunks = crate::record::read::Recording::read(&path).unwrap();
             assert_eq!(chunks.entity("p").unwrap().frames_with("Points3D:positions").len(), 5, "compress {compress}");
         }
