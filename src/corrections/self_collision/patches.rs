@@ -9,7 +9,7 @@
 //! | a triangle's Jacobian df/du      | J_t      | m/cell |
 //! | a patch's mean Jacobian          | M        | m/cell |
 //! | spread                           | eps      | m/cell |
-//! | reach of the list                | R        | m      |
+//! | reach over a rectangle           | R        | m      |
 //!
 //! A grid cloth is a map f from its grid coordinates u = (i, j) (node (i, j) at u = (i, j)) into space,
 //! linear on each triangle with Jacobian J_t (3 x 2: the triangle's edges along i and along j). On a convex
@@ -28,6 +28,7 @@
 //!
 //! ```text
 //! patches    BLOCK x BLOCK cells of one grid cloth; per patch M = mean of its J_t, eps = max |J_t - M|_F
+//! reach      R = d + the largest skin of the rectangle's nodes (every primitive's reach inside is less)
 //! itself     certified when sigma_min(M) - eps >= rho,  rho = R sqrt(2) (1 + 1e-6)
 //! neighbours a patch and the next one along i or j: their rectangle, eps = max over both of |M_k - M| + eps_k
 //!            diagonal neighbours: the 2 x 2 patches around their corner, likewise (the rectangle is convex)
