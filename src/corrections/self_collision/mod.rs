@@ -133,7 +133,8 @@ pub struct SelfCollision {
     stale: bool,
     /// The shortest rest edge, m (0 until the first detection).
     shortest: f64,
-    /// Per node, h |v - vf| after the last step, m: its step in the list's frame.
+    /// Per node, h |v - vf| at the start of the detection's step, m: its step in the list's frame, from which
+    /// its skin is chosen.
     fastest: Vec<f64>,
     /// The list's frame: it moves `frame` (m) each step from the anchor, and `since` steps have passed
     /// since the detection (see the module docs).
