@@ -189,17 +189,17 @@ impl Patches {
             self.alone.push(sure(&[p], p));
             let mut with = [false; 4];
             for (k, d) in FORWARD.iter().enumerate() {
-                let members: Option<Vec<usize>> = if d[0] == 0 || d[1] == 0 {
-                    at(i + d[0], j + d[1]).map(|q| vec![p, q])
-                } else {
-                    // The 2 x 2 patches with p and its diagonal neighbour at opposite corners.
-                    [at(i + d[0], j + d[1]), at(i + d[0], j), at(i, j + d[1])]
-                        .into_iter()
-                        .collect::<Option<Vec<usize>>>()
-                        .map(|mut v| {
-                            v.push(p);
-                            v
-                        })
+                // Along an axis, p and its neighbour; diagonally, the 2 x 2 patches with p and that
+                // neighbour at opposite corners (along an axis the other two are p again, which changes nothing).
+                let side = d[0] == 0 || d[1] == 0;
+                let corners = [
+                    at(i + d[0], j + d[1]),
+                    if side { Some(p) } else { at(i + d[0], j) },
+                    if side { Some(p) } else { at(i, j + d[1]) },
+                ];
+                let members = match corners {
+                    [Some(a), Some(b), Some(c)] => Some([p, a, b, c]),
+                    _ => None,
                 };
                 with[k] = members.is_some_and(|m| sure(&m, p));
             }
