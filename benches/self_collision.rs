@@ -14,7 +14,6 @@ use drape::sim::Simulation;
 use std::path::PathBuf;
 use std::time::Instant;
 
-const ROUNDS: usize = 3;
 
 struct Case {
     name: String,
@@ -22,8 +21,9 @@ struct Case {
     overrides: Vec<String>,
     /// Frames simulated (with self-collision) before timing, so the cloth is in its working state.
     warmup_frames: u64,
-    /// Steps per round.
+    /// Steps per round, and rounds (each from the same state; the minimum is kept).
     steps: u32,
+    rounds: usize,
 }
 
 fn build(case: &Case, on: bool) -> Simulation {
@@ -58,7 +58,7 @@ fn measure(case: &Case) -> Figures {
     let mut contacts = 0;
     let mut rate = 0.0;
     let mut hot = 0;
-    for _ in 0..ROUNDS {
+    for _ in 0..case.rounds {
         for (k, on) in [(0, false), (1, true)] {
             let mut sim = build_like(&base, on);
             let t = Instant::now();
@@ -104,12 +104,13 @@ fn case_triangles(case: &Case) -> usize {
 
 fn main() {
     let filter = std::env::args().skip(1).find(|a| !a.starts_with('-'));
-    let pile = |n: usize, thickness: f64, warmup: u64, steps: u32| Case {
+    let pile = |n: usize, thickness: f64, warmup: u64, steps: u32, rounds: usize| Case {
         name: format!("pile-{n}x{n}"),
         scene: "scenes/pile.toml",
         overrides: vec![format!("cloth.mesh.grid.cells=[{n},{n}]"), format!("self_collision.thickness={thickness}")],
         warmup_frames: warmup,
         steps,
+        rounds,
     };
     let cases = [
         Case {
@@ -117,7 +118,8 @@ fn main() {
             scene: "scenes/bench/warp-cloth-128.toml",
             overrides: vec!["self_collision.thickness=0.02".into()],
             warmup_frames: 10,
-            steps: 20,
+            steps: 40,
+            rounds: 9,
         },
         Case {
             name: "pile-shipped".into(),
@@ -125,10 +127,11 @@ fn main() {
             overrides: vec![],
             warmup_frames: 150,
             steps: 100,
+            rounds: 5,
         },
-        pile(63, 0.006, 30, 40),
-        pile(127, 0.004, 5, 10),
-        pile(255, 0.002, 1, 3),
+        pile(63, 0.006, 30, 40, 9),
+        pile(127, 0.004, 5, 10, 3),
+        pile(255, 0.002, 1, 3, 3),
     ];
     println!(
         "{:<16} {:>11} {:>11} {:>7} {:>11} {:>9} {:>11} {:>11} {:>9} {:>15}",

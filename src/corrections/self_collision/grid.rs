@@ -19,6 +19,7 @@
 //! entered box when that is more than 16 cells along an axis), and with the other big ones by a sweep
 //! along x.
 
+use super::neighbours::share_vertex;
 use glam::DVec3;
 use rayon::prelude::*;
 
@@ -26,7 +27,7 @@ use rayon::prelude::*;
 const MAX_CELLS_PER_AXIS: i64 = 16;
 
 /// Boxes per rayon task of the grid's query.
-const QUERY_CHUNK: usize = 2048;
+const QUERY_CHUNK: usize = 256;
 
 /// An axis-aligned box, m.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -57,6 +58,9 @@ pub struct Grid {
     start: Vec<u32>,
     /// `(box, cell)` grouped by slot, boxes ascending within a slot.
     entries: Vec<(u32, [i64; 3])>,
+    /// The entered boxes in the order of `entries`, and their triangles' nodes.
+    sorted: Vec<Aabb>,
+    sorted_nodes: Vec<[u32; 3]>,
     /// Scratch: per box, its slot (`u32::MAX`: a big box) and cell.
     keys: Vec<(u32, [i64; 3])>,
     /// Scratch: the next free place of each slot while filling.
@@ -132,8 +136,18 @@ impl Slots {
 }
 
 impl Grid {
-    /// Every pair `(i, j)`, `i < j`, of overlapping boxes for which `keep(i, j)` holds, sorted, into `out`.
-    pub fn pairs(&mut self, boxes: &[Aabb], keep: impl Fn(u32, u32) -> bool + Sync, out: &mut Vec<(u32, u32)>) {
+    /// Every pair `(i, j)`, `i < j`, of overlapping boxes for which `keep(i, j)` holds, sorted, into `out`;
+    /// when `nodes` is not empty (the nodes of each box's triangle), pairs whose triangles share a node are
+    /// left out before `keep` is asked (the table holds the nodes beside the boxes, so that costs no lookup).
+    pub fn pairs(
+        &mut self,
+        boxes: &[Aabb],
+        nodes: &[[u32; 3]],
+        keep: impl Fn(u32, u32) -> bool + Sync,
+        out: &mut Vec<(u32, u32)>,
+    ) {
+        let apart = |a: [u32; 3], b: [u32; 3]| nodes.is_empty() || !share_vertex(a, b);
+        let node = |i: usize| if nodes.is_empty() { [0; 3] } else { nodes[i] };
         out.clear();
         if boxes.len() < 2 {
             return;
@@ -188,53 +202,58 @@ impl Grid {
             }
             self.entries.clear();
             self.entries.resize(entered, (0, [0; 3]));
+            self.sorted.clear();
+            self.sorted.resize(entered, Aabb { lo: DVec3::ZERO, hi: DVec3::ZERO });
+            self.sorted_nodes.clear();
+            self.sorted_nodes.resize(entered, [0; 3]);
             self.fill.clear();
             self.fill.extend_from_slice(&self.start[..count]);
             for (i, &(slot, cell)) in self.keys.iter().enumerate() {
                 if slot != u32::MAX {
-                    self.entries[self.fill[slot as usize] as usize] = (i as u32, cell);
+                    let at = self.fill[slot as usize] as usize;
+                    self.entries[at] = (i as u32, cell);
+                    self.sorted[at] = boxes[i];
+                    self.sorted_nodes[at] = node(i);
                     self.fill[slot as usize] += 1;
                 }
             }
-            let (start, entries, keys) = (&self.start, &self.entries, &self.keys);
+            let (start, entries, sorted, keys) = (&self.start, &self.entries, &self.sorted, &self.keys);
+            let sorted_nodes = &self.sorted_nodes;
             let dense = matches!(slots, Slots::Dense { .. });
-            let run = |slot: u32| &entries[start[slot as usize] as usize..start[slot as usize + 1] as usize];
-            let test = |i: u32, j: u32, out: &mut Vec<(u32, u32)>| {
-                if boxes[i as usize].overlaps(&boxes[j as usize]) {
-                    let (a, b) = if i < j { (i, j) } else { (j, i) };
-                    if keep(a, b) {
-                        out.push((a, b));
-                    }
-                }
-            };
-            // The boxes `range`'s pairs, into `out`. In the dense table a slot is one cell.
-            let query = |range: std::ops::Range<usize>, out: &mut Vec<(u32, u32)>| {
-                for i in range {
-                    let (slot, cell) = keys[i];
-                    if slot == u32::MAX {
-                        continue;
-                    }
-                    let i = i as u32;
-                    // Its own cell: the later boxes only.
-                    for &(j, other) in run(slot) {
-                        if j > i && (dense || other == cell) {
-                            test(i, j, out);
-                        }
-                    }
-                    for d in FORWARD {
-                        let near = [0, 1, 2].map(|k| cell[k].wrapping_add(d[k]));
-                        let Some(s) = slots.of(near) else { continue };
-                        for &(j, other) in run(s) {
-                            if dense || other == near {
-                                test(i, j, out);
+            // The entries `from..to` of one slot against the box `b` (entry `i` of cell `cell`), into `out`.
+            // The boxes of a slot lie side by side in `sorted`, so a query reads memory in order.
+            let scan = |b: &Aabb, t: [u32; 3], i: u32, cell: [i64; 3], from: usize, to: usize, out: &mut Vec<(u32, u32)>| {
+                for e in from..to {
+                    if sorted[e].overlaps(b) && apart(t, sorted_nodes[e]) {
+                        let (j, other) = entries[e];
+                        if dense || other == cell {
+                            let (a, c) = if i < j { (i, j) } else { (j, i) };
+                            if keep(a, c) {
+                                out.push((a, c));
                             }
                         }
                     }
                 }
             };
+            // The pairs of the entries `range` (in slot order, so neighbouring queries read neighbouring
+            // memory), into `out`. In the dense table a slot is one cell.
+            let query = |range: std::ops::Range<usize>, out: &mut Vec<(u32, u32)>| {
+                for e in range {
+                    let (i, cell) = entries[e];
+                    let (b, t) = (sorted[e], sorted_nodes[e]);
+                    let slot = keys[i as usize].0;
+                    // Its own cell: the later entries only.
+                    scan(&b, t, i, cell, e + 1, start[slot as usize + 1] as usize, out);
+                    for d in FORWARD {
+                        let near = [0, 1, 2].map(|k| cell[k].wrapping_add(d[k]));
+                        let Some(s) = slots.of(near) else { continue };
+                        scan(&b, t, i, near, start[s as usize] as usize, start[s as usize + 1] as usize, out);
+                    }
+                }
+            };
             // In chunks on rayon's pool, concatenated in chunk order (and sorted below): the same pairs
             // on any thread count.
-            let n = keys.len();
+            let n = entries.len();
             if n <= QUERY_CHUNK {
                 query(0..n, out);
             } else {
@@ -259,7 +278,7 @@ impl Grid {
             let half = DVec3::splat(0.5 * size);
             let (lo, hi) = (cell_of(b.lo - half, inv), cell_of(b.hi + half, inv));
             let mut test = |j: u32| {
-                if boxes[i as usize].overlaps(&boxes[j as usize]) {
+                if boxes[i as usize].overlaps(&boxes[j as usize]) && apart(node(i as usize), node(j as usize)) {
                     let (a, b) = if i < j { (i, j) } else { (j, i) };
                     if keep(a, b) {
                         out.push((a, b));
@@ -299,7 +318,7 @@ impl Grid {
                 if next.is_nan() || end.is_nan() || next > end {
                     break;
                 }
-                if boxes[i as usize].overlaps(&boxes[j as usize]) {
+                if boxes[i as usize].overlaps(&boxes[j as usize]) && apart(node(i as usize), node(j as usize)) {
                     let (a, b) = if i < j { (i, j) } else { (j, i) };
                     if keep(a, b) {
                         out.push((a, b));
@@ -327,7 +346,6 @@ pub fn brute_force_pairs(boxes: &[Aabb], keep: impl Fn(u32, u32) -> bool) -> Vec
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::corrections::self_collision::neighbours::share_vertex;
     use crate::mesh::Mesh;
 
     fn rng(mut seed: u64) -> impl FnMut() -> f64 {
@@ -357,7 +375,7 @@ mod tests {
                 .collect();
             let mut grid = Grid::default();
             let mut found = Vec::new();
-            grid.pairs(&boxes, |_, _| true, &mut found);
+            grid.pairs(&boxes, &[], |_, _| true, &mut found);
             let expected = brute_force_pairs(&boxes, |_, _| true);
             assert!(!expected.is_empty());
             assert_eq!(found, expected, "round {round}");
@@ -385,10 +403,13 @@ mod tests {
         for margin in [0.0, 0.01, 0.05] {
             let boxes = boxes_of(&x, &mesh.triangles, margin);
             let mut found = Vec::new();
-            Grid::default().pairs(&boxes, keep, &mut found);
+            Grid::default().pairs(&boxes, &[], keep, &mut found);
             let expected = brute_force_pairs(&boxes, keep);
             assert!(expected.len() > 100, "{}", expected.len());
             assert_eq!(found, expected, "margin {margin}");
+            // The same, the grid leaving out the neighbours from the nodes it holds.
+            Grid::default().pairs(&boxes, &mesh.triangles, |_, _| true, &mut found);
+            assert_eq!(found, expected, "margin {margin}, nodes in the table");
         }
     }
 
@@ -399,7 +420,7 @@ mod tests {
             .collect();
         boxes.push(Aabb { lo: DVec3::splat(-1e6), hi: DVec3::splat(1e6) });
         let mut found = Vec::new();
-        Grid::default().pairs(&boxes, |_, _| true, &mut found);
+        Grid::default().pairs(&boxes, &[], |_, _| true, &mut found);
         assert_eq!(found, brute_force_pairs(&boxes, |_, _| true));
     }
 }

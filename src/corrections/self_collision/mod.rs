@@ -77,13 +77,15 @@ use crate::cloth::{Cloth, SpringKind};
 use crate::corrections::Journal;
 use glam::DVec3;
 use grid::{Aabb, Grid};
-use neighbours::share_vertex;
 use patches::Patches;
 use primitives::{edge_edge, point_triangle};
 use rayon::prelude::*;
 
 /// Triangle pairs per rayon task of the narrow phase.
-const NARROW_CHUNK: usize = 1024;
+const NARROW_CHUNK: usize = 256;
+
+/// Nodes per block of the per-step bound and trigger.
+const NODE_BLOCK: usize = 64;
 
 /// Jacobi passes of the contact push per step.
 pub const PASSES: u32 = 4;
@@ -140,7 +142,7 @@ pub struct SelfCollision {
     /// since the detection (see the module docs).
     frame: DVec3,
     since: u64,
-    /// Per triangle, the largest skin of its nodes, m.
+    /// Per hot triangle of the last detection, the largest skin of its nodes, m (others: stale).
     tri_skin: Vec<f64>,
     /// Positions at the start of the step, m: every node's at a detection, then only the listed
     /// primitives' nodes.
@@ -151,6 +153,8 @@ pub struct SelfCollision {
     /// The cloth's grid patches, which leave provably contact-free triangles out of detection.
     patches: Patches,
     boxes: Vec<Aabb>,
+    /// The hot triangles' nodes, in the order of `boxes`.
+    hot_nodes: Vec<[u32; 3]>,
     diagonals: Vec<Diagonals>,
     /// Candidate triangle pairs of the last detection.
     pairs: Vec<(u32, u32)>,
@@ -269,13 +273,16 @@ impl SelfCollision {
         self.skins.extend(self.fastest.iter().map(|&l| (steps * l).min(cap).max(4.0 * l).max(floor)));
         let skins = &self.skins;
         let top = |nodes: &[u32]| nodes.iter().map(|&i| skins[i as usize]).fold(0.0, f64::max);
-        self.tri_skin.clear();
-        self.tri_skin.extend(tris.iter().map(|t| top(t)));
         let x0 = &self.anchor;
         let p = |i: u32| x0[i as usize];
         // Only the hot triangles (patches.rs: the rest provably holds no primitive within reach) enter the
         // broad phase, and a pair of them inside one certified rectangle of patches is dropped.
         self.patches.classify(cloth, x0, d, skins);
+        // Per hot triangle, the largest skin of its nodes (only hot triangles are read below).
+        self.tri_skin.resize(tris.len(), 0.0);
+        for &t in &self.patches.hot {
+            self.tri_skin[t as usize] = top(&tris[t as usize]);
+        }
         let (hot, patches, tri_skin) = (&self.patches.hot, &self.patches, &self.tri_skin);
         self.boxes.clear();
         self.boxes.extend(hot.iter().map(|&t| {
@@ -294,11 +301,11 @@ impl SelfCollision {
         let keep = |i: u32, j: u32| {
             let (ti, tj) = (hot[i as usize], hot[j as usize]);
             let reach = d + 0.5 * (tri_skin[ti as usize] + tri_skin[tj as usize]);
-            !share_vertex(tris[ti as usize], tris[tj as usize])
-                && !diagonals[i as usize].apart(&diagonals[j as usize], DIAGONAL_SEPARATION * reach)
-                && !patches.certified(ti, tj)
+            !diagonals[i as usize].apart(&diagonals[j as usize], DIAGONAL_SEPARATION * reach) && !patches.certified(ti, tj)
         };
-        self.grid.pairs(&self.boxes, keep, &mut self.pairs);
+        self.hot_nodes.clear();
+        self.hot_nodes.extend(hot.iter().map(|&t| tris[t as usize]));
+        self.grid.pairs(&self.boxes, &self.hot_nodes, keep, &mut self.pairs);
         // Back to triangle ids (ascending, as the hot list is, so the pairs stay sorted).
         for pair in &mut self.pairs {
             *pair = (hot[pair.0 as usize], hot[pair.1 as usize]);
@@ -310,6 +317,10 @@ impl SelfCollision {
         let narrow = |pairs: &[(u32, u32)], list: &mut Vec<(u8, [u32; 4])>| {
             for &(i, j) in pairs {
                 let (ti, tj) = (tris[i as usize], tris[j as usize]);
+                let reach = d + 0.5 * (tri_skin[i as usize] + tri_skin[j as usize]);
+                if separated(ti.map(p), tj.map(p), reach) {
+                    continue;
+                }
                 for (node_tri, tri) in [(ti, tj), (tj, ti)] {
                     let (lo, hi) = (p(tri[0]).min(p(tri[1])).min(p(tri[2])), p(tri[0]).max(p(tri[1])).max(p(tri[2])));
                     let side = top(&tri);
@@ -474,17 +485,32 @@ impl SelfCollision {
         // The frame now and at the start of the coming step, and its velocity.
         let (frame, next, vf) = (self.since as f64 * self.frame, (self.since + 1) as f64 * self.frame, self.frame / h);
         let mut stale = false;
-        for i in 0..x.len() {
-            let hard = 0.45 * (d + skins[i]);
-            let a = x[i] - anchor[i] - frame;
-            let len2 = a.length_squared();
-            if im[i] != 0.0 && len2 > hard * hard {
-                journal.note(i, x[i], v[i]);
-                let old = x[i];
-                x[i] = anchor[i] + frame + a * (hard / len2.sqrt());
-                v[i] += (x[i] - old) / h;
+        // In blocks of nodes: most blocks are told at once, without a branch per node, to need neither the
+        // bound nor a detection; the others take the exact test node by node (the same result either way).
+        for block in 0..x.len().div_ceil(NODE_BLOCK) {
+            let nodes = block * NODE_BLOCK..((block + 1) * NODE_BLOCK).min(x.len());
+            let mut flagged = false;
+            for i in nodes.clone() {
+                let hard = 0.45 * (d + skins[i]);
+                let a = x[i] - anchor[i] - frame;
+                flagged |= (im[i] != 0.0) & (a.length_squared() > hard * hard);
+                flagged |= !surely_stays(x[i] - anchor[i] - next, h * (v[i] - vf), d, skins[i]);
             }
-            stale = stale || leaves(x[i] - anchor[i] - next, h * (v[i] - vf), d, skins[i]);
+            if !flagged {
+                continue;
+            }
+            for i in nodes {
+                let hard = 0.45 * (d + skins[i]);
+                let a = x[i] - anchor[i] - frame;
+                let len2 = a.length_squared();
+                if im[i] != 0.0 && len2 > hard * hard {
+                    journal.note(i, x[i], v[i]);
+                    let old = x[i];
+                    x[i] = anchor[i] + frame + a * (hard / len2.sqrt());
+                    v[i] += (x[i] - old) / h;
+                }
+                stale = stale || leaves(x[i] - anchor[i] - next, h * (v[i] - vf), d, skins[i]);
+            }
         }
         // The listed primitives' bound, from the start of the step (their pinned motion P is known now):
         // moved back towards x0, which is inside the anchor's ball, so the node stays inside it.
@@ -552,15 +578,22 @@ impl Diagonals {
 
 /// True when a node `drift` (m) from its place in the list's frame, stepping `step` (m) in that frame, may
 /// leave its skin `s` (m) in the coming step: |drift| + 2 |step| > T = min(s / 2, 0.4 (d + s)) (`d` the
-/// thickness, m). Most nodes are told by squares alone (both under T / 2).
+/// thickness, m). Most nodes are told by squares alone ([`surely_stays`]).
 #[inline(always)]
 fn leaves(drift: DVec3, step: DVec3, d: f64, s: f64) -> bool {
-    let t = (0.5 * s).min(0.4 * (d + s));
-    let (q, l2) = (drift.length_squared(), step.length_squared());
-    if 4.0 * q <= t * t && 16.0 * l2 <= t * t {
+    if surely_stays(drift, step, d, s) {
         return false;
     }
-    q.sqrt() + 2.0 * l2.sqrt() > t
+    let t = (0.5 * s).min(0.4 * (d + s));
+    drift.length() + 2.0 * step.length() > t
+}
+
+/// True when both |drift| and 2 |step| are at most T / 2 (see [`leaves`]), by squares: the node stays.
+#[inline(always)]
+fn surely_stays(drift: DVec3, step: DVec3, d: f64, s: f64) -> bool {
+    let t = (0.5 * s).min(0.4 * (d + s));
+    let (q, l2) = (drift.length_squared(), step.length_squared());
+    (4.0 * q <= t * t) & (16.0 * l2 <= t * t)
 }
 
 /// The nodes' typical velocity, m/s: per axis the median over at most 256 of them, evenly spaced (any vector
@@ -583,6 +616,31 @@ fn typical(v: &[DVec3]) -> DVec3 {
     } else {
         DVec3::ZERO
     }
+}
+
+/// True when the triangles `a` and `b` lie at least `reach` (m) apart along the line through their centroids
+/// or along either one's normal, so that none of their primitives is closer than `reach`: every point of a
+/// primitive is a convex combination of its triangle's corners, so its projection on a unit axis lies within
+/// the corners' projections, and the distance of two points is at least the distance of their projections.
+/// (A surplus of 1e-9 of the figures involved keeps rounding on the safe side.)
+fn separated(a: [DVec3; 3], b: [DVec3; 3], reach: f64) -> bool {
+    let (ca, cb) = ((a[0] + a[1] + a[2]) / 3.0, (b[0] + b[1] + b[2]) / 3.0);
+    let slack = 1e-9 * (reach + ca.abs().max_element() + cb.abs().max_element() + (ca - cb).length());
+    let gap = |axis: DVec3| {
+        let l = axis.length();
+        if l == 0.0 || !l.is_finite() {
+            return 0.0;
+        }
+        let u = axis / l;
+        let (pa, pb) = (a.map(|q| u.dot(q)), b.map(|q| u.dot(q)));
+        let (lo_a, hi_a) = (pa[0].min(pa[1]).min(pa[2]), pa[0].max(pa[1]).max(pa[2]));
+        let (lo_b, hi_b) = (pb[0].min(pb[1]).min(pb[2]), pb[0].max(pb[1]).max(pb[2]));
+        (lo_b - hi_a).max(lo_a - hi_b)
+    };
+    let need = reach + slack;
+    gap(cb - ca) >= need
+        || gap((a[1] - a[0]).cross(a[2] - a[0])) >= need
+        || gap((b[1] - b[0]).cross(b[2] - b[0])) >= need
 }
 
 /// A listed primitive evaluated at `x`: its weights, normal and distance.
@@ -620,6 +678,7 @@ fn normal(d: DVec3, fallback: DVec3) -> Option<DVec3> {
 
 #[cfg(test)]
 mod tests {
+    use super::neighbours::share_vertex;
     use super::*;
     use crate::cloth::SpringKind;
 

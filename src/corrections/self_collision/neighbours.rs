@@ -8,8 +8,11 @@
 //! contact.
 
 /// True when triangles `a` and `b` have a node in common.
+#[inline(always)]
 pub fn share_vertex(a: [u32; 3], b: [u32; 3]) -> bool {
-    a.iter().any(|i| b.contains(i))
+    // Nine comparisons without a branch (this runs for every pair of overlapping boxes).
+    let hit = |i: u32| (i == b[0]) | (i == b[1]) | (i == b[2]);
+    hit(a[0]) | hit(a[1]) | hit(a[2])
 }
 
 #[cfg(test)]

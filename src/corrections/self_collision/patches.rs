@@ -216,7 +216,7 @@ impl Patches {
         self.hot_patch.extend(self.alone.iter().map(|ok| !ok));
         let (mut grid, mut pairs) = (std::mem::take(&mut self.grid), std::mem::take(&mut self.pairs));
         let this = &*self;
-        grid.pairs(&this.boxes, |a, b| !this.patches_certified(a, b), &mut pairs);
+        grid.pairs(&this.boxes, &[], |a, b| !this.patches_certified(a, b), &mut pairs);
         for &(a, b) in &pairs {
             self.hot_patch[a as usize] = true;
             self.hot_patch[b as usize] = true;
