@@ -1,8 +1,9 @@
 //! `cargo bench --bench self_collision`: what self-collision costs per step, split into detection (broad and
 //! narrow phase, run only when the list's skin is used up) and the per-step rest (the listed primitives
-//! evaluated, the push, friction, the motion bound), against the same scene without it. Every
-//! figure is the minimum over several rounds, the rounds of the cases interleaved, so a noisy shared machine
-//! shows in the spread rather than in the ratio.
+//! evaluated, the push, friction, the motion bound), against the same scene without it. Each round steps
+//! the scene without and with self-collision by turns, from the same state, timing each step: the ratio is
+//! the median of the rounds' ratios (a burst of noise on a shared machine spoils one round, not the figure),
+//! the times the minimum over rounds, and "detect" one detection on the state the timed steps end in.
 //!
 //! ```text
 //! cargo bench --bench self_collision              every case
@@ -44,6 +45,9 @@ struct Figures {
     without: f64,
     with: f64,
     detect: f64,
+    /// With over without, per round (the two timed back to back), sorted: the median is the figure, the
+    /// ends show the machine's noise.
+    ratios: Vec<f64>,
     /// Detections per step in the timed steps with self-collision.
     rate: f64,
     contacts: usize,
@@ -51,37 +55,48 @@ struct Figures {
     hot: usize,
 }
 
-/// The minimum over rounds of each figure.
+/// The minimum over rounds of each time, and each round's ratio.
 fn measure(case: &Case) -> Figures {
     let base = build(case, true);
     let mut best = [f64::INFINITY; 3];
+    let mut ratios = Vec::new();
     let mut contacts = 0;
     let mut rate = 0.0;
     let mut hot = 0;
     for _ in 0..case.rounds {
-        for (k, on) in [(0, false), (1, true)] {
-            let mut sim = build_like(&base, on);
-            let t = Instant::now();
-            for _ in 0..case.steps {
+        // Without and with step by turns, so that the machine's bursts of noise fall on both alike.
+        let mut sims = [build_like(&base, false), build_like(&base, true)];
+        let mut round = [0.0; 2];
+        for _ in 0..case.steps {
+            for (k, sim) in sims.iter_mut().enumerate() {
+                let t = Instant::now();
                 sim.step();
-            }
-            best[k] = best[k].min(t.elapsed().as_secs_f64() / case.steps as f64);
-            contacts = contacts.max(sim.self_contacts);
-            if let Some(sc) = &sim.self_collision {
-                rate = sc.detections as f64 / case.steps as f64;
-                hot = sc.hot_triangles();
+                round[k] += t.elapsed().as_secs_f64();
             }
         }
-        let mut sc = base.self_collision.clone().unwrap();
+        for k in 0..2 {
+            round[k] /= case.steps as f64;
+            best[k] = best[k].min(round[k]);
+        }
+        let [_, end] = sims;
+        contacts = contacts.max(end.self_contacts);
+        if let Some(sc) = &end.self_collision {
+            rate = sc.detections as f64 / case.steps as f64;
+            hot = sc.hot_triangles();
+        }
+        ratios.push(round[1] / round[0]);
+        // One detection, on the state the timed steps with self-collision ended in.
+        let mut sc = end.self_collision.clone().unwrap();
         let t = Instant::now();
         for _ in 0..case.steps {
             sc.invalidate();
-            sc.begin(&base.state.x, &base.state.v, base.h);
-            sc.detect(&base.cloth);
+            sc.begin(&end.state.x, &end.state.v, end.h);
+            sc.detect(&end.cloth);
         }
         best[2] = best[2].min(t.elapsed().as_secs_f64() / case.steps as f64);
     }
-    Figures { without: best[0], with: best[1], detect: best[2], rate, contacts, hot }
+    ratios.sort_by(f64::total_cmp);
+    Figures { without: best[0], with: best[1], detect: best[2], ratios, rate, contacts, hot }
 }
 
 /// A fresh simulation of the same scene at the same state, with or without self-collision.
@@ -134,11 +149,12 @@ fn main() {
         pile(255, 0.002, 1, 3, 3),
     ];
     println!(
-        "{:<16} {:>11} {:>11} {:>7} {:>11} {:>9} {:>11} {:>11} {:>9} {:>15}",
+        "{:<16} {:>11} {:>11} {:>7} {:>13} {:>11} {:>9} {:>11} {:>11} {:>9} {:>15}",
         "case",
         "without ms",
         "with ms",
         "ratio",
+        "round ratios",
         "detect ms",
         "per step",
         "detect/st",
@@ -152,11 +168,12 @@ fn main() {
         let detect = f.detect * f.rate;
         let rest = (f.with - f.without - detect).max(0.0);
         println!(
-            "{:<16} {:>11.3} {:>11.3} {:>7.2} {:>11.3} {:>9.3} {:>11.3} {:>11.3} {:>9} {:>15}",
+            "{:<16} {:>11.3} {:>11.3} {:>7.2} {:>13} {:>11.3} {:>9.3} {:>11.3} {:>11.3} {:>9} {:>15}",
             case.name,
             f.without * 1e3,
             f.with * 1e3,
-            f.with / f.without,
+            f.ratios[f.ratios.len() / 2],
+            format!("{:.2}-{:.2}", f.ratios[0], f.ratios[f.ratios.len() - 1]),
             f.detect * 1e3,
             f.rate,
             detect * 1e3,

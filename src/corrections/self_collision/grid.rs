@@ -11,9 +11,11 @@
 //! order within a slot, so the table is the same bits whatever the thread count or the run. A box no wider
 //! than `s` overlaps only boxes whose centres are within `s` of its own along every axis, so in its own
 //! cell or one of the 26 around it: each box is compared with the later boxes of its own cell and with
-//! every box of the 13 cells of the forward half of that shell, so each pair is met once. The pairs are
-//! then sorted, giving exactly the set (and order) a brute-force search over all pairs gives, at a cost of
-//! O(boxes + pairs) when the boxes are of about one size. Different cells that hash to one slot are told
+//! every box of the 13 cells of the forward half of that shell, so each pair is met once, giving exactly the
+//! set a brute-force search over all pairs gives, at a cost of O(boxes + pairs) when the boxes are of about
+//! one size. The pairs come in the table's order (boxes by slot, the queries' chunks in order), which is
+//! the same on any thread count; they are not sorted, as no caller needs it (the narrow phase sorts its
+//! list). Different cells that hash to one slot are told
 //! apart by their coordinates. The few boxes wider than `s` (a triangle stretched by a pin) stay out of the
 //! grid: each is compared with the entered boxes of the cells its box grown by `s / 2` covers (with every
 //! entered box when that is more than 16 cells along an axis), and with the other big ones by a sweep
@@ -73,8 +75,16 @@ pub struct Grid {
 
 #[inline(always)]
 fn cell_of(p: DVec3, inv: f64) -> [i64; 3] {
-    // Saturating float-to-int casts: a far-away node cannot overflow, it only lands in an extreme cell.
-    [(p.x * inv).floor() as i64, (p.y * inv).floor() as i64, (p.z * inv).floor() as i64]
+    [floor(p.x * inv), floor(p.y * inv), floor(p.z * inv)]
+}
+
+/// `v.floor() as i64` without a call to libm's floor (this build may not assume SSE4.1's rounding): the
+/// cast truncates towards zero, then one is taken off where that rounded up. The casts saturate, so a
+/// far-away node cannot overflow, it only lands in an extreme cell (NaN: cell 0).
+#[inline(always)]
+fn floor(v: f64) -> i64 {
+    let t = v as i64;
+    t.saturating_sub(((t as f64) > v) as i64)
 }
 
 #[inline(always)]
@@ -136,7 +146,8 @@ impl Slots {
 }
 
 impl Grid {
-    /// Every pair `(i, j)`, `i < j`, of overlapping boxes for which `keep(i, j)` holds, sorted, into `out`;
+    /// Every pair `(i, j)`, `i < j`, of overlapping boxes for which `keep(i, j)` holds, into `out`, in the
+    /// table's order (see the module docs);
     /// when `nodes` is not empty (the nodes of each box's triangle), pairs whose triangles share a node are
     /// left out before `keep` is asked (the table holds the nodes beside the boxes, so that costs no lookup).
     pub fn pairs(
@@ -178,7 +189,10 @@ impl Grid {
         }
         let entered = boxes.len() - self.big.len();
         if entered > 0 {
-            let dims = [0, 1, 2].map(|k| hi[k].saturating_sub(lo[k]).saturating_add(1));
+            // The dense block has a layer of empty cells around the occupied ones, so that every neighbour
+            // of an occupied cell is in it: its slot is the cell's plus a fixed offset (see `query`).
+            let lo = lo.map(|c| c.saturating_sub(1));
+            let dims = [0, 1, 2].map(|k| hi[k].saturating_sub(lo[k]).saturating_add(2));
             let cells = dims.iter().try_fold(1i64, |acc, &d| acc.checked_mul(d));
             self.slots = match cells {
                 Some(c) if c <= 8 * entered as i64 + 64 => Slots::Dense { lo, dims },
@@ -220,39 +234,58 @@ impl Grid {
             let (start, entries, sorted, keys) = (&self.start, &self.entries, &self.sorted, &self.keys);
             let sorted_nodes = &self.sorted_nodes;
             let dense = matches!(slots, Slots::Dense { .. });
-            // The entries `from..to` of one slot against the box `b` (entry `i` of cell `cell`), into `out`.
+            // In the dense block, the slot of the cell d away is the cell's slot plus this (x is the slowest
+            // axis of the slot index).
+            // In the dense block, the slot of the cell d away is the cell's slot plus (d_x dims_y + d_y) dims_z
+            // + d_z, so the forward half of the shell is five runs of neighbouring slots: the cell itself and
+            // the next along z, then the three along z at (0, 1), (1, -1), (1, 0) and (1, 1).
+            let rows = match slots {
+                Slots::Dense { dims, .. } => [[0, 1], [1, -1], [1, 0], [1, 1]].map(|[dx, dy]| (dx * dims[1] + dy) * dims[2]),
+                Slots::Hashed { .. } => [0; 4],
+            };
+            // The entries `from..to` against the box `b` (entry `i` of cell `cell`, nodes `t`), into `out`.
             // The boxes of a slot lie side by side in `sorted`, so a query reads memory in order.
-            let scan = |b: &Aabb, t: [u32; 3], i: u32, cell: [i64; 3], from: usize, to: usize, out: &mut Vec<(u32, u32)>| {
-                for e in from..to {
-                    if sorted[e].overlaps(b) && apart(t, sorted_nodes[e]) {
-                        let (j, other) = entries[e];
-                        if dense || other == cell {
-                            let (a, c) = if i < j { (i, j) } else { (j, i) };
-                            if keep(a, c) {
-                                out.push((a, c));
+            macro_rules! scan {
+                ($b:expr, $t:expr, $i:expr, $cell:expr, $from:expr, $to:expr, $out:expr) => {
+                    for e in $from..$to {
+                        if sorted[e].overlaps(&$b) && apart($t, sorted_nodes[e]) {
+                            let (j, other) = entries[e];
+                            if dense || other == $cell {
+                                let (a, c) = if $i < j { ($i, j) } else { (j, $i) };
+                                if keep(a, c) {
+                                    $out.push((a, c));
+                                }
                             }
                         }
                     }
-                }
-            };
+                };
+            }
             // The pairs of the entries `range` (in slot order, so neighbouring queries read neighbouring
             // memory), into `out`. In the dense table a slot is one cell.
             let query = |range: std::ops::Range<usize>, out: &mut Vec<(u32, u32)>| {
                 for e in range {
                     let (i, cell) = entries[e];
                     let (b, t) = (sorted[e], sorted_nodes[e]);
-                    let slot = keys[i as usize].0;
-                    // Its own cell: the later entries only.
-                    scan(&b, t, i, cell, e + 1, start[slot as usize + 1] as usize, out);
-                    for d in FORWARD {
-                        let near = [0, 1, 2].map(|k| cell[k].wrapping_add(d[k]));
-                        let Some(s) = slots.of(near) else { continue };
-                        scan(&b, t, i, near, start[s as usize] as usize, start[s as usize + 1] as usize, out);
+                    let slot = keys[i as usize].0 as i64;
+                    if dense {
+                        // Its own cell's later entries and the next cell along z, then the other four runs.
+                        scan!(b, t, i, cell, e + 1, start[slot as usize + 2] as usize, out);
+                        for row in rows {
+                            let first = (slot + row - 1) as usize;
+                            scan!(b, t, i, cell, start[first] as usize, start[first + 3] as usize, out);
+                        }
+                    } else {
+                        scan!(b, t, i, cell, e + 1, start[slot as usize + 1] as usize, out);
+                        for d in FORWARD {
+                            let near = [0, 1, 2].map(|k| cell[k].wrapping_add(d[k]));
+                            let Some(s) = slots.of(near) else { continue };
+                            scan!(b, t, i, near, start[s as usize] as usize, start[s as usize + 1] as usize, out);
+                        }
                     }
                 }
             };
-            // In chunks on rayon's pool, concatenated in chunk order (and sorted below): the same pairs
-            // on any thread count.
+            // In chunks on rayon's pool, concatenated in chunk order: the same pairs in the same order on
+            // any thread count.
             let n = entries.len();
             if n <= QUERY_CHUNK {
                 query(0..n, out);
@@ -326,7 +359,6 @@ impl Grid {
                 }
             }
         }
-        out.sort_unstable();
     }
 }
 
@@ -376,6 +408,7 @@ mod tests {
             let mut grid = Grid::default();
             let mut found = Vec::new();
             grid.pairs(&boxes, &[], |_, _| true, &mut found);
+            found.sort_unstable();
             let expected = brute_force_pairs(&boxes, |_, _| true);
             assert!(!expected.is_empty());
             assert_eq!(found, expected, "round {round}");
@@ -404,13 +437,23 @@ mod tests {
             let boxes = boxes_of(&x, &mesh.triangles, margin);
             let mut found = Vec::new();
             Grid::default().pairs(&boxes, &[], keep, &mut found);
+            found.sort_unstable();
             let expected = brute_force_pairs(&boxes, keep);
             assert!(expected.len() > 100, "{}", expected.len());
             assert_eq!(found, expected, "margin {margin}");
             // The same, the grid leaving out the neighbours from the nodes it holds.
             Grid::default().pairs(&boxes, &mesh.triangles, |_, _| true, &mut found);
+            found.sort_unstable();
             assert_eq!(found, expected, "margin {margin}, nodes in the table");
         }
+    }
+
+    #[test]
+    fn floor_is_the_floor() {
+        for v in [0.0, -0.0, 0.5, -0.5, 1.0, -1.0, 2.999, -2.999, 1e15 + 0.5, -1e15 - 0.5, 4e18, -4e18] {
+            assert_eq!(floor(v), v.floor() as i64, "{v}");
+        }
+        assert_eq!((floor(1e300), floor(-1e300), floor(f64::NAN)), (i64::MAX, i64::MIN, 0));
     }
 
     #[test]
@@ -421,6 +464,7 @@ mod tests {
         boxes.push(Aabb { lo: DVec3::splat(-1e6), hi: DVec3::splat(1e6) });
         let mut found = Vec::new();
         Grid::default().pairs(&boxes, &[], |_, _| true, &mut found);
+        found.sort_unstable();
         assert_eq!(found, brute_force_pairs(&boxes, |_, _| true));
     }
 }

@@ -306,7 +306,7 @@ impl SelfCollision {
         self.hot_nodes.clear();
         self.hot_nodes.extend(hot.iter().map(|&t| tris[t as usize]));
         self.grid.pairs(&self.boxes, &self.hot_nodes, keep, &mut self.pairs);
-        // Back to triangle ids (ascending, as the hot list is, so the pairs stay sorted).
+        // Back to triangle ids.
         for pair in &mut self.pairs {
             *pair = (hot[pair.0 as usize], hot[pair.1 as usize]);
         }
