@@ -15,7 +15,6 @@ use drape::sim::Simulation;
 use std::path::PathBuf;
 use std::time::Instant;
 
-
 struct Case {
     name: String,
     scene: &'static str,
@@ -144,9 +143,11 @@ fn main() {
             steps: 100,
             rounds: 5,
         },
+        // Thickness 0.38 of the shortest rest edge (the 1 m side over n cells), as the shipped pile has: a
+        // thicker one would put the rest shape's own neighbourhood within reach (drape warns above half).
         pile(63, 0.006, 30, 40, 9),
-        pile(127, 0.004, 5, 10, 3),
-        pile(255, 0.002, 1, 3, 3),
+        pile(127, 0.003, 5, 10, 3),
+        pile(255, 0.0015, 1, 3, 3),
     ];
     println!(
         "{:<16} {:>11} {:>11} {:>7} {:>13} {:>11} {:>9} {:>11} {:>11} {:>9} {:>15}",

@@ -240,7 +240,9 @@ impl Grid {
             // + d_z, so the forward half of the shell is five runs of neighbouring slots: the cell itself and
             // the next along z, then the three along z at (0, 1), (1, -1), (1, 0) and (1, 1).
             let rows = match slots {
-                Slots::Dense { dims, .. } => [[0, 1], [1, -1], [1, 0], [1, 1]].map(|[dx, dy]| (dx * dims[1] + dy) * dims[2]),
+                Slots::Dense { dims, .. } => {
+                    [[0, 1], [1, -1], [1, 0], [1, 1]].map(|[dx, dy]| (dx * dims[1] + dy) * dims[2])
+                }
                 Slots::Hashed { .. } => [0; 4],
             };
             // The entries `from..to` against the box `b` (entry `i` of cell `cell`, nodes `t`), into `out`.

@@ -25,7 +25,8 @@
 //!   primitive reach  R = d + (S_1 + S_2) / 2, S the largest skin of each side's nodes
 //!   patches  grid cloths' patches that provably hold nothing within reach are left out (patches.rs)
 //!   pairs    the other triangles sharing no node whose boxes, each grown by (d + S_t) / 2, overlap
-//!            (grid.rs: no O(n^2)) and that no diagonal (x +- y, x +- z, y +- z) / sqrt(2) separates by R
+//!            (grid.rs: no O(n^2)) and that no diagonal (x +- y, x +- z, y +- z) / sqrt(2) separates by R,
+//!            nor the line through their centroids, nor either one's normal (`separated`)
 //!   list     their 6 node-triangle and 9 edge-edge primitives (primitives.rs) closer than R, sorted, unique
 //! every step, on the start-of-step positions x0:
 //!   each listed primitive at distance D:  g(x) = n . sum_k w_k x_k
@@ -301,7 +302,8 @@ impl SelfCollision {
         let keep = |i: u32, j: u32| {
             let (ti, tj) = (hot[i as usize], hot[j as usize]);
             let reach = d + 0.5 * (tri_skin[ti as usize] + tri_skin[tj as usize]);
-            !diagonals[i as usize].apart(&diagonals[j as usize], DIAGONAL_SEPARATION * reach) && !patches.certified(ti, tj)
+            !diagonals[i as usize].apart(&diagonals[j as usize], DIAGONAL_SEPARATION * reach)
+                && !patches.certified(ti, tj)
         };
         self.hot_nodes.clear();
         self.hot_nodes.extend(hot.iter().map(|&t| tris[t as usize]));
