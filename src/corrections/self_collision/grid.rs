@@ -234,11 +234,10 @@ impl Grid {
             let (start, entries, sorted, keys) = (&self.start, &self.entries, &self.sorted, &self.keys);
             let sorted_nodes = &self.sorted_nodes;
             let dense = matches!(slots, Slots::Dense { .. });
-            // In the dense block, the slot of the cell d away is the cell's slot plus this (x is the slowest
-            // axis of the slot index).
             // In the dense block, the slot of the cell d away is the cell's slot plus (d_x dims_y + d_y) dims_z
-            // + d_z, so the forward half of the shell is five runs of neighbouring slots: the cell itself and
-            // the next along z, then the three along z at (0, 1), (1, -1), (1, 0) and (1, 1).
+            // + d_z, so the forward half of the shell is five runs of neighbouring slots: the cell itself with
+            // the next one along z, then for each (d_x, d_y) of (0, 1), (1, -1), (1, 0) and (1, 1) the three
+            // cells d_z = -1, 0, 1 (`rows` holds where each of those four starts, less d_z).
             let rows = match slots {
                 Slots::Dense { dims, .. } => {
                     [[0, 1], [1, -1], [1, 0], [1, 1]].map(|[dx, dy]| (dx * dims[1] + dy) * dims[2])
