@@ -42,8 +42,10 @@
 //! ```text
 //! fixers              injected += dE            (the box's work; negative when it takes energy)
 //! stretch limiter     dissipated += max(-dE, 0)  (a gain, which Provot's projection can give, stays in drift)
-//! colliders           dE < 0: dissipated += -dE (contact and friction);  dE > 0: injected += dE (a
-//!                     moving collider pushing the cloth)
+//! colliders           dE < 0: dissipated += -dE (contact and friction);  dE > 0 from a collider that
+//!                     moves during the step: injected += dE (its push); dE > 0 from a still one stays in
+//!                     drift (it does no work: the gain undoes the step's own error, e.g. symplectic Euler
+//!                     losing h^2 g^2 m / 2 per step into a floor a resting cloth lies on)
 //! self-collision      dissipated += max(-dE, 0)  (layer contact and friction; a gain stays in drift)
 //! ```
 //!
@@ -161,13 +163,14 @@ impl Ledger {
         }
         let de = self.change(cloth, journal, state);
         journal.entries.clear();
+        let driven = std::mem::take(&mut journal.driven);
         match correction {
             Correction::Fixers => self.injected += de,
             Correction::StretchLimit => self.dissipated += (-de).max(0.0),
             Correction::Colliders => {
                 if de < 0.0 {
                     self.dissipated -= de;
-                } else {
+                } else if driven {
                     self.injected += de;
                 }
             }
@@ -571,5 +574,22 @@ mod tests {
         let e2 = total(&state);
         assert!((ledger.injected - (e2 - e1)).abs() <= 1e-12 * e0.abs());
         assert!(ledger.drift(e2).abs() <= 1e-12 * e0.abs());
+        // A still collider that lifts a node does no work: the gain stays in the drift. A moving one that
+        // does the same gives it: booked as injected.
+        let injected = ledger.injected;
+        journal.note(5, state.x[5], state.v[5]);
+        state.x[5].y += 0.01;
+        ledger.settle(Correction::Colliders, &cloth, &mut journal, &state);
+        let e3 = total(&state);
+        assert!(e3 > e2);
+        assert_eq!(ledger.injected, injected, "a still collider injects nothing");
+        assert!((ledger.drift(e3) - (e3 - e2)).abs() <= 1e-12 * e0.abs());
+        journal.note(5, state.x[5], state.v[5]);
+        journal.driven = true;
+        state.x[5].y += 0.01;
+        ledger.settle(Correction::Colliders, &cloth, &mut journal, &state);
+        let e4 = total(&state);
+        assert!((ledger.injected - injected - (e4 - e3)).abs() <= 1e-12 * e0.abs());
+        assert!(!journal.driven, "settling clears the flag");
     }
 }

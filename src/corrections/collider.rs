@@ -100,6 +100,11 @@ impl Collider {
         }
     }
 
+    /// Whether the collider moves between `t0` and `t0 + h`.
+    pub fn moves(&self, t0: f64, h: f64) -> bool {
+        self.track.pose_at(t0) != self.track.pose_at(t0 + h)
+    }
+
     /// Pushes the free nodes out of the collider at time `t1` = `t0 + h` and corrects their velocities.
     /// Returns how many nodes were in contact.
     pub fn resolve(
@@ -113,7 +118,7 @@ impl Collider {
     ) -> usize {
         let p1 = self.track.pose_at(t0 + h);
         let p0 = self.track.pose_at(t0);
-        let moving = p0 != p1;
+        let moving = self.moves(t0, h);
         let mut contacts = 0;
         for i in 0..x.len() {
             if inv_mass[i] == 0.0 {

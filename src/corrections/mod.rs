@@ -80,12 +80,15 @@ pub struct Journal {
     /// `(node, position, velocity)` before the change, in the order noted (a node may appear twice: its
     /// first entry holds its state before the correction).
     pub entries: Vec<(u32, DVec3, DVec3)>,
+    /// Whether what moved the noted nodes moved itself during the step (a collider on its keyframes), so
+    /// that an energy it gives is its work; a still collider's gain is the step's own error, left in the drift.
+    pub driven: bool,
 }
 
 impl Journal {
     /// A journal that notes.
     pub fn on() -> Journal {
-        Journal { on: true, entries: Vec::new() }
+        Journal { on: true, entries: Vec::new(), driven: false }
     }
 
     /// Notes node `i`'s state before it changes.
@@ -131,9 +134,13 @@ pub fn apply_noted(
                 stretch_limit::limit_strain(c.cloth, c.stretch_limit, h, x, v, journal);
             }
             Correction::Colliders => {
+                // Each collider is settled on its own: a moving one does work, a still one does none.
                 for collider in c.colliders {
-                    report.contacts += collider.resolve(t0, h, x, v, &c.cloth.inv_mass, journal);
+                    report.contacts += collider.resolve(t0, h, &mut state.x, &mut state.v, &c.cloth.inv_mass, journal);
+                    journal.driven = collider.moves(t0, h);
+                    settle(correction, journal, state);
                 }
+                continue;
             }
             Correction::SelfCollision => {
                 if let Some(sc) = c.self_collision.as_deref_mut() {

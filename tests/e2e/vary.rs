@@ -85,12 +85,27 @@ fn two_keys_give_their_product_each_variant_placed_coloured_and_measured_against
 fn the_ledger_balances_a_damped_hanging_cloth_and_shows_numerical_damping() {
     let dir = scratch("ledger");
     let mut drift = Vec::new();
-    for integrator in ["symplectic", "implicit"] {
+    let mut growth = 0.0;
+    for integrator in ["symplectic", "implicit", "explicit"] {
         let file = format!("{integrator}.rrd");
         // The default cotton sheet, its fixer held still: damping and the wind's resistance dissipate.
+        // Explicit Euler at a stable step: `drape check` asks for 134 substeps or more.
+        let substeps = if integrator == "explicit" { "simulation.substeps=150" } else { "simulation.substeps=10" };
         let o = run_in(
             &dir,
-            &["run", "--integrator", integrator, "--set", "fixers.0.keyframes=[]", "--duration", "4", "--save", &file],
+            &[
+                "run",
+                "--integrator",
+                integrator,
+                "--set",
+                "fixers.0.keyframes=[]",
+                "--set",
+                substeps,
+                "--duration",
+                "4",
+                "--save",
+                &file,
+            ],
         );
         assert!(o.status.success(), "{}", stderr(&o));
         let rec = Recording::read(&dir.join(&file)).unwrap();
@@ -105,7 +120,28 @@ fn the_ledger_balances_a_damped_hanging_cloth_and_shows_numerical_damping() {
         assert!((d[last] - by_hand).abs() <= 1e-9 * dissipated[last], "{} vs {by_hand}", d[last]);
         assert!(dissipated[last] > 100.0, "the cloth swung and settled: {} J dissipated", dissipated[last]);
         drift.push(d[last] / dissipated[last]);
+        growth = d[last] - d[last / 2];
     }
     assert!(drift[0].abs() < 0.03, "symplectic: drift {:.4} of the dissipated energy", drift[0]);
     assert!(drift[1] < -0.005, "implicit Euler damps numerically: drift {:.4} of the dissipated", drift[1]);
+    assert!(
+        drift[2] > 0.0 && growth > 0.0,
+        "explicit Euler creates energy: drift {:.2e}, {growth:.2e} J in the last 2 s",
+        drift[2]
+    );
+}
+
+#[test]
+fn a_still_collider_does_no_work_a_napkin_dropped_on_a_table_injects_nothing() {
+    // No wind, no fixers, a table and a floor that stay put: every push out of them is the step's own
+    // error or a contact's loss, never work done on the cloth.
+    let dir = scratch("ledger_still");
+    let napkin = root().join("scenes/napkin.toml");
+    let o = run_in(&dir, &["run", napkin.to_str().unwrap(), "--duration", "1", "--save", "n.rrd"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let rec = Recording::read(&dir.join("n.rrd")).unwrap();
+    let injected = series(&rec, "metrics/energy/injected");
+    assert!(injected.iter().all(|&j| j == 0.0), "injected: {:?}", injected.iter().fold(0.0, |a: f64, b| a.max(*b)));
+    let dissipated = series(&rec, "metrics/energy/dissipated");
+    assert!(*dissipated.last().unwrap() > 0.1, "contact and friction took energy: {dissipated:?}");
 }
