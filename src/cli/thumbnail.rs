@@ -14,7 +14,7 @@ use std::process::Command;
 const LAVAPIPE: &str = "/usr/share/vulkan/icd.d/lvp_icd.x86_64.json";
 
 /// Renders frame `frame` (default: the last) of `rrd` to `png`, in the recording's layout without its side
-/// panels: the 3D view at that frame, the plots and events from frame 0 to it, with the time cursor there.
+/// panels: the 3D view at that frame, the plots and events of the whole run, with the time cursor there.
 /// The PNG is written under a temporary name and moved into place when the viewer is done.
 pub fn render(rrd: &Path, png: &Path, frame: Option<i64>) -> Result<(), Failure> {
     let rec = super::verify::read(rrd)?;
@@ -42,6 +42,14 @@ pub fn render(rrd: &Path, png: &Path, frame: Option<i64>) -> Result<(), Failure>
             }
         }
     }
+    let last_recorded = rec.last_frame().unwrap_or(0);
+    let last = match frame {
+        Some(f) if !(0..=last_recorded).contains(&f) => {
+            return Err(Failure::Input(format!("--frame {f}: {} holds frames 0 to {last_recorded}", rrd.display())));
+        }
+        Some(f) => f,
+        None => last_recorded,
+    };
     let cloths: Vec<String> = cloths.into_iter().collect();
     let bp = if runs.is_empty() {
         // Every run names its iterations' series; only implicit and xpbd plot any.
@@ -51,7 +59,7 @@ pub fn render(rrd: &Path, png: &Path, frame: Option<i64>) -> Result<(), Failure>
             self_contacts: plotted(Entity::SelfContacts),
             cloths,
         };
-        blueprint::single_from(&view, Start::AtEnd)
+        blueprint::single_from(&view, Start::At(last))
     } else {
         let view = blueprint::CompareView {
             reference: runs.iter().any(|r| r == "reference"),
@@ -59,15 +67,7 @@ pub fn render(rrd: &Path, png: &Path, frame: Option<i64>) -> Result<(), Failure>
             ..blueprint::CompareView::default()
         };
         let variants: Vec<String> = runs.into_iter().filter(|r| r != "reference").collect();
-        blueprint::compare_from(&variants, &view, Start::AtEnd)
-    };
-    let last_recorded = rec.last_frame().unwrap_or(0);
-    let last = match frame {
-        Some(f) if !(0..=last_recorded).contains(&f) => {
-            return Err(Failure::Input(format!("--frame {f}: {} holds frames 0 to {last_recorded}", rrd.display())));
-        }
-        Some(f) => f,
-        None => last_recorded,
+        blueprint::compare_from(&variants, &view, Start::At(last))
     };
     let out = Output::prepare_keeping_extension(png)?;
     let copy = Output::prepare_keeping_extension(&png.with_extension("last-frame.rrd"))?;

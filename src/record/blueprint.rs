@@ -14,14 +14,14 @@ use rerun::blueprint::{
     TimePanel, TimeSeriesView, Vertical,
 };
 
-/// How the time cursor starts: playing from frame 0 (recordings), or at the last frame (thumbnails, which
+/// How the time cursor starts: playing from frame 0 (recordings), or held at one frame (thumbnails, which
 /// show the views alone, without the side panels).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Start {
     /// Play from the first frame.
     Playing,
-    /// Follow the latest data: the viewer shows the last frame.
-    AtEnd,
+    /// Held at this frame, whatever data comes after it.
+    At(i64),
 }
 
 fn time_panel(start: Start) -> TimePanel {
@@ -29,7 +29,18 @@ fn time_panel(start: Start) -> TimePanel {
     let panel = TimePanel::new().with_timeline("frame").with_state(PanelState::Collapsed);
     match start {
         Start::Playing => panel,
-        Start::AtEnd => panel.with_play_state(rerun::blueprint::components::PlayState::Following),
+        // Rerun 0.36's blueprint cannot place the time cursor (no field for it; a viewer URL's `#when=` is
+        // not read for files), and "following" puts it on the last data. A loop over the one-frame selection
+        // [f, f], played a million times faster than real time, carries the cursor from 0 past f within the
+        // first rendered frame, and every frame after wraps it back onto f.
+        Start::At(f) => {
+            let at = rerun::time::TimeInt::new_temporal(f);
+            panel
+                .with_play_state(rerun::blueprint::components::PlayState::Playing)
+                .with_playback_speed(1e6)
+                .with_loop_mode(rerun::blueprint::components::LoopMode::Selection)
+                .with_time_selection(at..=at)
+        }
     }
 }
 
@@ -39,7 +50,7 @@ fn panels(bp: Blueprint, start: Start) -> Blueprint {
     let bp = bp.with_time_panel(time_panel(start));
     match start {
         Start::Playing => bp,
-        Start::AtEnd => bp
+        Start::At(_) => bp
             .with_blueprint_panel(BlueprintPanel::from_state(PanelState::Hidden))
             .with_selection_panel(SelectionPanel::from_state(PanelState::Hidden)),
     }

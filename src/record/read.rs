@@ -202,9 +202,9 @@ impl Recording {
     }
 }
 
-/// Writes to `dst` a copy of the recording `src` that holds its static data, the plots and events up to
-/// frame `frame` and everything else only at it, with `bp` as its blueprint: what a thumbnail of that frame
-/// needs (the 3D view at the frame, the plots' history up to it).
+/// Writes to `dst` a copy of the recording `src` that holds its static data, the plots and events of the
+/// whole run and everything else only at frame `frame`, with `bp` as its blueprint: what a thumbnail of that
+/// frame needs (the 3D view at the frame, the plots of the whole run; `bp` puts the time cursor there).
 pub fn copy_frame(src: &Path, dst: &Path, frame: i64, bp: rerun::blueprint::Blueprint) -> Result<()> {
     let file = std::fs::File::open(src).with_context(|| format!("cannot open {}", src.display()))?;
     let name = src.display().to_string();
@@ -240,11 +240,11 @@ fn frame_chunks(reader: impl std::io::BufRead, src: &Path, frame: i64) -> Result
             if chunk.is_static() {
                 chunks.push(chunk);
             } else if let Some(times) = chunk.timelines().get(&"frame".into()) {
-                // Plots and events up to the frame (their history is what they show), the rest at it.
+                // Plots and events whole (the run is what they show), the rest at the frame.
                 let path = chunk.entity_path().to_string();
                 let history = path.contains("/metrics/") || path.ends_with("/events");
                 let keep: arrow_array::BooleanArray =
-                    times.times_raw().iter().map(|&t| Some(if history { t <= frame } else { t == frame })).collect();
+                    times.times_raw().iter().map(|&t| Some(history || t == frame)).collect();
                 if let Some(c) = chunk.filtered(&keep) {
                     if c.num_rows() > 0 {
                         chunks.push(c);

@@ -42,3 +42,22 @@ fn the_self_contact_plot_is_in_the_layout_only_with_self_collision() {
     assert_eq!(count(&hanging, "solver iterations per step"), 1, "{:?}", hanging.blueprint_texts);
     assert!(hanging.entity("metrics/contacts/self").is_err(), "no self-contact series without self-collision");
 }
+
+#[test]
+fn a_thumbnail_copy_holds_the_whole_run_in_its_plots_and_the_3d_view_at_its_frame() {
+    let dir = scratch("blueprint_thumbnail_copy");
+    let full = record(&dir, "hanging.toml", "h.rrd", &[]);
+    assert_eq!(full.last_frame(), Some(6), "0.1 s at 60 frames a second");
+    let bp = drape::record::blueprint::single_from(&Default::default(), drape::record::blueprint::Start::At(3));
+    drape::record::read::copy_frame(&dir.join("h.rrd"), &dir.join("copy.rrd"), 3, bp).unwrap();
+    let copy = Recording::read(&dir.join("copy.rrd")).unwrap();
+    let frames = |rec: &Recording, e: &str, c: &str| rec.entity(e).unwrap().frames_with(c);
+    let all: Vec<i64> = (0..=6).collect();
+    assert_eq!(frames(&copy, "metrics/energy/total", "Scalars:scalars"), all, "the plots: the whole run");
+    assert_eq!(frames(&copy, "metrics/strain/max", "Scalars:scalars"), all);
+    assert_eq!(frames(&copy, "world/cloth", "Mesh3D:vertex_positions"), [3], "the 3D view: the frame alone");
+    let at = |rec: &Recording| {
+        rec.entity("world/cloth").unwrap().at(3, "Mesh3D:vertex_positions").unwrap().numbers().to_vec()
+    };
+    assert_eq!(at(&copy), at(&full), "the frame's mesh as recorded");
+}
