@@ -143,6 +143,11 @@ pub struct SelfCollision {
     /// since the detection (see the module docs).
     frame: DVec3,
     since: u64,
+    /// The step, s (from [`SelfCollision::begin`]).
+    h: f64,
+    /// Per node, the squared bounds of its quick per-step test (see [`SelfCollision::respond`]), a little
+    /// short: |x - xa - c_(k+1)|, |v - vf| and |x - xa - c_k| (infinite for a pinned node).
+    quick: Vec<[f64; 3]>,
     /// Per hot triangle of the last detection, the largest skin of its nodes, m (others: stale).
     tri_skin: Vec<f64>,
     /// Positions at the start of the step, m: every node's at a detection, then only the listed
@@ -199,6 +204,7 @@ impl SelfCollision {
         if self.anchor.len() != x.len() {
             self.stale = true;
         }
+        self.h = h;
         if self.stale {
             self.start.clear();
             self.start.extend_from_slice(x);
@@ -272,6 +278,19 @@ impl SelfCollision {
         let steps = if 4.0 * fastest > cap { 4.0 } else { 2.0 * SKIN_STEPS };
         self.skins.clear();
         self.skins.extend(self.fastest.iter().map(|&l| (steps * l).min(cap).max(4.0 * l).max(floor)));
+        // The quick test's bounds, squared: a node with |x - xa - c_(k+1)| <= T / 2 and |v - vf| <= T / (4 h)
+        // ends no list ([`surely_stays`]); a free one with |x - xa - c_k| <= H needs no bound. Each is
+        // shrunk by 1e-9 against rounding: a node the exact test would act on is always flagged.
+        let h = self.h;
+        let im = &cloth.inv_mass;
+        let down = |b: f64| b * b * (1.0 - 1e-9);
+        self.quick.clear();
+        self.quick.extend(self.skins.iter().zip(im).map(|(&s, &im)| {
+            let t = (0.5 * s).min(0.4 * (d + s));
+            let speed = if h > 0.0 { down(t / (4.0 * h)) } else { 0.0 };
+            let hard = if im != 0.0 { down(0.45 * (d + s)) } else { f64::INFINITY };
+            [down(0.5 * t), speed, hard]
+        }));
         let skins = &self.skins;
         let top = |nodes: &[u32]| nodes.iter().map(|&i| skins[i as usize]).fold(0.0, f64::max);
         let x0 = &self.anchor;
@@ -487,16 +506,17 @@ impl SelfCollision {
         // The frame now and at the start of the coming step, and its velocity.
         let (frame, next, vf) = (self.since as f64 * self.frame, (self.since + 1) as f64 * self.frame, self.frame / h);
         let mut stale = false;
-        // In blocks of nodes: most blocks are told at once, without a branch per node, to need neither the
-        // bound nor a detection; the others take the exact test node by node (the same result either way).
+        // In blocks of nodes: most blocks are told at once by the quick test (`quick`), without a branch per
+        // node, to need neither the bound nor a detection; the others take the exact test node by node (the
+        // same result either way).
         for block in 0..x.len().div_ceil(NODE_BLOCK) {
             let nodes = block * NODE_BLOCK..((block + 1) * NODE_BLOCK).min(x.len());
             let mut flagged = false;
             for i in nodes.clone() {
-                let hard = 0.45 * (d + skins[i]);
+                let [drift, speed, hard] = self.quick[i];
                 let a = x[i] - anchor[i] - frame;
-                flagged |= (im[i] != 0.0) & (a.length_squared() > hard * hard);
-                flagged |= !surely_stays(x[i] - anchor[i] - next, h * (v[i] - vf), d, skins[i]);
+                let far = (a - self.frame).length_squared() > drift;
+                flagged |= far | ((v[i] - vf).length_squared() > speed) | (a.length_squared() > hard);
             }
             if !flagged {
                 continue;

@@ -257,24 +257,25 @@ fn fit(sheet: &Sheet, [pi, pj]: [usize; 2], x: &[DVec3], skins: &[f64]) -> Fit {
         let (a, b, c, d) = (node(i, j), node(i, j + 1), node(i + 1, j), node(i + 1, j + 1));
         [[c - a, b - a], [d - b, d - c]]
     };
+    // Each Jacobian once, kept for the spread (in the same order as summed).
+    let mut js = [[DVec3::ZERO; 2]; 2 * BLOCK * BLOCK];
+    let mut count = 0;
     let mut sum = [DVec3::ZERO; 2];
     for j in j0..j1 {
         for i in i0..i1 {
             for jt in jacobians(i, j) {
                 sum[0] += jt[0];
                 sum[1] += jt[1];
+                js[count] = jt;
+                count += 1;
             }
         }
     }
     let n = (2 * (i1 - i0) * (j1 - j0)) as f64;
     let m = [sum[0] / n, sum[1] / n];
     let mut eps2 = 0.0f64;
-    for j in j0..j1 {
-        for i in i0..i1 {
-            for jt in jacobians(i, j) {
-                eps2 = eps2.max((jt[0] - m[0]).length_squared() + (jt[1] - m[1]).length_squared());
-            }
-        }
+    for jt in &js[..count] {
+        eps2 = eps2.max((jt[0] - m[0]).length_squared() + (jt[1] - m[1]).length_squared());
     }
     let (mut lo, mut hi, mut skin) = (DVec3::INFINITY, DVec3::NEG_INFINITY, 0.0f64);
     for j in j0..=j1 {
