@@ -80,7 +80,8 @@ fn measure(case: &Case) -> Figures {
         let [_, end] = sims;
         contacts = contacts.max(end.self_contacts);
         if let Some(sc) = &end.self_collision {
-            rate = sc.detections as f64 / case.steps as f64;
+            let before = base.self_collision.as_ref().map_or(0, |b| b.detections);
+            rate = (sc.detections - before) as f64 / case.steps as f64;
             hot = sc.hot_triangles();
         }
         ratios.push(round[1] / round[0]);
@@ -104,9 +105,10 @@ fn build_like(base: &Simulation, on: bool) -> Simulation {
     sim.state = base.state.clone();
     sim.steps = base.steps;
     sim.frame = base.frame;
-    if !on {
-        sim.self_collision = None;
-    }
+    // Self-collision carries on from the base's (its list, skins and patch fits were made on this state),
+    // as it does from one step to the next in a run: a fresh one would time its first detection's set-up
+    // (finding the grids, first allocations), which a run pays once.
+    sim.self_collision = if on { base.self_collision.clone() } else { None };
     sim
 }
 

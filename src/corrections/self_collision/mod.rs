@@ -150,8 +150,8 @@ pub struct SelfCollision {
     quick: Vec<[f64; 3]>,
     /// Per hot triangle of the last detection, the largest skin of its nodes, m (others: stale).
     tri_skin: Vec<f64>,
-    /// Positions at the start of the step, m: every node's at a detection, then only the listed
-    /// primitives' nodes.
+    /// Positions at the start of the step, m, at the listed primitives' nodes (at a detection every node's,
+    /// until the detection makes them the anchor).
     start: Vec<DVec3>,
     /// Positions at the last detection, m.
     anchor: Vec<DVec3>,
@@ -252,8 +252,9 @@ impl SelfCollision {
     fn rebuild(&mut self, cloth: &Cloth) {
         self.stale = false;
         self.detections += 1;
-        self.anchor.clear();
-        self.anchor.extend_from_slice(&self.start);
+        // The start of this step becomes the anchor (swapped, not copied: `start` is read only at the listed
+        // primitives' nodes, refilled below).
+        std::mem::swap(&mut self.anchor, &mut self.start);
         let tris = &cloth.triangles;
         if self.shortest == 0.0 {
             let structural = cloth.springs.kind.iter().zip(&cloth.springs.rest);
@@ -371,9 +372,9 @@ impl SelfCollision {
                 }
             }
         };
-        // In chunks on rayon's pool, concatenated in chunk order and sorted: the same list on any thread
-        // count.
-        if self.pairs.len() <= NARROW_CHUNK {
+        // From `grid::PARALLEL_FROM` pairs on, in chunks on rayon's pool, concatenated in chunk order; then
+        // sorted: the same list on any thread count.
+        if self.pairs.len() < grid::PARALLEL_FROM {
             narrow(&self.pairs, &mut self.list);
         } else {
             let parts: Vec<Vec<(u8, [u32; 4])>> = self
@@ -417,6 +418,10 @@ impl SelfCollision {
                 self.node_items[fill[r] as usize] = (c * 4 + k) as u32;
                 fill[r] += 1;
             }
+        }
+        self.start.resize(self.anchor.len(), DVec3::ZERO);
+        for &i in &self.touched {
+            self.start[i as usize] = self.anchor[i as usize];
         }
     }
 
@@ -788,6 +793,50 @@ mod tests {
             assert_eq!(sc.list, expected, "shape {k}");
             let spread = sc.skins.iter().copied().fold(0.0, f64::max) - sc.skins.iter().copied().fold(1.0, f64::min);
             assert!(spread > 0.0, "shape {k}: the skins are all one");
+        }
+    }
+
+    /// One detector through a sequence of shapes, every detection after the first re-using the flat one's
+    /// patch fits (whatever that leaves hot): each list is still exactly brute force's.
+    #[test]
+    fn detections_that_re_use_a_fit_list_what_brute_force_lists() {
+        use crate::mesh::Mesh;
+        let mesh = Mesh::grid([1.2, 0.8], [24, 16]);
+        let shapes: [fn(DVec3) -> DVec3; 6] = [
+            |p| p,
+            |p| p + DVec3::new(0.2, -0.4, 0.1),
+            // Half the cloth turned 45 degrees in its plane and laid under the other half.
+            |p| {
+                let h = std::f64::consts::FRAC_1_SQRT_2;
+                if p.z < 0.0 {
+                    p
+                } else {
+                    DVec3::new(h * (p.x - p.z), -0.015, -h * (p.x + p.z))
+                }
+            },
+            |p| DVec3::new(p.x, 0.03 * (9.0 * p.x).sin() * (7.0 * p.z).cos(), p.z),
+            |p| if p.x < 0.1 { p } else { DVec3::new(0.2 - p.x, -0.012, p.z + 0.3 * p.x * p.x) },
+            |p| if p.z < 0.0 { p } else { DVec3::new(p.x, -0.015, -p.z) },
+        ];
+        let x0 = mesh.vertices.clone();
+        let cloth = Cloth::from_parts(
+            vec![1.0; x0.len()],
+            vec![(0, 1, SpringKind::Structural, 1.0)],
+            &x0,
+            mesh.triangles.clone(),
+        );
+        let mut sc = SelfCollision::new(0.01, 0.3);
+        sc.patches.always_reuse = true;
+        for (k, shape) in shapes.iter().enumerate() {
+            let x: Vec<DVec3> = mesh.vertices.iter().map(|&p| shape(p)).collect();
+            let v: Vec<DVec3> = (0..x.len()).map(|i| DVec3::new(0.0, ((i * 7919) % 13) as f64 * 0.02, 0.0)).collect();
+            sc.invalidate();
+            sc.begin(&x, &v, 0.01);
+            sc.detect(&cloth);
+            assert_eq!(sc.patches.full_fits, 1, "shape {k} re-used the first fit");
+            let expected = brute_force_list(&cloth, &x, 0.01, &sc.skins);
+            assert!(!expected.is_empty() || k < 2 || k == 3, "shape {k}: nothing within reach");
+            assert_eq!(sc.list, expected, "shape {k}");
         }
     }
 
