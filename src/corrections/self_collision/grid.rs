@@ -33,7 +33,7 @@ const QUERY_CHUNK: usize = 256;
 
 /// Fewer boxes than this are queried on the calling thread: waking rayon's workers costs tens of
 /// microseconds on a virtual machine, more than a thousand boxes take.
-pub const PARALLEL_FROM: usize = 2048;
+const PARALLEL_FROM: usize = 2048;
 
 /// An axis-aligned box, m.
 #[derive(Clone, Copy, Debug, PartialEq)]

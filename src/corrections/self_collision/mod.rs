@@ -372,9 +372,9 @@ impl SelfCollision {
                 }
             }
         };
-        // From `grid::PARALLEL_FROM` pairs on, in chunks on rayon's pool, concatenated in chunk order; then
-        // sorted: the same list on any thread count.
-        if self.pairs.len() < grid::PARALLEL_FROM {
+        // In chunks on rayon's pool (a pair is heavy enough that a few hundred pay for waking it),
+        // concatenated in chunk order and sorted: the same list on any thread count.
+        if self.pairs.len() <= NARROW_CHUNK {
             narrow(&self.pairs, &mut self.list);
         } else {
             let parts: Vec<Vec<(u8, [u32; 4])>> = self

@@ -47,7 +47,8 @@
 //! re-use     certified when V - 2 sqrt(2) max delta >= rho (rho from the skins now; delta, c per patch:
 //!            c the move of its middle node), boxes: the full fit's grown by c +- delta
 //! full again when the re-use leaves more than twice as many patches hot as the full fit did, and 8
-//!            more, or after `REUSE` detections, or when the cloth changed
+//!            more (then the next REUSE / 4 detections too), or after `REUSE` detections, or when the
+//!            cloth changed; always while the full fit leaves more than half the patches hot
 //! ```
 //!
 //! Only hot triangles enter the triangle broad phase, and a pair of them inside one certified rectangle is
@@ -119,8 +120,9 @@ pub struct Patches {
     /// their box and their largest skin.
     moved: Vec<f64>,
     now: Vec<(DVec3, DVec3, f64)>,
-    /// Detections since the last full fit, and the hot patches it left.
+    /// Detections since the last full fit, and the hot patches it left; detections left that fit at once.
     age: u32,
+    pause: u32,
     hot_at_fit: usize,
     /// Full fits so far (the rest re-used one).
     pub full_fits: u64,
@@ -190,7 +192,11 @@ impl Patches {
             self.prepare(cloth);
         }
         let count = self.place.len();
-        let reuse = self.reference.len() == x.len() && self.value.len() == count && self.age < REUSE;
+        // Re-use pays where most patches stay certified; after a re-use that left too much hot, the next
+        // `REUSE / 4` detections fit at once.
+        let worth = 2 * self.hot_at_fit <= count && self.pause == 0;
+        self.pause = self.pause.saturating_sub(1);
+        let reuse = worth && self.reference.len() == x.len() && self.value.len() == count && self.age < REUSE;
         // (A node that is not finite: the full fit, as the first detection would.)
         if reuse && self.measure_moves(x, skins) {
             self.age += 1;
@@ -200,6 +206,7 @@ impl Patches {
             if self.always_reuse || hot <= 2 * self.hot_at_fit + 8 {
                 return;
             }
+            self.pause = REUSE / 4;
         }
         self.fit_all(x, skins);
         self.certify(d);
