@@ -71,6 +71,9 @@ pub const REST_GAP: f64 = std::f64::consts::FRAC_1_SQRT_2;
 /// Patches per rayon task.
 const CHUNK: usize = 64;
 
+/// Fewer patches than this measure their moves on the calling thread.
+const PARALLEL_FROM: usize = 2048;
+
 /// Detections that may re-use a full fit before the next one.
 const REUSE: u32 = 32;
 
@@ -260,12 +263,12 @@ impl Patches {
     }
 
     /// Per patch, since the full fit: its nodes' largest move less its middle node's, the box that holds
-    /// them and their largest skin now. False when a move is not finite. (On the calling thread: about 25
-    /// node visits per patch are less work than waking rayon's workers.)
+    /// them and their largest skin now. False when a move is not finite. (On the calling thread below
+    /// `PARALLEL_FROM` patches: about 25 node visits a patch take less than waking rayon's workers.)
     fn measure_moves(&mut self, x: &[DVec3], skins: &[f64]) -> bool {
         let (sheets, place, reference, fitted) = (&self.sheets, &self.place, &self.reference, &self.fitted_box);
         let count = place.len();
-        let moves = (0..count).map(|p| {
+        let moves = |p: usize| {
             let (s, [pi, pj]) = place[p];
             let sheet = &sheets[s as usize];
             let nx = sheet.cells[0] + 1;
@@ -288,8 +291,12 @@ impl Patches {
             let (lo, hi) = fitted[p];
             let grow = DVec3::splat(delta);
             (delta, (lo + c - grow, hi + c + grow, skin))
-        });
-        let (moved, now): (Vec<f64>, Vec<(DVec3, DVec3, f64)>) = moves.unzip();
+        };
+        let (moved, now): (Vec<f64>, Vec<(DVec3, DVec3, f64)>) = if count < PARALLEL_FROM {
+            (0..count).map(moves).unzip()
+        } else {
+            (0..count).into_par_iter().with_min_len(CHUNK).map(moves).unzip()
+        };
         (self.moved, self.now) = (moved, now);
         self.moved.iter().all(|m| m.is_finite())
     }
