@@ -31,10 +31,6 @@ const MAX_CELLS_PER_AXIS: i64 = 16;
 /// Boxes per rayon task of the grid's query.
 const QUERY_CHUNK: usize = 256;
 
-/// Fewer boxes than this are queried on the calling thread: waking rayon's workers costs tens of
-/// microseconds on a virtual machine, more than a thousand boxes take.
-const PARALLEL_FROM: usize = 2048;
-
 /// An axis-aligned box, m.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Aabb {
@@ -289,10 +285,10 @@ impl Grid {
                     }
                 }
             };
-            // From `PARALLEL_FROM` boxes on, in chunks on rayon's pool, concatenated in chunk order: the same
-            // pairs in the same order on any thread count.
+            // In chunks on rayon's pool, concatenated in chunk order: the same pairs in the same order on
+            // any thread count.
             let n = entries.len();
-            if n < PARALLEL_FROM {
+            if n <= QUERY_CHUNK {
                 query(0..n, out);
             } else {
                 let parts: Vec<Vec<(u32, u32)>> = (0..n.div_ceil(QUERY_CHUNK))

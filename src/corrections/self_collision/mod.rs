@@ -796,50 +796,6 @@ mod tests {
         }
     }
 
-    /// One detector through a sequence of shapes, every detection after the first re-using the flat one's
-    /// patch fits (whatever that leaves hot): each list is still exactly brute force's.
-    #[test]
-    fn detections_that_re_use_a_fit_list_what_brute_force_lists() {
-        use crate::mesh::Mesh;
-        let mesh = Mesh::grid([1.2, 0.8], [24, 16]);
-        let shapes: [fn(DVec3) -> DVec3; 6] = [
-            |p| p,
-            |p| p + DVec3::new(0.2, -0.4, 0.1),
-            // Half the cloth turned 45 degrees in its plane and laid under the other half.
-            |p| {
-                let h = std::f64::consts::FRAC_1_SQRT_2;
-                if p.z < 0.0 {
-                    p
-                } else {
-                    DVec3::new(h * (p.x - p.z), -0.015, -h * (p.x + p.z))
-                }
-            },
-            |p| DVec3::new(p.x, 0.03 * (9.0 * p.x).sin() * (7.0 * p.z).cos(), p.z),
-            |p| if p.x < 0.1 { p } else { DVec3::new(0.2 - p.x, -0.012, p.z + 0.3 * p.x * p.x) },
-            |p| if p.z < 0.0 { p } else { DVec3::new(p.x, -0.015, -p.z) },
-        ];
-        let x0 = mesh.vertices.clone();
-        let cloth = Cloth::from_parts(
-            vec![1.0; x0.len()],
-            vec![(0, 1, SpringKind::Structural, 1.0)],
-            &x0,
-            mesh.triangles.clone(),
-        );
-        let mut sc = SelfCollision::new(0.01, 0.3);
-        sc.patches.always_reuse = true;
-        for (k, shape) in shapes.iter().enumerate() {
-            let x: Vec<DVec3> = mesh.vertices.iter().map(|&p| shape(p)).collect();
-            let v: Vec<DVec3> = (0..x.len()).map(|i| DVec3::new(0.0, ((i * 7919) % 13) as f64 * 0.02, 0.0)).collect();
-            sc.invalidate();
-            sc.begin(&x, &v, 0.01);
-            sc.detect(&cloth);
-            assert_eq!(sc.patches.full_fits, 1, "shape {k} re-used the first fit");
-            let expected = brute_force_list(&cloth, &x, 0.01, &sc.skins);
-            assert!(!expected.is_empty() || k < 2 || k == 3, "shape {k}: nothing within reach");
-            assert_eq!(sc.list, expected, "shape {k}");
-        }
-    }
-
     #[test]
     fn a_fast_layer_does_not_tunnel_through_a_still_one() {
         // The upper triangle moves 1 m down in one step (far more than the thickness): it must stop above.

@@ -36,21 +36,6 @@
 //!            it is not certified with; every triangle of a cloth that is not a grid is hot
 //! ```
 //!
-//! Between full fits a detection re-uses the last one (`value` below). The argument above holds for any
-//! matrix M, so M and eps may be those of an earlier configuration: if every node of a patch has moved by
-//! u_i since then with |u_i - c| <= delta for some vector c (each patch its own), every column of each of
-//! its J_t (a difference of two nodes) changed by at most 2 delta, so |J_t' - M|_F <= eps + 2 sqrt(2) delta:
-//!
-//! ```text
-//! value      V = sigma_min(M) - eps - 1e-9 (|M_i| + |M_j|), kept per patch and per neighbour rectangle
-//! full fit   certified when V >= rho (as above; delta = 0), boxes from the nodes
-//! re-use     certified when V - 2 sqrt(2) max delta >= rho (rho from the skins now; delta, c per patch:
-//!            c the move of its middle node), boxes: the full fit's grown by c +- delta
-//! full again when the re-use leaves more than twice as many patches hot as the full fit did, and 8
-//!            more (then the next REUSE / 4 detections too), or after `REUSE` detections, or when the
-//!            cloth changed; always while the full fit leaves more than half the patches hot
-//! ```
-//!
 //! Only hot triangles enter the triangle broad phase, and a pair of them inside one certified rectangle is
 //! dropped there. The list that detection builds is exactly the list it built without patches: only pairs
 //! that could list nothing are left out (the margin 1e-6 covers rounding). A cloth is a grid when its
@@ -70,12 +55,6 @@ pub const REST_GAP: f64 = std::f64::consts::FRAC_1_SQRT_2;
 
 /// Patches per rayon task.
 const CHUNK: usize = 64;
-
-/// Fewer patches than this measure their moves on the calling thread.
-const PARALLEL_FROM: usize = 2048;
-
-/// Detections that may re-use a full fit before the next one.
-const REUSE: u32 = 32;
 
 /// One grid cloth of the joined cloth.
 #[derive(Clone, Debug)]
@@ -113,24 +92,6 @@ pub struct Patches {
     /// Per triangle: its patch, or `u32::MAX` when its cloth is not a grid.
     patch_of: Vec<u32>,
     fits: Vec<Fit>,
-    /// Positions at the last full fit, m.
-    reference: Vec<DVec3>,
-    /// Per patch, at the last full fit: the value V of itself and of its rectangle with each forward
-    /// neighbour (`-inf` where there is none), and its nodes' box.
-    value: Vec<[f64; 5]>,
-    fitted_box: Vec<(DVec3, DVec3)>,
-    /// Per patch now: its nodes' largest move less its own vector c since the full fit (m; 0 at a full fit),
-    /// their box and their largest skin.
-    moved: Vec<f64>,
-    now: Vec<(DVec3, DVec3, f64)>,
-    /// Detections since the last full fit, and the hot patches it left; detections left that fit at once.
-    age: u32,
-    pause: u32,
-    hot_at_fit: usize,
-    /// Full fits so far (the rest re-used one).
-    pub full_fits: u64,
-    /// Tests: re-use the full fit whatever it leaves hot (only `REUSE` and the cloth force a full fit).
-    pub(super) always_reuse: bool,
     /// Per patch: certified itself; certified with its neighbour along +i, +j, +i+j, -i+j.
     alone: Vec<bool>,
     with: Vec<[bool; 4]>,
@@ -195,33 +156,6 @@ impl Patches {
             self.prepare(cloth);
         }
         let count = self.place.len();
-        // Re-use pays where most patches stay certified; after a re-use that left too much hot, the next
-        // `REUSE / 4` detections fit at once.
-        let worth = 2 * self.hot_at_fit <= count && self.pause == 0;
-        self.pause = self.pause.saturating_sub(1);
-        let reuse = worth && self.reference.len() == x.len() && self.value.len() == count && self.age < REUSE;
-        // (A node that is not finite: the full fit, as the first detection would.)
-        if reuse && self.measure_moves(x, skins) {
-            self.age += 1;
-            self.certify(d);
-            self.find_hot(cloth, d);
-            let hot = self.hot_patch.iter().filter(|&&h| h).count();
-            if self.always_reuse || hot <= 2 * self.hot_at_fit + 8 {
-                return;
-            }
-            self.pause = REUSE / 4;
-        }
-        self.fit_all(x, skins);
-        self.certify(d);
-        self.find_hot(cloth, d);
-        self.hot_at_fit = self.hot_patch.iter().filter(|&&h| h).count();
-    }
-
-    /// A full fit of every patch at `x`: the values V and boxes that later detections may re-use.
-    fn fit_all(&mut self, x: &[DVec3], skins: &[f64]) {
-        self.full_fits += 1;
-        self.age = 0;
-        let count = self.place.len();
         let (sheets, place) = (&self.sheets, &self.place);
         self.fits.clear();
         self.fits.par_extend((0..count).into_par_iter().with_min_len(CHUNK).map(|p| {
@@ -229,8 +163,9 @@ impl Patches {
             fit(&sheets[s as usize], [pi as usize, pj as usize], x, skins)
         }));
         let fits = &self.fits;
-        // V of a rectangle: sigma_min of its base patch's M, less the largest |M_k - M| + eps_k of its members.
-        let value = |members: &[usize], base: usize| {
+        let sure = |members: &[usize], base: usize| {
+            let skin = members.iter().map(|&k| fits[k].skin).fold(0.0, f64::max);
+            let rho = (d + skin) * std::f64::consts::SQRT_2 * (1.0 + 1e-6);
             let m = fits[base].m;
             let eps = members
                 .iter()
@@ -239,98 +174,43 @@ impl Patches {
                         + fits[k].eps
                 })
                 .fold(0.0, f64::max);
-            sigma_min(m) - eps - 1e-9 * (m[0].length() + m[1].length())
-        };
-        self.value.clear();
-        for (p, &(s, [pi, pj])) in place.iter().enumerate() {
-            let mut v = [f64::NEG_INFINITY; 5];
-            v[0] = value(&[p], p);
-            for (k, members) in rectangles(&sheets[s as usize], p, [pi, pj]).iter().enumerate() {
-                if let Some(m) = members {
-                    v[k + 1] = value(m, p);
-                }
-            }
-            self.value.push(v);
-        }
-        self.fitted_box.clear();
-        self.fitted_box.extend(fits.iter().map(|f| (f.lo, f.hi)));
-        self.now.clear();
-        self.now.extend(fits.iter().map(|f| (f.lo, f.hi, f.skin)));
-        self.moved.clear();
-        self.moved.resize(count, 0.0);
-        self.reference.clear();
-        self.reference.extend_from_slice(x);
-    }
-
-    /// Per patch, since the full fit: its nodes' largest move less its middle node's, the box that holds
-    /// them and their largest skin now. False when a move is not finite. (On the calling thread below
-    /// `PARALLEL_FROM` patches: about 25 node visits a patch take less than waking rayon's workers.)
-    fn measure_moves(&mut self, x: &[DVec3], skins: &[f64]) -> bool {
-        let (sheets, place, reference, fitted) = (&self.sheets, &self.place, &self.reference, &self.fitted_box);
-        let count = place.len();
-        let moves = |p: usize| {
-            let (s, [pi, pj]) = place[p];
-            let sheet = &sheets[s as usize];
-            let nx = sheet.cells[0] + 1;
-            let (i0, i1) = (pi as usize * BLOCK, ((pi as usize + 1) * BLOCK).min(sheet.cells[0]));
-            let (j0, j1) = (pj as usize * BLOCK, ((pj as usize + 1) * BLOCK).min(sheet.cells[1]));
-            let at = |i: usize, j: usize| sheet.node0 + j * nx + i;
-            let mid = at((i0 + i1) / 2, (j0 + j1) / 2);
-            let c = x[mid] - reference[mid];
-            let (mut far, mut skin, mut finite) = (0.0f64, 0.0f64, true);
-            for j in j0..=j1 {
-                for i in i0..=i1 {
-                    let k = at(i, j);
-                    let l2 = (x[k] - reference[k] - c).length_squared();
-                    finite &= l2.is_finite();
-                    far = far.max(l2);
-                    skin = skin.max(skins[k]);
-                }
-            }
-            let delta = if finite { far.sqrt() } else { f64::INFINITY };
-            let (lo, hi) = fitted[p];
-            let grow = DVec3::splat(delta);
-            (delta, (lo + c - grow, hi + c + grow, skin))
-        };
-        let (moved, now): (Vec<f64>, Vec<(DVec3, DVec3, f64)>) = if count < PARALLEL_FROM {
-            (0..count).map(moves).unzip()
-        } else {
-            (0..count).into_par_iter().with_min_len(CHUNK).map(moves).unzip()
-        };
-        (self.moved, self.now) = (moved, now);
-        self.moved.iter().all(|m| m.is_finite())
-    }
-
-    /// Certifies each patch and each of its rectangles from the values V of the full fit and the moves
-    /// since (see the module docs).
-    fn certify(&mut self, d: f64) {
-        let (now, moved) = (&self.now, &self.moved);
-        let sure = |members: &[usize], v: f64| {
-            let skin = members.iter().map(|&k| now[k].2).fold(0.0, f64::max);
-            let delta = members.iter().map(|&k| moved[k]).fold(0.0, f64::max);
-            let rho = (d + skin) * std::f64::consts::SQRT_2 * (1.0 + 1e-6);
-            v - 2.0 * std::f64::consts::SQRT_2 * delta >= rho
+            let sigma = sigma_min(m);
+            sigma - eps >= rho + 1e-9 * (m[0].length() + m[1].length())
         };
         self.alone.clear();
         self.with.clear();
-        for (p, &(s, [pi, pj])) in self.place.iter().enumerate() {
-            let v = self.value[p];
-            self.alone.push(sure(&[p], v[0]));
+        for (p, &(s, [pi, pj])) in place.iter().enumerate() {
+            let sheet = &sheets[s as usize];
+            let at = |i: i64, j: i64| {
+                (i >= 0 && j >= 0 && (i as usize) < sheet.dims[0] && (j as usize) < sheet.dims[1])
+                    .then(|| sheet.patch0 + j as usize * sheet.dims[0] + i as usize)
+            };
+            let (i, j) = (pi as i64, pj as i64);
+            self.alone.push(sure(&[p], p));
             let mut with = [false; 4];
-            for (k, members) in rectangles(&self.sheets[s as usize], p, [pi, pj]).iter().enumerate() {
-                with[k] = members.is_some_and(|m| sure(&m, v[k + 1]));
+            for (k, d) in FORWARD.iter().enumerate() {
+                // Along an axis, p and its neighbour; diagonally, the 2 x 2 patches with p and that
+                // neighbour at opposite corners (along an axis the other two are p again, which changes nothing).
+                let side = d[0] == 0 || d[1] == 0;
+                let corners = [
+                    at(i + d[0], j + d[1]),
+                    if side { Some(p) } else { at(i + d[0], j) },
+                    if side { Some(p) } else { at(i, j + d[1]) },
+                ];
+                let members = match corners {
+                    [Some(a), Some(b), Some(c)] => Some([p, a, b, c]),
+                    _ => None,
+                };
+                with[k] = members.is_some_and(|m| sure(&m, p));
             }
             self.with.push(with);
         }
-    }
-
-    /// The hot patches and triangles: patches not certified themselves, or whose boxes (grown by (d + s) / 2,
-    /// s their largest skin) overlap one they are not certified with.
-    fn find_hot(&mut self, cloth: &Cloth, d: f64) {
+        // Patches' boxes (nodes' box grown by (d + s) / 2, s their largest skin) against each other, dropping
+        // certified pairs.
         self.boxes.clear();
-        self.boxes.extend(self.now.iter().map(|&(lo, hi, skin)| {
-            let half = DVec3::splat(0.5 * (d + skin));
-            Aabb { lo: lo - half, hi: hi + half }
+        self.boxes.extend(self.fits.iter().map(|f| {
+            let half = DVec3::splat(0.5 * (d + f.skin));
+            Aabb { lo: f.lo - half, hi: f.hi + half }
         }));
         self.hot_patch.clear();
         self.hot_patch.extend(self.alone.iter().map(|ok| !ok));
@@ -364,29 +244,6 @@ impl Patches {
         }
         FORWARD.iter().position(|f| *f == d).is_some_and(|k| self.with[from as usize][k])
     }
-}
-
-/// The members of patch `p`'s rectangle with each forward neighbour (at `[pi, pj]` in `sheet`): along an axis,
-/// p and that neighbour; diagonally, the 2 x 2 patches with p and that neighbour at opposite corners (along
-/// an axis the other two are p again, which changes nothing). `None` where the neighbour is off the sheet.
-fn rectangles(sheet: &Sheet, p: usize, [pi, pj]: [u32; 2]) -> [Option<[usize; 4]>; 4] {
-    let at = |i: i64, j: i64| {
-        (i >= 0 && j >= 0 && (i as usize) < sheet.dims[0] && (j as usize) < sheet.dims[1])
-            .then(|| sheet.patch0 + j as usize * sheet.dims[0] + i as usize)
-    };
-    let (i, j) = (pi as i64, pj as i64);
-    FORWARD.map(|d| {
-        let side = d[0] == 0 || d[1] == 0;
-        let corners = [
-            at(i + d[0], j + d[1]),
-            if side { Some(p) } else { at(i + d[0], j) },
-            if side { Some(p) } else { at(i, j + d[1]) },
-        ];
-        match corners {
-            [Some(a), Some(b), Some(c)] => Some([p, a, b, c]),
-            _ => None,
-        }
-    })
 }
 
 /// Patch (pi, pj) of `sheet` at positions `x`: mean Jacobian, spread and box.
@@ -526,71 +383,6 @@ mod tests {
         flipped[5].swap(0, 1);
         assert_eq!(grid_cells(&flipped, 0, mesh.vertices.len()), None);
         assert_eq!(grid_cells(&mesh.triangles[..10], 0, mesh.vertices.len()), None);
-    }
-
-    /// Every certified pair is at least its reach apart (by brute force over all pairs): the certificates'
-    /// promise.
-    fn assert_certified_pairs_apart(
-        name: &str,
-        patches: &Patches,
-        cloth: &Cloth,
-        x: &[DVec3],
-        d: f64,
-        skins: &[f64],
-    ) -> usize {
-        let tris = &cloth.triangles;
-        let reach = |t: u32| d + tris[t as usize].iter().map(|&k| skins[k as usize]).fold(0.0, f64::max);
-        let mut certified = 0;
-        for a in 0..tris.len() as u32 {
-            for b in a + 1..tris.len() as u32 {
-                if share_vertex(tris[a as usize], tris[b as usize]) || !patches.certified(a, b) {
-                    continue;
-                }
-                certified += 1;
-                let p = |t: u32| tris[t as usize].map(|k| x[k as usize]);
-                let (gap, r) = (triangle_distance(p(a), p(b)), 0.5 * (reach(a) + reach(b)));
-                assert!(gap >= r, "{name}: triangles {a} and {b} certified but {gap} apart (reach {r})");
-            }
-        }
-        certified
-    }
-
-    /// One set of patches through a sequence of shapes (a detection after each): the detections that re-use
-    /// the full fit (moved, stretched, translated, waved a little) certify only pairs that are apart, and a
-    /// fold made after the full fit is caught.
-    #[test]
-    fn re_used_fits_certify_only_pairs_that_are_apart() {
-        let mesh = Mesh::grid([1.6, 1.2], [16, 12]);
-        type Shape = fn(DVec3) -> DVec3;
-        let shapes: [(&str, Shape); 6] = [
-            ("flat", |p| p),
-            ("moved", |p| p + DVec3::new(0.3, -0.5, 0.2)),
-            ("stretched", |p| DVec3::new(1.04 * p.x, -0.5, p.z)),
-            ("waved", |p| DVec3::new(p.x, 0.01 * (8.0 * p.x).sin(), p.z)),
-            ("folded", |p| if p.x < 0.2 { p } else { DVec3::new(0.4 - p.x, -0.03, p.z) }),
-            ("flat again", |p| p),
-        ];
-        let d = 0.02;
-        let x0: Vec<DVec3> = mesh.vertices.clone();
-        let cloth = cloth_of(&mesh, &x0);
-        // Re-used whatever it leaves hot, so that every shape after the first is certified from the flat one.
-        let mut patches = Patches { always_reuse: true, ..Patches::default() };
-        let mut reused = 0;
-        for (name, shape) in shapes {
-            let x: Vec<DVec3> = mesh.vertices.iter().map(|&p| shape(p)).collect();
-            let skins: Vec<f64> = x.iter().map(|p| if p.z > 0.0 { 0.02 } else { 0.005 }).collect();
-            let fits = patches.full_fits;
-            patches.classify(&cloth, &x, d, &skins);
-            let certified = assert_certified_pairs_apart(name, &patches, &cloth, &x, d, &skins);
-            if patches.full_fits == fits {
-                reused += 1;
-                assert!(certified > 0, "{name}: a re-used fit certifies nothing");
-            }
-            if name == "folded" {
-                assert!(!patches.hot.is_empty(), "the fold is hot");
-            }
-        }
-        assert_eq!(reused, 5, "every detection after the first re-used the full fit");
     }
 
     /// Every pair the patches certify holds no primitive closer than the reach (checked by brute force), on
