@@ -158,12 +158,12 @@ impl Ledger {
     /// Books what `correction` changed: the nodes in `journal` (their old states, noted before it moved
     /// them) against `state` (after it). Empties the journal.
     pub fn settle(&mut self, correction: Correction, cloth: &Cloth, journal: &mut Journal, state: &State) {
+        let driven = std::mem::take(&mut journal.driven);
         if journal.entries.is_empty() {
             return;
         }
         let de = self.change(cloth, journal, state);
         journal.entries.clear();
-        let driven = std::mem::take(&mut journal.driven);
         match correction {
             Correction::Fixers => self.injected += de,
             Correction::StretchLimit => self.dissipated += (-de).max(0.0),

@@ -118,7 +118,7 @@ impl Collider {
     ) -> usize {
         let p1 = self.track.pose_at(t0 + h);
         let p0 = self.track.pose_at(t0);
-        let moving = self.moves(t0, h);
+        let moving = p0 != p1;
         let mut contacts = 0;
         for i in 0..x.len() {
             if inv_mass[i] == 0.0 {
