@@ -4,6 +4,8 @@
 //! the scene without and with self-collision by turns, from the same state, timing each step: the ratio is
 //! the median of the rounds' ratios (a burst of noise on a shared machine spoils one round, not the figure),
 //! the times the minimum over rounds, and "detect" one detection on the state the timed steps end in.
+//! warp-cloth-128 is timed at three points of its run (after 10, 60 and 108 frames): early on it falls
+//! almost as a whole, later it swings from its pins, which costs self-collision far more.
 //!
 //! ```text
 //! cargo bench --bench self_collision              every case
@@ -137,6 +139,24 @@ fn main() {
             steps: 40,
             rounds: 9,
         },
+        // The same scene later in its run: falling fast at 1 s, swinging from its pins at 1.8 s (BENCHMARKS.md,
+        // "fifth pass": the window at 0.17 s above is the cheap part of the run).
+        Case {
+            name: "warp-cloth-128@1s".into(),
+            scene: "scenes/bench/warp-cloth-128.toml",
+            overrides: vec!["self_collision.thickness=0.02".into()],
+            warmup_frames: 60,
+            steps: 40,
+            rounds: 5,
+        },
+        Case {
+            name: "warp-cloth-128@1.8s".into(),
+            scene: "scenes/bench/warp-cloth-128.toml",
+            overrides: vec!["self_collision.thickness=0.02".into()],
+            warmup_frames: 108,
+            steps: 40,
+            rounds: 5,
+        },
         Case {
             name: "pile-shipped".into(),
             scene: "scenes/pile.toml",
@@ -152,7 +172,7 @@ fn main() {
         pile(255, 0.0015, 1, 3, 3),
     ];
     println!(
-        "{:<16} {:>11} {:>11} {:>7} {:>13} {:>11} {:>9} {:>11} {:>11} {:>9} {:>15}",
+        "{:<20} {:>11} {:>11} {:>7} {:>13} {:>11} {:>9} {:>11} {:>11} {:>9} {:>15}",
         "case",
         "without ms",
         "with ms",
@@ -171,7 +191,7 @@ fn main() {
         let detect = f.detect * f.rate;
         let rest = (f.with - f.without - detect).max(0.0);
         println!(
-            "{:<16} {:>11.3} {:>11.3} {:>7.2} {:>13} {:>11.3} {:>9.3} {:>11.3} {:>11.3} {:>9} {:>15}",
+            "{:<20} {:>11.3} {:>11.3} {:>7.2} {:>13} {:>11.3} {:>9.3} {:>11.3} {:>11.3} {:>9} {:>15}",
             case.name,
             f.without * 1e3,
             f.with * 1e3,
