@@ -130,33 +130,21 @@ fn main() {
         steps,
         rounds,
     };
+    // warp-cloth-128 with self-collision on, timed after `warmup` frames.
+    let warp = |name: &str, warmup: u64, rounds: usize| Case {
+        name: name.into(),
+        scene: "scenes/bench/warp-cloth-128.toml",
+        overrides: vec!["self_collision.thickness=0.02".into()],
+        warmup_frames: warmup,
+        steps: 40,
+        rounds,
+    };
     let cases = [
-        Case {
-            name: "warp-cloth-128".into(),
-            scene: "scenes/bench/warp-cloth-128.toml",
-            overrides: vec!["self_collision.thickness=0.02".into()],
-            warmup_frames: 10,
-            steps: 40,
-            rounds: 9,
-        },
+        warp("warp-cloth-128", 10, 9),
         // The same scene later in its run: falling fast at 1 s, swinging from its pins at 1.8 s (BENCHMARKS.md,
         // "fifth pass": the window at 0.17 s above is the cheap part of the run).
-        Case {
-            name: "warp-cloth-128@1s".into(),
-            scene: "scenes/bench/warp-cloth-128.toml",
-            overrides: vec!["self_collision.thickness=0.02".into()],
-            warmup_frames: 60,
-            steps: 40,
-            rounds: 5,
-        },
-        Case {
-            name: "warp-cloth-128@1.8s".into(),
-            scene: "scenes/bench/warp-cloth-128.toml",
-            overrides: vec!["self_collision.thickness=0.02".into()],
-            warmup_frames: 108,
-            steps: 40,
-            rounds: 5,
-        },
+        warp("warp-cloth-128@1s", 60, 5),
+        warp("warp-cloth-128@1.8s", 108, 5),
         Case {
             name: "pile-shipped".into(),
             scene: "scenes/pile.toml",
