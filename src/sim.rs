@@ -305,8 +305,10 @@ impl Simulation {
         {
             warnings.extend(crate::scene::self_collision_thickness(&scene, shortest)?);
         }
-        let self_collision =
-            scene.self_collision.filter(|sc| sc.enabled).map(|sc| SelfCollision::new(sc.thickness, sc.friction));
+        let self_collision = scene
+            .self_collision
+            .filter(|sc| sc.enabled)
+            .map(|sc| SelfCollision::new(sc.thickness, sc.friction).for_cloth(&cloth));
         let n = positions.len();
         let rest = positions.clone();
         let state = State { x: positions, v: vec![DVec3::ZERO; n] };

@@ -46,6 +46,11 @@ impl Aabb {
         Aabb { lo: a.min(b).min(c) - DVec3::splat(margin), hi: a.max(b).max(c) + DVec3::splat(margin) }
     }
 
+    /// The smallest box holding both.
+    pub fn join(&self, o: &Aabb) -> Aabb {
+        Aabb { lo: self.lo.min(o.lo), hi: self.hi.max(o.hi) }
+    }
+
     /// True when the boxes share a point.
     #[inline(always)]
     pub fn overlaps(&self, o: &Aabb) -> bool {

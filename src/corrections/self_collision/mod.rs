@@ -9,24 +9,46 @@
 //! | reach of node i     | R_i    | m    | d + s_i                                                      |
 //! | start of the step   | x0_i   | m    | positions before the integrator ran                          |
 //! | anchor              | xa_i   | m    | x0 of the step of the last detection                         |
-//! | frame               | c_k    | m    | k f: where the list's frame is k steps after the detection   |
-//! | frame's step        | f      | m    | h vf, vf the nodes' typical (per-axis median) velocity       |
-//! | node's step         | l_i    | m    | h &#124;v_i - vf&#124;: its step in the frame                        |
+//! | typical velocity    | vf     | m/s  | the nodes' per-axis median velocity at the detection          |
+//! | predicted velocity  | u_i    | m/s  | vf, or (lists of predictions) v_i at the detection            |
+//! | prediction          | y_i(k) | m    | xa_i + k h u_i: where the list expects node i k steps on     |
+//! | horizon             | K      | 1    | the most steps a list of predictions serves (<= SKIN_STEPS)  |
+//! | sweep               | w_i    | m    | K h (u_i - vf): the prediction's motion over the horizon,    |
+//! |                     |        |      | less the typical one (0 when u_i = vf)                       |
+//! | wander              | l_i    | m    | how far node i may stray from its prediction, per step       |
 //!
-//! A Verlet list with a skin per node (as in molecular dynamics, Verlet 1967), in a frame that moves with the
-//! cloth: detection finds every primitive closer than its reach at the anchor; the list then serves every
-//! step, with no new detection, while every node stays within `s_i / 2` of its anchor position carried
-//! along by the frame, `xa_i + c_k`. Only the listed primitives are evaluated and responded to.
+//! A Verlet list with a skin per node (as in molecular dynamics, Verlet 1967), in which every node moves on
+//! with a predicted velocity: detection finds every primitive that may come closer than its reach at the
+//! predicted places of the horizon; the list then serves every step, with no new detection, while every
+//! node stays within `s_i / 2` of its prediction y_i(k). Only the listed primitives are evaluated and
+//! responded to. A list is of one of two kinds:
+//! - **in one frame**: every node is predicted with vf, so nothing sweeps (w = 0, no horizon). A cloth
+//!   falling or carried as a whole keeps its list; its deformation, and its still pins, use up the skins.
+//! - **of predictions**: each node takes its own velocity when that foresees less wander (pinned nodes at
+//!   once, as their motion is prescribed), so a swinging cloth keeps its list too; only what its velocities
+//!   do not foresee (accelerations, jerks) uses up the skins. The sweeps cost detection more (boxes over
+//!   two places, wider reaches, patches certified over the horizon), so this kind is chosen only where its
+//!   lists last at least 1.5 times as long as the other's (measured: an average of the lists' lives, each
+//!   kind tried again now and then; [`SelfCollision::choose`]). A pile that detects every step either way
+//!   keeps the cheap kind; a swinging cloth takes predictions.
 //!
 //! ```text
-//! detection (when a node may leave s_i / 2 in the coming step: |x_i - xa_i - c_(k+1)| + 2 l_i > T_i):
-//!   skin     s_i = max(min(K l_i, 0.6 e - d), 4 l_i, d / 4)        e: the shortest rest edge
-//!            K = 2 SKIN_STEPS, or 4 when 4 max_j l_j > 0.6 e - d (the fastest node ends the list anyway)
-//!   primitive reach  R = d + (S_1 + S_2) / 2, S the largest skin of each side's nodes
+//! detection (when a node may leave s_i / 2 in the coming step: |x_i - y_i(k+1)| + 2 h |v_i - u_i| > T_i,
+//!            or the coming step would end past the horizon K):
+//!   wander   l_i = h |v_i - vf| with u_i = vf; with its own velocity, u_i = v_i, the change of that
+//!            velocity since the last detection, k steps ago, carried over the coming SKIN_STEPS:
+//!            l_i = SKIN_STEPS h |v_i - v_i then| / (2 k). A list of predictions gives each node the smaller.
+//!   horizon  K <= SKIN_STEPS, <= twice the last list of predictions' life, and such that the 90th
+//!            percentile of K h |u_a - u_b| over the edges of 256 sampled triangles stays under d / 4
+//!   skin     s_i = max(min(Q l_i, 0.6 e - d), 4 l_i, d / 4)        e: the shortest rest edge
+//!            Q = 2 SKIN_STEPS, or 4 when 4 max_j l_j > 0.6 e - d (the most wandering node ends the list anyway)
+//!   primitive reach  R = d + (S_1 + S_2) / 2 + W, S the largest skin of each side's nodes, W the largest
+//!            |w_a - w_b| of a node a of one side and b of the other (what the prediction lets them close)
 //!   patches  grid cloths' patches that provably hold nothing within reach are left out (patches.rs)
-//!   pairs    the other triangles sharing no node whose boxes, each grown by (d + S_t) / 2, overlap
-//!            (grid.rs: no O(n^2)) and that no diagonal (x +- y, x +- z, y +- z) / sqrt(2) separates by R,
-//!            nor the line through their centroids, nor either one's normal (`separated`)
+//!   pairs    the other triangles sharing no node whose boxes around both the anchor and the horizon
+//!            (xa + w), each grown by (d + S_t) / 2, overlap (grid.rs: no O(n^2)) and that no diagonal
+//!            (x +- y, x +- z, y +- z) / sqrt(2) separates by d + (S_1 + S_2) / 2 over both, nor the line
+//!            through their centroids, nor either one's normal by R at the anchor (`separated`)
 //!   list     their 6 node-triangle and 9 edge-edge primitives (primitives.rs) closer than R, sorted, unique
 //! every step, on the start-of-step positions x0:
 //!   each listed primitive at distance D:  g(x) = n . sum_k w_k x_k
@@ -38,36 +60,43 @@
 //!              r_t   = tangential part of sum_k w_k (x_k - x0_k)     the layers' slide in the step
 //!              dx_k -= min(1, mu delta / |r_t|) (w_k / m_k) r_t / W   Coulomb: slide cut by at most mu delta
 //!   x_i += (sum of its contacts' dx) / (its number of active contacts)
-//! motion bound (what makes tunnelling impossible), each free node moved back:
-//!   towards xa_i + c_k until |x_i - xa_i - c_k| <= H_i = 0.45 R_i
-//!   then towards x0_i until |x_i - x0_i| <= min over listed primitives containing i of (0.45 D - P)
-//!                                                                        P: largest pinned motion
+//! motion bound (what makes tunnelling impossible), each free node moved back, in step k (k = 0 right
+//! after the detection):
+//!   towards y_i(k+1) until |x_i - y_i(k+1)| <= H_i = 0.45 R_i
+//!   then towards x0_i until |x_i - x0_i| <= b_i = min over listed primitives containing i of (0.45 D - P)
+//!            (P: their largest pinned motion), to the point of both balls nearest x0 when that leaves the
+//!            first; when the balls do not meet, every node is held within H_i of y_i(k) instead (which
+//!            holds x0) and within b_i of x0, and the list ends
 //!   v_i += (x_i - x_i before self-collision) / h
 //! ```
 //!
 //! Why the bound is enough: two triangles start to cross only where a node meets a triangle or an edge meets
 //! an edge, and a point of a primitive is a convex combination of its nodes, so it moves no more than its
-//! fastest node. Each step moves a node along a straight line from x0 to x, and a ball holds the whole line
-//! when it holds both ends.
+//! fastest node. Each step moves a node along a straight line from x0 to x.
 //! - A listed primitive D apart at x0 whose nodes each stay within 0.45 D of x0 cannot close in the step.
-//! - A primitive not listed was at least R = d + (S_1 + S_2) / 2 apart at the anchor. Any vector c may be
-//!   taken from every node's motion: p - q = (pa - qa) + (p - pa - c) - (q - qa - c), and a point of a
-//!   primitive moves, less c, by a convex combination of its nodes' motions less c (the weights sum to 1).
-//!   So while every node stays within `delta_i` of xa_i + c, the two are at least R - D_1 - D_2 apart, D the
-//!   largest delta of each side's nodes. With delta_i <= s_i / 2 that is at least d (no response needed);
-//!   with delta_i <= H_i = 0.45 R_i it is at least 0.1 R (they cannot cross).
+//! - A primitive not listed was at least R = d + (S_1 + S_2) / 2 + W apart at the anchor, or (the boxes and
+//!   diagonals) its predicted places stayed d + (S_1 + S_2) / 2 apart over the whole horizon: a triangle's
+//!   predicted corners move on straight lines, so at every point of the horizon it lies in the hull of its
+//!   corners at the anchor and at the horizon. Write p - q = (p^ - q^) + (p - p^) - (q - q^), p^ the point's
+//!   prediction at time tau <= K: p^ - q^ is at least d + (S_1 + S_2) / 2 long (it closes from the anchor
+//!   by at most (tau / K) W, as a point of a primitive moves by a convex combination of its nodes' motions),
+//!   and |p - p^| is at most the largest |x_i - y_i(tau)| of its side's nodes. While each is within s_i / 2
+//!   the two are at least d apart (no response needed); within H_i = 0.45 R_i, at least 0.1 (d + ...) > 0.
+//! - In step k the prediction's time runs from k to k + 1 along with the step, so a node's distance from it
+//!   is, at every moment, a convex combination of the two ends' (both motions are straight lines): the
+//!   start lies within T_i = min(s_i / 2, 0.4 R_i) < H_i of y_i(k) (the trigger saw to it), and the end
+//!   within H_i of y_i(k + 1) (the bound sees to it; the second bound moves towards x0 only as far as both
+//!   balls allow). In the rare fallback the prediction's time stays at k for the whole step, whose ball holds
+//!   x0, so moving towards x0 keeps a node inside it.
 //!
-//! So if no triangles cross at the anchor, none cross until the next detection. The frame c_k = k f is
-//! fixed at the detection, so the coming step's ball is known when a step ends: the start of every step lies
-//! inside its ball (the trigger keeps it within T_i = min(s_i / 2, 0.4 R_i) < H_i), and the second bound,
-//! towards x0, keeps a node in it. A cloth falling or carried as a whole moves with the frame and keeps its
-//! list; only its deformation uses up the skins. Detection reruns before a node would pass T_i (from its
-//! step, twice over), so the hard bound only bites on a sudden jerk. Pinned nodes cannot be held back; their
-//! motion is taken out of their pairs' budget and counts towards the next detection.
+//! So if no triangles cross at the anchor, none cross until the next detection. Detection reruns before a
+//! node would pass T_i (from its step, twice over), so the hard bound only bites on a sudden jerk. Pinned
+//! nodes cannot be held back; their motion is taken out of their pairs' budget and counts towards the next
+//! detection.
 //!
 //! Everything is a serial loop over sorted lists: contacts are in a total order (kind, then node indices) and
 //! every node sums its contacts' pushes in that order, so the result is the same bits on any thread count
-//! (the frame's velocity is a median, which does not depend on an order either).
+//! (the typical velocity is a median, which does not depend on an order either).
 
 pub mod grid;
 pub mod neighbours;
@@ -81,6 +110,17 @@ use grid::{Aabb, Grid};
 use patches::Patches;
 use primitives::{edge_edge, point_triangle};
 use rayon::prelude::*;
+
+/// The percentile of the sampled triangles' closing speeds that sets the horizon.
+const QUANTILE_NUM: usize = 90;
+
+/// Lists of predictions are chosen when they last this many times as long as lists in one frame.
+const PREFER: f64 = 1.5;
+
+/// Lists between two of the kind not preferred (so that its average life stays current): at first, and at
+/// most.
+const TRIAL: u32 = 16;
+const TRIAL_MOST: u32 = 128;
 
 /// Triangle pairs per rayon task of the narrow phase.
 const NARROW_CHUNK: usize = 256;
@@ -136,18 +176,41 @@ pub struct SelfCollision {
     stale: bool,
     /// The shortest rest edge, m (0 until the first detection).
     shortest: f64,
-    /// Per node, h |v - vf| at the start of the detection's step, m: its step in the list's frame, from which
-    /// its skin is chosen.
-    fastest: Vec<f64>,
-    /// The list's frame: it moves `frame` (m) each step from the anchor, and `since` steps have passed
-    /// since the detection (see the module docs).
-    frame: DVec3,
+    /// Per node, how far it wandered from its prediction per step in the last list, scaled to the coming
+    /// one (m; see the module docs), from which its skin is chosen.
+    wander: Vec<f64>,
+    /// Per node, its predicted velocity u_i, m/s (its own at the detection, or the cloth's typical one): the
+    /// list predicts it at xa_i + k h u_i, k steps on.
+    velocity: Vec<DVec3>,
+    /// Per node, its velocity at the detection, m/s (from which the next detection tells how it changed).
+    seen: Vec<DVec3>,
+    /// Per node, whether it is pinned (inverse mass 0).
+    pinned: Vec<bool>,
+    /// Per node, its predicted motion over the list's horizon less the cloth's typical motion, m:
+    /// K h (u_i - vf). The boxes of detection cover it; the difference of two nodes' is what the list's
+    /// prediction lets them close in.
+    sweep: Vec<DVec3>,
+    /// Up to 256 of the cloth's triangles, evenly spaced (from which the horizon is chosen).
+    sample: Vec<[u32; 3]>,
+    /// Whether the current list predicts nodes by their own velocities (else all by the typical one).
+    predicting: bool,
+    /// How many steps lists lasted, on average (the typical velocity's, the predictions'; 0: none yet), the
+    /// last list of predictions, and the lists since the last one of the kind not preferred.
+    lives: [f64; 2],
+    last_predicted: f64,
+    trial: u32,
+    /// Lists between two trials of the kind not preferred, and whether the current list is one.
+    every: u32,
+    trying: bool,
+    /// Steps the list may serve at most (K; unlimited without predictions), and steps passed since the
+    /// detection.
+    horizon: u64,
     since: u64,
     /// The step, s (from [`SelfCollision::begin`]).
     h: f64,
     /// Per node, the squared bounds of its quick per-step test (see [`SelfCollision::respond`]), a little
-    /// short: |x - xa - c_(k+1)|, |v - vf| and |x - xa - c_k| (infinite for a pinned node).
-    quick: Vec<[f64; 3]>,
+    /// short: |x - y(k+1)| and |v - u|.
+    quick: Vec<[f64; 2]>,
     /// Per hot triangle of the last detection, the largest skin of its nodes, m (others: stale).
     tri_skin: Vec<f64>,
     /// Positions at the start of the step, m, at the listed primitives' nodes (at a detection every node's,
@@ -188,7 +251,50 @@ fn edges_of(t: [u32; 3]) -> [(u32, u32); 3] {
 impl SelfCollision {
     /// Self-collision with this thickness (m) and friction coefficient.
     pub fn new(thickness: f64, friction: f64) -> SelfCollision {
-        SelfCollision { thickness, friction, stale: true, ..SelfCollision::default() }
+        SelfCollision { thickness, friction, stale: true, predicting: true, ..SelfCollision::default() }
+    }
+
+    /// Chooses the next list's kind from how long each kind's lists lasted, on average, with the list that
+    /// just ended (`k` steps long) counted in. Lists of predictions (every node on with its own velocity, so
+    /// sweeps and a horizon) cost more to detect than lists in the typical velocity's frame, so they are
+    /// chosen only when they last at least `PREFER` times as long. Now and then a list is of the other kind,
+    /// so that its average follows the scene: after `TRIAL` lists, twice as many after each such trial that
+    /// did not change the choice, up to `TRIAL_MOST`.
+    fn choose(&mut self, k: f64) {
+        let m = self.predicting as usize;
+        self.lives[m] = if self.lives[m] == 0.0 { k } else { 0.75 * self.lives[m] + 0.25 * k };
+        if self.predicting {
+            self.last_predicted = k;
+        }
+        let [frame, predicted] = self.lives;
+        let better = if predicted == 0.0 {
+            true
+        } else if frame == 0.0 {
+            false
+        } else {
+            predicted >= PREFER * frame
+        };
+        if self.trying {
+            self.trying = false;
+            self.every = if better == self.predicting { TRIAL } else { (2 * self.every).min(TRIAL_MOST) };
+        }
+        self.trial += 1;
+        if self.trial >= self.every.max(TRIAL) {
+            self.trial = 0;
+            self.trying = true;
+            self.predicting = !better;
+        } else {
+            self.predicting = better;
+        }
+    }
+
+    /// The same for `cloth`: choosing its lists' horizon from up to 256 of its triangles, evenly spaced, and
+    /// knowing its pinned nodes.
+    pub fn for_cloth(mut self, cloth: &Cloth) -> SelfCollision {
+        let triangles = &cloth.triangles;
+        self.sample = triangles.iter().step_by(triangles.len().div_ceil(256).max(1)).copied().collect();
+        self.pinned = cloth.inv_mass.iter().map(|&m| m == 0.0).collect();
+        self
     }
 
     /// The largest reach d + s_i over the nodes of the current list, m.
@@ -197,8 +303,8 @@ impl SelfCollision {
     }
 
     /// Remembers the positions at the start of a step of `h` (s) (call before the integrator), and decides
-    /// whether this step detects anew; at a detection, the list's frame takes the nodes' typical velocity
-    /// from `v` (m/s).
+    /// whether this step detects anew; at a detection, the list's predicted velocities are chosen from `v`
+    /// (m/s).
     pub fn begin(&mut self, x: &[DVec3], v: &[DVec3], h: f64) {
         // (The end of the previous step's response decided whether a node may leave its skin in this one.)
         if self.anchor.len() != x.len() {
@@ -206,13 +312,69 @@ impl SelfCollision {
         }
         self.h = h;
         if self.stale {
+            // Each node's prediction is one of two: the cloth's typical velocity vf, or its own velocity now
+            // (any is correct; the better one keeps the list longer). With the cloth's, the node strays from
+            // it by its step in that frame, l = h |v_i - vf| a step; with its own, by what its velocity will
+            // change, taken from what it changed since the last detection k steps ago: over the coming
+            // SKIN_STEPS about l = SKIN_STEPS h |v_i - v_i then| / (2 k) a step on average. Each takes the
+            // smaller, and that is its wander. Pinned nodes, whose motion is prescribed, take their own at
+            // the first detection.
+            let vf = typical(v);
+            let history = self.seen.len() == x.len() && self.detections > 0;
+            let k = (self.since + 1) as f64;
+            // Which of the two kinds of list comes next (see [`SelfCollision::choose`]).
+            if history {
+                self.choose(k);
+            }
+            let predicting = self.predicting;
+            self.wander.clear();
+            self.velocity.clear();
+            for (i, &vi) in v.iter().enumerate() {
+                let bulk = h * (vi - vf).length();
+                let own = if !predicting {
+                    f64::INFINITY
+                } else if history {
+                    SKIN_STEPS * h * (vi - self.seen[i]).length() / (2.0 * k)
+                } else if self.pinned.get(i).copied().unwrap_or(false) {
+                    0.0
+                } else {
+                    f64::INFINITY
+                };
+                self.wander.push(own.min(bulk));
+                self.velocity.push(if own < bulk { vi } else { vf });
+            }
+            self.seen.clear();
+            self.seen.extend_from_slice(v);
             self.start.clear();
             self.start.extend_from_slice(x);
             self.since = 0;
-            let vf = typical(v);
-            self.frame = h * vf;
-            self.fastest.clear();
-            self.fastest.extend(v.iter().map(|&v| h * (v - vf).length()));
+            self.sweep.clear();
+            if !predicting {
+                // A list in the frame of the typical velocity: nothing sweeps, so it needs no horizon.
+                self.horizon = u64::MAX;
+                return;
+            }
+            // The horizon: as many steps (up to SKIN_STEPS) as keep what the predictions let neighbouring
+            // nodes close (sampled over 256 triangles, evenly spaced) under a quarter of the thickness, so
+            // that the reaches stay close to the skins'.
+            let tris = &self.sample;
+            let u = &self.velocity;
+            let mut closing: Vec<f64> = tris
+                .iter()
+                .map(|t| edges_of(*t).iter().map(|&(a, b)| u[a as usize].distance(u[b as usize])).fold(0.0, f64::max))
+                .collect();
+            let close = if closing.is_empty() {
+                0.0
+            } else {
+                let at = ((closing.len() * QUANTILE_NUM) / 100).min(closing.len() - 1);
+                *closing.select_nth_unstable_by(at, f64::total_cmp).1
+            };
+            let fit = if close * h > 0.0 { (0.25 * self.thickness / (close * h)).floor() } else { SKIN_STEPS };
+            // Nor more than twice what the last list of predictions lasted: a longer horizon only widens the
+            // sweeps of a list that will end as soon again.
+            self.horizon = fit.min(2.0 * self.last_predicted.max(1.0)).clamp(2.0, SKIN_STEPS) as u64;
+            let k = self.horizon as f64 * h;
+            self.sweep.extend(self.velocity.iter().map(|&u| k * (u - vf)));
         } else {
             self.since += 1;
             // Only the listed primitives' nodes need their start (the rest is bounded from the anchor).
@@ -275,30 +437,46 @@ impl SelfCollision {
         // When the fastest node's own two steps already pass the cap, the list cannot outlive the coming step
         // (that node alone ends it), and larger skins elsewhere would only lengthen it: then every node takes
         // just its own coming step twice over.
-        let fastest = self.fastest.iter().copied().fold(0.0, f64::max);
+        let fastest = self.wander.iter().copied().fold(0.0, f64::max);
         let steps = if 4.0 * fastest > cap { 4.0 } else { 2.0 * SKIN_STEPS };
         self.skins.clear();
-        self.skins.extend(self.fastest.iter().map(|&l| (steps * l).min(cap).max(4.0 * l).max(floor)));
-        // The quick test's bounds, squared: a node with |x - xa - c_(k+1)| <= T / 2 and |v - vf| <= T / (4 h)
-        // ends no list ([`surely_stays`]); a free one with |x - xa - c_k| <= H needs no bound. Each is
-        // shrunk by 1e-9 against rounding: a node the exact test would act on is always flagged.
+        self.skins.extend(self.wander.iter().map(|&l| (steps * l).min(cap).max(4.0 * l).max(floor)));
+        // The quick test's bounds, squared: a node with |x - y(k+1)| <= T / 2 and |v - u| <= T / (4 h) ends
+        // no list ([`surely_stays`]) and, as T < H, needs no bound. Each is shrunk by 1e-9 against rounding:
+        // a node the exact test would act on is always flagged.
         let h = self.h;
-        let im = &cloth.inv_mass;
         let down = |b: f64| b * b * (1.0 - 1e-9);
         self.quick.clear();
-        self.quick.extend(self.skins.iter().zip(im).map(|(&s, &im)| {
+        self.quick.extend(self.skins.iter().map(|&s| {
             let t = (0.5 * s).min(0.4 * (d + s));
             let speed = if h > 0.0 { down(t / (4.0 * h)) } else { 0.0 };
-            let hard = if im != 0.0 { down(0.45 * (d + s)) } else { f64::INFINITY };
-            [down(0.5 * t), speed, hard]
+            [down(0.5 * t), speed]
         }));
         let skins = &self.skins;
         let top = |nodes: &[u32]| nodes.iter().map(|&i| skins[i as usize]).fold(0.0, f64::max);
-        let x0 = &self.anchor;
+        let (x0, sweep) = (&self.anchor, &self.sweep);
         let p = |i: u32| x0[i as usize];
+        // Where the prediction takes a node at the list's horizon, less the cloth's typical motion.
+        let q = |i: u32| x0[i as usize] + sweep[i as usize];
+        // The most the prediction lets a primitive of nodes `a` and one of nodes `b` close in over the horizon.
+        // (Without predictions nothing sweeps: `sweep` is empty, and the boxes, diagonals and reaches are
+        // the anchor's alone.)
+        let moving = !sweep.is_empty();
+        let spread = |a: &[u32], b: &[u32]| {
+            if !moving {
+                return 0.0;
+            }
+            let mut most = 0.0f64;
+            for &i in a {
+                for &j in b {
+                    most = most.max(sweep[i as usize].distance_squared(sweep[j as usize]));
+                }
+            }
+            most.sqrt()
+        };
         // Only the hot triangles (patches.rs: the rest provably holds no primitive within reach) enter the
         // broad phase, and a pair of them inside one certified rectangle of patches is dropped.
-        self.patches.classify(cloth, x0, d, skins);
+        self.patches.classify(cloth, x0, sweep, d, skins);
         // Per hot triangle, the largest skin of its nodes (only hot triangles are read below).
         self.tri_skin.resize(tris.len(), 0.0);
         for &t in &self.patches.hot {
@@ -309,12 +487,21 @@ impl SelfCollision {
         self.boxes.extend(hot.iter().map(|&t| {
             let margin = 0.5 * (d + tri_skin[t as usize]);
             let t = tris[t as usize];
-            Aabb::of_triangle(p(t[0]), p(t[1]), p(t[2]), margin)
+            let now = Aabb::of_triangle(p(t[0]), p(t[1]), p(t[2]), margin);
+            if moving {
+                now.join(&Aabb::of_triangle(q(t[0]), q(t[1]), q(t[2]), margin))
+            } else {
+                now
+            }
         }));
         self.diagonals.clear();
         self.diagonals.extend(hot.iter().map(|&t| {
             let t = tris[t as usize];
-            Diagonals::of([p(t[0]), p(t[1]), p(t[2])])
+            if moving {
+                Diagonals::of([p(t[0]), p(t[1]), p(t[2]), q(t[0]), q(t[1]), q(t[2])])
+            } else {
+                Diagonals::of([p(t[0]), p(t[1]), p(t[2])])
+            }
         }));
         // A pair of boxes that overlap may still lie R apart along a diagonal (on a grid, triangles of
         // touching cells that share no node are 0.7 cells apart): a separating diagonal drops the pair.
@@ -339,7 +526,7 @@ impl SelfCollision {
         let narrow = |pairs: &[(u32, u32)], list: &mut Vec<(u8, [u32; 4])>| {
             for &(i, j) in pairs {
                 let (ti, tj) = (tris[i as usize], tris[j as usize]);
-                let reach = d + 0.5 * (tri_skin[i as usize] + tri_skin[j as usize]);
+                let reach = d + 0.5 * (tri_skin[i as usize] + tri_skin[j as usize]) + spread(&ti, &tj);
                 if separated(ti.map(p), tj.map(p), reach) {
                     continue;
                 }
@@ -347,7 +534,7 @@ impl SelfCollision {
                     let (lo, hi) = (p(tri[0]).min(p(tri[1])).min(p(tri[2])), p(tri[0]).max(p(tri[1])).max(p(tri[2])));
                     let side = top(&tri);
                     for &q in &node_tri {
-                        let reach = d + 0.5 * (skins[q as usize] + side);
+                        let reach = d + 0.5 * (skins[q as usize] + side) + spread(&[q], &tri);
                         // Farther than the reach from the triangle's box: farther from the triangle.
                         if box_gap(p(q), p(q), lo, hi) >= reach {
                             continue;
@@ -360,7 +547,8 @@ impl SelfCollision {
                 for e1 in edges_of(ti) {
                     for e2 in edges_of(tj) {
                         let (e1, e2) = if e1 < e2 { (e1, e2) } else { (e2, e1) };
-                        let reach = d + 0.5 * (top(&[e1.0, e1.1]) + top(&[e2.0, e2.1]));
+                        let (n1, n2) = ([e1.0, e1.1], [e2.0, e2.1]);
+                        let reach = d + 0.5 * (top(&n1) + top(&n2)) + spread(&n1, &n2);
                         let (a, b, c, e) = (p(e1.0), p(e1.1), p(e2.0), p(e2.1));
                         if box_gap(a.min(b), a.max(b), c.min(e), c.max(e)) >= reach {
                             continue;
@@ -503,14 +691,17 @@ impl SelfCollision {
         for (k, &i) in self.touched.iter().enumerate() {
             v[i as usize] += (x[i as usize] - self.before[k]) / h;
         }
-        // The list's bound, from the anchor: moved back towards the anchor position. Then whether a node may
-        // leave its skin in the coming step (its drift plus its step twice over past T_i), which makes the
-        // next step detect anew.
+        // The list's bound, from the prediction: moved back towards the node's predicted place at the end of
+        // the step, xa_i + (k + 1) h u_i. Then whether a node may leave its skin in the coming step (its
+        // wander plus its step twice over past T_i), which makes the next step detect anew.
         let d = self.thickness;
         let skins = &self.skins;
-        // The frame now and at the start of the coming step, and its velocity.
-        let (frame, next, vf) = (self.since as f64 * self.frame, (self.since + 1) as f64 * self.frame, self.frame / h);
-        let mut stale = false;
+        let velocity = &self.velocity;
+        // The prediction's time at the end of this step, s.
+        let next = (self.since + 1) as f64 * h;
+        // The list serves steps that end at most `horizon` steps after the detection: the coming one would
+        // end past it.
+        let mut stale = self.since + 2 > self.horizon;
         // In blocks of nodes: most blocks are told at once by the quick test (`quick`), without a branch per
         // node, to need neither the bound nor a detection; the others take the exact test node by node (the
         // same result either way).
@@ -518,49 +709,70 @@ impl SelfCollision {
             let nodes = block * NODE_BLOCK..((block + 1) * NODE_BLOCK).min(x.len());
             let mut flagged = false;
             for i in nodes.clone() {
-                let [drift, speed, hard] = self.quick[i];
-                let a = x[i] - anchor[i] - frame;
-                let far = (a - self.frame).length_squared() > drift;
-                flagged |= far | ((v[i] - vf).length_squared() > speed) | (a.length_squared() > hard);
+                let [drift, speed] = self.quick[i];
+                let a = x[i] - anchor[i] - next * velocity[i];
+                flagged |= (a.length_squared() > drift) | ((v[i] - velocity[i]).length_squared() > speed);
             }
             if !flagged {
                 continue;
             }
             for i in nodes {
                 let hard = 0.45 * (d + skins[i]);
-                let a = x[i] - anchor[i] - frame;
+                let centre = anchor[i] + next * velocity[i];
+                let a = x[i] - centre;
                 let len2 = a.length_squared();
                 if im[i] != 0.0 && len2 > hard * hard {
                     journal.note(i, x[i], v[i]);
                     let old = x[i];
-                    x[i] = anchor[i] + frame + a * (hard / len2.sqrt());
+                    x[i] = centre + a * (hard / len2.sqrt());
                     v[i] += (x[i] - old) / h;
                 }
-                stale = stale || leaves(x[i] - anchor[i] - next, h * (v[i] - vf), d, skins[i]);
+                stale = stale || leaves(x[i] - centre, h * (v[i] - velocity[i]), d, skins[i]);
             }
         }
         // The listed primitives' bound, from the start of the step (their pinned motion P is known now):
-        // moved back towards x0, which is inside the anchor's ball, so the node stays inside it.
+        // moved back towards x0. A node may then have left the ball around its predicted place: it goes to
+        // the point of both balls nearest x0 when they meet, and when they do not (a node in contact
+        // predicted to move faster than both allow), the step falls back on balls around the predicted
+        // places at its start, which hold x0 ([`SelfCollision::hold_at_start`]).
         let moved = |i: u32| if im[i as usize] == 0.0 { (x[i as usize] - x0[i as usize]).length() } else { 0.0 };
         self.budget.clear();
         self.budget.extend(self.contacts.iter().map(|c| {
             let pinned = c.nodes.iter().map(|&i| moved(i)).fold(0.0, f64::max);
             (0.45 * c.distance - pinned).max(0.0)
         }));
+        let mut apart = false;
         for (k, &i) in self.touched.iter().enumerate() {
             let i = i as usize;
             if im[i] != 0.0 {
                 let items = &self.node_items[self.node_start[k] as usize..self.node_start[k + 1] as usize];
                 let b = items.iter().map(|&item| self.budget[item as usize / 4]).fold(f64::INFINITY, f64::min);
-                let d = x[i] - x0[i];
-                let len = d.length();
+                let old = x[i];
+                let to = x[i] - x0[i];
+                let len = to.length();
                 if len > b {
-                    let old = x[i];
-                    x[i] = x0[i] + d * (b / len);
-                    v[i] += (x[i] - old) / h;
+                    x[i] = x0[i] + to * (b / len);
                 }
+                let hard = 0.45 * (d + skins[i]);
+                let centre = anchor[i] + next * velocity[i];
+                if x[i].distance_squared(centre) > hard * hard {
+                    // The balls around x0 (radius b) and the predicted place (radius H) meet on the segment
+                    // between their centres when they meet at all.
+                    let gap = x0[i].distance(centre);
+                    if gap > b + hard {
+                        apart = true;
+                    } else if gap > hard {
+                        x[i] = x0[i] + (centre - x0[i]) * ((gap - hard) / gap);
+                    }
+                }
+                v[i] += (x[i] - old) / h;
             }
-            stale = stale || leaves(x[i] - anchor[i] - next, h * (v[i] - vf), d, self.skins[i]);
+            let centre = anchor[i] + next * velocity[i];
+            stale = stale || leaves(x[i] - centre, h * (v[i] - velocity[i]), d, skins[i]);
+        }
+        if apart {
+            // (Which ends the list.)
+            self.hold_at_start(cloth, x, v, h, journal);
         }
         if journal.entries.len() > noted && noted > 0 {
             // The bound's nodes after the listed ones: ascending again (stable, so a node's first note, its
@@ -569,6 +781,44 @@ impl SelfCollision {
         }
         self.stale |= stale;
         report
+    }
+
+    /// The bound of a step in which a node in contact could not keep both to its listed primitives' budget
+    /// and to the ball around its predicted place at the end of the step: every free node is held instead
+    /// within H_i of its predicted place at the start of the step, xa_i + k h u_i, which holds x0 (the
+    /// trigger kept it within T_i < H_i), and the listed primitives' nodes within their budget of x0, which
+    /// keeps them in that ball too. Rare, and a whole pass over the nodes; the list ends after it.
+    fn hold_at_start(&mut self, cloth: &Cloth, x: &mut [DVec3], v: &mut [DVec3], h: f64, journal: &mut Journal) {
+        let (x0, anchor, velocity, im) = (&self.start, &self.anchor, &self.velocity, &cloth.inv_mass);
+        let now = self.since as f64 * h;
+        let d = self.thickness;
+        for i in 0..x.len() {
+            let hard = 0.45 * (d + self.skins[i]);
+            let centre = anchor[i] + now * velocity[i];
+            let a = x[i] - centre;
+            let len2 = a.length_squared();
+            if im[i] != 0.0 && len2 > hard * hard {
+                journal.note(i, x[i], v[i]);
+                let old = x[i];
+                x[i] = centre + a * (hard / len2.sqrt());
+                v[i] += (x[i] - old) / h;
+            }
+        }
+        for (k, &i) in self.touched.iter().enumerate() {
+            let i = i as usize;
+            if im[i] != 0.0 {
+                let items = &self.node_items[self.node_start[k] as usize..self.node_start[k + 1] as usize];
+                let b = items.iter().map(|&item| self.budget[item as usize / 4]).fold(f64::INFINITY, f64::min);
+                let to = x[i] - x0[i];
+                let len = to.length();
+                if len > b {
+                    let old = x[i];
+                    x[i] = x0[i] + to * (b / len);
+                    v[i] += (x[i] - old) / h;
+                }
+            }
+        }
+        self.stale = true;
     }
 }
 /// Slightly more than sqrt(2): the diagonals below are not unit vectors, so a gap of sqrt(2) R along one
@@ -584,7 +834,8 @@ struct Diagonals {
 }
 
 impl Diagonals {
-    fn of(p: [DVec3; 3]) -> Diagonals {
+    #[inline(always)]
+    fn of<const N: usize>(p: [DVec3; N]) -> Diagonals {
         let mut d = Diagonals { lo: [f64::INFINITY; 6], hi: [f64::NEG_INFINITY; 6] };
         for q in p {
             let a = [q.x + q.y, q.x - q.y, q.x + q.z, q.x - q.z, q.y + q.z, q.y - q.z];
@@ -603,7 +854,7 @@ impl Diagonals {
     }
 }
 
-/// True when a node `drift` (m) from its place in the list's frame, stepping `step` (m) in that frame, may
+/// True when a node `drift` (m) from its prediction, stepping `step` (m) more than its prediction does, may
 /// leave its skin `s` (m) in the coming step: |drift| + 2 |step| > T = min(s / 2, 0.4 (d + s)) (`d` the
 /// thickness, m). Most nodes are told by squares alone ([`surely_stays`]).
 #[inline(always)]
@@ -723,13 +974,29 @@ mod tests {
         (Cloth::from_parts(vec![1.0; 6], springs, &x, vec![[0, 1, 2], [3, 4, 5]]), x)
     }
 
-    /// Every primitive of every pair of triangles sharing no node that is closer than its reach, by brute
-    /// force over all pairs: what detection must list.
-    fn brute_force_list(cloth: &Cloth, x: &[DVec3], d: f64, skins: &[f64]) -> Vec<(u8, [u32; 4])> {
+    /// By brute force over all pairs of triangles sharing no node, two lists of primitives: those closer
+    /// than their reach at some point of the horizon (sampled: the nodes moved on by 0, 1/16, ..., 16/16
+    /// of their sweeps), which detection must list; and those closer than their reach plus what the sweeps
+    /// let them close at the anchor, outside which detection lists nothing.
+    fn brute_force_lists(
+        cloth: &Cloth,
+        x: &[DVec3],
+        d: f64,
+        skins: &[f64],
+        sweep: &[DVec3],
+    ) -> [Vec<(u8, [u32; 4])>; 2] {
         let tris = &cloth.triangles;
         let top = |nodes: &[u32]| nodes.iter().map(|&i| skins[i as usize]).fold(0.0, f64::max);
-        let p = |i: u32| x[i as usize];
-        let mut list = Vec::new();
+        let spread = |a: &[u32], b: &[u32]| {
+            let pairs = a.iter().flat_map(|&i| b.iter().map(move |&j| (i, j)));
+            pairs.map(|(i, j)| sweep[i as usize].distance(sweep[j as usize])).fold(0.0, f64::max)
+        };
+        let at = |i: u32, f: f64| x[i as usize] + f * sweep[i as usize];
+        let node_triangle =
+            |q: u32, t: [u32; 3], f: f64| point_triangle(at(q, f), at(t[0], f), at(t[1], f), at(t[2], f));
+        let edges = |a: [u32; 2], b: [u32; 2], f: f64| edge_edge(at(a[0], f), at(a[1], f), at(b[0], f), at(b[1], f));
+        let fractions: Vec<f64> = (0..=16).map(|k| k as f64 / 16.0).collect();
+        let (mut needed, mut bound) = (Vec::new(), Vec::new());
         for (a, ta) in tris.iter().enumerate() {
             for tb in &tris[a + 1..] {
                 if share_vertex(*ta, *tb) {
@@ -738,29 +1005,43 @@ mod tests {
                 for (nodes, tri) in [(ta, tb), (tb, ta)] {
                     for &q in nodes {
                         let reach = d + 0.5 * (skins[q as usize] + top(tri));
-                        if point_triangle(p(q), p(tri[0]), p(tri[1]), p(tri[2])).distance < reach {
-                            list.push((0, [q, tri[0], tri[1], tri[2]]));
+                        let primitive = (0, [q, tri[0], tri[1], tri[2]]);
+                        // (Outside the bound nothing comes within reach: the sampling is skipped there.)
+                        if node_triangle(q, *tri, 0.0).distance < reach + spread(&[q], tri) {
+                            bound.push(primitive);
+                            if fractions.iter().any(|&f| node_triangle(q, *tri, f).distance < reach) {
+                                needed.push(primitive);
+                            }
                         }
                     }
                 }
                 for e1 in edges_of(*ta) {
                     for e2 in edges_of(*tb) {
                         let (e1, e2) = if e1 < e2 { (e1, e2) } else { (e2, e1) };
-                        let reach = d + 0.5 * (top(&[e1.0, e1.1]) + top(&[e2.0, e2.1]));
-                        if edge_edge(p(e1.0), p(e1.1), p(e2.0), p(e2.1)).distance < reach {
-                            list.push((1, [e1.0, e1.1, e2.0, e2.1]));
+                        let (n1, n2) = ([e1.0, e1.1], [e2.0, e2.1]);
+                        let reach = d + 0.5 * (top(&n1) + top(&n2));
+                        let primitive = (1, [e1.0, e1.1, e2.0, e2.1]);
+                        if edges(n1, n2, 0.0).distance < reach + spread(&n1, &n2) {
+                            bound.push(primitive);
+                            if fractions.iter().any(|&f| edges(n1, n2, f).distance < reach) {
+                                needed.push(primitive);
+                            }
                         }
                     }
                 }
             }
         }
-        list.sort_unstable();
-        list.dedup();
-        list
+        for list in [&mut needed, &mut bound] {
+            list.sort_unstable();
+            list.dedup();
+        }
+        [needed, bound]
     }
 
-    /// Detection (patches, grid, diagonals, narrow phase) lists exactly what brute force lists, on a flat, a
-    /// wavy and a folded grid cloth with skins that differ from node to node, and a second cloth beside it.
+    /// Detection (patches, grid, diagonals, narrow phase) lists every primitive that comes within reach over
+    /// the list's horizon, and none beyond what the sweeps let close (both by brute force), on a flat, a wavy
+    /// and a folded grid cloth with skins and sweeps that differ from node to node, and a second cloth
+    /// beside it.
     #[test]
     fn detection_lists_what_brute_force_lists() {
         use crate::mesh::Mesh;
@@ -783,16 +1064,58 @@ mod tests {
             };
             let cloth = Cloth::join(&[("a".into(), part(&a), &a), ("b".into(), part(&b), &b)]);
             let x: Vec<DVec3> = a.iter().chain(&b).copied().collect();
-            // Velocities that give every node its own skin (some at the floor, some at the cap).
-            let v: Vec<DVec3> = (0..x.len()).map(|i| DVec3::new(0.0, ((i * 7919) % 13) as f64 * 0.02, 0.0)).collect();
-            let mut sc = SelfCollision::new(0.01, 0.3);
-            sc.begin(&x, &v, 0.01);
-            sc.detect(&cloth);
-            let expected = brute_force_list(&cloth, &x, 0.01, &sc.skins);
-            assert!(!expected.is_empty() || k == 0, "shape {k}: nothing within reach");
-            assert_eq!(sc.list, expected, "shape {k}");
-            let spread = sc.skins.iter().copied().fold(0.0, f64::max) - sc.skins.iter().copied().fold(1.0, f64::min);
-            assert!(spread > 0.0, "shape {k}: the skins are all one");
+            // Velocities that differ from node to node (so do their sweeps); a first detection, then a
+            // second a step on, where every node has wandered from its prediction by its own amount, which
+            // gives it its own skin (some at the floor, some at the cap).
+            let h = 0.01;
+            let down = |i: usize| if i < a.len() { 1.0 } else { -1.0 };
+            let v: Vec<DVec3> =
+                (0..x.len()).map(|i| DVec3::new(0.0, down(i) * ((i * 7919) % 13) as f64 * 0.02, 0.0)).collect();
+            let x1: Vec<DVec3> = (0..x.len())
+                .map(|i| x[i] + h * v[i] + DVec3::new(0.0, ((i * 104_729) % 7) as f64 * 2e-6, 0.0))
+                .collect();
+            // The second cloth comes down onto the first, its nodes' velocities changed little (so they take
+            // their own); the first one's changed, so they take the cloth's.
+            let v1: Vec<DVec3> = (0..x.len())
+                .map(|i| {
+                    if i < a.len() {
+                        DVec3::new(((i * 31) % 5) as f64 * 0.008, 0.0, 0.02)
+                    } else {
+                        v[i] + DVec3::new(((i * 31) % 5) as f64 * 1e-4, 0.0, 0.0)
+                    }
+                })
+                .collect();
+            // The second list of each kind: with predictions (their lists lasted long so far) and in one
+            // frame (they did not).
+            for predicting in [true, false] {
+                let mut sc = SelfCollision::new(0.01, 0.3);
+                sc.begin(&x, &v, h);
+                sc.detect(&cloth);
+                sc.lives = if predicting { [1.0, 100.0] } else { [100.0, 1.0] };
+                sc.invalidate();
+                sc.begin(&x1, &v1, h);
+                sc.detect(&cloth);
+                assert_eq!(sc.predicting, predicting);
+                let still = vec![DVec3::ZERO; x1.len()];
+                let sweep = if predicting { &sc.sweep } else { &still };
+                let [needed, bound] = brute_force_lists(&cloth, &x1, 0.01, &sc.skins, sweep);
+                let case = format!("shape {k}, predicting {predicting}");
+                assert!(!needed.is_empty() || k == 0, "{case}: nothing within reach");
+                let missing: Vec<_> = needed.iter().filter(|p| sc.list.binary_search(p).is_err()).take(5).collect();
+                assert!(
+                    missing.is_empty(),
+                    "{case}: {} needed, {} listed; missing {missing:?}",
+                    needed.len(),
+                    sc.list.len()
+                );
+                let extra: Vec<_> = sc.list.iter().filter(|p| bound.binary_search(p).is_err()).take(5).collect();
+                assert!(extra.is_empty(), "{case}: listed beyond the bound: {extra:?}");
+                let spread =
+                    sc.skins.iter().copied().fold(0.0, f64::max) - sc.skins.iter().copied().fold(1.0, f64::min);
+                assert!(spread > 0.0, "{case}: the skins are all one");
+                let spread = sweep.iter().map(|w| w.length()).fold(0.0, f64::max);
+                assert_eq!(spread > 0.0, predicting, "{case}: sweeps {spread}");
+            }
         }
     }
 

@@ -75,10 +75,15 @@ struct Fit {
     m: [DVec3; 2],
     /// The largest |J_t - M|_F over its triangles.
     eps: f64,
-    /// Its nodes' box, and their largest skin.
+    /// Its nodes' box over the list's horizon (at the anchor and at the horizon's predicted places), and
+    /// their largest skin.
     lo: DVec3,
     hi: DVec3,
     skin: f64,
+    /// The mean Jacobian of its nodes' sweeps (their predicted motion over the horizon), m per cell, and
+    /// the largest |JW_t - MW|_F over its triangles.
+    mw: [DVec3; 2],
+    eps_w: f64,
 }
 
 /// The patches of a cloth and what the last detection found of them.
@@ -148,10 +153,11 @@ impl Patches {
         }
     }
 
-    /// Fits every patch at positions `x`, certifies patches and their neighbours for the reach d + s (m;
-    /// `d` the thickness, s the largest of `skins`, per node, over the rectangle), and finds the hot
+    /// Fits every patch at positions `x`, certifies patches and their neighbours for the reach d + s + w
+    /// (m; `d` the thickness, s the largest of `skins`, per node, over the rectangle, w the diameter of the
+    /// box of its nodes' `sweep`, their predicted motion over the list's horizon), and finds the hot
     /// triangles ([`Patches::hot`]).
-    pub fn classify(&mut self, cloth: &Cloth, x: &[DVec3], d: f64, skins: &[f64]) {
+    pub fn classify(&mut self, cloth: &Cloth, x: &[DVec3], sweep: &[DVec3], d: f64, skins: &[f64]) {
         if !self.ready {
             self.prepare(cloth);
         }
@@ -160,22 +166,21 @@ impl Patches {
         self.fits.clear();
         self.fits.par_extend((0..count).into_par_iter().with_min_len(CHUNK).map(|p| {
             let (s, [pi, pj]) = place[p];
-            fit(&sheets[s as usize], [pi as usize, pj as usize], x, skins)
+            fit(&sheets[s as usize], [pi as usize, pj as usize], x, sweep, skins)
         }));
         let fits = &self.fits;
         let sure = |members: &[usize], base: usize| {
             let skin = members.iter().map(|&k| fits[k].skin).fold(0.0, f64::max);
             let rho = (d + skin) * std::f64::consts::SQRT_2 * (1.0 + 1e-6);
-            let m = fits[base].m;
-            let eps = members
-                .iter()
-                .map(|&k| {
-                    ((fits[k].m[0] - m[0]).length_squared() + (fits[k].m[1] - m[1]).length_squared()).sqrt()
-                        + fits[k].eps
-                })
-                .fold(0.0, f64::max);
+            let apart =
+                |a: [DVec3; 2], b: [DVec3; 2]| ((a[0] - b[0]).length_squared() + (a[1] - b[1]).length_squared()).sqrt();
+            let (m, mw) = (fits[base].m, fits[base].mw);
+            let eps = members.iter().map(|&k| apart(fits[k].m, m) + fits[k].eps).fold(0.0, f64::max);
+            // What the sweeps may take from sigma_min over the horizon: |MW|_F + their spread.
+            let eps_w = members.iter().map(|&k| apart(fits[k].mw, mw) + fits[k].eps_w).fold(0.0, f64::max);
+            let bend = apart(mw, [DVec3::ZERO; 2]) + eps_w;
             let sigma = sigma_min(m);
-            sigma - eps >= rho + 1e-9 * (m[0].length() + m[1].length())
+            sigma - eps - bend >= rho + 1e-9 * (m[0].length() + m[1].length() + bend)
         };
         self.alone.clear();
         self.with.clear();
@@ -246,12 +251,36 @@ impl Patches {
     }
 }
 
-/// Patch (pi, pj) of `sheet` at positions `x`: mean Jacobian, spread and box.
-fn fit(sheet: &Sheet, [pi, pj]: [usize; 2], x: &[DVec3], skins: &[f64]) -> Fit {
+/// Patch (pi, pj) of `sheet` at positions `x` with predicted motions `sweep`: mean Jacobian and spread of
+/// both, boxes and largest skin.
+fn fit(sheet: &Sheet, [pi, pj]: [usize; 2], x: &[DVec3], sweep: &[DVec3], skins: &[f64]) -> Fit {
     let nx = sheet.cells[0] + 1;
-    let node = |i: usize, j: usize| x[sheet.node0 + j * nx + i];
     let (i0, i1) = (pi * BLOCK, ((pi + 1) * BLOCK).min(sheet.cells[0]));
     let (j0, j1) = (pj * BLOCK, ((pj + 1) * BLOCK).min(sheet.cells[1]));
+    let k = |i: usize, j: usize| sheet.node0 + j * nx + i;
+    let (m, eps) = jacobian_fit(|i, j| x[k(i, j)], [i0, i1], [j0, j1]);
+    // (An empty `sweep`: nothing moves over the horizon.)
+    let w = |n: usize| if sweep.is_empty() { DVec3::ZERO } else { sweep[n] };
+    let (mw, eps_w) = if sweep.is_empty() {
+        ([DVec3::ZERO; 2], 0.0)
+    } else {
+        jacobian_fit(|i, j| sweep[k(i, j)], [i0, i1], [j0, j1])
+    };
+    let (mut lo, mut hi, mut skin) = (DVec3::INFINITY, DVec3::NEG_INFINITY, 0.0f64);
+    for j in j0..=j1 {
+        for i in i0..=i1 {
+            let (p, w) = (x[k(i, j)], w(k(i, j)));
+            lo = lo.min(p).min(p + w);
+            hi = hi.max(p).max(p + w);
+            skin = skin.max(skins[k(i, j)]);
+        }
+    }
+    Fit { m, eps, lo, hi, skin, mw, eps_w }
+}
+
+/// The mean Jacobian of the map `node` (grid coordinates to m) over the cells `i0..i1` x `j0..j1`, and the
+/// largest |J_t - M|_F of their triangles.
+fn jacobian_fit(node: impl Fn(usize, usize) -> DVec3, [i0, i1]: [usize; 2], [j0, j1]: [usize; 2]) -> ([DVec3; 2], f64) {
     // The Jacobians of the cell's two triangles: (i, j) (i, j+1) (i+1, j) and (i+1, j) (i, j+1) (i+1, j+1).
     let jacobians = |i: usize, j: usize| {
         let (a, b, c, d) = (node(i, j), node(i, j + 1), node(i + 1, j), node(i + 1, j + 1));
@@ -277,16 +306,7 @@ fn fit(sheet: &Sheet, [pi, pj]: [usize; 2], x: &[DVec3], skins: &[f64]) -> Fit {
     for jt in &js[..count] {
         eps2 = eps2.max((jt[0] - m[0]).length_squared() + (jt[1] - m[1]).length_squared());
     }
-    let (mut lo, mut hi, mut skin) = (DVec3::INFINITY, DVec3::NEG_INFINITY, 0.0f64);
-    for j in j0..=j1 {
-        for i in i0..=i1 {
-            let p = node(i, j);
-            lo = lo.min(p);
-            hi = hi.max(p);
-            skin = skin.max(skins[sheet.node0 + j * nx + i]);
-        }
-    }
-    Fit { m, eps: eps2.sqrt(), lo, hi, skin }
+    (m, eps2.sqrt())
 }
 
 /// The smallest singular value of the 3 x 2 matrix with columns `m`: the square root of the smaller
@@ -385,8 +405,9 @@ mod tests {
         assert_eq!(grid_cells(&mesh.triangles[..10], 0, mesh.vertices.len()), None);
     }
 
-    /// Every pair the patches certify holds no primitive closer than the reach (checked by brute force), on
-    /// a flat grid, a gently curved one and one folded onto itself; and the folded one has hot triangles.
+    /// Every pair the patches certify holds no primitive closer than the reach (checked by brute force) at
+    /// any point of the horizon (the anchor moved on by a part of its sweep: a common motion and a shear),
+    /// on a flat grid, a gently curved one and one folded onto itself; and the folded one has hot triangles.
     #[test]
     fn certified_pairs_are_never_within_reach() {
         let cells = [16, 12];
@@ -406,24 +427,44 @@ mod tests {
             let d = 0.02;
             let skins: Vec<f64> = x.iter().map(|p| if p.z > 0.0 { 0.04 } else { 0.01 }).collect();
             let reach = |t: u32| d + tris[t as usize].iter().map(|&k| skins[k as usize]).fold(0.0, f64::max);
-            let mut patches = Patches::default();
-            patches.classify(&cloth, &x, d, &skins);
+            // Over the horizon: a common motion (which moves nothing closer); and the same with the half
+            // z < 0 squeezed to 40 % along x, which brings its triangles within reach of each other.
+            let common = DVec3::new(0.1, -0.3, 0.0);
+            let moves: [(&str, Vec<DVec3>); 2] = [
+                ("moved", x.iter().map(|_| common).collect()),
+                (
+                    "squeezed",
+                    x.iter().map(|p| common - if p.z < 0.0 { 0.6 * p.x * DVec3::X } else { DVec3::ZERO }).collect(),
+                ),
+            ];
             let mut certified = 0;
-            for a in 0..tris.len() as u32 {
-                for b in a + 1..tris.len() as u32 {
-                    if share_vertex(tris[a as usize], tris[b as usize]) || !patches.certified(a, b) {
-                        continue;
+            let mut hot = 0;
+            for (motion, sweep) in &moves {
+                let mut patches = Patches::default();
+                patches.classify(&cloth, &x, sweep, d, &skins);
+                hot = patches.hot.len();
+                for a in 0..tris.len() as u32 {
+                    for b in a + 1..tris.len() as u32 {
+                        if share_vertex(tris[a as usize], tris[b as usize]) || !patches.certified(a, b) {
+                            continue;
+                        }
+                        certified += 1;
+                        let r = 0.5 * (reach(a) + reach(b));
+                        for f in [0.0, 0.25, 0.5, 0.75, 1.0] {
+                            let p = |t: u32| tris[t as usize].map(|k| x[k as usize] + f * sweep[k as usize]);
+                            let gap = triangle_distance(p(a), p(b));
+                            assert!(
+                                gap >= r,
+                                "{name}, {motion}: {a} and {b} certified, {gap} apart at {f} (reach {r})"
+                            );
+                        }
                     }
-                    certified += 1;
-                    let p = |t: u32| tris[t as usize].map(|k| x[k as usize]);
-                    let (gap, r) = (triangle_distance(p(a), p(b)), 0.5 * (reach(a) + reach(b)));
-                    assert!(gap >= r, "{name}: triangles {a} and {b} certified but {gap} apart (reach {r})");
                 }
             }
             assert!(certified > 0, "{name}: nothing certified");
-            let hot = patches.hot.len();
+            // (Of the squeezed grid.)
             match name {
-                "flat" => assert_eq!(hot, 0, "a flat grid has no hot triangle"),
+                "flat" => assert!(hot > 0, "a squeezed flat grid has hot triangles"),
                 "folded" => assert!(hot > 0, "a folded grid has hot triangles"),
                 _ => {}
             }
