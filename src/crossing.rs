@@ -16,10 +16,14 @@
 //! Shewchuk (1997, "Adaptive precision floating-point arithmetic and fast robust geometric predicates",
 //! `o3derrboundA`); within it, the determinant is summed exactly as a floating-point expansion (two-sum,
 //! two-product, Grow-Expansion from the same paper), so every sign is exact. Touching (a zero determinant)
-//! is not crossing. Candidate pairs come from a sort-and-sweep along x over the
-//! triangles' boxes, not from the collision code's grid.
+//! is not crossing. Candidate pairs come from this module's own uniform grid over the triangles' boxes
+//! ([`count`]), not from the collision code's.
 
 use glam::DVec3;
+use rayon::prelude::*;
+
+/// Buckets of the grid per rayon task.
+const BUCKETS_PER_TASK: usize = 4096;
 
 /// The result of a count.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
@@ -142,7 +146,20 @@ pub fn triangles_cross(t: [DVec3; 3], u: [DVec3; 3]) -> bool {
 }
 
 /// Counts the pairs of triangles of `triangles` (node indices into `x`) that share no node and cross.
+///
+/// Candidates come from a uniform grid of cubes of side `c`, the median of the triangles' largest box
+/// extents (and at least a quarter of the largest, so that no triangle covers more than 5^3 cubes): each
+/// triangle is entered in every cube its box touches, the entries are sorted by counting into buckets of
+/// a hash of the cube, and two triangles are tested in the one cube that holds the lowest corner of their
+/// boxes' overlap, max(lo_1, lo_2) (a point of both boxes, so both are entered there). Each pair whose
+/// boxes overlap is tested exactly once; the found pairs are sorted, so the result needs no order.
 pub fn count(x: &[DVec3], triangles: &[[u32; 3]]) -> Crossings {
+    let found = crossing_pairs(x, triangles);
+    Crossings { pairs: found.len(), first: found.first().copied() }
+}
+
+/// The crossing pairs of [`count`], (lower index, higher), sorted.
+fn crossing_pairs(x: &[DVec3], triangles: &[[u32; 3]]) -> Vec<(u32, u32)> {
     let corners = |t: &[u32; 3]| t.map(|i| x[i as usize]);
     let boxes: Vec<(DVec3, DVec3)> = triangles
         .iter()
@@ -151,6 +168,104 @@ pub fn count(x: &[DVec3], triangles: &[[u32; 3]]) -> Crossings {
             (a.min(b).min(c), a.max(b).max(c))
         })
         .collect();
+    if boxes.is_empty() || boxes.iter().any(|(lo, hi)| !lo.is_finite() || !hi.is_finite()) {
+        return pairs_by_sweep(x, triangles, &boxes);
+    }
+    let mut extents: Vec<f64> = boxes.iter().map(|(lo, hi)| (*hi - *lo).max_element()).collect();
+    let largest = extents.iter().copied().fold(0.0, f64::max);
+    let mid = extents.len() / 2;
+    let median = *extents.select_nth_unstable_by(mid, f64::total_cmp).1;
+    let side = median.max(0.25 * largest);
+    if side <= 0.0 {
+        return pairs_by_sweep(x, triangles, &boxes);
+    }
+    let origin = boxes.iter().fold(DVec3::INFINITY, |m, (lo, _)| m.min(*lo));
+    let cube = |p: DVec3| {
+        let c = ((p - origin) / side).floor();
+        [c.x as i64, c.y as i64, c.z as i64]
+    };
+    let hash = |c: [i64; 3]| {
+        let h = (c[0] as u64).wrapping_mul(0x9e37_79b9_7f4a_7c15)
+            ^ (c[1] as u64).wrapping_mul(0xc2b2_ae3d_27d4_eb4f)
+            ^ (c[2] as u64).wrapping_mul(0x1656_67b1_9e37_79f9);
+        h ^ (h >> 29)
+    };
+    // Every (cube, triangle) entry.
+    let mut entries: Vec<([i64; 3], u32)> = Vec::with_capacity(4 * boxes.len());
+    for (t, (lo, hi)) in boxes.iter().enumerate() {
+        let (a, b) = (cube(*lo), cube(*hi));
+        for i in a[0]..=b[0] {
+            for j in a[1]..=b[1] {
+                for k in a[2]..=b[2] {
+                    entries.push(([i, j, k], t as u32));
+                }
+            }
+        }
+    }
+    // Counting sort into buckets (a bucket may hold several cubes; entries keep their order in it).
+    let buckets = (2 * entries.len()).next_power_of_two();
+    let bucket = |c: [i64; 3]| (hash(c) & (buckets as u64 - 1)) as usize;
+    let mut start = vec![0u32; buckets + 1];
+    for (c, _) in &entries {
+        start[bucket(*c) + 1] += 1;
+    }
+    for k in 0..buckets {
+        start[k + 1] += start[k];
+    }
+    let mut fill = start.clone();
+    let mut sorted = vec![([0i64; 3], 0u32); entries.len()];
+    for &(c, t) in &entries {
+        let b = bucket(c);
+        sorted[fill[b] as usize] = (c, t);
+        fill[b] += 1;
+    }
+    // The cube of each box's lowest corner: the overlap's lowest corner is in the cube max(cube(lo_1),
+    // cube(lo_2)) (floor is monotone).
+    let low: Vec<[i64; 3]> = boxes.iter().map(|(lo, _)| cube(*lo)).collect();
+    let test = |range: std::ops::Range<usize>| {
+        let mut found: Vec<(u32, u32)> = Vec::new();
+        for b in range {
+            let items = &sorted[start[b] as usize..start[b + 1] as usize];
+            for (k, &(cell, i)) in items.iter().enumerate() {
+                let (lo, hi) = boxes[i as usize];
+                for &(other, j) in &items[k + 1..] {
+                    if other != cell {
+                        continue;
+                    }
+                    let (lo2, hi2) = boxes[j as usize];
+                    if lo2.x > hi.x || lo.x > hi2.x || lo2.y > hi.y || lo.y > hi2.y || lo2.z > hi.z || lo.z > hi2.z {
+                        continue;
+                    }
+                    // Tested only in the cube of the overlap's lowest corner.
+                    let (a, c) = (low[i as usize], low[j as usize]);
+                    if [a[0].max(c[0]), a[1].max(c[1]), a[2].max(c[2])] != cell {
+                        continue;
+                    }
+                    let (ti, tj) = (triangles[i as usize], triangles[j as usize]);
+                    if ti.iter().any(|n| tj.contains(n)) {
+                        continue;
+                    }
+                    if triangles_cross(corners(&ti), corners(&tj)) {
+                        found.push((i.min(j), i.max(j)));
+                    }
+                }
+            }
+        }
+        found
+    };
+    // In ranges of buckets on rayon's pool; the pairs are sorted after, so the result needs no order.
+    let ranges: Vec<std::ops::Range<usize>> =
+        (0..buckets).step_by(BUCKETS_PER_TASK).map(|b| b..(b + BUCKETS_PER_TASK).min(buckets)).collect();
+    let parts: Vec<Vec<(u32, u32)>> = ranges.into_par_iter().map(test).collect();
+    let mut found: Vec<(u32, u32)> = parts.concat();
+    found.sort_unstable();
+    found
+}
+
+/// The same pairs by a sort-and-sweep along x over the boxes (for a degenerate or non-finite cloth, where
+/// no grid fits).
+fn pairs_by_sweep(x: &[DVec3], triangles: &[[u32; 3]], boxes: &[(DVec3, DVec3)]) -> Vec<(u32, u32)> {
+    let corners = |t: &[u32; 3]| t.map(|i| x[i as usize]);
     let mut order: Vec<u32> = (0..triangles.len() as u32).collect();
     order.sort_unstable_by(|&i, &j| boxes[i as usize].0.x.total_cmp(&boxes[j as usize].0.x).then(i.cmp(&j)));
     let mut found: Vec<(u32, u32)> = Vec::new();
@@ -174,7 +289,7 @@ pub fn count(x: &[DVec3], triangles: &[[u32; 3]]) -> Crossings {
         }
     }
     found.sort_unstable();
-    Crossings { pairs: found.len(), first: found.first().copied() }
+    found
 }
 
 #[cfg(test)]
@@ -198,6 +313,67 @@ mod tests {
         let a = [v(-1.0, 0.0, 0.0), v(1.0, 0.0, 0.0), v(0.0, 2.0, 0.0)];
         let b = [v(0.0, 1.0, -1.0), v(0.0, 1.0, 1.0), v(0.0, -1.0, 0.0)];
         assert!(triangles_cross(a, b));
+    }
+
+    /// Every pair sharing no node, tested: what the grid must find.
+    fn brute_force(x: &[DVec3], tris: &[[u32; 3]]) -> Vec<(u32, u32)> {
+        let mut found = Vec::new();
+        for i in 0..tris.len() {
+            for j in i + 1..tris.len() {
+                let (a, b) = (tris[i], tris[j]);
+                if !a.iter().any(|n| b.contains(n))
+                    && triangles_cross(a.map(|k| x[k as usize]), b.map(|k| x[k as usize]))
+                {
+                    found.push((i as u32, j as u32));
+                }
+            }
+        }
+        found
+    }
+
+    /// The grid finds exactly the crossing pairs that testing every pair finds: on a soup of random
+    /// triangles of many sizes (a few large ones among them), and on a grid cloth folded through itself.
+    #[test]
+    fn the_grid_finds_what_testing_every_pair_finds() {
+        let mut seed = 0x2545_f491_4f6c_dd1du64;
+        let mut random = || {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            (seed >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let mut x = Vec::new();
+        let mut tris = Vec::new();
+        for t in 0..400u32 {
+            let size = if t % 50 == 0 { 0.8 } else { 0.05 + 0.25 * random() };
+            let c = v(random(), random(), random());
+            for _ in 0..3 {
+                x.push(c + size * v(random() - 0.5, random() - 0.5, random() - 0.5));
+            }
+            tris.push([3 * t, 3 * t + 1, 3 * t + 2]);
+        }
+        let expected = brute_force(&x, &tris);
+        assert!(expected.len() > 50, "{} crossings", expected.len());
+        assert_eq!(crossing_pairs(&x, &tris), expected);
+        let mesh = crate::mesh::Mesh::grid([1.0, 1.0], [20, 20]);
+        let x: Vec<DVec3> = mesh
+            .vertices
+            .iter()
+            .map(|p| if p.x < 0.0 { v(p.x, 0.0, p.z) } else { v(-0.8 * p.x, 0.05 * (15.0 * p.z).sin(), p.z) })
+            .collect();
+        let expected = brute_force(&x, &mesh.triangles);
+        assert!(!expected.is_empty());
+        assert_eq!(crossing_pairs(&x, &mesh.triangles), expected);
+        assert_eq!(pairs_by_sweep(&x, &mesh.triangles, &boxes_of(&x, &mesh.triangles)), expected);
+    }
+
+    fn boxes_of(x: &[DVec3], tris: &[[u32; 3]]) -> Vec<(DVec3, DVec3)> {
+        tris.iter()
+            .map(|t| {
+                let [a, b, c] = t.map(|i| x[i as usize]);
+                (a.min(b).min(c), a.max(b).max(c))
+            })
+            .collect()
     }
 
     #[test]
