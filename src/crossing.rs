@@ -23,7 +23,7 @@ use glam::DVec3;
 use rayon::prelude::*;
 
 /// Buckets of the grid per rayon task.
-const BUCKETS_PER_TASK: usize = 4096;
+const BUCKETS_PER_TASK: usize = 16_384;
 
 /// The result of a count.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
@@ -253,11 +253,16 @@ fn crossing_pairs(x: &[DVec3], triangles: &[[u32; 3]]) -> Vec<(u32, u32)> {
         }
         found
     };
-    // In ranges of buckets on rayon's pool; the pairs are sorted after, so the result needs no order.
-    let ranges: Vec<std::ops::Range<usize>> =
-        (0..buckets).step_by(BUCKETS_PER_TASK).map(|b| b..(b + BUCKETS_PER_TASK).min(buckets)).collect();
-    let parts: Vec<Vec<(u32, u32)>> = ranges.into_par_iter().map(test).collect();
-    let mut found: Vec<(u32, u32)> = parts.concat();
+    // In ranges of buckets on rayon's pool (a small cloth on this thread: waking the pool costs more); the
+    // pairs are sorted after, so the result needs no order.
+    let mut found = if buckets <= BUCKETS_PER_TASK {
+        test(0..buckets)
+    } else {
+        let ranges: Vec<std::ops::Range<usize>> =
+            (0..buckets).step_by(BUCKETS_PER_TASK).map(|b| b..(b + BUCKETS_PER_TASK).min(buckets)).collect();
+        let parts: Vec<Vec<(u32, u32)>> = ranges.into_par_iter().map(test).collect();
+        parts.concat()
+    };
     found.sort_unstable();
     found
 }
