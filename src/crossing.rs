@@ -145,126 +145,161 @@ pub fn triangles_cross(t: [DVec3; 3], u: [DVec3; 3]) -> bool {
     [(t, u), (u, t)].iter().any(|(s, o)| (0..3).any(|k| segment_crosses(s[k], s[(k + 1) % 3], o[0], o[1], o[2])))
 }
 
-/// Counts the pairs of triangles of `triangles` (node indices into `x`) that share no node and cross.
-///
-/// Candidates come from a uniform grid of cubes of side `c`, the median of the triangles' largest box
-/// extents (and at least a quarter of the largest, so that no triangle covers more than 5^3 cubes): each
-/// triangle is entered in every cube its box touches, the entries are sorted by counting into buckets of
-/// a hash of the cube, and two triangles are tested in the one cube that holds the lowest corner of their
-/// boxes' overlap, max(lo_1, lo_2) (a point of both boxes, so both are entered there). Each pair whose
-/// boxes overlap is tested exactly once; the found pairs are sorted, so the result needs no order.
-pub fn count(x: &[DVec3], triangles: &[[u32; 3]]) -> Crossings {
-    let found = crossing_pairs(x, triangles);
-    Crossings { pairs: found.len(), first: found.first().copied() }
+/// True when the boxes `[lo, hi]` and `[lo2, hi2]` share no inner point: they are apart, or touch only along
+/// a plane x, y or z = c. Two triangles in such boxes cannot cross: one lies in {x <= c}, the other in
+/// {x >= c}, so a point where an edge of one passes strictly through the inside of the other lies on x = c;
+/// the inside of a triangle in {x <= c} meets that plane only when the whole triangle lies in it, and then
+/// the edge's ends cannot lie strictly on opposite sides of its plane. (This keeps a flat cloth's touching
+/// neighbours, whose orientations are exactly zero and take the slow exact path, out of the test.)
+#[inline(always)]
+fn apart(lo: DVec3, hi: DVec3, lo2: DVec3, hi2: DVec3) -> bool {
+    lo2.x >= hi.x || lo.x >= hi2.x || lo2.y >= hi.y || lo.y >= hi2.y || lo2.z >= hi.z || lo.z >= hi2.z
 }
 
-/// The crossing pairs of [`count`], (lower index, higher), sorted.
-fn crossing_pairs(x: &[DVec3], triangles: &[[u32; 3]]) -> Vec<(u32, u32)> {
-    let corners = |t: &[u32; 3]| t.map(|i| x[i as usize]);
-    let boxes: Vec<(DVec3, DVec3)> = triangles
-        .iter()
-        .map(|t| {
+/// Counts the pairs of triangles of `triangles` (node indices into `x`) that share no node and cross
+/// (a fresh [`Counter`]; one kept from frame to frame reuses its buffers).
+pub fn count(x: &[DVec3], triangles: &[[u32; 3]]) -> Crossings {
+    Counter::default().count(x, triangles)
+}
+
+/// The buffers of [`Counter::count`], kept between counts.
+#[derive(Clone, Debug, Default)]
+pub struct Counter {
+    boxes: Vec<(DVec3, DVec3)>,
+    extents: Vec<f64>,
+    /// (cube, triangle, home axes): a triangle in a cube (its packed coordinates), and on which axes that
+    /// cube is the one of the triangle's lowest corner (bits 0, 1, 2: x, y, z).
+    entries: Vec<(u64, u32, u8)>,
+    sorted: Vec<(u64, u32, u8)>,
+    start: Vec<u32>,
+    fill: Vec<u32>,
+}
+
+/// Bits per axis of a packed cube (a cloth spanning more cubes than that along an axis is swept instead).
+const CUBE_BITS: u32 = 21;
+
+impl Counter {
+    /// Counts the pairs of triangles of `triangles` (node indices into `x`) that share no node and cross.
+    ///
+    /// Candidates come from a uniform grid of cubes of side `c`, twice the median of the triangles' largest box
+    /// extents (and at least a quarter of the largest, so that no triangle covers more than 5^3 cubes): each
+    /// triangle is entered in every cube its box touches, the entries are sorted by counting into buckets of
+    /// a hash of the cube, and two triangles are tested in the one cube that holds the lowest corner of
+    /// their boxes' overlap, max(lo_1, lo_2) (a point of both boxes, so both are entered there; floor being
+    /// monotone, that cube is max(cube(lo_1), cube(lo_2)): on every axis it is one of the two's own lowest
+    /// cube, which each entry carries as a bit). Each pair whose boxes overlap is tested exactly once; the
+    /// found pairs are sorted, so the result needs no order.
+    pub fn count(&mut self, x: &[DVec3], triangles: &[[u32; 3]]) -> Crossings {
+        let found = self.pairs(x, triangles);
+        Crossings { pairs: found.len(), first: found.first().copied() }
+    }
+
+    /// The crossing pairs of [`Counter::count`], (lower index, higher), sorted.
+    fn pairs(&mut self, x: &[DVec3], triangles: &[[u32; 3]]) -> Vec<(u32, u32)> {
+        let corners = |t: &[u32; 3]| t.map(|i| x[i as usize]);
+        self.boxes.clear();
+        self.boxes.extend(triangles.iter().map(|t| {
             let [a, b, c] = corners(t);
             (a.min(b).min(c), a.max(b).max(c))
-        })
-        .collect();
-    if boxes.is_empty() || boxes.iter().any(|(lo, hi)| !lo.is_finite() || !hi.is_finite()) {
-        return pairs_by_sweep(x, triangles, &boxes);
-    }
-    let mut extents: Vec<f64> = boxes.iter().map(|(lo, hi)| (*hi - *lo).max_element()).collect();
-    let largest = extents.iter().copied().fold(0.0, f64::max);
-    let mid = extents.len() / 2;
-    let median = *extents.select_nth_unstable_by(mid, f64::total_cmp).1;
-    let side = median.max(0.25 * largest);
-    if side <= 0.0 {
-        return pairs_by_sweep(x, triangles, &boxes);
-    }
-    let origin = boxes.iter().fold(DVec3::INFINITY, |m, (lo, _)| m.min(*lo));
-    let cube = |p: DVec3| {
-        let c = ((p - origin) / side).floor();
-        [c.x as i64, c.y as i64, c.z as i64]
-    };
-    let hash = |c: [i64; 3]| {
-        let h = (c[0] as u64).wrapping_mul(0x9e37_79b9_7f4a_7c15)
-            ^ (c[1] as u64).wrapping_mul(0xc2b2_ae3d_27d4_eb4f)
-            ^ (c[2] as u64).wrapping_mul(0x1656_67b1_9e37_79f9);
-        h ^ (h >> 29)
-    };
-    // Every (cube, triangle) entry.
-    let mut entries: Vec<([i64; 3], u32)> = Vec::with_capacity(4 * boxes.len());
-    for (t, (lo, hi)) in boxes.iter().enumerate() {
-        let (a, b) = (cube(*lo), cube(*hi));
-        for i in a[0]..=b[0] {
-            for j in a[1]..=b[1] {
-                for k in a[2]..=b[2] {
-                    entries.push(([i, j, k], t as u32));
-                }
-            }
+        }));
+        let boxes = &self.boxes;
+        if boxes.is_empty() || boxes.iter().any(|(lo, hi)| !lo.is_finite() || !hi.is_finite()) {
+            return pairs_by_sweep(x, triangles, boxes);
         }
-    }
-    // Counting sort into buckets (a bucket may hold several cubes; entries keep their order in it).
-    let buckets = (2 * entries.len()).next_power_of_two();
-    let bucket = |c: [i64; 3]| (hash(c) & (buckets as u64 - 1)) as usize;
-    let mut start = vec![0u32; buckets + 1];
-    for (c, _) in &entries {
-        start[bucket(*c) + 1] += 1;
-    }
-    for k in 0..buckets {
-        start[k + 1] += start[k];
-    }
-    let mut fill = start.clone();
-    let mut sorted = vec![([0i64; 3], 0u32); entries.len()];
-    for &(c, t) in &entries {
-        let b = bucket(c);
-        sorted[fill[b] as usize] = (c, t);
-        fill[b] += 1;
-    }
-    // The cube of each box's lowest corner: the overlap's lowest corner is in the cube max(cube(lo_1),
-    // cube(lo_2)) (floor is monotone).
-    let low: Vec<[i64; 3]> = boxes.iter().map(|(lo, _)| cube(*lo)).collect();
-    let test = |range: std::ops::Range<usize>| {
-        let mut found: Vec<(u32, u32)> = Vec::new();
-        for b in range {
-            let items = &sorted[start[b] as usize..start[b + 1] as usize];
-            for (k, &(cell, i)) in items.iter().enumerate() {
-                let (lo, hi) = boxes[i as usize];
-                for &(other, j) in &items[k + 1..] {
-                    if other != cell {
-                        continue;
-                    }
-                    let (lo2, hi2) = boxes[j as usize];
-                    if lo2.x > hi.x || lo.x > hi2.x || lo2.y > hi.y || lo.y > hi2.y || lo2.z > hi.z || lo.z > hi2.z {
-                        continue;
-                    }
-                    // Tested only in the cube of the overlap's lowest corner.
-                    let (a, c) = (low[i as usize], low[j as usize]);
-                    if [a[0].max(c[0]), a[1].max(c[1]), a[2].max(c[2])] != cell {
-                        continue;
-                    }
-                    let (ti, tj) = (triangles[i as usize], triangles[j as usize]);
-                    if ti.iter().any(|n| tj.contains(n)) {
-                        continue;
-                    }
-                    if triangles_cross(corners(&ti), corners(&tj)) {
-                        found.push((i.min(j), i.max(j)));
+        self.extents.clear();
+        self.extents.extend(boxes.iter().map(|(lo, hi)| (*hi - *lo).max_element()));
+        let largest = self.extents.iter().copied().fold(0.0, f64::max);
+        let mid = self.extents.len() / 2;
+        let median = *self.extents.select_nth_unstable_by(mid, f64::total_cmp).1;
+        let side = (2.0 * median).max(0.25 * largest);
+        let origin = boxes.iter().fold(DVec3::INFINITY, |m, (lo, _)| m.min(*lo));
+        let top = boxes.iter().fold(DVec3::NEG_INFINITY, |m, (_, hi)| m.max(*hi));
+        if side <= 0.0 || ((top - origin) / side).max_element() >= (1u64 << CUBE_BITS) as f64 - 2.0 {
+            return pairs_by_sweep(x, triangles, boxes);
+        }
+        let cube = |p: DVec3| {
+            let c = ((p - origin) / side).floor();
+            [c.x as u64, c.y as u64, c.z as u64]
+        };
+        let pack = |c: [u64; 3]| c[0] | (c[1] << CUBE_BITS) | (c[2] << (2 * CUBE_BITS));
+        // Every (cube, triangle, home axes) entry.
+        self.entries.clear();
+        for (t, (lo, hi)) in boxes.iter().enumerate() {
+            let (a, b) = (cube(*lo), cube(*hi));
+            for k in a[2]..=b[2] {
+                for j in a[1]..=b[1] {
+                    for i in a[0]..=b[0] {
+                        let home = (i == a[0]) as u8 | ((j == a[1]) as u8) << 1 | ((k == a[2]) as u8) << 2;
+                        self.entries.push((pack([i, j, k]), t as u32, home));
                     }
                 }
             }
         }
+        // Counting sort into buckets of a hash of the cube (a bucket may hold several cubes; entries keep
+        // their order in it).
+        let buckets = (2 * self.entries.len()).next_power_of_two();
+        let bucket = |c: u64| {
+            let h = c.wrapping_mul(0x9e37_79b9_7f4a_7c15);
+            ((h ^ (h >> 31)) & (buckets as u64 - 1)) as usize
+        };
+        self.start.clear();
+        self.start.resize(buckets + 1, 0);
+        for e in &self.entries {
+            self.start[bucket(e.0) + 1] += 1;
+        }
+        for k in 0..buckets {
+            self.start[k + 1] += self.start[k];
+        }
+        self.fill.clear();
+        self.fill.extend_from_slice(&self.start);
+        self.sorted.clear();
+        self.sorted.resize(self.entries.len(), (0, 0, 0));
+        for &e in &self.entries {
+            let b = bucket(e.0);
+            self.sorted[self.fill[b] as usize] = e;
+            self.fill[b] += 1;
+        }
+        let (sorted, start) = (&self.sorted, &self.start);
+        let test = |range: std::ops::Range<usize>| {
+            let mut found: Vec<(u32, u32)> = Vec::new();
+            for b in range {
+                let items = &sorted[start[b] as usize..start[b + 1] as usize];
+                for (k, &(cell, i, home)) in items.iter().enumerate() {
+                    let (lo, hi) = boxes[i as usize];
+                    for &(other, j, home2) in &items[k + 1..] {
+                        // The same cube, and on every axis one of the two is at home in it.
+                        if other != cell || home | home2 != 7 {
+                            continue;
+                        }
+                        let (lo2, hi2) = boxes[j as usize];
+                        if apart(lo, hi, lo2, hi2) {
+                            continue;
+                        }
+                        let (ti, tj) = (triangles[i as usize], triangles[j as usize]);
+                        if ti.iter().any(|n| tj.contains(n)) {
+                            continue;
+                        }
+                        if triangles_cross(corners(&ti), corners(&tj)) {
+                            found.push((i.min(j), i.max(j)));
+                        }
+                    }
+                }
+            }
+            found
+        };
+        // In ranges of buckets on rayon's pool (a small cloth on this thread: waking the pool costs more);
+        // the pairs are sorted after, so the result needs no order.
+        let mut found = if buckets <= BUCKETS_PER_TASK {
+            test(0..buckets)
+        } else {
+            let ranges: Vec<std::ops::Range<usize>> =
+                (0..buckets).step_by(BUCKETS_PER_TASK).map(|b| b..(b + BUCKETS_PER_TASK).min(buckets)).collect();
+            let parts: Vec<Vec<(u32, u32)>> = ranges.into_par_iter().map(test).collect();
+            parts.concat()
+        };
+        found.sort_unstable();
         found
-    };
-    // In ranges of buckets on rayon's pool (a small cloth on this thread: waking the pool costs more); the
-    // pairs are sorted after, so the result needs no order.
-    let mut found = if buckets <= BUCKETS_PER_TASK {
-        test(0..buckets)
-    } else {
-        let ranges: Vec<std::ops::Range<usize>> =
-            (0..buckets).step_by(BUCKETS_PER_TASK).map(|b| b..(b + BUCKETS_PER_TASK).min(buckets)).collect();
-        let parts: Vec<Vec<(u32, u32)>> = ranges.into_par_iter().map(test).collect();
-        parts.concat()
-    };
-    found.sort_unstable();
-    found
+    }
 }
 
 /// The same pairs by a sort-and-sweep along x over the boxes (for a degenerate or non-finite cloth, where
@@ -281,7 +316,7 @@ fn pairs_by_sweep(x: &[DVec3], triangles: &[[u32; 3]], boxes: &[(DVec3, DVec3)])
             if lo2.x > hi.x {
                 break;
             }
-            if lo2.y > hi.y || lo.y > hi2.y || lo2.z > hi.z || lo.z > hi2.z {
+            if apart(lo, hi, lo2, hi2) {
                 continue;
             }
             let (ti, tj) = (triangles[i as usize], triangles[j as usize]);
@@ -359,7 +394,7 @@ mod tests {
         }
         let expected = brute_force(&x, &tris);
         assert!(expected.len() > 50, "{} crossings", expected.len());
-        assert_eq!(crossing_pairs(&x, &tris), expected);
+        assert_eq!(Counter::default().pairs(&x, &tris), expected);
         let mesh = crate::mesh::Mesh::grid([1.0, 1.0], [20, 20]);
         let x: Vec<DVec3> = mesh
             .vertices
@@ -368,7 +403,7 @@ mod tests {
             .collect();
         let expected = brute_force(&x, &mesh.triangles);
         assert!(!expected.is_empty());
-        assert_eq!(crossing_pairs(&x, &mesh.triangles), expected);
+        assert_eq!(Counter::default().pairs(&x, &mesh.triangles), expected);
         assert_eq!(pairs_by_sweep(&x, &mesh.triangles, &boxes_of(&x, &mesh.triangles)), expected);
     }
 

@@ -135,6 +135,8 @@ pub struct Simulation {
     /// True once a frame has been found with triangles crossing (warned about once, see
     /// [`Simulation::advance_frame`]).
     pub crossing_seen: bool,
+    /// The crossing count's buffers, kept from frame to frame.
+    crossings: crate::crossing::Counter,
 }
 
 /// Refuses a grid whose nodes would need more memory than is available (about [`BYTES_PER_NODE`] a node), before
@@ -376,6 +378,7 @@ impl Simulation {
             self_collision,
             self_contacts: 0,
             crossing_seen: false,
+            crossings: crate::crossing::Counter::default(),
         })
     }
 
@@ -471,7 +474,7 @@ impl Simulation {
         if self.scene.self_collision.is_none() || self.crossing_seen {
             return;
         }
-        let found = crate::crossing::count(&self.state.x, &self.cloth.triangles);
+        let found = self.crossings.count(&self.state.x, &self.cloth.triangles);
         let Some((a, b)) = found.first else { return };
         self.crossing_seen = true;
         let (ta, tb) = (self.cloth.triangles[a as usize], self.cloth.triangles[b as usize]);
