@@ -704,32 +704,14 @@ impl SelfCollision {
         let mut stale = self.since + 2 > self.horizon;
         // In blocks of nodes: most blocks are told at once by the quick test (`quick`), without a branch per
         // node, to need neither the bound nor a detection; the others take the exact test node by node (the
-        // same result either way).
-        for block in 0..x.len().div_ceil(NODE_BLOCK) {
-            let nodes = block * NODE_BLOCK..((block + 1) * NODE_BLOCK).min(x.len());
-            let mut flagged = false;
-            for i in nodes.clone() {
-                let [drift, speed] = self.quick[i];
-                let a = x[i] - anchor[i] - next * velocity[i];
-                flagged |= (a.length_squared() > drift) | ((v[i] - velocity[i]).length_squared() > speed);
-            }
-            if !flagged {
-                continue;
-            }
-            for i in nodes {
-                let hard = 0.45 * (d + skins[i]);
-                let centre = anchor[i] + next * velocity[i];
-                let a = x[i] - centre;
-                let len2 = a.length_squared();
-                if im[i] != 0.0 && len2 > hard * hard {
-                    journal.note(i, x[i], v[i]);
-                    let old = x[i];
-                    x[i] = centre + a * (hard / len2.sqrt());
-                    v[i] += (x[i] - old) / h;
-                }
-                stale = stale || leaves(x[i] - centre, h * (v[i] - velocity[i]), d, skins[i]);
-            }
-        }
+        // same result either way). A list in one frame reads its one velocity, not a node's own.
+        let pass = Pass { anchor, quick: &self.quick, skins, im, d, h, next };
+        stale |= if self.predicting {
+            pass.run(x, v, journal, |i| velocity[i])
+        } else {
+            let vf = velocity.first().copied().unwrap_or(DVec3::ZERO);
+            pass.run(x, v, journal, |_| vf)
+        };
         // The listed primitives' bound, from the start of the step (their pinned motion P is known now):
         // moved back towards x0. A node may then have left the ball around its predicted place: it goes to
         // the point of both balls nearest x0 when they meet, and when they do not (a node in contact
@@ -821,6 +803,54 @@ impl SelfCollision {
         self.stale = true;
     }
 }
+/// The per-node pass of [`SelfCollision::respond`] over every node, by blocks.
+struct Pass<'a> {
+    anchor: &'a [DVec3],
+    quick: &'a [[f64; 2]],
+    skins: &'a [f64],
+    im: &'a [f64],
+    /// The thickness (m), the step (s) and the prediction's time at the end of this step (s).
+    d: f64,
+    h: f64,
+    next: f64,
+}
+
+impl Pass<'_> {
+    /// Holds every free node within H_i of its predicted place at the end of the step (u: its predicted
+    /// velocity), and tells whether some node may leave its skin in the coming step.
+    #[inline(always)]
+    fn run(&self, x: &mut [DVec3], v: &mut [DVec3], journal: &mut Journal, u: impl Fn(usize) -> DVec3) -> bool {
+        let Pass { anchor, quick, skins, im, d, h, next } = *self;
+        let mut stale = false;
+        for block in 0..x.len().div_ceil(NODE_BLOCK) {
+            let nodes = block * NODE_BLOCK..((block + 1) * NODE_BLOCK).min(x.len());
+            let mut flagged = false;
+            for i in nodes.clone() {
+                let [drift, speed] = quick[i];
+                let a = x[i] - anchor[i] - next * u(i);
+                flagged |= (a.length_squared() > drift) | ((v[i] - u(i)).length_squared() > speed);
+            }
+            if !flagged {
+                continue;
+            }
+            for i in nodes {
+                let hard = 0.45 * (d + skins[i]);
+                let centre = anchor[i] + next * u(i);
+                let a = x[i] - centre;
+                let len2 = a.length_squared();
+                if im[i] != 0.0 && len2 > hard * hard {
+                    journal.note(i, x[i], v[i]);
+                    let old = x[i];
+                    x[i] = centre + a * (hard / len2.sqrt());
+                    v[i] += (x[i] - old) / h;
+                }
+                stale = stale || leaves(x[i] - centre, h * (v[i] - u(i)), d, skins[i]);
+            }
+        }
+        stale
+    }
+}
+
 /// Slightly more than sqrt(2): the diagonals below are not unit vectors, so a gap of sqrt(2) R along one
 /// is a gap of R along the unit direction (and the surplus keeps rounding on the safe side).
 const DIAGONAL_SEPARATION: f64 = 1.414_22;
