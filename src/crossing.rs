@@ -275,11 +275,7 @@ impl Counter {
                         if apart(lo, hi, lo2, hi2) {
                             continue;
                         }
-                        let (ti, tj) = (triangles[i as usize], triangles[j as usize]);
-                        if ti.iter().any(|n| tj.contains(n)) {
-                            continue;
-                        }
-                        if triangles_cross(corners(&ti), corners(&tj)) {
+                        if pair_crosses(x, triangles, i, j) {
                             found.push((i.min(j), i.max(j)));
                         }
                     }
@@ -302,10 +298,16 @@ impl Counter {
     }
 }
 
+/// Whether triangles `i` and `j` of `triangles` share no node and cross.
+fn pair_crosses(x: &[DVec3], triangles: &[[u32; 3]], i: u32, j: u32) -> bool {
+    let (ti, tj) = (triangles[i as usize], triangles[j as usize]);
+    let corners = |t: [u32; 3]| t.map(|k| x[k as usize]);
+    !ti.iter().any(|n| tj.contains(n)) && triangles_cross(corners(ti), corners(tj))
+}
+
 /// The same pairs by a sort-and-sweep along x over the boxes (for a degenerate or non-finite cloth, where
 /// no grid fits).
 fn pairs_by_sweep(x: &[DVec3], triangles: &[[u32; 3]], boxes: &[(DVec3, DVec3)]) -> Vec<(u32, u32)> {
-    let corners = |t: &[u32; 3]| t.map(|i| x[i as usize]);
     let mut order: Vec<u32> = (0..triangles.len() as u32).collect();
     order.sort_unstable_by(|&i, &j| boxes[i as usize].0.x.total_cmp(&boxes[j as usize].0.x).then(i.cmp(&j)));
     let mut found: Vec<(u32, u32)> = Vec::new();
@@ -319,11 +321,7 @@ fn pairs_by_sweep(x: &[DVec3], triangles: &[[u32; 3]], boxes: &[(DVec3, DVec3)])
             if apart(lo, hi, lo2, hi2) {
                 continue;
             }
-            let (ti, tj) = (triangles[i as usize], triangles[j as usize]);
-            if ti.iter().any(|n| tj.contains(n)) {
-                continue;
-            }
-            if triangles_cross(corners(&ti), corners(&tj)) {
+            if pair_crosses(x, triangles, i, j) {
                 found.push((i.min(j), i.max(j)));
             }
         }

@@ -775,15 +775,8 @@ impl SelfCollision {
         let now = self.since as f64 * h;
         let d = self.thickness;
         for i in 0..x.len() {
-            let hard = 0.45 * (d + self.skins[i]);
-            let centre = anchor[i] + now * velocity[i];
-            let a = x[i] - centre;
-            let len2 = a.length_squared();
-            if im[i] != 0.0 && len2 > hard * hard {
-                journal.note(i, x[i], v[i]);
-                let old = x[i];
-                x[i] = centre + a * (hard / len2.sqrt());
-                v[i] += (x[i] - old) / h;
+            if im[i] != 0.0 {
+                hold_within(x, v, i, anchor[i] + now * velocity[i], 0.45 * (d + self.skins[i]), h, journal);
             }
         }
         for (k, &i) in self.touched.iter().enumerate() {
@@ -834,20 +827,28 @@ impl Pass<'_> {
                 continue;
             }
             for i in nodes {
-                let hard = 0.45 * (d + skins[i]);
                 let centre = anchor[i] + next * u(i);
-                let a = x[i] - centre;
-                let len2 = a.length_squared();
-                if im[i] != 0.0 && len2 > hard * hard {
-                    journal.note(i, x[i], v[i]);
-                    let old = x[i];
-                    x[i] = centre + a * (hard / len2.sqrt());
-                    v[i] += (x[i] - old) / h;
+                if im[i] != 0.0 {
+                    hold_within(x, v, i, centre, 0.45 * (d + skins[i]), h, journal);
                 }
                 stale = stale || leaves(x[i] - centre, h * (v[i] - u(i)), d, skins[i]);
             }
         }
         stale
+    }
+}
+
+/// Moves node `i` back towards `centre` until it is within `radius` (m) of it, noting it in `journal` first
+/// when it moves; its velocity follows the move over `h` (s).
+#[inline(always)]
+fn hold_within(x: &mut [DVec3], v: &mut [DVec3], i: usize, centre: DVec3, radius: f64, h: f64, journal: &mut Journal) {
+    let a = x[i] - centre;
+    let len2 = a.length_squared();
+    if len2 > radius * radius {
+        journal.note(i, x[i], v[i]);
+        let old = x[i];
+        x[i] = centre + a * (radius / len2.sqrt());
+        v[i] += (x[i] - old) / h;
     }
 }
 
