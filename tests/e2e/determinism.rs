@@ -45,7 +45,7 @@ const GOLDEN: &[(&str, &str, u64)] = &[
     ("napkin", "rk4", 0x43ea7b0c65aafd0e),
     ("napkin", "implicit", 0x900fbe819ab8183f),
     ("napkin", "xpbd", 0xf6c3695f9cc65210),
-    ("pile", "explicit", 0x5bc9d15e4abe360f),
+    ("pile", "explicit", 0x3531bba2bba0d7c2),
     ("pile", "symplectic", 0x791663daf359e3ba),
     ("pile", "verlet", 0x442e8aa155441daf),
     ("pile", "rk4", 0xbf849c7993370b5b),

@@ -38,8 +38,9 @@
 //!   wander   l_i = h |v_i - vf| with u_i = vf; with its own velocity, u_i = v_i, the change of that
 //!            velocity since the last detection, k steps ago, carried over the coming SKIN_STEPS:
 //!            l_i = SKIN_STEPS h |v_i - v_i then| / (2 k). A list of predictions gives each node the smaller.
-//!   horizon  K <= SKIN_STEPS, <= twice the last list of predictions' life, and such that the 90th
-//!            percentile of K h |u_a - u_b| over the edges of 256 sampled triangles stays under d / 4
+//!   horizon  K <= SKIN_STEPS, <= twice the last list of predictions' life (its horizon when it lasted all
+//!            of it), and such that the 90th percentile of K h |u_a - u_b| over the edges of 256 sampled
+//!            triangles stays under d / 4
 //!   skin     s_i = max(min(Q l_i, 0.6 e - d), 4 l_i, d / 4)        e: the shortest rest edge
 //!            Q = 2 SKIN_STEPS, or 4 when 4 max_j l_j > 0.6 e - d (the most wandering node ends the list anyway)
 //!   primitive reach  R = d + (S_1 + S_2) / 2 + W, S the largest skin of each side's nodes, W the largest
@@ -194,11 +195,13 @@ pub struct SelfCollision {
     sample: Vec<[u32; 3]>,
     /// Whether the current list predicts nodes by their own velocities (else all by the typical one).
     predicting: bool,
-    /// How many steps lists lasted, on average (the typical velocity's, the predictions'; 0: none yet), the
-    /// last list of predictions, and the lists since the last one of the kind not preferred.
+    /// How many steps lists lasted, on average (the typical velocity's, the predictions'; 0: none yet), and
+    /// the lists since the last one of the kind not preferred.
     lives: [f64; 2],
-    last_predicted: f64,
     trial: u32,
+    /// The longest horizon the next list of predictions may have, steps: twice what the last one lasted,
+    /// or twice its horizon when it lasted all of it (0: no list of predictions yet, no limit).
+    horizon_cap: f64,
     /// Lists between two trials of the kind not preferred, and whether the current list is one.
     every: u32,
     trying: bool,
@@ -264,7 +267,8 @@ impl SelfCollision {
         let m = self.predicting as usize;
         self.lives[m] = if self.lives[m] == 0.0 { k } else { 0.75 * self.lives[m] + 0.25 * k };
         if self.predicting {
-            self.last_predicted = k;
+            let served = if k >= self.horizon as f64 { self.horizon as f64 } else { k };
+            self.horizon_cap = 2.0 * served;
         }
         let [frame, predicted] = self.lives;
         let better = if predicted == 0.0 {
@@ -370,9 +374,10 @@ impl SelfCollision {
                 *closing.select_nth_unstable_by(at, f64::total_cmp).1
             };
             let fit = if close * h > 0.0 { (0.25 * self.thickness / (close * h)).floor() } else { SKIN_STEPS };
-            // Nor more than twice what the last list of predictions lasted: a longer horizon only widens the
-            // sweeps of a list that will end as soon again.
-            self.horizon = fit.min(2.0 * self.last_predicted.max(1.0)).clamp(2.0, SKIN_STEPS) as u64;
+            // Nor more than twice what the last list of predictions lasted (a longer horizon only widens the
+            // sweeps of a list that will end as soon again), or twice its horizon when it lasted all of it.
+            let cap = if self.horizon_cap > 0.0 { self.horizon_cap } else { SKIN_STEPS };
+            self.horizon = fit.min(cap).clamp(2.0, SKIN_STEPS) as u64;
             let k = self.horizon as f64 * h;
             self.sweep.extend(self.velocity.iter().map(|&u| k * (u - vf)));
         } else {
