@@ -1,35 +1,42 @@
-//! The broad phase: which triangles' boxes overlap, found with a uniform grid and a counting sort.
+//! The broad phase: which boxes overlap, found with a uniform grid of cubes and a counting sort.
 //!
 //! ```text
-//! s            = min(largest box extent, 1.25 x mean box extent) (1 + 1e-9)  cell size, m
-//! cell(b)      = floor(centre(b) / s)                                         one cell per box
-//! slot(cell)   = its index in the dense block of occupied cells, or hash(cell) mod 2^k when that block
-//!                would be more than 8 cells per box
+//! c            = 2 x the median of the boxes' largest extents                   cube side, m
+//! cube(p)      = floor((p - o) / c)                                             o: the boxes' lowest corner
+//! entries      (cube, box, home) for every cube from cube(lo) to cube(hi) of each box; home: on which axes
+//!              that cube is cube(lo), the box's own lowest (bits 0, 1, 2: x, y, z)
+//! bucket(cube) = the cube's place in the block of cubes, x fastest, when that block has at most 8 cubes
+//!                a box; else a hash of the cube mod 2^k                         counting sort, box order kept
 //! ```
 //!
-//! Every box is entered once, in the cell of its centre; the entries are counting-sorted by slot, in box
-//! order within a slot, so the table is the same bits whatever the thread count or the run. A box no wider
-//! than `s` overlaps only boxes whose centres are within `s` of its own along every axis, so in its own
-//! cell or one of the 26 around it: each box is compared with the later boxes of its own cell and with
-//! every box of the 13 cells of the forward half of that shell, so each pair is met once, giving exactly the
-//! set a brute-force search over all pairs gives, at a cost of O(boxes + pairs) when the boxes are of about
-//! one size. The pairs come in the table's order (boxes by slot, the queries' chunks in order), which is
-//! the same on any thread count; they are not sorted, as no caller needs it (the narrow phase sorts its
-//! list). Different cells that hash to one slot are told
-//! apart by their coordinates. The few boxes wider than `s` (a triangle stretched by a pin) stay out of the
-//! grid: each is compared with the entered boxes of the cells its box grown by `s / 2` covers (with every
-//! entered box when that is more than 16 cells along an axis), and with the other big ones by a sweep
-//! along x.
+//! Two boxes that overlap share the point m = max(lo_1, lo_2) (per axis), and floor being monotone, its cube
+//! is max(cube(lo_1), cube(lo_2)) per axis: both boxes are entered there, and on every axis that cube is the
+//! home of one of the two. In any other cube they share, some axis is home to neither. So each pair of
+//! entries of one bucket is tried only when they are of the same cube and `home_1 | home_2` has all three
+//! bits: every overlapping pair is met exactly once (closed boxes: touching is overlapping), with no lookup
+//! of neighbouring cells, and a bucket's entries lie side by side in memory. The set of pairs is exactly what
+//! a brute-force search over all pairs gives, at a cost of O(entries + entries per cube squared) when the
+//! boxes are of about one size. A bucket's boxes are gathered beside its entries before its pairs are
+//! tried, and with the block's numbering neighbouring buckets hold neighbouring cubes, so the boxes and
+//! what `keep` reads are met in nearly the order they lie in memory (hashed buckets would read them at
+//! random: twice as slow on a 128 x 128 cloth). A box wider than `MAX_SPAN` cubes along an axis (a triangle stretched by a
+//! pin), or not finite, is not entered: it is compared with every other box. The pairs come in the table's
+//! order (buckets in order, entries in box order within one; runs of buckets on rayon's pool
+//! concatenated in run order), the same bits on any thread count; they are not sorted, as no caller needs
+//! it (the narrow phase sorts its list).
 
 use super::neighbours::share_vertex;
 use glam::DVec3;
 use rayon::prelude::*;
 
-/// The most cells along an axis a big box's query visits; beyond, it is compared with every entered box.
-const MAX_CELLS_PER_AXIS: i64 = 16;
+/// The most cubes along an axis a box is entered in; a wider one is compared with every box.
+const MAX_SPAN: u64 = 8;
 
-/// Boxes per rayon task of the grid's query.
-const QUERY_CHUNK: usize = 256;
+/// Entries per rayon task of the query (a smaller table stays on this thread: waking the pool costs more).
+const ENTRIES_PER_TASK: usize = 1024;
+
+/// Bits per axis of a packed cube.
+const CUBE_BITS: u32 = 21;
 
 /// An axis-aligned box, m.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -56,31 +63,30 @@ impl Aabb {
     pub fn overlaps(&self, o: &Aabb) -> bool {
         self.lo.cmple(o.hi).all() && o.lo.cmple(self.hi).all()
     }
+
+    /// Its largest extent along an axis, m.
+    #[inline(always)]
+    fn extent(&self) -> f64 {
+        (self.hi - self.lo).max_element()
+    }
 }
 
 /// The grid's tables, kept between steps so a rebuild allocates nothing once warm.
 #[derive(Clone, Debug, Default)]
 pub struct Grid {
-    /// Start of each slot's run in `entries`, one more than the slots.
+    /// Per box, its largest extent (scratch for the median).
+    extents: Vec<f64>,
+    /// `(cube, box, home)`, as entered, then grouped by bucket.
+    entries: Vec<(u64, u32, u8)>,
+    sorted: Vec<(u64, u32, u8)>,
+    /// Start of each bucket's run in `sorted`, one more than the buckets, and the next free place of each
+    /// while filling.
     start: Vec<u32>,
-    /// `(box, cell)` grouped by slot, boxes ascending within a slot.
-    entries: Vec<(u32, [i64; 3])>,
-    /// The entered boxes in the order of `entries`, and their triangles' nodes.
-    sorted: Vec<Aabb>,
-    sorted_nodes: Vec<[u32; 3]>,
-    /// Scratch: per box, its slot (`u32::MAX`: a big box) and cell.
-    keys: Vec<(u32, [i64; 3])>,
-    /// Scratch: the next free place of each slot while filling.
     fill: Vec<u32>,
-    /// Boxes too big for the grid.
-    big: Vec<u32>,
-    /// Where the last table put its cells.
-    slots: Slots,
-}
-
-#[inline(always)]
-fn cell_of(p: DVec3, inv: f64) -> [i64; 3] {
-    [floor(p.x * inv), floor(p.y * inv), floor(p.z * inv)]
+    /// Boxes not entered (wider than `MAX_SPAN` cubes, or not finite).
+    wide: Vec<u32>,
+    /// Runs of buckets, one per task of the query.
+    runs: Vec<std::ops::Range<usize>>,
 }
 
 /// `v.floor() as i64` without a call to libm's floor (this build may not assume SSE4.1's rounding): the
@@ -92,69 +98,11 @@ fn floor(v: f64) -> i64 {
     t.saturating_sub(((t as f64) > v) as i64)
 }
 
-#[inline(always)]
-fn hash(c: [i64; 3]) -> u64 {
-    (c[0] as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15)
-        ^ (c[1] as u64).wrapping_mul(0xC2B2_AE3D_27D4_EB4F)
-        ^ (c[2] as u64).wrapping_mul(0x1656_67B1_9E37_79F9)
-}
-
-/// The 13 cells of the forward half of the shell around a cell: the offsets after (0, 0, 0) in
-/// lexicographic order.
-const FORWARD: [[i64; 3]; 13] = [
-    [0, 0, 1],
-    [0, 1, -1],
-    [0, 1, 0],
-    [0, 1, 1],
-    [1, -1, -1],
-    [1, -1, 0],
-    [1, -1, 1],
-    [1, 0, -1],
-    [1, 0, 0],
-    [1, 0, 1],
-    [1, 1, -1],
-    [1, 1, 0],
-    [1, 1, 1],
-];
-
-/// Where cells go in the table: a dense block of the occupied cells' range, or hashed slots.
-#[derive(Clone, Copy, Debug)]
-enum Slots {
-    Dense { lo: [i64; 3], dims: [i64; 3] },
-    Hashed { mask: u64 },
-}
-
-impl Default for Slots {
-    fn default() -> Slots {
-        Slots::Hashed { mask: 0 }
-    }
-}
-
-impl Slots {
-    #[inline(always)]
-    fn of(self, c: [i64; 3]) -> Option<u32> {
-        match self {
-            Slots::Dense { lo, dims } => {
-                let mut index = 0i64;
-                for k in 0..3 {
-                    let d = c[k].wrapping_sub(lo[k]);
-                    if d < 0 || d >= dims[k] {
-                        return None;
-                    }
-                    index = index * dims[k] + d;
-                }
-                Some(index as u32)
-            }
-            Slots::Hashed { mask } => Some((hash(c) & mask) as u32),
-        }
-    }
-}
-
 impl Grid {
     /// Every pair `(i, j)`, `i < j`, of overlapping boxes for which `keep(i, j)` holds, into `out`, in the
     /// table's order (see the module docs);
     /// when `nodes` is not empty (the nodes of each box's triangle), pairs whose triangles share a node are
-    /// left out before `keep` is asked (the table holds the nodes beside the boxes, so that costs no lookup).
+    /// left out before `keep` is asked.
     pub fn pairs(
         &mut self,
         boxes: &[Aabb],
@@ -162,207 +110,160 @@ impl Grid {
         keep: impl Fn(u32, u32) -> bool + Sync,
         out: &mut Vec<(u32, u32)>,
     ) {
-        let apart = |a: [u32; 3], b: [u32; 3]| nodes.is_empty() || !share_vertex(a, b);
-        let node = |i: usize| if nodes.is_empty() { [0; 3] } else { nodes[i] };
         out.clear();
         if boxes.len() < 2 {
             return;
         }
-        let extent = |b: &Aabb| (b.hi - b.lo).max_element();
-        let mean: f64 = boxes.iter().map(extent).sum::<f64>() / boxes.len() as f64;
-        let largest = boxes.iter().map(extent).fold(0.0, f64::max);
-        let size = (largest.min(1.25 * mean) * (1.0 + 1e-9)).max(1e-9);
-        let inv = 1.0 / size;
-        // Boxes wider than a cell (a badly stretched triangle) are not entered in the grid: each is compared
-        // with every other box instead. NaN extents are big too (they overlap nothing).
-        self.big.clear();
-        self.keys.clear();
-        let (mut lo, mut hi) = ([i64::MAX; 3], [i64::MIN; 3]);
+        let apart = |i: u32, j: u32| nodes.is_empty() || !share_vertex(nodes[i as usize], nodes[j as usize]);
+        // A pair that overlaps, shares no node and is kept, as (lower, higher).
+        let test = |i: u32, j: u32, out: &mut Vec<(u32, u32)>| {
+            let (a, b) = (i.min(j), i.max(j));
+            if boxes[a as usize].overlaps(&boxes[b as usize]) && apart(a, b) && keep(a, b) {
+                out.push((a, b));
+            }
+        };
+        let finite = |b: &Aabb| b.lo.is_finite() && b.hi.is_finite();
+        self.extents.clear();
+        self.extents.extend(boxes.iter().filter(|b| finite(b)).map(Aabb::extent));
+        let (origin, top) = boxes
+            .iter()
+            .filter(|b| finite(b))
+            .fold((DVec3::INFINITY, DVec3::NEG_INFINITY), |(lo, hi), b| (lo.min(b.lo), hi.max(b.hi)));
+        let side = if self.extents.is_empty() {
+            1.0
+        } else {
+            let mid = self.extents.len() / 2;
+            let median = *self.extents.select_nth_unstable_by(mid, f64::total_cmp).1;
+            // Never so small that the cloth spans more cubes than a packed coordinate holds.
+            let spread = (top - origin).max_element() / ((1u64 << CUBE_BITS) - 4) as f64;
+            (2.0 * median).max(spread).max(f64::MIN_POSITIVE)
+        };
+        let inv = 1.0 / side;
+        let cube = |p: DVec3| {
+            let c = (p - origin) * inv;
+            [floor(c.x) as u64, floor(c.y) as u64, floor(c.z) as u64]
+        };
+        // The cubes' block, from the origin's cube to the top's: when it has no more than 8 cubes a box, each
+        // cube is its own bucket, numbered x-fastest (so neighbouring buckets are neighbouring cubes, and
+        // the boxes their pairs read lie near each other in memory); else the cubes are hashed.
+        let dims = cube(top).map(|c| c.saturating_add(1));
+        let cubes =
+            dims.iter().try_fold(1u64, |acc, &d| acc.checked_mul(d)).filter(|&c| c <= 8 * boxes.len() as u64 + 64);
+        let key = |[x, y, z]: [u64; 3]| match cubes {
+            Some(_) => x + dims[0] * (y + dims[1] * z),
+            None => x | y << CUBE_BITS | z << (2 * CUBE_BITS),
+        };
+        self.entries.clear();
+        self.wide.clear();
         for (i, b) in boxes.iter().enumerate() {
-            let e = extent(b);
-            if e.is_nan() || e > size {
-                self.big.push(i as u32);
-                self.keys.push((u32::MAX, [0; 3]));
+            let (lo, hi) = (cube(b.lo), cube(b.hi));
+            if !finite(b) || (0..3).any(|k| hi[k].saturating_sub(lo[k]) >= MAX_SPAN) {
+                self.wide.push(i as u32);
                 continue;
             }
-            let c = cell_of(0.5 * (b.lo + b.hi), inv);
-            for k in 0..3 {
-                lo[k] = lo[k].min(c[k]);
-                hi[k] = hi[k].max(c[k]);
-            }
-            self.keys.push((0, c));
-        }
-        let entered = boxes.len() - self.big.len();
-        if entered > 0 {
-            // The dense block has a layer of empty cells around the occupied ones, so that every neighbour
-            // of an occupied cell is in it: its slot is the cell's plus a fixed offset (see `query`).
-            let lo = lo.map(|c| c.saturating_sub(1));
-            let dims = [0, 1, 2].map(|k| hi[k].saturating_sub(lo[k]).saturating_add(2));
-            let cells = dims.iter().try_fold(1i64, |acc, &d| acc.checked_mul(d));
-            self.slots = match cells {
-                Some(c) if c <= 8 * entered as i64 + 64 => Slots::Dense { lo, dims },
-                _ => Slots::Hashed { mask: (2 * entered).next_power_of_two() as u64 - 1 },
-            };
-            let slots = self.slots;
-            let count = match slots {
-                Slots::Dense { .. } => cells.unwrap() as usize,
-                Slots::Hashed { mask } => mask as usize + 1,
-            };
-            self.start.clear();
-            self.start.resize(count + 1, 0);
-            for key in &mut self.keys {
-                if key.0 != u32::MAX {
-                    key.0 = slots.of(key.1).unwrap();
-                    self.start[key.0 as usize + 1] += 1;
-                }
-            }
-            for k in 0..count {
-                self.start[k + 1] += self.start[k];
-            }
-            self.entries.clear();
-            self.entries.resize(entered, (0, [0; 3]));
-            self.sorted.clear();
-            self.sorted.resize(entered, Aabb { lo: DVec3::ZERO, hi: DVec3::ZERO });
-            self.sorted_nodes.clear();
-            self.sorted_nodes.resize(entered, [0; 3]);
-            self.fill.clear();
-            self.fill.extend_from_slice(&self.start[..count]);
-            for (i, &(slot, cell)) in self.keys.iter().enumerate() {
-                if slot != u32::MAX {
-                    let at = self.fill[slot as usize] as usize;
-                    self.entries[at] = (i as u32, cell);
-                    self.sorted[at] = boxes[i];
-                    self.sorted_nodes[at] = node(i);
-                    self.fill[slot as usize] += 1;
-                }
-            }
-            let (start, entries, sorted, keys) = (&self.start, &self.entries, &self.sorted, &self.keys);
-            let sorted_nodes = &self.sorted_nodes;
-            let dense = matches!(slots, Slots::Dense { .. });
-            // In the dense block, the slot of the cell d away is the cell's slot plus (d_x dims_y + d_y) dims_z
-            // + d_z, so the forward half of the shell is five runs of neighbouring slots: the cell itself with
-            // the next one along z, then for each (d_x, d_y) of (0, 1), (1, -1), (1, 0) and (1, 1) the three
-            // cells d_z = -1, 0, 1 (`rows` holds where each of those four starts, less d_z).
-            let rows = match slots {
-                Slots::Dense { dims, .. } => {
-                    [[0, 1], [1, -1], [1, 0], [1, 1]].map(|[dx, dy]| (dx * dims[1] + dy) * dims[2])
-                }
-                Slots::Hashed { .. } => [0; 4],
-            };
-            // The entries `from..to` against the box `b` (entry `i` of cell `cell`, nodes `t`), into `out`.
-            // The boxes of a slot lie side by side in `sorted`, so a query reads memory in order.
-            macro_rules! scan {
-                ($b:expr, $t:expr, $i:expr, $cell:expr, $from:expr, $to:expr, $out:expr) => {
-                    for e in $from..$to {
-                        if sorted[e].overlaps(&$b) && apart($t, sorted_nodes[e]) {
-                            let (j, other) = entries[e];
-                            if dense || other == $cell {
-                                let (a, c) = if $i < j { ($i, j) } else { (j, $i) };
-                                if keep(a, c) {
-                                    $out.push((a, c));
-                                }
-                            }
-                        }
+            for z in lo[2]..=hi[2] {
+                for y in lo[1]..=hi[1] {
+                    for x in lo[0]..=hi[0] {
+                        let home = (x == lo[0]) as u8 | ((y == lo[1]) as u8) << 1 | ((z == lo[2]) as u8) << 2;
+                        self.entries.push((key([x, y, z]), i as u32, home));
                     }
-                };
-            }
-            // The pairs of the entries `range` (in slot order, so neighbouring queries read neighbouring
-            // memory), into `out`. In the dense table a slot is one cell.
-            let query = |range: std::ops::Range<usize>, out: &mut Vec<(u32, u32)>| {
-                for e in range {
-                    let (i, cell) = entries[e];
-                    let (b, t) = (sorted[e], sorted_nodes[e]);
-                    let slot = keys[i as usize].0 as i64;
-                    if dense {
-                        // Its own cell's later entries and the next cell along z, then the other four runs.
-                        scan!(b, t, i, cell, e + 1, start[slot as usize + 2] as usize, out);
-                        for row in rows {
-                            let first = (slot + row - 1) as usize;
-                            scan!(b, t, i, cell, start[first] as usize, start[first + 3] as usize, out);
-                        }
-                    } else {
-                        scan!(b, t, i, cell, e + 1, start[slot as usize + 1] as usize, out);
-                        for d in FORWARD {
-                            let near = [0, 1, 2].map(|k| cell[k].wrapping_add(d[k]));
-                            let Some(s) = slots.of(near) else { continue };
-                            scan!(b, t, i, near, start[s as usize] as usize, start[s as usize + 1] as usize, out);
-                        }
-                    }
-                }
-            };
-            // In chunks on rayon's pool, concatenated in chunk order: the same pairs in the same order on
-            // any thread count.
-            let n = entries.len();
-            if n <= QUERY_CHUNK {
-                query(0..n, out);
-            } else {
-                let parts: Vec<Vec<(u32, u32)>> = (0..n.div_ceil(QUERY_CHUNK))
-                    .into_par_iter()
-                    .map(|c| {
-                        let mut part = Vec::new();
-                        query(c * QUERY_CHUNK..((c + 1) * QUERY_CHUNK).min(n), &mut part);
-                        part
-                    })
-                    .collect();
-                for part in parts {
-                    out.extend_from_slice(&part);
                 }
             }
         }
-        // A big box against the entered ones: those overlapping it have their centres within s / 2 of it,
-        // so in the cells of the box grown by s / 2 (or, when that is a great many, every entered box).
-        let (start, entries, keys, slots) = (&self.start, &self.entries, &self.keys, self.slots);
-        for &i in &self.big {
-            let b = boxes[i as usize];
-            let half = DVec3::splat(0.5 * size);
-            let (lo, hi) = (cell_of(b.lo - half, inv), cell_of(b.hi + half, inv));
-            let mut test = |j: u32| {
-                if boxes[i as usize].overlaps(&boxes[j as usize]) && apart(node(i as usize), node(j as usize)) {
-                    let (a, b) = if i < j { (i, j) } else { (j, i) };
-                    if keep(a, b) {
-                        out.push((a, b));
-                    }
-                }
-            };
-            if entered == 0 {
-                continue;
+        // Counting sort into buckets of a hash of the cube (a bucket may hold several cubes; entries keep
+        // their order in it).
+        let buckets = cubes.map_or(self.entries.len().next_power_of_two(), |c| c as usize);
+        let bucket = |c: u64| match cubes {
+            Some(_) => c as usize,
+            None => {
+                let h = c.wrapping_mul(0x9e37_79b9_7f4a_7c15);
+                ((h ^ (h >> 29)) & (buckets as u64 - 1)) as usize
             }
-            if (0..3).any(|k| hi[k].saturating_sub(lo[k]) >= MAX_CELLS_PER_AXIS) {
-                for (j, key) in keys.iter().enumerate() {
-                    if key.0 != u32::MAX {
-                        test(j as u32);
-                    }
+        };
+        self.start.clear();
+        self.start.resize(buckets + 1, 0);
+        for e in &self.entries {
+            self.start[bucket(e.0) + 1] += 1;
+        }
+        for k in 0..buckets {
+            self.start[k + 1] += self.start[k];
+        }
+        self.fill.clear();
+        self.fill.extend_from_slice(&self.start[..buckets]);
+        self.sorted.clear();
+        self.sorted.resize(self.entries.len(), (0, 0, 0));
+        for &e in &self.entries {
+            let b = bucket(e.0);
+            self.sorted[self.fill[b] as usize] = e;
+            self.fill[b] += 1;
+        }
+        let (sorted, start) = (&self.sorted, &self.start);
+        // A bucket's boxes (and nodes) are gathered next to each other first, so that its pairs read them in
+        // order, each box fetched once per entry rather than once per pair.
+        let query = |range: std::ops::Range<usize>, out: &mut Vec<(u32, u32)>| {
+            let mut near: Vec<(Aabb, [u32; 3])> = Vec::new();
+            for b in range {
+                let items = &sorted[start[b] as usize..start[b + 1] as usize];
+                if items.len() < 2 {
+                    continue;
                 }
-                continue;
-            }
-            for cx in lo[0]..=hi[0] {
-                for cy in lo[1]..=hi[1] {
-                    for cz in lo[2]..=hi[2] {
-                        let cell = [cx, cy, cz];
-                        let Some(slot) = slots.of(cell) else { continue };
-                        for &(j, other) in &entries[start[slot as usize] as usize..start[slot as usize + 1] as usize] {
-                            if other == cell {
-                                test(j);
+                near.clear();
+                near.extend(items.iter().map(|&(_, i, _)| {
+                    (boxes[i as usize], if nodes.is_empty() { [u32::MAX; 3] } else { nodes[i as usize] })
+                }));
+                for (k, &(cell, i, home)) in items.iter().enumerate() {
+                    let (bi, ni) = near[k];
+                    for (&(other, j, home2), &(bj, nj)) in items[k + 1..].iter().zip(&near[k + 1..]) {
+                        // The same cube, and on every axis the home of one of the two.
+                        if other == cell
+                            && home | home2 == 7
+                            && bi.overlaps(&bj)
+                            && (nodes.is_empty() || !share_vertex(ni, nj))
+                        {
+                            let (a, c) = (i.min(j), i.max(j));
+                            if keep(a, c) {
+                                out.push((a, c));
                             }
                         }
                     }
                 }
             }
+        };
+        // In runs of buckets of about `ENTRIES_PER_TASK` entries on rayon's pool, concatenated in run order:
+        // the same pairs in the same order on any thread count.
+        self.runs.clear();
+        let mut from = 0;
+        for b in 0..buckets {
+            if (start[b + 1] - start[from]) as usize >= ENTRIES_PER_TASK || b + 1 == buckets {
+                self.runs.push(from..b + 1);
+                from = b + 1;
+            }
         }
-        // Big boxes against each other: a sweep along x.
-        self.big.sort_unstable_by(|&a, &b| boxes[a as usize].lo.x.total_cmp(&boxes[b as usize].lo.x).then(a.cmp(&b)));
-        for (m, &i) in self.big.iter().enumerate() {
-            for &j in &self.big[m + 1..] {
-                let (next, end) = (boxes[j as usize].lo.x, boxes[i as usize].hi.x);
-                if next.is_nan() || end.is_nan() || next > end {
-                    break;
+        if self.runs.len() <= 1 {
+            query(0..buckets, out);
+        } else {
+            let parts: Vec<Vec<(u32, u32)>> = self
+                .runs
+                .par_iter()
+                .map(|run| {
+                    let mut part = Vec::new();
+                    query(run.clone(), &mut part);
+                    part
+                })
+                .collect();
+            for part in parts {
+                out.extend_from_slice(&part);
+            }
+        }
+        // A wide box against every entered box, and against the wide ones after it.
+        for (m, &i) in self.wide.iter().enumerate() {
+            for j in 0..boxes.len() as u32 {
+                if j != i && self.wide.binary_search(&j).is_err() {
+                    test(i, j, out);
                 }
-                if boxes[i as usize].overlaps(&boxes[j as usize]) && apart(node(i as usize), node(j as usize)) {
-                    let (a, b) = if i < j { (i, j) } else { (j, i) };
-                    if keep(a, b) {
-                        out.push((a, b));
-                    }
-                }
+            }
+            for &j in &self.wide[m + 1..] {
+                test(i, j, out);
             }
         }
     }
@@ -472,5 +373,30 @@ mod tests {
         Grid::default().pairs(&boxes, &[], |_, _| true, &mut found);
         found.sort_unstable();
         assert_eq!(found, brute_force_pairs(&boxes, |_, _| true));
+    }
+
+    #[test]
+    fn far_apart_clusters_wide_and_infinite_boxes_give_the_brute_force_pairs() {
+        // Three clusters 1 km apart (a block of cubes far too big: hashed buckets), a few boxes more than
+        // MAX_SPAN cubes wide in each, one reaching to infinity and one not a number.
+        let mut r = rng(5);
+        let mut boxes = Vec::new();
+        for centre in [DVec3::ZERO, DVec3::new(1000.0, -1000.0, 0.0), DVec3::new(0.0, 500.0, 1000.0)] {
+            for k in 0..300 {
+                let c = centre + DVec3::new(r(), r(), r()) * 2.0;
+                let e = if k % 50 == 0 { DVec3::splat(1.5) } else { DVec3::new(r(), r(), r()) * 0.1 };
+                boxes.push(Aabb { lo: c - e, hi: c + e });
+            }
+        }
+        boxes.push(Aabb { lo: DVec3::new(f64::NEG_INFINITY, 0.5, 0.5), hi: DVec3::splat(1.0) });
+        boxes.push(Aabb { lo: DVec3::splat(f64::NAN), hi: DVec3::splat(f64::NAN) });
+        let mut found = Vec::new();
+        Grid::default().pairs(&boxes, &[], |_, _| true, &mut found);
+        found.sort_unstable();
+        let expected = brute_force_pairs(&boxes, |_, _| true);
+        assert!(expected.len() > 300, "{}", expected.len());
+        assert!(expected.iter().any(|&(i, j)| i % 50 == 0 || j % 50 == 0));
+        assert!(expected.iter().any(|&(_, j)| j as usize == 900));
+        assert_eq!(found, expected);
     }
 }
