@@ -22,8 +22,8 @@
 use glam::DVec3;
 use rayon::prelude::*;
 
-/// Buckets of the grid per rayon task.
-const BUCKETS_PER_TASK: usize = 16_384;
+/// Entries of the grid per rayon task.
+const ENTRIES_PER_TASK: usize = 4096;
 
 /// The result of a count.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
@@ -182,9 +182,11 @@ impl Counter {
     /// Counts the pairs of triangles of `triangles` (node indices into `x`) that share no node and cross.
     ///
     /// Candidates come from a uniform grid of cubes of side `c`, twice the median of the triangles' largest box
-    /// extents (and at least a quarter of the largest, so that no triangle covers more than 5^3 cubes): each
-    /// triangle is entered in every cube its box touches, the entries are sorted by counting into buckets of
-    /// a hash of the cube, and two triangles are tested in the one cube that holds the lowest corner of
+    /// extents (of up to 4,096 triangles evenly spaced; and at least a quarter of the largest, so that no
+    /// triangle covers more than 5^3 cubes): each triangle is entered in every cube its box touches, the
+    /// entries are sorted by counting into buckets (one per cube of the cubes' block when that is at most 8
+    /// cubes a triangle, numbered x fastest, so neighbouring buckets read neighbouring memory; else a hash of
+    /// the cube), and two triangles are tested in the one cube that holds the lowest corner of
     /// their boxes' overlap, max(lo_1, lo_2) (a point of both boxes, so both are entered there; floor being
     /// monotone, that cube is max(cube(lo_1), cube(lo_2)): on every axis it is one of the two's own lowest
     /// cube, which each entry carries as a bit). Each pair whose boxes overlap is tested exactly once; the
@@ -206,9 +208,12 @@ impl Counter {
         if boxes.is_empty() || boxes.iter().any(|(lo, hi)| !lo.is_finite() || !hi.is_finite()) {
             return pairs_by_sweep(x, triangles, boxes);
         }
+        // The median extent from at most 4,096 triangles evenly spaced (any side is correct; this one keeps
+        // a typical triangle within a few cubes).
+        let every = boxes.len().div_ceil(4096);
         self.extents.clear();
-        self.extents.extend(boxes.iter().map(|(lo, hi)| (*hi - *lo).max_element()));
-        let largest = self.extents.iter().copied().fold(0.0, f64::max);
+        self.extents.extend(boxes.iter().step_by(every).map(|(lo, hi)| (*hi - *lo).max_element()));
+        let largest = boxes.iter().map(|(lo, hi)| (*hi - *lo).max_element()).fold(0.0, f64::max);
         let mid = self.extents.len() / 2;
         let median = *self.extents.select_nth_unstable_by(mid, f64::total_cmp).1;
         let side = (2.0 * median).max(0.25 * largest);
@@ -217,11 +222,22 @@ impl Counter {
         if side <= 0.0 || ((top - origin) / side).max_element() >= (1u64 << CUBE_BITS) as f64 - 2.0 {
             return pairs_by_sweep(x, triangles, boxes);
         }
+        let inv = 1.0 / side;
+        // Coordinates are at least 0 here, so truncation is the floor (and needs no call to libm).
         let cube = |p: DVec3| {
-            let c = ((p - origin) / side).floor();
+            let c = (p - origin) * inv;
             [c.x as u64, c.y as u64, c.z as u64]
         };
-        let pack = |c: [u64; 3]| c[0] | (c[1] << CUBE_BITS) | (c[2] << (2 * CUBE_BITS));
+        // Cubes are numbered in their block, x fastest, when it holds at most 8 per triangle (neighbouring
+        // buckets then hold neighbouring cubes, whose triangles lie near each other in memory); else packed
+        // and hashed below.
+        let dims = cube(top).map(|c| c + 1);
+        let block = dims[0].checked_mul(dims[1]).and_then(|c| c.checked_mul(dims[2]));
+        let dense = block.filter(|&c| c <= 8 * triangles.len() as u64 + 64);
+        let key = |[i, j, k]: [u64; 3]| match dense {
+            Some(_) => i + dims[0] * (j + dims[1] * k),
+            None => i | (j << CUBE_BITS) | (k << (2 * CUBE_BITS)),
+        };
         // Every (cube, triangle, home axes) entry.
         self.entries.clear();
         for (t, (lo, hi)) in boxes.iter().enumerate() {
@@ -230,17 +246,20 @@ impl Counter {
                 for j in a[1]..=b[1] {
                     for i in a[0]..=b[0] {
                         let home = (i == a[0]) as u8 | ((j == a[1]) as u8) << 1 | ((k == a[2]) as u8) << 2;
-                        self.entries.push((pack([i, j, k]), t as u32, home));
+                        self.entries.push((key([i, j, k]), t as u32, home));
                     }
                 }
             }
         }
-        // Counting sort into buckets of a hash of the cube (a bucket may hold several cubes; entries keep
-        // their order in it).
-        let buckets = (2 * self.entries.len()).next_power_of_two();
-        let bucket = |c: u64| {
-            let h = c.wrapping_mul(0x9e37_79b9_7f4a_7c15);
-            ((h ^ (h >> 31)) & (buckets as u64 - 1)) as usize
+        // Counting sort into buckets: one per cube of the block, or a hash of the cube (then a bucket may
+        // hold several cubes); entries keep their order in a bucket.
+        let buckets = dense.map_or(self.entries.len().next_power_of_two(), |c| c as usize);
+        let bucket = |c: u64| match dense {
+            Some(_) => c as usize,
+            None => {
+                let h = c.wrapping_mul(0x9e37_79b9_7f4a_7c15);
+                ((h ^ (h >> 31)) & (buckets as u64 - 1)) as usize
+            }
         };
         self.start.clear();
         self.start.resize(buckets + 1, 0);
@@ -260,19 +279,23 @@ impl Counter {
             self.fill[b] += 1;
         }
         let (sorted, start) = (&self.sorted, &self.start);
+        // The pairs of the buckets `range`. A bucket's boxes are copied beside each other first, so that its
+        // pairs read them in order.
         let test = |range: std::ops::Range<usize>| {
             let mut found: Vec<(u32, u32)> = Vec::new();
+            let mut near: Vec<(DVec3, DVec3)> = Vec::new();
             for b in range {
                 let items = &sorted[start[b] as usize..start[b + 1] as usize];
+                if items.len() < 2 {
+                    continue;
+                }
+                near.clear();
+                near.extend(items.iter().map(|&(_, i, _)| boxes[i as usize]));
                 for (k, &(cell, i, home)) in items.iter().enumerate() {
-                    let (lo, hi) = boxes[i as usize];
-                    for &(other, j, home2) in &items[k + 1..] {
+                    let (lo, hi) = near[k];
+                    for (&(other, j, home2), &(lo2, hi2)) in items[k + 1..].iter().zip(&near[k + 1..]) {
                         // The same cube, and on every axis one of the two is at home in it.
-                        if other != cell || home | home2 != 7 {
-                            continue;
-                        }
-                        let (lo2, hi2) = boxes[j as usize];
-                        if apart(lo, hi, lo2, hi2) {
+                        if other != cell || home | home2 != 7 || apart(lo, hi, lo2, hi2) {
                             continue;
                         }
                         if pair_crosses(x, triangles, i, j) {
@@ -283,14 +306,20 @@ impl Counter {
             }
             found
         };
-        // In ranges of buckets on rayon's pool (a small cloth on this thread: waking the pool costs more);
-        // the pairs are sorted after, so the result needs no order.
-        let mut found = if buckets <= BUCKETS_PER_TASK {
+        // In runs of buckets of about `ENTRIES_PER_TASK` entries on rayon's pool (a small cloth on this
+        // thread: waking the pool costs more); the pairs are sorted after, so the result needs no order.
+        let mut runs = Vec::new();
+        let mut from = 0;
+        for b in 0..buckets {
+            if (start[b + 1] - start[from]) as usize >= ENTRIES_PER_TASK || b + 1 == buckets {
+                runs.push(from..b + 1);
+                from = b + 1;
+            }
+        }
+        let mut found = if runs.len() <= 1 {
             test(0..buckets)
         } else {
-            let ranges: Vec<std::ops::Range<usize>> =
-                (0..buckets).step_by(BUCKETS_PER_TASK).map(|b| b..(b + BUCKETS_PER_TASK).min(buckets)).collect();
-            let parts: Vec<Vec<(u32, u32)>> = ranges.into_par_iter().map(test).collect();
+            let parts: Vec<Vec<(u32, u32)>> = runs.into_par_iter().map(test).collect();
             parts.concat()
         };
         found.sort_unstable();
@@ -393,6 +422,18 @@ mod tests {
         let expected = brute_force(&x, &tris);
         assert!(expected.len() > 50, "{} crossings", expected.len());
         assert_eq!(Counter::default().pairs(&x, &tris), expected);
+        // The same soup twice, 1 km apart: far too many cubes for their block, so hashed buckets.
+        let n = x.len() as u32;
+        let far: Vec<DVec3> = x
+            .iter()
+            .chain(&x)
+            .enumerate()
+            .map(|(k, p)| if k < x.len() { *p } else { *p + v(1000.0, 0.0, 0.0) })
+            .collect();
+        let both: Vec<[u32; 3]> = tris.iter().copied().chain(tris.iter().map(|t| t.map(|i| i + n))).collect();
+        let expected_both = brute_force(&far, &both);
+        assert_eq!(expected_both.len(), 2 * expected.len());
+        assert_eq!(Counter::default().pairs(&far, &both), expected_both);
         let mesh = crate::mesh::Mesh::grid([1.0, 1.0], [20, 20]);
         let x: Vec<DVec3> = mesh
             .vertices
