@@ -280,20 +280,28 @@ impl Counter {
         }
         let (sorted, start) = (&self.sorted, &self.start);
         // The pairs of the buckets `range`. A bucket's boxes are copied beside each other first, so that its
-        // pairs read them in order.
+        // pairs read them in order, and sorted by their lower x, so that each meets only those that start
+        // before it ends along x.
         let test = |range: std::ops::Range<usize>| {
             let mut found: Vec<(u32, u32)> = Vec::new();
-            let mut near: Vec<(DVec3, DVec3)> = Vec::new();
+            let mut near: Vec<(DVec3, DVec3, u64, u32, u8)> = Vec::new();
             for b in range {
                 let items = &sorted[start[b] as usize..start[b + 1] as usize];
                 if items.len() < 2 {
                     continue;
                 }
                 near.clear();
-                near.extend(items.iter().map(|&(_, i, _)| boxes[i as usize]));
-                for (k, &(cell, i, home)) in items.iter().enumerate() {
-                    let (lo, hi) = near[k];
-                    for (&(other, j, home2), &(lo2, hi2)) in items[k + 1..].iter().zip(&near[k + 1..]) {
+                near.extend(items.iter().map(|&(cell, i, home)| {
+                    let (lo, hi) = boxes[i as usize];
+                    (lo, hi, cell, i, home)
+                }));
+                near.sort_unstable_by(|p, q| p.0.x.total_cmp(&q.0.x));
+                for (k, &(lo, hi, cell, i, home)) in near.iter().enumerate() {
+                    for &(lo2, hi2, other, j, home2) in &near[k + 1..] {
+                        // Sorted by their lower x: the rest start where this one ends or beyond (apart).
+                        if lo2.x >= hi.x {
+                            break;
+                        }
                         // The same cube, and on every axis one of the two is at home in it.
                         if other != cell || home | home2 != 7 || apart(lo, hi, lo2, hi2) {
                             continue;
