@@ -129,6 +129,11 @@ const NARROW_CHUNK: usize = 256;
 /// Nodes per block of the per-step bound and trigger.
 const NODE_BLOCK: usize = 64;
 
+/// Cloths of this many nodes or more take the per-step quick test on rayon's pool, in tasks of at least
+/// `BLOCKS_PER_TASK` blocks.
+const PARALLEL_NODES: usize = 8192;
+const BLOCKS_PER_TASK: usize = 32;
+
 /// Jacobi passes of the contact push per step.
 pub const PASSES: u32 = 4;
 
@@ -817,21 +822,30 @@ impl Pass<'_> {
     /// Holds every free node within H_i of its predicted place at the end of the step (u: its predicted
     /// velocity), and tells whether some node may leave its skin in the coming step.
     #[inline(always)]
-    fn run(&self, x: &mut [DVec3], v: &mut [DVec3], journal: &mut Journal, u: impl Fn(usize) -> DVec3) -> bool {
+    fn run(&self, x: &mut [DVec3], v: &mut [DVec3], journal: &mut Journal, u: impl Fn(usize) -> DVec3 + Sync) -> bool {
         let Pass { anchor, quick, skins, im, d, h, next } = *self;
-        let mut stale = false;
-        for block in 0..x.len().div_ceil(NODE_BLOCK) {
-            let nodes = block * NODE_BLOCK..((block + 1) * NODE_BLOCK).min(x.len());
+        // Which blocks the quick test flags (read only, so on rayon's pool for a large cloth: the same
+        // blocks, in order, on any thread count).
+        let (xs, vs) = (&*x, &*v);
+        let flagged = |block: &usize| {
+            let nodes = block * NODE_BLOCK..((block + 1) * NODE_BLOCK).min(xs.len());
             let mut flagged = false;
-            for i in nodes.clone() {
-                let [drift, speed] = quick[i];
-                let a = x[i] - anchor[i] - next * u(i);
-                flagged |= (a.length_squared() > drift) | ((v[i] - u(i)).length_squared() > speed);
-            }
-            if !flagged {
-                continue;
-            }
             for i in nodes {
+                let [drift, speed] = quick[i];
+                let a = xs[i] - anchor[i] - next * u(i);
+                flagged |= (a.length_squared() > drift) | ((vs[i] - u(i)).length_squared() > speed);
+            }
+            flagged
+        };
+        let blocks = x.len().div_ceil(NODE_BLOCK);
+        let flagged: Vec<usize> = if x.len() >= PARALLEL_NODES {
+            (0..blocks).into_par_iter().with_min_len(BLOCKS_PER_TASK).filter(flagged).collect()
+        } else {
+            (0..blocks).filter(flagged).collect()
+        };
+        let mut stale = false;
+        for block in flagged {
+            for i in block * NODE_BLOCK..((block + 1) * NODE_BLOCK).min(x.len()) {
                 let centre = anchor[i] + next * u(i);
                 if im[i] != 0.0 {
                     hold_within(x, v, i, centre, 0.45 * (d + skins[i]), h, journal);
@@ -1153,6 +1167,45 @@ mod tests {
                 assert_eq!(spread > 0.0, predicting, "{case}: sweeps {spread}");
             }
         }
+    }
+
+    #[test]
+    fn the_per_step_pass_of_a_large_cloth_is_the_same_bits_on_one_and_two_threads() {
+        // A 101 x 101 grid (over PARALLEL_NODES, so the quick test runs on the pool), falling, each node
+        // with a velocity of its own; after the step one node in 37 jerks by more than its bound allows.
+        let mesh = crate::mesh::Mesh::grid([1.0, 1.0], [100, 100]);
+        let n = mesh.vertices.len();
+        assert!(n >= PARALLEL_NODES);
+        let springs = vec![(0, 1, SpringKind::Structural, 0.01)];
+        let cloth = Cloth::from_parts(vec![1.0; n], springs, &mesh.vertices, mesh.triangles.clone());
+        let noise = |i: usize, k: u64| ((i as u64 * 2_654_435_761 + k * 40_503) % 1000) as f64 / 1000.0 - 0.5;
+        let v0: Vec<DVec3> = (0..n).map(|i| DVec3::new(0.1 * noise(i, 1), -1.0, 0.1 * noise(i, 2))).collect();
+        let h = 1e-3;
+        let run = |threads: usize| {
+            let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+            pool.install(|| {
+                let mut sc = SelfCollision::new(0.003, 0.3).for_cloth(&cloth);
+                let (mut x, mut v) = (mesh.vertices.clone(), v0.clone());
+                let mut held = 0;
+                for step in 0..3u64 {
+                    sc.begin(&x, &v, h);
+                    sc.detect(&cloth);
+                    for i in 0..n {
+                        x[i] += h * v[i];
+                        if (i as u64 + step).is_multiple_of(37) {
+                            x[i] += DVec3::new(0.0, 0.03 * noise(i, step + 3), 0.0);
+                        }
+                    }
+                    let before = x.clone();
+                    sc.respond(&cloth, &mut x, &mut v, h, &mut Journal::default());
+                    held += x.iter().zip(&before).filter(|(a, b)| a != b).count();
+                }
+                (x, v, held, sc.detections)
+            })
+        };
+        let (one, two) = (run(1), run(2));
+        assert!(one.2 > 100, "only {} nodes held", one.2);
+        assert_eq!(one, two);
     }
 
     #[test]
