@@ -123,6 +123,9 @@ const PREFER: f64 = 1.5;
 const TRIAL: u32 = 16;
 const TRIAL_MOST: u32 = 128;
 
+/// Lists longer than this are sorted on rayon's pool.
+const PARALLEL_SORT: usize = 16_384;
+
 /// Triangle pairs per rayon task of the narrow phase.
 const NARROW_CHUNK: usize = 256;
 
@@ -244,9 +247,13 @@ pub struct SelfCollision {
     touched: Vec<u32>,
     node_start: Vec<u32>,
     node_items: Vec<u32>,
+    /// Per node of the cloth, its place in `touched` (u32::MAX: none).
+    rank: Vec<u32>,
     /// Scratch: per contact slot, its push; per contact its motion budget; per touched node its position
     /// before the response.
     push: Vec<DVec3>,
+    /// Per contact, whether it pushed in the current pass (its slots of `push` hold this pass's pushes).
+    live: Vec<bool>,
     budget: Vec<f64>,
     before: Vec<DVec3>,
 }
@@ -588,20 +595,35 @@ impl SelfCollision {
                 self.list.extend_from_slice(&part);
             }
         }
-        self.list.sort_unstable();
+        // (A long list on rayon's pool: a total order has one sorted arrangement, whatever the threads.)
+        if self.list.len() > PARALLEL_SORT {
+            self.list.par_sort_unstable();
+        } else {
+            self.list.sort_unstable();
+        }
         self.list.dedup();
-        // Per touched node, its primitives' slots by counting sort, ascending.
+        // Per touched node, its primitives' slots by counting sort, ascending: the nodes are marked, then
+        // ranked in ascending order (`rank`, per node of the cloth; u32::MAX: not listed).
+        let nodes = self.anchor.len();
+        self.rank.clear();
+        self.rank.resize(nodes, u32::MAX);
+        for (_, list_nodes) in &self.list {
+            for &i in list_nodes {
+                self.rank[i as usize] = 0;
+            }
+        }
         self.touched.clear();
-        self.touched.extend(self.list.iter().flat_map(|(_, nodes)| *nodes));
-        self.touched.sort_unstable();
-        self.touched.dedup();
+        self.touched.extend((0..nodes as u32).filter(|&i| self.rank[i as usize] == 0));
+        for (k, &i) in self.touched.iter().enumerate() {
+            self.rank[i as usize] = k as u32;
+        }
         let n = self.touched.len();
+        let rank = &self.rank;
         self.node_start.clear();
         self.node_start.resize(n + 1, 0);
-        let rank = |i: u32, touched: &[u32]| touched.binary_search(&i).unwrap();
-        for (_, nodes) in &self.list {
-            for &i in nodes {
-                self.node_start[rank(i, &self.touched) + 1] += 1;
+        for (_, list_nodes) in &self.list {
+            for &i in list_nodes {
+                self.node_start[rank[i as usize] as usize + 1] += 1;
             }
         }
         for k in 0..n {
@@ -610,9 +632,9 @@ impl SelfCollision {
         self.node_items.clear();
         self.node_items.resize(self.node_start[n] as usize, 0);
         let mut fill = self.node_start[..n].to_vec();
-        for (c, (_, nodes)) in self.list.iter().enumerate() {
-            for (k, &i) in nodes.iter().enumerate() {
-                let r = rank(i, &self.touched);
+        for (c, (_, list_nodes)) in self.list.iter().enumerate() {
+            for (k, &i) in list_nodes.iter().enumerate() {
+                let r = rank[i as usize] as usize;
                 self.node_items[fill[r] as usize] = (c * 4 + k) as u32;
                 fill[r] += 1;
             }
@@ -643,13 +665,17 @@ impl SelfCollision {
             journal.note(i as usize, x[i as usize], v[i as usize]);
         }
         let noted = journal.entries.len();
-        self.push.clear();
-        self.push.resize(self.contacts.len() * 4, DVec3::ZERO);
+        // A contact's four pushes are written only when it is active in the pass (`live`), so nothing else of
+        // `push` is cleared or read.
+        if self.push.len() < self.contacts.len() * 4 {
+            self.push.resize(self.contacts.len() * 4, DVec3::ZERO);
+        }
+        self.live.clear();
+        self.live.resize(self.contacts.len(), false);
         for pass in 0..PASSES {
             let mut active = 0;
             for (c, contact) in self.contacts.iter().enumerate() {
-                let slots = &mut self.push[c * 4..c * 4 + 4];
-                slots.fill(DVec3::ZERO);
+                self.live[c] = false;
                 if contact.n == DVec3::ZERO {
                     continue;
                 }
@@ -673,8 +699,9 @@ impl SelfCollision {
                 let cut = if slide > 0.0 { (self.friction * delta / slide).min(1.0) } else { 0.0 };
                 let step = (delta * contact.n - cut * rt) / weight;
                 for k in 0..4 {
-                    slots[k] = step * (contact.w[k] * im[contact.nodes[k] as usize]);
+                    self.push[c * 4 + k] = step * (contact.w[k] * im[contact.nodes[k] as usize]);
                 }
+                self.live[c] = true;
             }
             if pass == 0 {
                 report.contacts = active;
@@ -688,7 +715,7 @@ impl SelfCollision {
                 let mut count = 0u32;
                 for &item in items {
                     let d = self.push[item as usize];
-                    if d != DVec3::ZERO {
+                    if self.live[item as usize / 4] && d != DVec3::ZERO {
                         sum += d;
                         count += 1;
                     }
