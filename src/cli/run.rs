@@ -391,6 +391,12 @@ pub fn run(args: RunArgs) -> Result<(), Failure> {
     if args.shard.is_some() {
         return Err(Failure::Input("--shard K/N: only with --all DIR (it picks a share of DIR's scenes)".into()));
     }
+    if args.out_dir.is_some() {
+        return Err(Failure::Input(
+            "--out-dir DIR: only with --all DIR (one run writes to --save FILE, by default <scene name>.rrd here)"
+                .into(),
+        ));
+    }
     let threads = args.scene_args.configure_threads()?;
     let scene = args.scene_args.load(args.scene.as_ref())?;
     let mut sim = Simulation::build(scene)?;
