@@ -10,6 +10,7 @@
 //! ```text
 //! cargo bench --bench self_collision              every case
 //! cargo bench --bench self_collision -- pile      cases whose name contains "pile"
+//! cargo bench --bench self_collision -- =pile-63x63   the case of exactly that name
 //! ```
 
 use drape::scene::Scene;
@@ -173,7 +174,11 @@ fn main() {
         "contacts",
         "hot triangles"
     );
-    for case in cases.iter().filter(|c| filter.as_ref().is_none_or(|f| c.name.contains(f.as_str()))) {
+    let wanted = |name: &str| match filter.as_deref() {
+        None => true,
+        Some(f) => f.strip_prefix('=').map_or(name.contains(f), |exact| name == exact),
+    };
+    for case in cases.iter().filter(|c| wanted(&c.name)) {
         let f = measure(case);
         // Detection's share of a step, and the rest: listed primitives, push, bound.
         let detect = f.detect * f.rate;

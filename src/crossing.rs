@@ -18,7 +18,18 @@
 //! two-product, Grow-Expansion from the same paper), so every sign is exact. Touching (a zero determinant)
 //! is not crossing. Candidate pairs come from this module's own uniform grid over the triangles' boxes
 //! ([`count`]), not from the collision code's.
+//!
+//! The simulation's per-frame check ([`Counter::count_cloth`], behind the recorder's warning) first leaves out
+//! the parts of grid cloths that provably cannot cross: the patches of self-collision's detection
+//! ([`crate::corrections::self_collision::patches`]) certified at reach zero. Where a rectangle of patches
+//! has sigma_min(M) - eps > 0, the cloth's map f is one to one on it, |f(w) - f(u)| >= (sigma_min(M) - eps)
+//! |w - u| > 0, so two of its triangles that share no node (disjoint in grid coordinates) share no point
+//! either. Only hot triangles (in a patch not certified alone, or whose box overlaps one it is not certified
+//! with) enter the grid; a crossing pair always has both of its triangles hot. The tests count with [`count`]
+//! alone, which shares no code with the collision response, and a unit test checks that both counts agree.
 
+use crate::cloth::Cloth;
+use crate::corrections::self_collision::patches::Patches;
 use glam::DVec3;
 use rayon::prelude::*;
 
@@ -173,6 +184,10 @@ pub struct Counter {
     sorted: Vec<(u64, u32, u8)>,
     start: Vec<u32>,
     fill: Vec<u32>,
+    /// [`Counter::count_cloth`]: the patches at reach zero, a zero skin per node, the hot triangles' nodes.
+    patches: Patches,
+    zeros: Vec<f64>,
+    hot: Vec<[u32; 3]>,
 }
 
 /// Bits per axis of a packed cube (a cloth spanning more cubes than that along an axis is swept instead).
@@ -194,6 +209,36 @@ impl Counter {
     pub fn count(&mut self, x: &[DVec3], triangles: &[[u32; 3]]) -> Crossings {
         let found = self.pairs(x, triangles);
         Crossings { pairs: found.len(), first: found.first().copied() }
+    }
+
+    /// The same count for `cloth`'s triangles at positions `x`, leaving out the triangles of its grid cloths
+    /// that their patches prove cannot cross (see the module docs): the same result as [`Counter::count`].
+    pub fn count_cloth(&mut self, x: &[DVec3], cloth: &Cloth) -> Crossings {
+        let found = self.pairs_cloth(x, cloth);
+        Crossings { pairs: found.len(), first: found.first().copied() }
+    }
+
+    /// The crossing pairs of [`Counter::count_cloth`], (lower index, higher), sorted.
+    fn pairs_cloth(&mut self, x: &[DVec3], cloth: &Cloth) -> Vec<(u32, u32)> {
+        let triangles = &cloth.triangles;
+        self.zeros.resize(x.len(), 0.0);
+        // Reach zero: thickness 0, no skins, nothing sweeps.
+        self.patches.classify(cloth, x, &[], 0.0, &self.zeros);
+        let hot = std::mem::take(&mut self.patches.hot);
+        if hot.len() == triangles.len() {
+            self.patches.hot = hot;
+            return self.pairs(x, triangles);
+        }
+        let mut nodes = std::mem::take(&mut self.hot);
+        nodes.clear();
+        nodes.extend(hot.iter().map(|&t| triangles[t as usize]));
+        let mut found = self.pairs(x, &nodes);
+        // Back to the cloth's triangle ids: `hot` ascends, so the pairs stay (lower, higher) and sorted.
+        for pair in &mut found {
+            *pair = (hot[pair.0 as usize], hot[pair.1 as usize]);
+        }
+        (self.patches.hot, self.hot) = (hot, nodes);
+        found
     }
 
     /// The crossing pairs of [`Counter::count`], (lower index, higher), sorted.
@@ -452,6 +497,57 @@ mod tests {
         assert!(!expected.is_empty());
         assert_eq!(Counter::default().pairs(&x, &mesh.triangles), expected);
         assert_eq!(pairs_by_sweep(&x, &mesh.triangles, &boxes_of(&x, &mesh.triangles)), expected);
+    }
+
+    /// The cloth's count, which leaves certified patches out, finds exactly the pairs of the plain count:
+    /// on a grid with a strip folded back through itself, the same crumpled by a random offset of its nodes (a third of a
+    /// cell), and the two side by side joined into one cloth; and it does leave triangles out (else it tests nothing).
+    #[test]
+    fn the_cloth_count_finds_what_the_plain_count_finds() {
+        use crate::cloth::{Cloth, SpringKind};
+        let mut seed = 0x9e37_79b9_7f4a_7c15u64;
+        let mut random = || {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        };
+        let mesh = crate::mesh::Mesh::grid([1.0, 1.0], [24, 24]);
+        // The strip x > 0.25 folded back over x in 0.05..0.25, waving through the flat part.
+        let folded: Vec<DVec3> = mesh
+            .vertices
+            .iter()
+            .map(|p| {
+                if p.x < 0.25 {
+                    v(p.x, 0.0, p.z)
+                } else {
+                    v(0.25 - 0.8 * (p.x - 0.25), 0.05 * (15.0 * p.z).sin(), p.z)
+                }
+            })
+            .collect();
+        let cell = 1.0 / 24.0;
+        let crumpled: Vec<DVec3> = folded.iter().map(|p| *p + (cell / 3.0) * v(random(), random(), random())).collect();
+        let cloth_of = |x: &[DVec3]| {
+            Cloth::from_parts(vec![1.0; x.len()], vec![(0, 1, SpringKind::Structural, 1.0)], x, mesh.triangles.clone())
+        };
+        // The crumpled one 2 m along x beside the folded one.
+        let beside: Vec<DVec3> = crumpled.iter().map(|p| *p + v(2.0, 0.0, 0.0)).collect();
+        let both = Cloth::join(&[("a".into(), cloth_of(&folded), &folded), ("b".into(), cloth_of(&beside), &beside)]);
+        let x_both: Vec<DVec3> = folded.iter().chain(&beside).copied().collect();
+        for (name, x, cloth) in [
+            ("folded", &folded, cloth_of(&folded)),
+            ("crumpled", &crumpled, cloth_of(&crumpled)),
+            ("both", &x_both, both),
+        ] {
+            let expected = Counter::default().pairs(x, &cloth.triangles);
+            assert!(!expected.is_empty(), "{name}: nothing crosses");
+            let mut counter = Counter::default();
+            assert_eq!(counter.pairs_cloth(x, &cloth), expected, "{name}");
+            let hot = counter.patches.hot.len();
+            assert!(hot < cloth.triangles.len(), "{name}: every triangle hot, nothing left out");
+            // Kept buffers give the same again.
+            assert_eq!(counter.pairs_cloth(x, &cloth), expected, "{name}, again");
+        }
     }
 
     fn boxes_of(x: &[DVec3], tris: &[[u32; 3]]) -> Vec<(DVec3, DVec3)> {

@@ -474,7 +474,7 @@ impl Simulation {
         if self.scene.self_collision.is_none() || self.crossing_seen {
             return;
         }
-        let found = self.crossings.count(&self.state.x, &self.cloth.triangles);
+        let found = self.crossings.count_cloth(&self.state.x, &self.cloth);
         let Some((a, b)) = found.first else { return };
         self.crossing_seen = true;
         let (ta, tb) = (self.cloth.triangles[a as usize], self.cloth.triangles[b as usize]);
