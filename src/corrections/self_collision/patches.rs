@@ -98,8 +98,7 @@ pub struct Patches {
     patch_of: Vec<u32>,
     fits: Vec<Fit>,
     /// Per patch: certified itself; certified with its neighbour along +i, +j, +i+j, -i+j.
-    alone: Vec<bool>,
-    with: Vec<[bool; 4]>,
+    certificates: Vec<(bool, [bool; 4])>,
     boxes: Vec<Aabb>,
     grid: Grid,
     pairs: Vec<(u32, u32)>,
@@ -147,7 +146,7 @@ impl Patches {
             return false;
         }
         if pa == pb {
-            self.alone[pa as usize]
+            self.certificates[pa as usize].0
         } else {
             self.patches_certified(pa, pb)
         }
@@ -168,30 +167,35 @@ impl Patches {
             let (s, [pi, pj]) = place[p];
             fit(&sheets[s as usize], [pi as usize, pj as usize], x, sweep, skins)
         }));
+        // Per patch, whether it is certified alone and with each forward neighbour (each patch on its own:
+        // on rayon's pool, the same flags on any thread count).
         let fits = &self.fits;
-        let sure = |members: &[usize], base: usize| {
-            let skin = members.iter().map(|&k| fits[k].skin).fold(0.0, f64::max);
-            let rho = (d + skin) * std::f64::consts::SQRT_2 * (1.0 + 1e-6);
-            let apart =
-                |a: [DVec3; 2], b: [DVec3; 2]| ((a[0] - b[0]).length_squared() + (a[1] - b[1]).length_squared()).sqrt();
-            let (m, mw) = (fits[base].m, fits[base].mw);
-            let eps = members.iter().map(|&k| apart(fits[k].m, m) + fits[k].eps).fold(0.0, f64::max);
-            // What the sweeps may take from sigma_min over the horizon: |MW|_F + their spread.
-            let eps_w = members.iter().map(|&k| apart(fits[k].mw, mw) + fits[k].eps_w).fold(0.0, f64::max);
-            let bend = apart(mw, [DVec3::ZERO; 2]) + eps_w;
-            let sigma = sigma_min(m);
-            sigma - eps - bend >= rho + 1e-9 * (m[0].length() + m[1].length() + bend)
-        };
-        self.alone.clear();
-        self.with.clear();
-        for (p, &(s, [pi, pj])) in place.iter().enumerate() {
+        let certify = |p: usize| {
+            let (s, [pi, pj]) = place[p];
             let sheet = &sheets[s as usize];
             let at = |i: i64, j: i64| {
                 (i >= 0 && j >= 0 && (i as usize) < sheet.dims[0] && (j as usize) < sheet.dims[1])
                     .then(|| sheet.patch0 + j as usize * sheet.dims[0] + i as usize)
             };
+            // The base patch's mean Jacobians, their smallest singular value and what the sweeps may take
+            // from it (|MW|_F), the same for every rectangle it is the base of.
+            let (m, mw) = (fits[p].m, fits[p].mw);
+            let sigma = sigma_min(m);
+            let norm = |a: [DVec3; 2]| (a[0].length_squared() + a[1].length_squared()).sqrt();
+            let bend0 = norm(mw);
+            let scale = m[0].length() + m[1].length();
+            let sure = |members: &[usize]| {
+                let skin = members.iter().map(|&k| fits[k].skin).fold(0.0, f64::max);
+                let rho = (d + skin) * std::f64::consts::SQRT_2 * (1.0 + 1e-6);
+                let apart = |a: [DVec3; 2], b: [DVec3; 2]| norm([a[0] - b[0], a[1] - b[1]]);
+                let eps = members.iter().map(|&k| apart(fits[k].m, m) + fits[k].eps).fold(0.0, f64::max);
+                // What the sweeps may take from sigma_min over the horizon: |MW|_F + their spread.
+                let eps_w = members.iter().map(|&k| apart(fits[k].mw, mw) + fits[k].eps_w).fold(0.0, f64::max);
+                let bend = bend0 + eps_w;
+                sigma - eps - bend >= rho + 1e-9 * (scale + bend)
+            };
             let (i, j) = (pi as i64, pj as i64);
-            self.alone.push(sure(&[p], p));
+            let alone = sure(&[p]);
             let mut with = [false; 4];
             for (k, d) in FORWARD.iter().enumerate() {
                 // Along an axis, p and its neighbour; diagonally, the 2 x 2 patches with p and that
@@ -206,10 +210,12 @@ impl Patches {
                     [Some(a), Some(b), Some(c)] => Some([p, a, b, c]),
                     _ => None,
                 };
-                with[k] = members.is_some_and(|m| sure(&m, p));
+                with[k] = members.is_some_and(|m| sure(&m));
             }
-            self.with.push(with);
-        }
+            (alone, with)
+        };
+        self.certificates.clear();
+        self.certificates.par_extend((0..count).into_par_iter().with_min_len(CHUNK).map(certify));
         // Patches' boxes (nodes' box grown by (d + s) / 2, s their largest skin) against each other, dropping
         // certified pairs.
         self.boxes.clear();
@@ -218,7 +224,7 @@ impl Patches {
             Aabb { lo: f.lo - half, hi: f.hi + half }
         }));
         self.hot_patch.clear();
-        self.hot_patch.extend(self.alone.iter().map(|ok| !ok));
+        self.hot_patch.extend(self.certificates.iter().map(|c| !c.0));
         let (mut grid, mut pairs) = (std::mem::take(&mut self.grid), std::mem::take(&mut self.pairs));
         let this = &*self;
         grid.pairs(&this.boxes, &[], |a, b| !this.patches_certified(a, b), &mut pairs);
@@ -247,7 +253,7 @@ impl Patches {
             d = [-d[0], -d[1]];
             from = b;
         }
-        FORWARD.iter().position(|f| *f == d).is_some_and(|k| self.with[from as usize][k])
+        FORWARD.iter().position(|f| *f == d).is_some_and(|k| self.certificates[from as usize].1[k])
     }
 }
 
