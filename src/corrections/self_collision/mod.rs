@@ -475,22 +475,9 @@ impl SelfCollision {
         let p = |i: u32| x0[i as usize];
         // Where the prediction takes a node at the list's horizon, less the cloth's typical motion.
         let q = |i: u32| x0[i as usize] + sweep[i as usize];
-        // The most the prediction lets a primitive of nodes `a` and one of nodes `b` close in over the horizon.
         // (Without predictions nothing sweeps: `sweep` is empty, and the boxes, diagonals and reaches are
         // the anchor's alone.)
         let moving = !sweep.is_empty();
-        let spread = |a: &[u32], b: &[u32]| {
-            if !moving {
-                return 0.0;
-            }
-            let mut most = 0.0f64;
-            for &i in a {
-                for &j in b {
-                    most = most.max(sweep[i as usize].distance_squared(sweep[j as usize]));
-                }
-            }
-            most.sqrt()
-        };
         // Only the hot triangles (patches.rs: the rest provably holds no primitive within reach) enter the
         // broad phase, and a pair of them inside one certified rectangle of patches is dropped.
         self.patches.classify(cloth, x0, sweep, d, skins);
@@ -540,38 +527,81 @@ impl SelfCollision {
         // side's nodes); one primitive is reached from several pairs (a node from each triangle around it),
         // so the list is sorted and made unique after.
         self.list.clear();
+        // A pair's six nodes are read once (its first triangle's at slots 0..3, the second's at 3..6): their
+        // places, skins and sweeps.
         let narrow = |pairs: &[(u32, u32)], list: &mut Vec<(u8, [u32; 4])>| {
             for &(i, j) in pairs {
                 let (ti, tj) = (tris[i as usize], tris[j as usize]);
-                let reach = d + 0.5 * (tri_skin[i as usize] + tri_skin[j as usize]) + spread(&ti, &tj);
-                if separated(ti.map(p), tj.map(p), reach) {
+                let id = [ti[0], ti[1], ti[2], tj[0], tj[1], tj[2]];
+                let at = id.map(p);
+                let skin = id.map(|k| skins[k as usize]);
+                let sw = if moving { id.map(|k| sweep[k as usize]) } else { [DVec3::ZERO; 6] };
+                let top = |slots: &[usize]| slots.iter().map(|&s| skin[s]).fold(0.0, f64::max);
+                // The most the prediction lets a primitive of the nodes at slots `a` and one of those at `b`
+                // close in over the horizon.
+                let spread = |a: &[usize], b: &[usize]| {
+                    if !moving {
+                        return 0.0;
+                    }
+                    let mut most = 0.0f64;
+                    for &s in a {
+                        for &t in b {
+                            most = most.max(sw[s].distance_squared(sw[t]));
+                        }
+                    }
+                    most.sqrt()
+                };
+                const FIRST: [usize; 3] = [0, 1, 2];
+                const SECOND: [usize; 3] = [3, 4, 5];
+                let reach = d + 0.5 * (tri_skin[i as usize] + tri_skin[j as usize]) + spread(&FIRST, &SECOND);
+                if separated([at[0], at[1], at[2]], [at[3], at[4], at[5]], reach) {
                     continue;
                 }
-                for (node_tri, tri) in [(ti, tj), (tj, ti)] {
-                    let (lo, hi) = (p(tri[0]).min(p(tri[1])).min(p(tri[2])), p(tri[0]).max(p(tri[1])).max(p(tri[2])));
+                let boxes = [FIRST, SECOND].map(|t| {
+                    let (a, b, c) = (at[t[0]], at[t[1]], at[t[2]]);
+                    (a.min(b).min(c), a.max(b).max(c))
+                });
+                for (node_tri, tri, (lo, hi)) in [(FIRST, SECOND, boxes[1]), (SECOND, FIRST, boxes[0])] {
                     let side = top(&tri);
-                    for &q in &node_tri {
-                        let reach = d + 0.5 * (skins[q as usize] + side) + spread(&[q], &tri);
+                    for q in node_tri {
+                        let reach = d + 0.5 * (skin[q] + side) + spread(&[q], &tri);
                         // Farther than the reach from the triangle's box: farther from the triangle.
-                        if box_gap(p(q), p(q), lo, hi) >= reach {
+                        if box_gap(at[q], at[q], lo, hi) >= reach {
                             continue;
                         }
-                        if point_triangle(p(q), p(tri[0]), p(tri[1]), p(tri[2])).distance < reach {
-                            list.push((0, [q, tri[0], tri[1], tri[2]]));
+                        if point_triangle(at[q], at[tri[0]], at[tri[1]], at[tri[2]]).distance < reach {
+                            list.push((0, [id[q], id[tri[0]], id[tri[1]], id[tri[2]]]));
                         }
                     }
                 }
-                for e1 in edges_of(ti) {
-                    for e2 in edges_of(tj) {
-                        let (e1, e2) = if e1 < e2 { (e1, e2) } else { (e2, e1) };
-                        let (n1, n2) = ([e1.0, e1.1], [e2.0, e2.1]);
-                        let reach = d + 0.5 * (top(&n1) + top(&n2)) + spread(&n1, &n2);
-                        let (a, b, c, e) = (p(e1.0), p(e1.1), p(e2.0), p(e2.1));
+                // Each triangle's edges (ends in ascending node order), and whether the edge's box comes within
+                // the pair's reach of the other triangle's box: the pair's reach is at least every edge
+                // pair's (its skins and sweeps are maxima over more nodes), and the other triangle's box holds
+                // each of its edges' boxes, so an edge farther than that lists nothing.
+                let edge = |s: usize, t: usize| if id[s] < id[t] { [s, t] } else { [t, s] };
+                let edges = [[edge(0, 1), edge(1, 2), edge(2, 0)], [edge(3, 4), edge(4, 5), edge(5, 3)]];
+                let near = |e: [usize; 2], (lo, hi): (DVec3, DVec3)| {
+                    box_gap(at[e[0]].min(at[e[1]]), at[e[0]].max(at[e[1]]), lo, hi) < reach
+                };
+                let near_first = edges[0].map(|e| near(e, boxes[1]));
+                let near_second = edges[1].map(|e| near(e, boxes[0]));
+                for (k1, e1) in edges[0].into_iter().enumerate() {
+                    if !near_first[k1] {
+                        continue;
+                    }
+                    for (k2, e2) in edges[1].into_iter().enumerate() {
+                        if !near_second[k2] {
+                            continue;
+                        }
+                        let (e1, e2) =
+                            if (id[e1[0]], id[e1[1]]) < (id[e2[0]], id[e2[1]]) { (e1, e2) } else { (e2, e1) };
+                        let reach = d + 0.5 * (top(&e1) + top(&e2)) + spread(&e1, &e2);
+                        let (a, b, c, e) = (at[e1[0]], at[e1[1]], at[e2[0]], at[e2[1]]);
                         if box_gap(a.min(b), a.max(b), c.min(e), c.max(e)) >= reach {
                             continue;
                         }
                         if edge_edge(a, b, c, e).distance < reach {
-                            list.push((1, [e1.0, e1.1, e2.0, e2.1]));
+                            list.push((1, [id[e1[0]], id[e1[1]], id[e2[0]], id[e2[1]]]));
                         }
                     }
                 }
