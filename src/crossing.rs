@@ -415,6 +415,7 @@ fn pairs_by_sweep(x: &[DVec3], triangles: &[[u32; 3]], boxes: &[(DVec3, DVec3)])
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::testing::uniform;
 
     fn v(x: f64, y: f64, z: f64) -> DVec3 {
         DVec3::new(x, y, z)
@@ -455,13 +456,7 @@ mod tests {
     /// triangles of many sizes (a few large ones among them), and on a grid cloth folded through itself.
     #[test]
     fn the_grid_finds_what_testing_every_pair_finds() {
-        let mut seed = 0x2545_f491_4f6c_dd1du64;
-        let mut random = || {
-            seed ^= seed << 13;
-            seed ^= seed >> 7;
-            seed ^= seed << 17;
-            (seed >> 11) as f64 / (1u64 << 53) as f64
-        };
+        let mut random = uniform(0x2545_f491_4f6c_dd1d);
         let mut x = Vec::new();
         let mut tris = Vec::new();
         for t in 0..400u32 {
@@ -499,19 +494,15 @@ mod tests {
         assert_eq!(pairs_by_sweep(&x, &mesh.triangles, &boxes_of(&x, &mesh.triangles)), expected);
     }
 
-    /// The cloth's count, which leaves certified patches out, finds exactly the pairs of the plain count:
-    /// on a grid with a strip folded back through itself, the same crumpled by a random offset of its nodes (a third of a
-    /// cell), and the two side by side joined into one cloth; and it does leave triangles out (else it tests nothing).
+    /// The cloth's count, which leaves certified patches out, finds exactly the pairs of the plain count: on
+    /// a grid with a strip folded back through itself, the same crumpled by a random offset of its nodes (a
+    /// third of a cell), and the two side by side joined into one cloth; and it does leave triangles out
+    /// (else it tests nothing).
     #[test]
     fn the_cloth_count_finds_what_the_plain_count_finds() {
         use crate::cloth::{Cloth, SpringKind};
-        let mut seed = 0x9e37_79b9_7f4a_7c15u64;
-        let mut random = || {
-            seed ^= seed << 13;
-            seed ^= seed >> 7;
-            seed ^= seed << 17;
-            (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5
-        };
+        let mut next = uniform(0x9e37_79b9_7f4a_7c15);
+        let mut random = || next() - 0.5;
         let mesh = crate::mesh::Mesh::grid([1.0, 1.0], [24, 24]);
         // The strip x > 0.25 folded back over x in 0.05..0.25, waving through the flat part.
         let folded: Vec<DVec3> = mesh

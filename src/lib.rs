@@ -12,7 +12,8 @@
 //! stability    the step-limit estimate (Gershgorin)
 //! integrator   one file per scheme; they see forces through one function
 //! ledger       where the energy went: dissipated, injected, the integrator's drift
-//! corrections  what runs after a step, in one listed order (fixers, stretch limiter, colliders)
+//! crossing     the exact count of triangles passing through each other (tests, the first-crossing warning)
+//! corrections  what runs after a step, in one listed order (fixers, stretch limiter, colliders, self-collision)
 //! measure      energies and strains of a state
 //! forces       the force pipeline: one law per file and the one place a node's force is finished
 //! springs      how springs are swept: the kernel, the lattice fast path, the general list
@@ -23,6 +24,7 @@
 //! wind, track  the wind and keyframed poses over time
 //! memory       memory estimates and this process's usage
 //! parallel     thread-pool plumbing shared by every pass
+//! testing      what the unit tests share (built for tests only)
 //! ```
 
 #[cfg(feature = "record")]
@@ -45,5 +47,7 @@ pub mod scene;
 pub mod sim;
 pub mod springs;
 pub mod stability;
+#[cfg(test)]
+pub(crate) mod testing;
 pub mod track;
 pub mod wind;

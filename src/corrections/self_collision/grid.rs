@@ -287,14 +287,7 @@ mod tests {
     use super::*;
     use crate::mesh::Mesh;
 
-    fn rng(mut seed: u64) -> impl FnMut() -> f64 {
-        move || {
-            seed ^= seed << 13;
-            seed ^= seed >> 7;
-            seed ^= seed << 17;
-            (seed >> 11) as f64 / (1u64 << 53) as f64
-        }
-    }
+    use crate::testing::uniform as rng;
 
     fn boxes_of(x: &[DVec3], tris: &[[u32; 3]], margin: f64) -> Vec<Aabb> {
         tris.iter().map(|t| Aabb::of_triangle(x[t[0] as usize], x[t[1] as usize], x[t[2] as usize], margin)).collect()

@@ -244,13 +244,8 @@ mod tests {
     #[test]
     fn random_pairs_are_never_beaten_by_sampling() {
         // The closest points are a minimum: no sampled pair of points on the primitives is closer.
-        let mut seed = 0x9e37_79b9_7f4a_7c15u64;
-        let mut rnd = move || {
-            seed ^= seed << 13;
-            seed ^= seed >> 7;
-            seed ^= seed << 17;
-            (seed >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
-        };
+        let mut uniform = crate::testing::uniform(0x9e37_79b9_7f4a_7c15);
+        let mut rnd = move || uniform() * 2.0 - 1.0;
         for _ in 0..200 {
             let mut p = || v(rnd(), rnd(), rnd());
             let (a, b, c, d, q) = (p(), p(), p(), p(), p());
