@@ -240,6 +240,8 @@ pub struct SelfCollision {
     pairs: Vec<(u32, u32)>,
     /// The listed primitives: (kind, nodes), sorted and unique.
     list: Vec<(u8, [u32; 4])>,
+    /// Scratch: the listed primitives as keys ([`listed`]) while detection sorts them.
+    keys: Vec<u128>,
     /// The listed primitives evaluated at the start of the step, in the list's order.
     contacts: Vec<Contact>,
     /// The nodes of the listed primitives, ascending, and per such node `node_start[k]..node_start[k + 1]`
@@ -526,10 +528,9 @@ impl SelfCollision {
         // Every primitive of every pair closer than its reach d + (s_1 + s_2) / 2 (s: the largest skin of each
         // side's nodes); one primitive is reached from several pairs (a node from each triangle around it),
         // so the list is sorted and made unique after.
-        self.list.clear();
         // A pair's six nodes are read once (its first triangle's at slots 0..3, the second's at 3..6): their
         // places, skins and sweeps.
-        let narrow = |pairs: &[(u32, u32)], list: &mut Vec<(u8, [u32; 4])>| {
+        let narrow = |pairs: &[(u32, u32)], list: &mut Vec<u128>| {
             for &(i, j) in pairs {
                 let (ti, tj) = (tris[i as usize], tris[j as usize]);
                 let id = [ti[0], ti[1], ti[2], tj[0], tj[1], tj[2]];
@@ -570,7 +571,7 @@ impl SelfCollision {
                             continue;
                         }
                         if point_triangle(at[q], at[tri[0]], at[tri[1]], at[tri[2]]).distance < reach {
-                            list.push((0, [id[q], id[tri[0]], id[tri[1]], id[tri[2]]]));
+                            list.push(listed(0, [id[q], id[tri[0]], id[tri[1]], id[tri[2]]]));
                         }
                     }
                 }
@@ -601,7 +602,7 @@ impl SelfCollision {
                             continue;
                         }
                         if edge_edge(a, b, c, e).distance < reach {
-                            list.push((1, [id[e1[0]], id[e1[1]], id[e2[0]], id[e2[1]]]));
+                            list.push(listed(1, [id[e1[0]], id[e1[1]], id[e2[0]], id[e2[1]]]));
                         }
                     }
                 }
@@ -609,10 +610,14 @@ impl SelfCollision {
         };
         // In chunks on rayon's pool (a pair is heavy enough that a few hundred pay for waking it),
         // concatenated in chunk order and sorted: the same list on any thread count.
+        // Each primitive as one 128-bit key (see [`listed`]), sorted as numbers: the list's total order.
+        assert!(self.anchor.len() <= 1 << 31, "self-collision keys hold node indices below 2^31");
+        let mut keys = std::mem::take(&mut self.keys);
+        keys.clear();
         if self.pairs.len() <= NARROW_CHUNK {
-            narrow(&self.pairs, &mut self.list);
+            narrow(&self.pairs, &mut keys);
         } else {
-            let parts: Vec<Vec<(u8, [u32; 4])>> = self
+            let parts: Vec<Vec<u128>> = self
                 .pairs
                 .par_chunks(NARROW_CHUNK)
                 .map(|chunk| {
@@ -622,16 +627,19 @@ impl SelfCollision {
                 })
                 .collect();
             for part in parts {
-                self.list.extend_from_slice(&part);
+                keys.extend_from_slice(&part);
             }
         }
         // (A long list on rayon's pool: a total order has one sorted arrangement, whatever the threads.)
-        if self.list.len() > PARALLEL_SORT {
-            self.list.par_sort_unstable();
+        if keys.len() > PARALLEL_SORT {
+            keys.par_sort_unstable();
         } else {
-            self.list.sort_unstable();
+            keys.sort_unstable();
         }
-        self.list.dedup();
+        keys.dedup();
+        self.list.clear();
+        self.list.extend(keys.iter().map(|&k| unlisted(k)));
+        self.keys = keys;
         // Per touched node, its primitives' slots by counting sort, ascending: the nodes are marked, then
         // ranked in ascending order (`rank`, per node of the cloth; u32::MAX: not listed).
         let nodes = self.anchor.len();
@@ -1028,6 +1036,27 @@ fn separated(a: [DVec3; 3], b: [DVec3; 3], reach: f64) -> bool {
         || gap((b[1] - b[0]).cross(b[2] - b[0])) >= need
 }
 
+/// A listed primitive (`kind`, `nodes`) as one number whose order is the list's total order (kind, then
+/// the nodes in turn): the kind in the top bit, then each node in 32 bits, the first in bits 96-126 (node
+/// indices are below 2^31: a cloth of 2^31 nodes would need 48 GB for its positions alone).
+#[inline(always)]
+fn listed(kind: u8, nodes: [u32; 4]) -> u128 {
+    debug_assert!(kind < 2 && nodes[0] < 1 << 31);
+    (kind as u128) << 127
+        | (nodes[0] as u128) << 96
+        | (nodes[1] as u128) << 64
+        | (nodes[2] as u128) << 32
+        | nodes[3] as u128
+}
+
+/// The primitive of a key of [`listed`].
+#[inline(always)]
+fn unlisted(key: u128) -> (u8, [u32; 4]) {
+    let kind = (key >> 127) as u8;
+    let node = |shift: u32| ((key >> shift) as u32) & if shift == 96 { 0x7fff_ffff } else { u32::MAX };
+    (kind, [node(96), node(64), node(32), node(0)])
+}
+
 /// A listed primitive evaluated at `x`: its weights, normal and distance.
 fn evaluate(kind: u8, nodes: [u32; 4], x: &[DVec3]) -> Contact {
     let p = |i: u32| x[i as usize];
@@ -1066,6 +1095,35 @@ mod tests {
     use super::neighbours::share_vertex;
     use super::*;
     use crate::cloth::SpringKind;
+
+    /// Keys of listed primitives come back as they went in, and sort as the primitives do (kind, then the
+    /// nodes in turn), including at the largest node index.
+    #[test]
+    fn listed_keys_keep_the_primitives_and_their_order() {
+        let top = (1u32 << 31) - 1;
+        let mut prims = vec![
+            (1u8, [0u32, 0, 0, 0]),
+            (0, [top, top, u32::MAX, u32::MAX]),
+            (0, [3, 9, 1, 2]),
+            (0, [3, 9, 1, 1]),
+            (1, [3, 0, u32::MAX, 7]),
+            (0, [0, u32::MAX, 0, 0]),
+            (1, [top, 0, 0, 0]),
+            (0, [4, 0, 0, 0]),
+        ];
+        let mut uniform = crate::testing::uniform(17);
+        for _ in 0..200 {
+            let mut n = || (uniform() * 40.0) as u32;
+            prims.push(((n() % 2) as u8, [n(), n(), n(), n()]));
+        }
+        let mut keys: Vec<u128> = prims.iter().map(|&(k, n)| listed(k, n)).collect();
+        for (key, prim) in keys.iter().zip(&prims) {
+            assert_eq!(unlisted(*key), *prim);
+        }
+        keys.sort_unstable();
+        prims.sort_unstable();
+        assert_eq!(keys.iter().map(|&k| unlisted(k)).collect::<Vec<_>>(), prims);
+    }
 
     /// Two separate triangles, one above the other: a cloth of two layers.
     fn layers(gap: f64) -> (Cloth, Vec<DVec3>) {
