@@ -11,6 +11,12 @@
 //!
 //! The viewer opens `index.html?url=<absolute http URL of a .rrd>&hide_welcome_screen`. Without the
 //! binary, reports link to the hosted viewer of the same version ([`hosted_url`]).
+//!
+//! The copy stays off the network ([`offline_index`]): Rerun's `index.html` links the Inter font from Google's
+//! servers, and the viewer's wasm posts analytics to `tel.rerun.io` when it is online. The copied page drops
+//! the font links (the page falls back to `sans-serif`) and carries a Content-Security-Policy that lets it
+//! fetch only from its own origin (`connect-src 'self'`, `font-src 'self'`), so the browser refuses any call
+//! out before it is made. Recordings are served from the report's own origin (`drape serve`), so they load.
 
 use anyhow::{bail, Context, Result};
 use std::io::Read;
@@ -152,7 +158,8 @@ fn copy_from_server(dir: &Path) -> Result<()> {
     let _ = std::fs::remove_dir_all(&temp);
     std::fs::create_dir_all(&temp).with_context(|| format!("cannot create {}", temp.display()))?;
     let result = (|| -> Result<()> {
-        std::fs::write(temp.join("index.html"), &index)?;
+        let index = String::from_utf8(index).context("index.html is not UTF-8")?;
+        std::fs::write(temp.join("index.html"), offline_index(&index)?)?;
         for (name, needed) in FILES.iter().skip(1) {
             match fetch(&format!("{base}/{name}")) {
                 Ok(bytes) => std::fs::write(temp.join(name), bytes)?,
@@ -174,10 +181,70 @@ fn copy_from_server(dir: &Path) -> Result<()> {
     result
 }
 
+/// The policy the copied viewer page carries: fetches, fonts and styles only from its own origin (inline
+/// styles allowed: the page has one `<style>`), nothing else restricted (the page's inline scripts, its wasm
+/// and its service worker run as served).
+pub const OFFLINE_POLICY: &str = "connect-src 'self'; font-src 'self'; style-src 'self' 'unsafe-inline'";
+
+/// Rerun's viewer page `index` without its calls out: every `<link>` element to Google's font servers removed,
+/// and [`OFFLINE_POLICY`] as a `<meta http-equiv="Content-Security-Policy">` first in `<head>`. An error when
+/// the page has no `<head>` (a viewer page this code does not know).
+pub fn offline_index(index: &str) -> Result<String> {
+    let mut out = String::with_capacity(index.len() + 200);
+    let mut rest = index;
+    while let Some(start) = rest.find("<link") {
+        let Some(len) = rest[start..].find('>') else { break };
+        let element = &rest[start..start + len + 1];
+        out.push_str(&rest[..start]);
+        if !(element.contains("fonts.googleapis.com") || element.contains("fonts.gstatic.com")) {
+            out.push_str(element);
+        }
+        rest = &rest[start + len + 1..];
+    }
+    out.push_str(rest);
+    let head = out.find("<head>").context("the viewer's index.html has no <head>: not a page drape knows")?;
+    let meta = format!("\n    <meta http-equiv=\"Content-Security-Policy\" content=\"{OFFLINE_POLICY}\" />");
+    out.insert_str(head + "<head>".len(), &meta);
+    Ok(out)
+}
+
 /// GETs a URL on 127.0.0.1; any status but 200 is an error.
 fn fetch(url: &str) -> Result<Vec<u8>> {
     let response = ureq::get(url).call().with_context(|| format!("GET {url}"))?;
     let mut bytes = Vec::new();
     response.into_body().into_reader().read_to_end(&mut bytes).with_context(|| format!("reading {url}"))?;
     Ok(bytes)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The head of Rerun 0.36.3's `index.html`, as `rerun --serve-web` serves it.
+    const HEAD: &str = r#"<!doctype html>
+<html lang="en">
+  <head>
+    <link rel="icon" href="favicon.ico" sizes="16x16 32x32 48x48" />
+    <link rel="preconnect" href="https://fonts.googleapis.com" />
+    <link rel="preconnect" href="https://fonts.gstatic.com" crossorigin />
+    <link
+      href="https://fonts.googleapis.com/css2?family=Inter:wght@100;500&display=swap"
+      rel="stylesheet"
+    />
+    <title>Rerun Viewer</title>
+  </head>"#;
+
+    #[test]
+    fn the_copied_page_drops_the_font_links_and_allows_only_its_own_origin() {
+        let page = offline_index(HEAD).unwrap();
+        assert!(!page.contains("googleapis") && !page.contains("gstatic"), "{page}");
+        assert!(page.contains(r#"<link rel="icon" href="favicon.ico""#), "other links stay: {page}");
+        assert!(page.contains("<title>Rerun Viewer</title>"), "{page}");
+        let meta = format!(
+            r#"<head>
+    <meta http-equiv="Content-Security-Policy" content="{OFFLINE_POLICY}" />"#
+        );
+        assert!(page.contains(&meta), "{page}");
+        assert!(offline_index("<html><body></body></html>").is_err(), "a page without <head>");
+    }
 }

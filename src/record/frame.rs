@@ -506,11 +506,18 @@ fn log_drawn(
     let vectors: Vec<[f32; 3]> =
         if wind.enabled { vec![(wind.velocity.as_vec3() * scene.wind_scale).to_array()] } else { vec![] };
     let origins: Vec<[f32; 3]> = if wind.enabled { vec![scene.wind_origin] } else { vec![] };
+    // The arrow is drawn to the cloth's scale, so its label says the speed it stands for.
+    let labels: Vec<String> =
+        if wind.enabled { vec![format!("wind {:.1} m/s", wind.velocity.length())] } else { vec![] };
     wind_rows.push(
         rec,
         frame,
         t,
-        &rerun::Arrows3D::from_vectors(vectors).with_origins(origins).with_colors([[120u8, 220, 255]]),
+        &rerun::Arrows3D::from_vectors(vectors)
+            .with_origins(origins)
+            .with_labels(labels)
+            .with_show_labels(true)
+            .with_colors([[120u8, 220, 255]]),
     )?;
     for mesh in meshes {
         if mesh.frames.len() >= mesh.per_send {

@@ -125,6 +125,11 @@ fn no_arguments_runs_the_built_in_hanging_scene() {
     assert!(wind.at(200, "Arrows3D:vectors").unwrap().numbers().is_empty());
     let late = wind.at(300, "Arrows3D:vectors").unwrap().numbers().to_vec();
     assert!(close(&late, [3.0, 0.0, 3.0]), "{late:?}");
+    // The arrow's label says the speed it stands for, and goes with it while the wind is off.
+    let label = |frame| wind.at(frame, "Arrows3D:labels").map(|v| v.texts().to_vec()).unwrap_or_default();
+    assert_eq!(label(60), ["wind 4.0 m/s"]);
+    assert!(label(200).is_empty(), "{:?}", label(200));
+    assert_eq!(label(300), ["wind 4.2 m/s"]);
     let events = rec.entity("events").unwrap();
     let all: Vec<String> = events.frames.values().flat_map(|c| c["TextLog:text"].texts().to_vec()).collect();
     for needle in ["wind switched off", "wind switched on", "fixer 0 starts moving", "fixer 0 stops moving"] {

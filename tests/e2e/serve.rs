@@ -41,6 +41,44 @@ impl Drop for Server {
     }
 }
 
+/// Opens `url` in headless Chromium (WebGL on SwiftShader, as the viewer needs) with its console on stderr,
+/// until a line holds `until` or 90 s pass; stops the browser's whole process group; returns the log.
+fn console_until(browser: &std::path::Path, dir: &std::path::Path, url: &str, until: &str) -> String {
+    use std::os::unix::process::CommandExt as _;
+    let log_path = dir.join("chromium-console.log");
+    let child = std::process::Command::new(browser)
+        .args(["--headless", "--no-sandbox", "--no-first-run", "--disable-background-networking"])
+        .args(["--use-angle=swiftshader", "--enable-unsafe-swiftshader", "--window-size=800,600"])
+        .args(["--enable-logging=stderr", "--v=0"])
+        .arg(format!("--user-data-dir={}", dir.join("console-profile").display()))
+        .arg(url)
+        .stdin(Stdio::null())
+        .stdout(Stdio::null())
+        .stderr(std::fs::File::create(&log_path).unwrap())
+        .process_group(0)
+        .spawn()
+        .unwrap();
+    let start = std::time::Instant::now();
+    let mut log = String::new();
+    while start.elapsed() < Duration::from_secs(90) {
+        std::thread::sleep(Duration::from_millis(250));
+        log = String::from_utf8_lossy(&std::fs::read(&log_path).unwrap()).into_owned();
+        if log.contains(until) {
+            // A moment more for the calls the viewer makes once the recording is in.
+            std::thread::sleep(Duration::from_secs(2));
+            log = String::from_utf8_lossy(&std::fs::read(&log_path).unwrap()).into_owned();
+            break;
+        }
+    }
+    // SAFETY: kill(2) on the browser's own process group; it touches no memory.
+    unsafe {
+        libc::kill(-(child.id() as libc::pid_t), libc::SIGKILL);
+    }
+    let mut child = child;
+    let _ = child.wait();
+    log
+}
+
 /// Percent-decodes a query value.
 fn decode(s: &str) -> String {
     let b = s.as_bytes();
@@ -121,7 +159,20 @@ fn serve_gives_back_the_page_the_viewer_and_the_recording_and_refuses_paths_out_
         assert_eq!(target, format!("{base}viewer/index.html"));
         let (status, kind, html) = get(&link);
         assert_eq!((status, kind.as_str()), (200, "text/html; charset=utf-8"));
-        assert!(String::from_utf8(html).unwrap().contains("re_viewer.js"), "Rerun's viewer page");
+        let html = String::from_utf8(html).unwrap();
+        assert!(html.contains("re_viewer.js"), "Rerun's viewer page");
+        // Off the network: no font from Google, and a policy that lets the page fetch from its own origin only.
+        assert!(!html.contains("fonts.googleapis.com") && !html.contains("fonts.gstatic.com"), "{html}");
+        assert!(html.contains(r#"http-equiv="Content-Security-Policy" content="connect-src 'self';"#), "{html}");
+        if let Some(browser) = chromium(test) {
+            // The viewer in a real browser: it loads the served recording, and every call out it tries
+            // (Rerun's analytics to tel.rerun.io) is refused by the page's policy before it leaves.
+            let log = console_until(&browser, &dir, &format!("{link}&renderer=webgl"), "Finished decoding .rrd");
+            assert!(log.contains(&format!("Finished decoding .rrd file from \"{base}calm.rrd\"")), "{log}");
+            for line in log.lines().filter(|l| l.contains("tel.rerun.io") || l.contains("fonts.g")) {
+                assert!(line.contains("Content Security Policy"), "a call out not refused: {line}");
+            }
+        }
         let (status, kind, js) = get(&format!("{base}viewer/re_viewer.js"));
         assert_eq!((status, kind.as_str(), js.len() > 10_000), (200, "text/javascript; charset=utf-8", true));
         let (status, kind, wasm) = get(&format!("{base}viewer/re_viewer_bg.wasm"));
