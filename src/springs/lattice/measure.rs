@@ -107,8 +107,10 @@ impl Lattice {
                 }
             };
             fill(&mut soa[..3], &x[i0..end]);
-            if let Some(v) = v {
-                fill(&mut soa[3..], &v[i0..end]);
+            match v {
+                Some(v) => fill(&mut soa[3..], &v[i0..end]),
+                // No velocities asked for: empty arrays (the buffers may be a thread's, kept from a call that had them).
+                None => soa[3..].iter_mut().for_each(Vec::clear),
             }
             let xs = [&soa[0][..], &soa[1][..], &soa[2][..]];
             let vs = [&soa[3][..], &soa[4][..], &soa[5][..]];
@@ -133,10 +135,13 @@ impl Lattice {
                 })
                 .collect()
         };
-        let per_block: Vec<Vec<R>> = (0..self.nodes.div_ceil(MEASURE_BLOCK))
-            .into_par_iter()
-            .map_init(|| std::array::from_fn(|_| Vec::new()), block)
-            .collect();
+        let blocks = self.nodes.div_ceil(MEASURE_BLOCK);
+        if blocks <= 1 {
+            // A small cloth (the ledger measures every step): on the calling thread, into buffers it keeps.
+            return SMALL_SOA.with_borrow_mut(|soa| if blocks == 1 { block(soa, 0) } else { Vec::new() });
+        }
+        let per_block: Vec<Vec<R>> =
+            (0..blocks).into_par_iter().map_init(|| std::array::from_fn(|_| Vec::new()), block).collect();
         per_block.into_iter().flatten().collect()
     }
 
@@ -148,6 +153,11 @@ impl Lattice {
             .into_iter()
             .fold(0.0, |s, e| s + e)
     }
+}
+
+thread_local! {
+    /// The component arrays of a cloth of one block, kept from call to call on each thread.
+    static SMALL_SOA: std::cell::RefCell<[Vec<f64>; 6]> = std::cell::RefCell::new(std::array::from_fn(|_| Vec::new()));
 }
 
 /// `m` entries from `q` of each component array (none of an empty one: velocities not asked for).
@@ -184,22 +194,21 @@ unsafe fn class_power_avx(w: Windows, l0: &[f64]) -> f64 {
 }
 
 /// ((v_a - v_b) . d)^2 / |d|^2 over a run of at most [`MEASURE_CHUNK`] slots (empty slots and zero-length
-/// springs add +0), then [`sum4`].
+/// springs add +0), added as [`sum4`] would.
 #[inline(always)]
 fn class_power(w: Windows, l0: &[f64]) -> f64 {
     let len = l0.len().min(MEASURE_CHUNK);
-    let l0 = &l0[..len];
-    let ([a0, a1, a2], [b0, b1, b2]) = (w.a.map(|s| &s[..len]), w.b.map(|s| &s[..len]));
-    let ([u0, u1, u2], [w0, w1, w2]) = (w.va.map(|s| &s[..len]), w.vb.map(|s| &s[..len]));
-    let mut e = [0.0f64; MEASURE_CHUNK];
-    let e = &mut e[..len];
-    for t in 0..len {
-        let (dx, dy, dz) = (a0[t] - b0[t], a1[t] - b1[t], a2[t] - b2[t]);
-        let dv = (u0[t] - w0[t]) * dx + (u1[t] - w1[t]) * dy + (u2[t] - w2[t]) * dz;
-        let l2 = dx * dx + dy * dy + dz * dz;
-        e[t] = (dv * dv / l2).keep(!l0[t].is_nan() && l2 > f64::MIN_POSITIVE);
-    }
-    sum4(e)
+    sum4_in_runs(len, |r, e| {
+        let l0 = &l0[r.clone()];
+        let ([a0, a1, a2], [b0, b1, b2]) = (w.a.map(|s| &s[r.clone()]), w.b.map(|s| &s[r.clone()]));
+        let ([u0, u1, u2], [w0, w1, w2]) = (w.va.map(|s| &s[r.clone()]), w.vb.map(|s| &s[r.clone()]));
+        for t in 0..e.len() {
+            let (dx, dy, dz) = (a0[t] - b0[t], a1[t] - b1[t], a2[t] - b2[t]);
+            let dv = (u0[t] - w0[t]) * dx + (u1[t] - w1[t]) * dy + (u2[t] - w2[t]) * dz;
+            let l2 = dx * dx + dy * dy + dz * dz;
+            e[t] = (dv * dv / l2).keep(!l0[t].is_nan() && l2 > f64::MIN_POSITIVE);
+        }
+    })
 }
 
 /// [`class_energy`], with AVX when the processor has it.
@@ -231,11 +240,24 @@ unsafe fn class_energy_avx(a: [&[f64]; 3], b: [&[f64]; 3], k: &[f64], l0: &[f64]
     class_energy(a, b, k, l0)
 }
 
+/// Slots whose terms are computed (SIMD) before they are added: a multiple of 4, so the lanes run on from
+/// one run to the next exactly as in one [`sum4`] over all the terms. Small, so that a small cloth does not
+/// clear a whole chunk's buffer (8 KiB) for a few slots.
+const RUN: usize = 128;
+
 /// The sum of `e`, four lanes (entry t into lane t % 4), then `(l0 + l1) + (l2 + l3)`: a fixed order the
-/// compiler can keep in one SIMD register.
-#[inline(always)]
+/// compiler can keep in one SIMD register. The order every sum here follows ([`sum4_in_runs`]); kept as the
+/// tests' reference.
+#[cfg(test)]
 fn sum4(e: &[f64]) -> f64 {
     let mut l = [0.0f64; 4];
+    add4(&mut l, e);
+    (l[0] + l[1]) + (l[2] + l[3])
+}
+
+/// `e` added into the four lanes `l`, entry t into lane t % 4.
+#[inline(always)]
+fn add4(l: &mut [f64; 4], e: &[f64]) {
     let whole = e.chunks_exact(4);
     let tail = whole.remainder();
     for c in whole {
@@ -244,38 +266,56 @@ fn sum4(e: &[f64]) -> f64 {
     for (j, &x) in tail.iter().enumerate() {
         l[j] += x;
     }
+}
+
+/// [`sum4`] of `len` terms that `terms(r, e)` writes into `e` for the slots `r`, [`RUN`] slots at a time:
+/// the same additions in the same order, so the same bits.
+#[inline(always)]
+fn sum4_in_runs(len: usize, mut terms: impl FnMut(Range<usize>, &mut [f64])) -> f64 {
+    let (mut l, mut e) = ([0.0f64; 4], [0.0f64; RUN]);
+    for s in (0..len).step_by(RUN) {
+        let e = &mut e[..RUN.min(len - s)];
+        terms(s..s + e.len(), e);
+        add4(&mut l, e);
+    }
     (l[0] + l[1]) + (l[2] + l[3])
 }
 
 /// The largest of `r` (0 if empty or all smaller), NaN winning; four lanes as in [`sum4`].
-#[inline(always)]
+#[cfg(test)]
 fn max4(r: &[f64]) -> f64 {
     let mut l = [0.0f64; 4];
+    worse4(&mut l, r);
+    worse(worse(l[0], l[1]), worse(l[2], l[3]))
+}
+
+/// `r` folded into the four lanes `l` by [`worse`], entry t into lane t % 4.
+#[inline(always)]
+fn worse4(l: &mut [f64; 4], r: &[f64]) {
     let whole = r.chunks_exact(4);
     let tail = whole.remainder();
     for c in whole {
-        l = [worse(l[0], c[0]), worse(l[1], c[1]), worse(l[2], c[2]), worse(l[3], c[3])];
+        *l = [worse(l[0], c[0]), worse(l[1], c[1]), worse(l[2], c[2]), worse(l[3], c[3])];
     }
     for (j, &x) in tail.iter().enumerate() {
         l[j] = worse(l[j], x);
     }
-    worse(worse(l[0], l[1]), worse(l[2], l[3]))
 }
 
-/// Energy of a run of at most [`MEASURE_CHUNK`] slots (J): every slot's term first (SIMD), then [`sum4`].
+/// Energy of a run of at most [`MEASURE_CHUNK`] slots (J): the slots' terms (SIMD), added as [`sum4`] would.
 #[inline(always)]
 fn class_energy(a: [&[f64]; 3], b: [&[f64]; 3], k: &[f64], l0: &[f64]) -> f64 {
     let len = k.len().min(MEASURE_CHUNK);
-    let (k, l0, [a0, a1, a2], [b0, b1, b2]) = (&k[..len], &l0[..len], a.map(|s| &s[..len]), b.map(|s| &s[..len]));
-    let mut e = [0.0f64; MEASURE_CHUNK];
-    let e = &mut e[..len];
-    for t in 0..len {
-        let (dx, dy, dz) = (a0[t] - b0[t], a1[t] - b1[t], a2[t] - b2[t]);
-        let stretch = (dx * dx + dy * dy + dz * dz).sqrt() - l0[t];
-        // Empty slots (l0 NaN) add +0.
-        e[t] = (0.5 * k[t] * (stretch * stretch)).keep(!l0[t].is_nan());
-    }
-    sum4(e)
+    sum4_in_runs(len, |r, e| {
+        let (k, l0) = (&k[r.clone()], &l0[r.clone()]);
+        let ([a0, a1, a2], [b0, b1, b2]) = (a.map(|s| &s[r.clone()]), b.map(|s| &s[r.clone()]));
+        for t in 0..e.len() {
+            let (dx, dy, dz) = (a0[t] - b0[t], a1[t] - b1[t], a2[t] - b2[t]);
+            let stretch = (dx * dx + dy * dy + dz * dz).sqrt() - l0[t];
+            // Empty slots (l0 NaN) add +0.
+            e[t] = (0.5 * k[t] * (stretch * stretch)).keep(!l0[t].is_nan());
+        }
+    })
 }
 
 /// [`class_stretch2`] compiled with AVX (the same operations, so the same bits).
@@ -286,16 +326,52 @@ unsafe fn class_stretch2_avx(a: [&[f64]; 3], b: [&[f64]; 3], inv_rest2: &[f64]) 
 }
 
 /// The largest (l / l0)^2 of a run of at most [`MEASURE_CHUNK`] slots with l0 > 0 (0 if none), NaN winning:
-/// every slot's ratio first (SIMD, a product by 1 / l0^2: no division), then [`max4`].
+/// the slots' ratios (SIMD, a product by 1 / l0^2: no division), [`RUN`] at a time, folded into four lanes as
+/// one [`max4`] over the run would.
 #[inline(always)]
 fn class_stretch2(a: [&[f64]; 3], b: [&[f64]; 3], inv_rest2: &[f64]) -> f64 {
     let len = inv_rest2.len().min(MEASURE_CHUNK);
-    let (inv, [a0, a1, a2], [b0, b1, b2]) = (&inv_rest2[..len], a.map(|s| &s[..len]), b.map(|s| &s[..len]));
-    let mut r = [0.0f64; MEASURE_CHUNK];
-    let r = &mut r[..len];
-    for t in 0..len {
-        let (dx, dy, dz) = (a0[t] - b0[t], a1[t] - b1[t], a2[t] - b2[t]);
-        r[t] = ((dx * dx + dy * dy + dz * dz) * inv[t]).keep(inv[t] != 0.0);
+    let (mut l, mut r) = ([0.0f64; 4], [0.0f64; RUN]);
+    for s in (0..len).step_by(RUN) {
+        let r = &mut r[..RUN.min(len - s)];
+        let q = s..s + r.len();
+        let (inv, [a0, a1, a2], [b0, b1, b2]) =
+            (&inv_rest2[q.clone()], a.map(|x| &x[q.clone()]), b.map(|x| &x[q.clone()]));
+        for t in 0..r.len() {
+            let (dx, dy, dz) = (a0[t] - b0[t], a1[t] - b1[t], a2[t] - b2[t]);
+            r[t] = ((dx * dx + dy * dy + dz * dz) * inv[t]).keep(inv[t] != 0.0);
+        }
+        worse4(&mut l, r);
     }
-    max4(r)
+    worse(worse(l[0], l[1]), worse(l[2], l[3]))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The runs of [`RUN`] slots add and compare in the order of one [`sum4`] / [`max4`] over the whole chunk:
+    /// the same bits at every length, through each run boundary and tail.
+    #[test]
+    fn terms_in_runs_give_the_bits_of_one_pass_over_the_chunk() {
+        let mut u = crate::testing::uniform(0x2545_f491_4f6c_dd1d);
+        // Magnitudes over 12 decades, so that the order of the additions shows in the last bits.
+        let terms: Vec<f64> = (0..MEASURE_CHUNK).map(|_| (u() - 0.3) * 10f64.powf(12.0 * u() - 6.0)).collect();
+        for len in (0..=MEASURE_CHUNK).filter(|&n| n < 2 * RUN + 9 || n % 61 == 0 || n == MEASURE_CHUNK) {
+            let e = &terms[..len];
+            let runs = sum4_in_runs(len, |r, out| out.copy_from_slice(&e[r]));
+            assert_eq!(runs.to_bits(), sum4(e).to_bits(), "sum of {len}");
+            let whole: f64 = e.iter().sum();
+            assert!((runs - whole).abs() <= 1e-9 * e.iter().map(|x| x.abs()).sum::<f64>(), "{runs} against {whole}");
+        }
+        // The largest squared stretch: unit rest lengths, a along x, b at the origin, so each ratio is a0^2.
+        let zeros = vec![0.0; MEASURE_CHUNK];
+        let ones = vec![1.0; MEASURE_CHUNK];
+        for len in [0, 3, RUN - 1, RUN, RUN + 5, 3 * RUN + 2, MEASURE_CHUNK] {
+            let a0: Vec<f64> = terms[..len].to_vec();
+            let ratios: Vec<f64> = a0.iter().map(|x| x * x).collect();
+            let got = class_stretch2([&a0, &zeros[..len], &zeros[..len]], [&zeros[..len]; 3], &ones[..len]);
+            assert_eq!(got.to_bits(), max4(&ratios).to_bits(), "largest of {len}");
+        }
+    }
 }

@@ -120,7 +120,8 @@ fn drive_part<T: Real, P: Pass<T>, O, D: Deliver<O>>(
     let mut soa: Vec<&mut [T]> = soa.chunks_exact_mut(span).collect();
     let mut windows: Vec<&mut [T]> = windows.chunks_exact_mut(window).collect();
     let mut acc: Vec<&mut [T]> = acc.chunks_exact_mut(BLOCK).collect();
-    let mut total = [[0.0f64; BLOCK]; 3];
+    // Every entry handed on was written by `pass.finish` first, so the buffer is reused as it is.
+    let mut total = TOTALS.take().unwrap_or_else(|| Box::new([[0.0f64; BLOCK]; 3]));
     // Slots before the first block are springs of the part before (or of no node): never gathered by an
     // output node except as the zero of "no spring".
     for w in windows.iter_mut() {
@@ -171,7 +172,7 @@ fn drive_part<T: Real, P: Pass<T>, O, D: Deliver<O>>(
         }
         pass.finish(b0, g0..m, &acc, &mut total);
         if g0 < m {
-            let [tx, ty, tz] = &total;
+            let [tx, ty, tz] = &*total;
             deliver.deliver(out, b0 + g0 - nodes.start, b0 + g0, [&tx[g0..m], &ty[g0..m], &tz[g0..m]]);
         }
         if b1 < nodes.end {
@@ -181,6 +182,13 @@ fn drive_part<T: Real, P: Pass<T>, O, D: Deliver<O>>(
         }
         b0 = b1;
     }
+    TOTALS.set(Some(total));
+}
+
+thread_local! {
+    /// A block's finished totals, one buffer per thread, kept from sweep to sweep. Clearing a fresh one
+    /// (48 KiB) every part and step was 20 % of a 121-node cloth's instructions.
+    static TOTALS: std::cell::Cell<Option<Box<[[f64; BLOCK]; 3]>>> = const { std::cell::Cell::new(None) };
 }
 
 /// Positions and velocities, node by node, into six component arrays (x, y, z, v_x, v_y, v_z).
