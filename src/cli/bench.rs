@@ -8,10 +8,10 @@
 
 use super::output::Output;
 use super::run::apply_threads;
+use super::summary::{BenchReport, Spread};
 use super::{spring_lines, BenchArgs, Failure};
 use crate::record::{self, Recorder, Sink};
 use crate::sim::Simulation;
-use serde_json::json;
 use std::time::Instant;
 
 /// Peak resident set size of this process, bytes (from `getrusage`; 0 where it fails).
@@ -114,27 +114,32 @@ pub fn bench(args: BenchArgs) -> Result<(), Failure> {
     let iterations: Vec<u32> = sim.frame_iterations.clone();
     let threads_used = if sim.par == crate::parallel::Parallel::Yes { rayon::current_num_threads() } else { 1 };
     let mean = if ms.is_empty() { 0.0 } else { ms.iter().sum::<f64>() / ms.len() as f64 };
-    let report = json!({
-        "scene": sim.scene.name,
-        "integrator": sim.scene.integrator.name(),
-        "nodes": sim.cloth.nodes(),
-        "springs": sim.cloth.springs.len(),
-        "substeps": sim.scene.substeps,
-        "threads": threads_used,
-        "parallel": sim.par == crate::parallel::Parallel::Yes,
-        "frames": args.frames,
-        "record": args.record,
-        "ms_per_frame": { "min": ms.first().copied().unwrap_or(0.0), "median": median, "mean": mean, "max": ms.last().copied().unwrap_or(0.0) },
-        "frames_per_second": if median > 0.0 { 1e3 / median } else { 0.0 },
-        "ns_per_spring_update": ns_per_spring,
-        "wall_seconds": wall,
-        "cpu_seconds": cpu,
-        "load_average_before": load,
-        "flush_ms": flush_ms,
-        "recording_bytes": bytes,
-        "peak_rss_bytes": rss,
-        "solver_iterations_last_frame": iterations,
-    });
+    let report = BenchReport {
+        scene: sim.scene.name.clone(),
+        integrator: sim.scene.integrator.name().to_owned(),
+        nodes: sim.cloth.nodes(),
+        springs: sim.cloth.springs.len(),
+        substeps: sim.scene.substeps,
+        threads: threads_used,
+        parallel: sim.par == crate::parallel::Parallel::Yes,
+        frames: args.frames,
+        record: args.record,
+        ms_per_frame: Spread {
+            min: ms.first().copied().unwrap_or(0.0),
+            median,
+            mean,
+            max: ms.last().copied().unwrap_or(0.0),
+        },
+        frames_per_second: if median > 0.0 { 1e3 / median } else { 0.0 },
+        ns_per_spring_update: ns_per_spring,
+        wall_seconds: wall,
+        cpu_seconds: cpu,
+        load_average_before: load,
+        flush_ms,
+        recording_bytes: bytes,
+        peak_rss_bytes: rss,
+        solver_iterations_last_frame: iterations.clone(),
+    };
     if args.json {
         outln!("{}", serde_json::to_string(&report).unwrap_or_default());
     } else {

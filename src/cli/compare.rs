@@ -13,9 +13,10 @@
 //! ([`super::reference`]): `metrics/error/max` and `metrics/error/rms` (m), and on its cloth the per-node
 //! distance as colour on a log scale whose range the `legend` document gives.
 
-use super::output::{write_json, Output};
+use super::output::Output;
 use super::reference::{distances, FinishOnDrop, ReferenceFrames};
 use super::run::{apply_threads, simulate_watched, Outcome};
+use super::summary::{self, CompareSummary, ReferenceSummary, RunSummary, VariantSummary};
 use super::{spring_lines, CompareArgs, Failure};
 use crate::integrator::IntegratorKind;
 use crate::record::layout::{variant_colour, Entity};
@@ -172,6 +173,7 @@ pub fn compare(args: CompareArgs) -> Result<(), Failure> {
         args.compress,
     )
     .map_err(Failure::Other)?;
+    let reference_substeps_used = reference_sim.as_ref().map(|s| s.scene.substeps as u64);
     let all: Vec<&Simulation> = sims.iter().chain(reference_sim.as_ref()).collect();
     let place = Placement::of(&axes, &all);
     let scale = ErrorScale::for_extent(place.extent);
@@ -254,45 +256,43 @@ pub fn compare(args: CompareArgs) -> Result<(), Failure> {
         print_table(&rows, reference_outcome.is_some());
         if let Some(r) = &reference_outcome {
             let text = r.divergence_message().unwrap_or_else(|| format!("{} frames", r.frames));
-            outln!("reference: {} at {} substeps: {text}", r.integrator, substeps_of(&base, &reference));
+            outln!("reference: {} at {} substeps: {text}", r.integrator, reference_substeps_used.unwrap_or(0));
         }
         let n = rows.len();
         let what = if integrators_only { "integrator" } else { "variant" };
         eprintln!("{name}: compared {n} {what}{} -> {}", super::plural(n), final_path.display());
     }
     if let Some(s) = &args.summary {
-        let runs: Vec<_> = rows
+        let runs = rows
             .iter()
-            .map(|r| {
-                let mut j = r.outcome.to_json(&r.sim, Some(&final_path));
-                j["variant"] = json!(r.variant.name);
-                j
+            .map(|r| RunSummary {
+                variant: Some(r.variant.name.clone()),
+                ..r.outcome.summary(&r.sim, Some(&final_path))
             })
             .collect();
-        let variants: Vec<_> = rows.iter().map(variant_json).collect();
-        let diverged: Vec<&str> =
-            rows.iter().filter(|r| r.outcome.diverged.is_some()).map(|r| r.variant.name.as_str()).collect();
-        let interrupted = rows.iter().any(|r| r.outcome.interrupted);
-        let reference = reference_outcome.as_ref().map(|o| {
-            json!({
-                "integrator": o.integrator,
-                "substeps": substeps_of(&base, &reference),
-                "overrides": reference.clone().unwrap_or_default(),
-                "frames": o.frames,
-                "diverged": o.diverged.as_ref().map(|d| json!({"frame": d.frame, "reason": d.reason})),
-            })
+        let reference = reference_outcome.as_ref().map(|o| ReferenceSummary {
+            integrator: o.integrator.clone(),
+            substeps: reference_substeps_used.unwrap_or(0),
+            overrides: reference.clone().unwrap_or_default(),
+            frames: o.frames,
+            diverged: o.diverged.as_ref().map(summary::Diverged::of),
+            wall_seconds: o.wall,
         });
-        write_json(
+        summary::write(
             s,
-            &json!({
-                "scene": name,
-                "output": final_path.display().to_string(),
-                "interrupted": interrupted,
-                "diverged": diverged,
-                "variants": variants,
-                "reference": reference,
-                "runs": runs,
-            }),
+            &CompareSummary {
+                scene: name.clone(),
+                output: final_path.display().to_string(),
+                interrupted: rows.iter().any(|r| r.outcome.interrupted),
+                diverged: rows
+                    .iter()
+                    .filter(|r| r.outcome.diverged.is_some())
+                    .map(|r| r.variant.name.clone())
+                    .collect(),
+                variants: rows.iter().map(variant_summary).collect(),
+                reference,
+                runs,
+            },
         )?;
     }
     verdict(&rows)
@@ -348,15 +348,6 @@ fn reference_overrides(text: &str) -> Result<Vec<String>, Failure> {
         }
     }
     Ok(items)
-}
-
-/// The reference's substeps, as its overrides leave them.
-fn substeps_of(base: &crate::scene::Scene, reference: &Option<Vec<String>>) -> String {
-    let given = reference.iter().flatten().rev().find_map(|o| {
-        let (k, v) = o.split_once('=')?;
-        (k.trim() == "simulation.substeps").then(|| v.trim().to_owned())
-    });
-    given.unwrap_or_else(|| reference_substeps(base.substeps).to_string())
 }
 
 /// Where each variant goes: a grid with the last axis along X and the rows downwards, spaced by 1.4 times
@@ -439,31 +430,20 @@ fn short_label(v: &Variant) -> String {
 }
 
 /// A variant's entry in the summary's `variants` list.
-fn variant_json(r: &Row) -> serde_json::Value {
+fn variant_summary(r: &Row) -> VariantSummary {
     let o = &r.outcome;
-    let overrides: serde_json::Map<String, serde_json::Value> =
-        r.variant.values.iter().map(|(k, v)| (k.clone(), toml_to_json(v))).collect();
-    let finite = |x: f64| if x.is_finite() { json!(x) } else { serde_json::Value::Null };
-    let total = o.energy.total();
-    let ledger = r.sim.ledger.as_ref();
-    json!({
-        "name": r.variant.name,
-        "overrides": overrides,
-        "frames": o.frames,
-        "diverged": o.diverged.as_ref().map(|d| json!({"frame": d.frame, "time": d.time, "reason": d.reason})),
-        "final_energy": {
-            "kinetic": finite(o.energy.kinetic),
-            "gravitational": finite(o.energy.gravitational),
-            "elastic": finite(o.energy.elastic),
-            "total": finite(total),
-            "dissipated": ledger.map(|l| finite(l.dissipated)),
-            "injected": ledger.map(|l| finite(l.injected)),
-            "drift": ledger.map(|l| finite(l.drift(total))),
-        },
-        "max_strain": finite(o.max_strain),
-        "error": r.error.map(|e| if e.is_finite() { json!(e) } else { json!("NaN") }),
-        "wall_seconds": o.wall,
-    })
+    let full = o.summary(&r.sim, None);
+    VariantSummary {
+        name: r.variant.name.clone(),
+        overrides: r.variant.values.iter().map(|(k, v)| (k.clone(), toml_to_json(v))).collect(),
+        frames: o.frames,
+        diverged: full.diverged,
+        final_energy: full.final_energy,
+        energy_ledger: full.energy_ledger,
+        max_strain: o.max_strain,
+        error: r.error.filter(|e| e.is_finite()),
+        wall_seconds: o.wall,
+    }
 }
 
 /// A `--vary` value (TOML text) as JSON: numbers, strings, arrays as they are; a bare word as a string.

@@ -28,6 +28,7 @@ mod report;
 mod run;
 mod serve;
 mod shard;
+pub mod summary;
 mod thumbnail;
 pub mod verify;
 mod viewer;

@@ -14,9 +14,10 @@
 //! baseline. The page's script builds each viewer link from `location`, because the viewer needs an
 //! absolute http URL: `viewer/index.html?url=<recording URL>&hide_welcome_screen`.
 
+use super::summary::{FailedSummary, RunSummary, SummaryFile};
 use super::viewer::{self, Viewer};
 use super::{Failure, ReportArgs};
-use serde_json::{json, Value};
+use serde_json::Value;
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -188,14 +189,14 @@ pub fn write_failure(
 ) -> Result<(), Failure> {
     let stem = scene_file.file_stem().unwrap_or_default().to_string_lossy();
     let name = name.map_or_else(|| stem.into_owned(), str::to_owned);
-    let value = json!({
-        "scene": name,
-        "scene_file": scene_file.display().to_string(),
-        "integrator": integrator,
-        "failed": message(failure),
-        "exit_code": failure.code(),
-    });
-    super::output::write_json(&dir.join(format!("{name}.summary.json")), &value)
+    let failed = FailedSummary {
+        scene: name.clone(),
+        scene_file: scene_file.display().to_string(),
+        integrator: integrator.map(str::to_owned),
+        failed: message(failure),
+        exit_code: failure.code(),
+    };
+    super::summary::write(&dir.join(format!("{name}.summary.json")), &failed)
 }
 
 /// Reads DIR and writes `index.html` and `summary.md` (and the viewer when `with_viewer`).
@@ -295,29 +296,38 @@ fn read_diffs(root: &Path, files: &[PathBuf]) -> BTreeMap<String, Motion> {
     out
 }
 
-fn variant(v: &Value) -> Variant {
-    let verdict = if let Some(m) = v["failed"].as_str() {
-        Verdict::Failed(m.to_owned())
-    } else if let Some(d) = v["diverged"].as_object() {
-        Verdict::Diverged {
-            frame: d.get("frame").and_then(Value::as_u64).unwrap_or(0),
-            time: d.get("time").and_then(Value::as_f64).unwrap_or(f64::NAN),
-            reason: d.get("reason").and_then(Value::as_str).unwrap_or("").to_owned(),
+impl Variant {
+    /// A run as its summary tells it.
+    fn of_run(r: &RunSummary) -> Variant {
+        let verdict = match (&r.diverged, r.interrupted) {
+            (Some(d), _) => Verdict::Diverged { frame: d.frame, time: d.time, reason: d.reason.clone() },
+            (None, true) => Verdict::Interrupted { frame: r.frames },
+            (None, false) => Verdict::Ok,
+        };
+        Variant {
+            integrator: r.integrator.clone(),
+            frames: Some(r.frames),
+            last_frame: Some(r.planned_last_frame),
+            wall: Some(r.wall_seconds),
+            steps_per_second: Some(r.steps_per_second),
+            max_strain: Some(r.max_strain),
+            energy_drift: r.energy_drift,
+            verdict,
         }
-    } else if v["interrupted"].as_bool() == Some(true) {
-        Verdict::Interrupted { frame: v["frames"].as_u64().unwrap_or(0) }
-    } else {
-        Verdict::Ok
-    };
-    Variant {
-        integrator: v["integrator"].as_str().unwrap_or("-").to_owned(),
-        frames: v["frames"].as_u64(),
-        last_frame: v["last_frame"].as_u64(),
-        wall: v["wall_seconds"].as_f64(),
-        steps_per_second: v["steps_per_second"].as_f64(),
-        max_strain: v["max_strain"].as_f64(),
-        energy_drift: v["energy_drift"].as_f64(),
-        verdict,
+    }
+
+    /// A run that did not happen.
+    fn failed(integrator: Option<&str>, message: String) -> Variant {
+        Variant {
+            integrator: integrator.unwrap_or("-").to_owned(),
+            frames: None,
+            last_frame: None,
+            wall: None,
+            steps_per_second: None,
+            max_strain: None,
+            energy_drift: None,
+            verdict: Verdict::Failed(message),
+        }
     }
 }
 
@@ -325,37 +335,43 @@ fn read_card(root: &Path, path: &Path, diffs: &BTreeMap<String, Motion>) -> Card
     let summary = relative(root, path);
     let folder = path.parent().unwrap_or(root);
     let stem = path.file_name().unwrap_or_default().to_string_lossy().trim_end_matches(".summary.json").to_owned();
-    let parsed = std::fs::read_to_string(path)
-        .map_err(|e| e.to_string())
-        .and_then(|t| serde_json::from_str::<Value>(&t).map_err(|e| e.to_string()));
-    let v = match parsed {
-        Ok(v) if v.is_object() => v,
-        Ok(_) => json!({ "failed": format!("{summary} is not a drape summary") }),
-        Err(e) => json!({ "failed": format!("cannot read {summary}: {e}") }),
+    let parsed = SummaryFile::read(path).map_err(|e| format!("cannot read {summary} as a drape summary: {e}"));
+    let (scene, scene_file, output, variants, comparison) = match &parsed {
+        Ok(SummaryFile::Run(r)) => {
+            (Some(r.scene.clone()), Some(r.scene_file.clone()), r.output.clone(), vec![Variant::of_run(r)], false)
+        }
+        Ok(SummaryFile::Comparison(c)) => {
+            let variants = if c.runs.is_empty() {
+                vec![Variant::failed(None, "the comparison holds no runs".into())]
+            } else {
+                c.runs.iter().map(Variant::of_run).collect()
+            };
+            (Some(c.scene.clone()), None, Some(c.output.clone()), variants, true)
+        }
+        Ok(SummaryFile::Failed(f)) => (
+            Some(f.scene.clone()),
+            Some(f.scene_file.clone()),
+            None,
+            vec![Variant::failed(f.integrator.as_deref(), f.failed.clone())],
+            false,
+        ),
+        Err(e) => (None, None, None, vec![Variant::failed(None, e.clone())], false),
     };
-    let comparison = v["runs"].is_array();
-    let variants = match v["runs"].as_array() {
-        Some(runs) if !runs.is_empty() => runs.iter().map(variant).collect(),
-        Some(_) => vec![variant(&json!({ "failed": "the comparison holds no runs" }))],
-        None => vec![variant(&v)],
-    };
+    let ran = !matches!(parsed, Ok(SummaryFile::Failed(_)) | Err(_));
     // The recording and thumbnail sit next to the summary (the summary's `output` may be relative to
     // wherever the run was started).
-    let recording = v["output"]
-        .as_str()
-        .and_then(|o| Path::new(o).file_name())
-        .map(|n| folder.join(n))
-        .filter(|p| p.is_file() && v["failed"].is_null());
+    let recording =
+        output.as_deref().and_then(|o| Path::new(o).file_name()).map(|n| folder.join(n)).filter(|p| p.is_file() && ran);
     let thumbnail = recording
         .as_ref()
         .map(|r| r.with_extension("png"))
         .into_iter()
         .chain([folder.join(format!("{stem}.png"))])
-        .find(|p| p.is_file() && v["failed"].is_null());
+        .find(|p| p.is_file() && ran);
     let motion = recording.as_ref().and_then(|r| diffs.get(&*r.file_name().unwrap_or_default().to_string_lossy()));
     Card {
-        scene: v["scene"].as_str().map_or(stem.clone(), str::to_owned),
-        scene_file: v["scene_file"].as_str().map(str::to_owned),
+        scene: scene.unwrap_or_else(|| stem.clone()),
+        scene_file,
         summary,
         recording: recording.map(|r| relative(root, &r)),
         thumbnail: thumbnail.map(|t| relative(root, &t)),

@@ -1,6 +1,7 @@
 //! `drape run`: one scene into one recording, or every scene of a folder (`--all`), with summaries.
 
-use super::output::{write_json, Output};
+use super::output::Output;
+use super::summary::{self, ClothSummary, Energies, Ledger, RunSummary};
 use super::{spring_lines, stop_requested, Failure, RunArgs};
 use crate::integrator::IntegratorKind;
 use crate::measure::Energy;
@@ -8,7 +9,6 @@ use crate::parallel::Parallel;
 use crate::record::{self, Recorder, Sink};
 use crate::sim::{Divergence, Event, Level, Simulation};
 use indicatif::{ProgressBar, ProgressStyle};
-use serde_json::json;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -41,77 +41,60 @@ pub struct Outcome {
 }
 
 impl Outcome {
-    /// The summary as JSON (the `--summary` format).
-    pub fn to_json(&self, sim: &Simulation, output: Option<&Path>) -> serde_json::Value {
-        let mut summary = self.fields(sim, output);
+    /// The summary (the `--summary` format) of this run of `sim`, whose recording went to `output`.
+    pub fn summary(&self, sim: &Simulation, output: Option<&Path>) -> RunSummary {
+        let total = self.energy.total();
+        let change = total - self.initial_energy.total();
+        let finite = |x: f64| x.is_finite().then_some(x);
         // With several cloths, each one's name, nodes, springs and mass (kg), and its own spring damping d and
         // air drag (N*s/m), stretch limit and limiter passes; one cloth's summary is as ever.
         let parts = &sim.cloth.parts;
-        if parts.len() > 1 {
-            let cloths: Vec<serde_json::Value> = parts
+        let cloths = (parts.len() > 1).then(|| {
+            parts
                 .iter()
                 .zip(&sim.scene.cloths)
                 .zip(&sim.cloth_damping)
-                .map(|((p, spec), damping)| {
-                    let mass: f64 = sim.cloth.mass[p.nodes.clone()].iter().sum();
-                    json!({
-                        "name": p.name,
-                        "nodes": p.nodes.len(),
-                        "springs": p.springs.len(),
-                        "mass": mass,
-                        "damping": damping,
-                        "air_drag": spec.air_drag,
-                        "max_strain": spec.strain_limit,
-                        "strain_passes": spec.strain_passes,
-                    })
+                .map(|((p, spec), &damping)| ClothSummary {
+                    name: p.name.clone(),
+                    nodes: p.nodes.len(),
+                    springs: p.springs.len(),
+                    mass: sim.cloth.mass[p.nodes.clone()].iter().sum(),
+                    damping,
+                    air_drag: spec.air_drag,
+                    max_strain: spec.strain_limit,
+                    strain_passes: spec.strain_passes,
                 })
-                .collect();
-            summary["cloths"] = serde_json::Value::Array(cloths);
+                .collect()
+        });
+        RunSummary {
+            scene: sim.scene.name.clone(),
+            scene_file: sim.scene.file.clone(),
+            integrator: self.integrator.clone(),
+            variant: None,
+            status: self.status(),
+            frames: self.frames,
+            planned_last_frame: sim.last_frame(),
+            steps: self.steps,
+            step_seconds: sim.h,
+            wall_seconds: self.wall,
+            steps_per_second: if self.wall > 0.0 { self.steps as f64 / self.wall } else { 0.0 },
+            diverged: self.diverged.as_ref().map(summary::Diverged::of),
+            interrupted: self.interrupted,
+            final_energy: Energies::finite(&self.energy),
+            initial_energy: Energies::of(&self.initial_energy),
+            energy_change: finite(change),
+            energy_ledger: sim.ledger.as_ref().map(|l| Ledger {
+                dissipated: l.dissipated,
+                injected: l.injected,
+                drift: finite(l.drift(total)),
+            }),
+            energy_drift: finite(sim.ledger.as_ref().map_or(change, |l| l.drift(total))),
+            max_strain: self.max_strain,
+            rubber_warning: self.rubber,
+            cg_capped_steps: self.cg_capped_steps,
+            output: output.map(|p| p.display().to_string()),
+            cloths,
         }
-        summary
-    }
-
-    fn fields(&self, sim: &Simulation, output: Option<&Path>) -> serde_json::Value {
-        json!({
-            "scene": sim.scene.name,
-            "scene_file": sim.scene.file,
-            "integrator": self.integrator,
-            "status": self.status(),
-            "frames": self.frames,
-            "planned_last_frame": sim.last_frame(),
-            "steps": self.steps,
-            "step_seconds": sim.h,
-            "wall_seconds": self.wall,
-            "steps_per_second": if self.wall > 0.0 { self.steps as f64 / self.wall } else { 0.0 },
-            "diverged": self.diverged.as_ref().map(|d| json!({"frame": d.frame, "time": d.time, "reason": d.reason})),
-            "interrupted": self.interrupted,
-            "final_energy": {
-                "kinetic": self.energy.kinetic,
-                "gravitational": self.energy.gravitational,
-                "elastic": self.energy.elastic,
-                "total": self.energy.total(),
-            },
-            "initial_energy": {
-                "kinetic": self.initial_energy.kinetic,
-                "gravitational": self.initial_energy.gravitational,
-                "elastic": self.initial_energy.elastic,
-                "total": self.initial_energy.total(),
-            },
-            "energy_change": self.energy.total() - self.initial_energy.total(),
-            "energy_ledger": sim.ledger.as_ref().map(|l| json!({
-                "dissipated": l.dissipated,
-                "injected": l.injected,
-                "drift": l.drift(self.energy.total()),
-            })),
-            "energy_drift": sim.ledger.as_ref().map_or(
-                self.energy.total() - self.initial_energy.total(),
-                |l| l.drift(self.energy.total())
-            ),
-            "max_strain": self.max_strain,
-            "rubber_warning": self.rubber,
-            "cg_capped_steps": self.cg_capped_steps,
-            "output": output.map(|p| p.display().to_string()),
-        })
     }
 
     /// `ok`, `diverged at frame F` or `interrupted at frame F`.
@@ -334,7 +317,9 @@ fn run_one(
     let result = simulate(&mut sim, Some(&mut recorder), Some(&bar));
     bar.finish_and_clear();
     let summarised = match &result {
-        Ok(o) => recorder.send_summary(&o.to_json(&sim, None)),
+        Ok(o) => serde_json::to_value(o.summary(&sim, None))
+            .map_err(anyhow::Error::from)
+            .and_then(|v| recorder.send_summary(&v)),
         Err(_) => Ok(()),
     };
     let closed = summarised.and(recorder.finish());
@@ -347,7 +332,7 @@ fn run_one(
         None => None,
     };
     if let Some(s) = summary {
-        write_json(s, &outcome.to_json(&sim, out_path.as_deref()))?;
+        summary::write(s, &outcome.summary(&sim, out_path.as_deref()))?;
     }
     if !quiet {
         let dest = match (&out_path, &sink) {

@@ -53,6 +53,12 @@ fn run_all_writes_a_report_with_failures_first_and_it_opens_in_a_browser() {
         serde_json::from_str(&std::fs::read_to_string(out.join("broken.summary.json")).unwrap()).unwrap();
     assert!(failed["failed"].as_str().unwrap().contains("stifness"), "{failed}");
     assert_eq!(failed["exit_code"], 2);
+    // Every summary reads back as its type: the runs as runs, the invalid scene as a failure.
+    use drape::cli::summary::SummaryFile;
+    for (name, run) in [("calm", true), ("boom", true), ("broken", false)] {
+        let parsed = SummaryFile::read(&out.join(format!("{name}.summary.json"))).unwrap();
+        assert_eq!(matches!(parsed, SummaryFile::Run(_)), run, "{name}: {parsed:?}");
+    }
 
     let viewer = rerun_viewer(test);
     if viewer {
@@ -76,6 +82,9 @@ fn run_all_writes_a_report_with_failures_first_and_it_opens_in_a_browser() {
     assert_eq!(rows.len(), 3, "{md}");
     assert!(rows[0].contains("| broken |") && rows[0].contains("failed:") && rows[0].contains("stifness"), "{md}");
     assert!(rows[1].contains("| boom |") && rows[1].contains("diverged at frame"), "{md}");
+    // A diverged run's frames say how far it got of the frames planned (this used to read a field, last_frame,
+    // that no summary wrote, so it showed only the frames).
+    assert!(rows[1].contains(" of 30 |"), "boom's frames as F of 30: {md}");
     assert!(rows[2].contains("| calm |") && rows[2].contains("| ok |"), "{md}");
 
     let Some(browser) = chromium(test) else { return };

@@ -39,7 +39,7 @@ fn two_keys_give_their_product_each_variant_placed_coloured_and_measured_against
     assert_eq!(variants[3]["overrides"]["simulation.substeps"], 40);
     assert_eq!(variants[3]["overrides"]["simulation.integrator"], "rk4");
     assert_eq!(s["reference"]["integrator"], "rk4");
-    assert_eq!(s["reference"]["substeps"], "80", "8x the scene's 10 substeps");
+    assert_eq!(s["reference"]["substeps"], 80, "8x the scene's 10 substeps, as a number");
 
     let rec = Recording::read(&dir.join("v.rrd")).unwrap();
     let mut colours = Vec::new();
