@@ -5,27 +5,52 @@
 //! down (each module uses only modules below it):
 //!
 //! ```text
-//! cli          the command line: arguments, subcommands, exit codes          (feature "record")
-//! record       the only code that speaks Rerun: reads a Simulation           (feature "record")
-//! sim          Simulation: everything a step needs; step() and frame()
-//! scene        the file format, locating errors, --set overrides, checks
-//! stability    the step-limit estimate (Gershgorin)
-//! integrator   one file per scheme; they see forces through one function
+//! cli          the command line (feature "record"): clap definitions and the subcommands (run, check,
+//!              compare, bench, verify, thumbnail, report, serve, diff), --shard, reference.rs (compare
+//!              --reference: the reference's frames handed to the variants, their distance), the web viewer
+//!              copied from `rerun`, exit codes
+//! record       the only code that speaks Rerun (feature "record"): reads a Simulation; layout.rs (the
+//!              entity table), identity.rs (ids, names, properties), streams and sinks, frames, blueprints,
+//!              reading back, bounds.rs (lengths checked before Rerun's decoder allocates)
+//! sim          Simulation: everything a step needs (public fields); build, step(), frame(), divergence
+//! scene        the file format: schema.rs (serde, keys with units and defaults), overrides.rs (--set),
+//!              vary.rs (compare --vary), locate.rs (lines of keys, readable messages), check.rs (one check
+//!              per section -> Scene)
+//! stability    the step-limit estimate (Gershgorin bounds), per integrator
+//! integrator   one file per scheme; each sees forces through one function and owns its buffers
 //! ledger       where the energy went: dissipated, injected, the integrator's drift
 //! crossing     the exact count of triangles passing through each other (tests, the first-crossing warning)
-//! corrections  what runs after a step, in one listed order (fixers, stretch limiter, colliders, self-collision)
-//! measure      energies and strains of a state
-//! forces       the force pipeline: one law per file and the one place a node's force is finished
-//! springs      how springs are swept: the kernel, the lattice fast path, the general list
-//! material     cloth as a material: lumped masses, spring k from moduli, damping, fabric presets
-//! cloth        data only: nodes and springs built from a mesh, and the state
-//! mesh         triangle meshes: grids, OBJ files, edges and bending pairs
+//! corrections  what runs after a step, in one listed order: fixer.rs, stretch_limit.rs, collider.rs,
+//!              self_collision/ (patches.rs: contact-free patches; grid.rs: broad phase; primitives.rs:
+//!              closest points; neighbours.rs; mod.rs: the list, push, friction, motion bound)
+//! measure      energies and strains of a state (plots, summaries, the divergence check)
+//! forces       the force pipeline (mod.rs: the one place a node's force is finished) and one law per file
+//! springs      how springs are swept: kernel.rs (the one SIMD spring kernel), lattice/ (the fast path for
+//!              regularly numbered meshes), list.rs (the general per-node sweep)
+//! material     cloth as a material: lumped masses, spring k from moduli, damping; presets.rs the fabrics
+//! cloth        data only: nodes and springs (structure of arrays), adjacency, several cloths joined
+//! mesh         triangle meshes: grids, OBJ files, edges and bending pairs by sorting
 //! normals      area-weighted vertex normals (for drawing)
 //! wind, track  the wind and keyframed poses over time
-//! memory       memory estimates and this process's usage
-//! parallel     thread-pool plumbing shared by every pass
+//! memory       memory estimates, this process's peak memory and CPU time (getrusage)
+//! parallel     thread-pool plumbing: parts, split outputs, how sweeps deliver per-node totals
 //! testing      what the unit tests share (built for tests only)
 //! ```
+//!
+//! The rest of the repository (scenes, tests, benches, fuzz targets, CI) is mapped in the README. Where new
+//! things go:
+//!
+//! - **a force**: its law in a file of `src/forces/`, a field in `ForceParams`, one line in
+//!   `NodeForces::finish` (the one place a node's force is finished; both spring engines call it);
+//! - **a correction** (run after every step, whatever the integrator): a file in `src/corrections/`, a
+//!   variant of `Correction` in `Correction::ORDER`, its arm in `corrections::apply_noted` (noting each node
+//!   in the `Journal` before it moves it), and its line in `Ledger::settle` (dissipated or injected);
+//! - **an integrator**: a file in `src/integrator/` and a variant of `IntegratorKind` (every `match` asks for
+//!   it);
+//! - **a scene key**: `src/scene/schema.rs`, its section's check in `src/scene/check.rs`, a field of `Scene`,
+//!   and its row in docs/scenes.md;
+//! - **a collider shape**: a variant of `Shape` (`src/corrections/collider.rs`); every `match` over shapes,
+//!   the recorder's included, then asks for it.
 
 #[cfg(feature = "record")]
 pub mod cli;

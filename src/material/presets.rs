@@ -44,7 +44,7 @@
 //! solids (leather, rubber): E_2D = E t, G_2D = E t / (2 (1 + nu)), B = E t^3 / (12 (1 - nu^2))
 //! ```
 //!
-//! The README's preset table lists each value with its source; a test checks that table against this one.
+//! The preset table of docs/physics.md lists each value with its source; a test checks that table against this one.
 
 /// One fabric's material properties.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -65,7 +65,7 @@ pub struct Preset {
     pub source: &'static str,
 }
 
-/// Every preset, in the README's order.
+/// Every preset, in the order docs/physics.md lists them.
 pub const PRESETS: &[Preset] = &[
     Preset {
         name: "cotton",

@@ -18,7 +18,7 @@
 //! | `check.rs`     | one check function per section, into the checked [`Scene`]                  |
 //!
 //! **Adding a key:** its field in `schema.rs` (with unit and default), its check in the section's function
-//! in `check.rs`, its field in [`Scene`], and a line in the README's scene reference.
+//! in `check.rs`, its field in [`Scene`], and its row in docs/scenes.md.
 
 mod check;
 mod locate;

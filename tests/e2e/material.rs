@@ -1,6 +1,6 @@
 //! Materials in physical units, through the real binary: the same hanging cotton at four resolutions
 //! settles to the same sag and strain (and to the strip's known answer), a cloth too soft for its weight
-//! is called rubber once, the presets load and match the README, and mixing the two ways of giving one
+//! is called rubber once, the presets load and match docs/physics.md, and mixing the two ways of giving one
 //! quantity is refused.
 
 use super::common::*;
@@ -50,7 +50,7 @@ fn settled(dir: &std::path::Path, n: usize) -> (f64, f64) {
     (top - bottom - 10.0, strain)
 }
 
-/// The README's convergence table: a 10 x 10 m cotton sheet hanging from its top edge, settled, at 10^2 to
+/// The convergence table of docs/physics.md: a 10 x 10 m cotton sheet hanging from its top edge, settled, at 10^2 to
 /// 80^2 cells. The two finest differ by at most 5 % in sag and in strain, and both agree with a strip
 /// hanging under its own weight: sag rho g L^2 / (2 E_2D), strain at the top rho g L / E_2D.
 #[test]
@@ -144,18 +144,18 @@ fn every_preset_is_a_valid_scene_and_check_prints_its_material() {
     assert!(o.status.success(), "{}", stderr(&o));
 }
 
-/// The README's preset table holds the code's numbers, row for row.
+/// The preset table of docs/physics.md holds the code's numbers, row for row.
 #[test]
-fn the_readme_preset_table_matches_the_code() {
-    let readme = std::fs::read_to_string(root().join("README.md")).unwrap();
+fn the_documented_preset_table_matches_the_code() {
+    let doc = std::fs::read_to_string(root().join("docs/physics.md")).unwrap();
     for p in PRESETS {
-        let row = readme
+        let row = doc
             .lines()
             .find(|l| l.starts_with(&format!("| `{}` |", p.name)))
-            .unwrap_or_else(|| panic!("no README row for preset {}", p.name));
+            .unwrap_or_else(|| panic!("no row for preset {} in docs/physics.md", p.name));
         let cells: Vec<f64> = row.split('|').skip(2).take(5).map(|c| c.trim().parse().unwrap()).collect();
         let code = [p.density, p.stretch_modulus, p.shear_modulus, p.bending_rigidity, p.damping_ratio];
-        assert_eq!(cells, code, "README row: {row}");
+        assert_eq!(cells, code, "docs/physics.md row: {row}");
     }
 }
 
