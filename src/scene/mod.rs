@@ -23,6 +23,8 @@
 mod check;
 mod locate;
 mod overrides;
+#[cfg(test)]
+mod reference;
 pub mod schema;
 pub mod vary;
 

@@ -50,8 +50,8 @@ pub struct SimulationSection {
     pub cg_max_iterations: i64,
     /// Gauss-Seidel sweeps per step for `xpbd` (default `10`).
     pub xpbd_iterations: i64,
-    /// Float type of the spring forces on grid-numbered cloths: `"f64"` (default) or `"f32"` (twice as
-    /// fast, Warp's precision); the state is always f64.
+    /// Float type of the spring forces on grid-numbered cloths: `"f64"` or `"f32"` (about twice as fast,
+    /// Warp's precision); positions, velocities and their integration stay f64 either way (default `"f64"`).
     pub precision: String,
 }
 
@@ -159,7 +159,8 @@ pub struct ClothSection {
     /// Air drag per node, N*s/m, relative to the wind when it blows (default `0`).
     #[serde(default)]
     pub air_drag: f64,
-    /// Stretch limit (Provot 1995): springs are kept below (1 + max_strain) x rest length (default: off).
+    /// Stretch limit (Provot 1995): after each step, springs are kept below (1 + max_strain) x rest length
+    /// (default: off).
     pub max_strain: Option<f64>,
     /// Passes of the stretch limiter per step (default `4`).
     #[serde(default = "default_strain_passes")]
@@ -213,7 +214,9 @@ pub struct GridSection {
     /// Cells along X and Z. Required.
     #[serde(deserialize_with = "exact::array")]
     pub cells: [i64; 2],
-    /// `"triangles"` (one spring per triangle edge, the seed's layout) or `"stencil"` (Provot 1995).
+    /// `"triangles"` (one structural spring per triangle edge, and a bending spring across each edge two
+    /// triangles share: the seed's layout) or `"stencil"` (Provot 1995: axis neighbours, both diagonals as
+    /// shear springs, axis neighbours two apart as bending springs) (default `"triangles"`).
     #[serde(default = "default_springs")]
     pub springs: String,
 }
@@ -235,21 +238,23 @@ pub struct FixerSection {
     /// Orientation at t = 0, degrees (default `[0, 0, 0]`).
     #[serde(default, deserialize_with = "exact::array")]
     pub rotation: [f64; 3],
-    /// Poses over time (default: none, the box stays put).
+    /// Poses over time: the centre interpolated linearly and the rotation by slerp from the pose at t = 0,
+    /// the last pose held after the last key (default: none, the box stays put).
     #[serde(default)]
     pub keyframes: Vec<PoseKey>,
 }
 
-/// A pose keyframe; omitted fields keep the previous key's value.
+/// A pose keyframe (`{ time = 2.0, center = [..], rotation = [..] }`); omitted fields keep the previous
+/// key's value.
 #[derive(Clone, Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct PoseKey {
-    /// s, after the previous key.
+    /// Time, s, after the previous key's (keys in increasing time order). Required.
     pub time: f64,
-    /// m.
+    /// Centre, m.
     #[serde(default, deserialize_with = "exact::option")]
     pub center: Option<[f64; 3]>,
-    /// degrees.
+    /// Orientation, degrees about X, Y, Z.
     #[serde(default, deserialize_with = "exact::option")]
     pub rotation: Option<[f64; 3]>,
 }
@@ -272,18 +277,19 @@ pub struct WindSection {
     pub keyframes: Vec<WindKeySection>,
 }
 
-/// A wind keyframe: from `time` on, the given fields take these values.
+/// A wind keyframe (`{ time = 3.0, enabled = false }`): from `time` on, the given fields take these values
+/// (a step, not a ramp); omitted fields keep theirs.
 #[derive(Clone, Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct WindKeySection {
-    /// s.
+    /// Time, s, after the previous key's (keys in increasing time order). Required.
     pub time: f64,
-    /// m/s.
+    /// Air velocity, m/s.
     #[serde(default, deserialize_with = "exact::option")]
     pub velocity: Option<[f64; 3]>,
-    /// kg/(m^2 s).
+    /// Friction coefficient, kg/(m^2 s).
     pub friction: Option<f64>,
-    /// on or off.
+    /// Whether it blows.
     pub enabled: Option<bool>,
 }
 
@@ -291,7 +297,8 @@ pub struct WindKeySection {
 #[derive(Clone, Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ColliderSection {
-    /// `"plane"`, `"sphere"` or `"box"`. Required.
+    /// `"plane"` (with `point` and `normal`), `"sphere"` (`center`, `radius`) or `"box"` (`center`,
+    /// `half_extents`). Required.
     pub shape: String,
     /// Plane: a point on it, m.
     #[serde(default, deserialize_with = "exact::option")]
@@ -316,7 +323,7 @@ pub struct ColliderSection {
     /// Collision margin, m: nodes closer than this are pushed out (default `0.02`).
     #[serde(default = "default_thickness")]
     pub thickness: f64,
-    /// Poses over time, as for fixers (default: none).
+    /// Poses over time, as for fixers (default: none, it stays put).
     #[serde(default)]
     pub keyframes: Vec<PoseKey>,
 }
@@ -332,7 +339,9 @@ fn default_thickness() -> f64 {
 #[derive(Clone, Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct SelfCollisionSection {
-    /// The distance kept between parts of the cloth that are not neighbours, m. Required.
+    /// The distance kept between parts of the cloth that are not neighbours, m: > 0 and at most the shortest
+    /// rest edge; above half the shortest rest edge it is a warning (the rest shape itself starts in
+    /// contact). Required.
     pub thickness: f64,
     /// Coulomb friction coefficient between layers (default `0.3`).
     #[serde(default = "default_layer_friction")]
