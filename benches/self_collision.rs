@@ -142,8 +142,8 @@ fn main() {
     };
     let cases = [
         warp("warp-cloth-128", 10, 9),
-        // The same scene later in its run: falling fast at 1 s, swinging from its pins at 1.8 s (BENCHMARKS.md,
-        // "fifth pass": the window at 0.17 s above is the cheap part of the run).
+        // The same scene later in its run: falling fast at 1 s, swinging from its pins at 1.8 s
+        // (benches/runs/2026-12-15-self-collision-5.md: the window at 0.17 s above is the cheap part of the run).
         warp("warp-cloth-128@1s", 60, 5),
         warp("warp-cloth-128@1.8s", 108, 5),
         Case {

@@ -6,7 +6,7 @@ fn main() {
     std::process::exit(code);
 }
 
-/// glibc's malloc, set for long recordings (BENCHMARKS.md, "Memory on long runs, third pass"): one arena
+/// glibc's malloc, set for long recordings (benches/runs/2026-12-14-memory-long-runs-3.md): one arena
 /// (`M_ARENA_MAX` 1) instead of one per thread that allocated, and blocks of 128 KiB and more always
 /// mapped on their own (`M_MMAP_THRESHOLD`; glibc otherwise raises that threshold as large blocks are freed,
 /// so the 2 MiB mesh buffers come from the heap and its pages stay resident around the footer's vectors that

@@ -66,7 +66,8 @@ pub struct FrameWriter {
 pub const MESH_BYTES_PER_SEND: usize = 2 << 20;
 
 /// Frames of the mesh in one chunk, at most: 32 frames of the 121-node cloth are 93 KB. 128 frames (372 KB)
-/// saved a quarter of the small cloth's chunks but cost it 2 MB of peak memory on 3,000 frames (BENCHMARKS.md).
+/// saved a quarter of the small cloth's chunks but cost it 2 MB of peak memory on 3,000 frames
+/// (benches/runs/2026-12-14-memory-long-runs-2.md).
 pub const MESH_FRAMES_PER_SEND: usize = 32;
 
 /// Frames gathered into one chunk of the spring lines or a small entity for a file, at most. Every chunk
