@@ -11,7 +11,8 @@
 //!              copied from `rerun`, exit codes
 //! record       the only code that speaks Rerun (feature "record"): reads a Simulation; layout.rs (the
 //!              entity table), identity.rs (ids, names, properties), streams and sinks, frames, blueprints,
-//!              reading back, bounds.rs (lengths checked before Rerun's decoder allocates)
+//!              reading back, bounds.rs (lengths checked before Rerun's decoder allocates), normals.rs
+//!              (area-weighted vertex normals, only for drawing)
 //! sim          Simulation: everything a step needs (public fields); build, step(), frame(), divergence
 //! scene        the file format: schema.rs (serde, keys with units and defaults), overrides.rs (--set),
 //!              vary.rs (compare --vary), locate.rs (lines of keys, readable messages), check.rs (one check
@@ -30,7 +31,6 @@
 //! material     cloth as a material: lumped masses, spring k from moduli, damping; presets.rs the fabrics
 //! cloth        data only: nodes and springs (structure of arrays), adjacency, several cloths joined
 //! mesh         triangle meshes: grids, OBJ files, edges and bending pairs by sorting
-//! normals      area-weighted vertex normals (for drawing)
 //! wind, track  the wind and keyframed poses over time
 //! memory       memory estimates, this process's peak memory and CPU time (getrusage)
 //! parallel     thread-pool plumbing: parts, split outputs, how sweeps deliver per-node totals
@@ -64,7 +64,6 @@ pub mod material;
 pub mod measure;
 pub mod memory;
 pub mod mesh;
-pub mod normals;
 pub mod parallel;
 #[cfg(feature = "record")]
 pub mod record;

@@ -1,5 +1,5 @@
 //! The per-frame half of the recorder: everything that changes, read from the simulation's state between
-//! two frames: positions in f32 and their normals ([`crate::normals`]), pinned nodes, poses, the wind, the
+//! two frames: positions in f32 and their normals ([`super::normals`]), pinned nodes, poses, the wind, the
 //! energies and the largest strain, handed to Rerun as batches.
 //!
 //! ```text
@@ -22,11 +22,11 @@
 //! twice its own CPU time. At 128^2 nodes on 2 cores that design added 48 % to a run, this one about
 //! 17 % (BENCHMARKS.md).
 
+use super::normals::Normals;
 use super::sink::Pump;
 use crate::cloth::SpringKind;
 use crate::corrections::collider::Shape;
 use crate::measure::energy_and_strain;
-use crate::normals::Normals;
 use crate::parallel::Parallel;
 use crate::sim::Simulation;
 use anyhow::Result;

@@ -13,6 +13,7 @@ pub mod bounds;
 pub mod frame;
 pub mod identity;
 pub mod layout;
+pub mod normals;
 pub mod read;
 pub mod sink;
 
