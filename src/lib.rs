@@ -47,8 +47,9 @@
 //!   in the `Journal` before it moves it), and its line in `Ledger::settle` (dissipated or injected);
 //! - **an integrator**: a file in `src/integrator/` and a variant of `IntegratorKind` (every `match` asks for
 //!   it);
-//! - **a scene key**: `src/scene/schema.rs`, its section's check in `src/scene/check.rs`, a field of `Scene`,
-//!   and its row in docs/scenes.md;
+//! - **a scene key**: its field in `src/scene/schema.rs` with a doc comment (meaning, unit, default), its
+//!   section's check in `src/scene/check.rs`, a field of `Scene`; then regenerate docs/scenes.md's reference
+//!   (`DRAPE_UPDATE_DOCS=1 cargo test --release --lib scene::reference`), which a test keeps in step;
 //! - **a collider shape**: a variant of `Shape` (`src/corrections/collider.rs`); every `match` over shapes,
 //!   the recorder's included, then asks for it.
 

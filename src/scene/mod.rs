@@ -17,8 +17,9 @@
 //! | `locate.rs`    | lines of keys and offsets; readable serde messages                          |
 //! | `check.rs`     | one check function per section, into the checked [`Scene`]                  |
 //!
-//! **Adding a key:** its field in `schema.rs` (with unit and default), its check in the section's function
-//! in `check.rs`, its field in [`Scene`], and its row in docs/scenes.md.
+//! **Adding a key:** its field in `schema.rs` (its doc comment gives meaning, unit and default), its check in
+//! the section's function in `check.rs`, its field in [`Scene`]; then regenerate the scene reference in
+//! docs/scenes.md (`DRAPE_UPDATE_DOCS=1 cargo test --release --lib scene::reference`, see `reference.rs`).
 
 mod check;
 mod locate;
