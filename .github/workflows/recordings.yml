@@ -16,10 +16,6 @@ jobs:
   recordings:
     runs-on: ubuntu-latest
     timeout-minutes: 90
-    env:
-      # The browser and viewer tests fail instead of skipping when Chrome or `rerun` is missing.
-      DRAPE_REQUIRE_BROWSER: "1"
-      DRAPE_REQUIRE_VIEWER: "1"
     steps:
       - uses: actions/checkout@v4
 
@@ -33,8 +29,8 @@ jobs:
           pip install rerun-sdk==0.36.3
           rerun analytics disable
 
-      - name: Build and test (the README's test command)
-        run: cargo test --release
+      - name: Build and test (the README's test command, with the tests that need Chrome and the viewer)
+        run: cargo test --release -- --include-ignored
 
       - name: Run every scene
         # Exits non-zero if any scene is invalid, fails or diverges; the report is still written.

@@ -40,12 +40,17 @@ fn articles(dom: &str) -> Vec<&str> {
     dom.split("<article ").skip(1).map(|a| a.split("</article>").next().unwrap()).collect()
 }
 
-#[test]
-fn run_all_writes_a_report_with_failures_first_and_it_opens_in_a_browser() {
-    let test = "report_browser";
+/// `run --all` over [`three_scenes`] in a scratch folder `test` (with `env` set), and what its report must
+/// say whatever is installed: the summaries, `summary.md` with the failure first. Returns the folder and OUT.
+fn report_of_three(test: &str, env: &[(&str, &str)]) -> (std::path::PathBuf, std::path::PathBuf) {
     let dir = scratch(test);
     three_scenes(&dir.join("scenes"));
-    let o = run_in(&dir, &["run", "--all", "scenes", "--out-dir", "out"]);
+    let o = drape()
+        .args(["run", "--all", "scenes", "--out-dir", "out"])
+        .envs(env.iter().copied())
+        .current_dir(&dir)
+        .output()
+        .unwrap();
     assert_eq!(o.status.code(), Some(3), "a divergence and an invalid scene: exit 3\n{}", stderr(&o));
     assert!(stderr(&o).contains("report: 1 of 3 runs passed"), "{}", stderr(&o));
     let out = dir.join("out").canonicalize().unwrap();
@@ -60,19 +65,6 @@ fn run_all_writes_a_report_with_failures_first_and_it_opens_in_a_browser() {
         assert_eq!(matches!(parsed, SummaryFile::Run(_)), run, "{name}: {parsed:?}");
     }
 
-    let viewer = rerun_viewer(test);
-    if viewer {
-        let o = run_in(&dir, &["thumbnail", "out/calm.rrd", "out/boom.rrd", "--out-dir", "out"]);
-        assert!(o.status.success(), "{}", stderr(&o));
-        let o = run_in(&dir, &["report", "out"]);
-        assert!(o.status.success(), "{}", stderr(&o));
-        assert!(stderr(&o).contains("web viewer in viewer/"), "{}", stderr(&o));
-        for f in ["index.html", "re_viewer.js", "re_viewer_bg.wasm", "VERSION"] {
-            assert!(out.join("viewer").join(f).is_file(), "viewer/{f}: {:?}", listing(&out.join("viewer")));
-        }
-        let wasm = std::fs::read(out.join("viewer/re_viewer_bg.wasm")).unwrap();
-        assert!(wasm.starts_with(b"\0asm") && wasm.len() > 1_000_000, "a real wasm module");
-    }
     assert!(!listing(&out).iter().any(|f| f.contains("partial")), "{:?}", listing(&out));
 
     // summary.md: one row per run, failures first.
@@ -87,7 +79,46 @@ fn run_all_writes_a_report_with_failures_first_and_it_opens_in_a_browser() {
     assert!(rows[1].contains(" of 30 |"), "boom's frames as F of 30: {md}");
     assert!(rows[2].contains("| calm |") && rows[2].contains("| ok |"), "{md}");
 
-    let Some(browser) = chromium(test) else { return };
+    (dir, out)
+}
+
+/// The report without a browser or a viewer (`DRAPE_NO_VIEWER=1`, so the result is the same whatever is
+/// installed): one card per run in the page, failures first, each without a picture, links to the hosted
+/// viewer.
+#[test]
+fn run_all_writes_a_report_with_failures_first() {
+    let (_, out) = report_of_three("report_static", &[("DRAPE_NO_VIEWER", "1")]);
+    assert!(!out.join("viewer").exists(), "no viewer copied");
+    let html = std::fs::read_to_string(out.join("index.html")).unwrap();
+    let cards = articles(&html);
+    let scenes: Vec<&str> =
+        cards.iter().map(|c| c.split("data-scene=\"").nth(1).unwrap().split('"').next().unwrap()).collect();
+    assert_eq!(scenes, ["broken", "boom", "calm"], "failures first, then divergences");
+    for card in &cards[1..] {
+        assert!(card.contains("no picture"), "{card}");
+    }
+    assert!(html.contains("hosted Rerun 0.36.3 viewer"), "the report says links go to the hosted viewer");
+}
+
+/// The same report with its pictures and the copied web viewer, opened in headless Chromium: every card, its
+/// verdict, its picture and its viewer link as the page builds it from `location`, the failure's colour at
+/// desktop and phone widths.
+#[test]
+#[ignore = "needs Chromium and the Rerun viewer: .ci/run runs it (cargo test --release -- --include-ignored)"]
+fn the_report_opens_in_a_browser_with_its_pictures_and_the_copied_viewer() {
+    let test = "report_browser";
+    let browser = viewer_and_chromium(test);
+    let (dir, out) = report_of_three(test, &[]);
+    let o = run_in(&dir, &["thumbnail", "out/calm.rrd", "out/boom.rrd", "--out-dir", "out"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let o = run_in(&dir, &["report", "out"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(stderr(&o).contains("web viewer in viewer/"), "{}", stderr(&o));
+    for f in ["index.html", "re_viewer.js", "re_viewer_bg.wasm", "VERSION"] {
+        assert!(out.join("viewer").join(f).is_file(), "viewer/{f}: {:?}", listing(&out.join("viewer")));
+    }
+    let wasm = std::fs::read(out.join("viewer/re_viewer_bg.wasm")).unwrap();
+    assert!(wasm.starts_with(b"\0asm") && wasm.len() > 1_000_000, "a real wasm module");
     let url = format!("file://{}/index.html", out.display());
     let dom = dump_dom(&browser, &dir.join("profile"), &url);
     assert!(dom.contains("data-links=\"2\""), "the page's script ran and found two recordings:\n{dom}");
@@ -106,23 +137,14 @@ fn run_all_writes_a_report_with_failures_first_and_it_opens_in_a_browser() {
             assert!(card.contains(&format!("<dt>{field}</dt>")), "{name}: {field}");
         }
         let rrd = encode_uri_component(&format!("file://{}/{name}.rrd", out.display()));
-        let link = if viewer {
-            format!("href=\"file://{}/viewer/index.html?url={rrd}&amp;hide_welcome_screen\"", out.display())
-        } else {
-            format!("href=\"https://app.rerun.io/version/0.36.3/index.html?url={rrd}&amp;hide_welcome_screen\"")
-        };
+        let link = format!("href=\"file://{}/viewer/index.html?url={rrd}&amp;hide_welcome_screen\"", out.display());
         assert!(card.contains(&link), "{name}: viewer link {link} in\n{card}");
         assert!(
             card.contains(&format!("href=\"{name}.rrd\"")) && card.contains(&format!("href=\"{name}.summary.json\""))
         );
-        if viewer {
-            assert!(card.contains(&format!("src=\"{name}.png\"")) && card.contains("data-loaded=\"1\""), "{card}");
-        } else {
-            assert!(card.contains("no picture"), "{card}");
-        }
+        assert!(card.contains(&format!("src=\"{name}.png\"")) && card.contains("data-loaded=\"1\""), "{card}");
     }
-    assert!(!viewer || dom.contains("copied into <code>viewer/</code>"), "the report says where the viewer is");
-    assert!(viewer || dom.contains("hosted Rerun 0.36.3 viewer"), "the report says links go to the hosted viewer");
+    assert!(dom.contains("copied into <code>viewer/</code>"), "the report says where the viewer is");
 
     // Screenshots: the failure's red stands out near the top at desktop and at phone width.
     for (size, name) in [((1400, 900), "desktop.png"), ((390, 844), "phone.png")] {

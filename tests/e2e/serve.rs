@@ -96,13 +96,19 @@ fn decode(s: &str) -> String {
     String::from_utf8(out).unwrap()
 }
 
-#[test]
-fn serve_gives_back_the_page_the_viewer_and_the_recording_and_refuses_paths_out_of_the_folder() {
-    let test = "serve";
+/// One small scene run by `run --all` into `out` of a scratch folder `test` (with `env` set), a symbolic link
+/// out of it and a file beside it, and `drape serve out` on a free port: the folder, the server, its base URL
+/// and its port.
+fn served(test: &str, env: &[(&str, &str)]) -> (std::path::PathBuf, Server, String, u16) {
     let dir = scratch(test);
     std::fs::create_dir(dir.join("scenes")).unwrap();
     std::fs::write(dir.join("scenes/calm.toml"), format!("name = \"calm\"\n{SMALL}")).unwrap();
-    let o = run_in(&dir, &["run", "--all", "scenes", "--out-dir", "out", "-q"]);
+    let o = drape()
+        .args(["run", "--all", "scenes", "--out-dir", "out", "-q"])
+        .envs(env.iter().copied())
+        .current_dir(&dir)
+        .output()
+        .unwrap();
     assert!(o.status.success(), "{}", stderr(&o));
     std::os::unix::fs::symlink("/etc", dir.join("out/etc")).unwrap();
     std::fs::write(dir.join("secret.txt"), "not to be served").unwrap();
@@ -121,6 +127,14 @@ fn serve_gives_back_the_page_the_viewer_and_the_recording_and_refuses_paths_out_
     assert!(base.starts_with("http://127.0.0.1:") && base.ends_with('/'), "the URL first: {line:?}");
     let port: u16 = base["http://127.0.0.1:".len()..base.len() - 1].parse().unwrap();
 
+    (dir, server, base, port)
+}
+
+/// Without the viewer (`DRAPE_NO_VIEWER=1`, the same whatever is installed): the page, the summary and the
+/// recording come back; paths out of the folder and other methods are refused; SIGINT stops it with exit 0.
+#[test]
+fn serve_gives_back_the_page_and_the_recording_and_refuses_paths_out_of_the_folder() {
+    let (dir, server, base, port) = served("serve", &[("DRAPE_NO_VIEWER", "1")]);
     let (status, kind, page) = get(&base);
     assert_eq!((status, kind.as_str()), (200, "text/html; charset=utf-8"));
     let page = String::from_utf8(page).unwrap();
@@ -131,57 +145,6 @@ fn serve_gives_back_the_page_the_viewer_and_the_recording_and_refuses_paths_out_
     let (status, _, rrd) = get(&format!("{base}calm.rrd"));
     assert_eq!(status, 200);
     assert_eq!(rrd, std::fs::read(dir.join("out/calm.rrd")).unwrap(), "the recording, byte for byte");
-
-    // The viewer link as the page builds it, in a real browser when there is one.
-    let viewer = rerun_viewer(test);
-    let link = match chromium(test) {
-        Some(browser) => {
-            let dom = dump_dom(&browser, &dir.join("profile"), &base);
-            let a = dom.split("<a class=\"open\"").nth(1).expect("a viewer link");
-            let href = a.split("href=\"").nth(1).unwrap().split('"').next().unwrap().replace("&amp;", "&");
-            assert!(!dom.contains("id=\"file-note\">"), "served over HTTP: no file warning");
-            href
-        }
-        None => format!(
-            "{}?url={}&hide_welcome_screen",
-            if viewer {
-                format!("{base}viewer/index.html")
-            } else {
-                "https://app.rerun.io/version/0.36.3/index.html".into()
-            },
-            format!("{base}calm.rrd").replace(':', "%3A").replace('/', "%2F")
-        ),
-    };
-    let (target, query) = link.split_once('?').unwrap();
-    let rrd_url = decode(query.strip_prefix("url=").unwrap().strip_suffix("&hide_welcome_screen").unwrap());
-    assert_eq!(rrd_url, format!("{base}calm.rrd"), "the viewer is pointed at the served recording");
-    if viewer {
-        assert_eq!(target, format!("{base}viewer/index.html"));
-        let (status, kind, html) = get(&link);
-        assert_eq!((status, kind.as_str()), (200, "text/html; charset=utf-8"));
-        let html = String::from_utf8(html).unwrap();
-        assert!(html.contains("re_viewer.js"), "Rerun's viewer page");
-        // Off the network: no font from Google, and a policy that lets the page fetch from its own origin only.
-        assert!(!html.contains("fonts.googleapis.com") && !html.contains("fonts.gstatic.com"), "{html}");
-        assert!(html.contains(r#"http-equiv="Content-Security-Policy" content="connect-src 'self';"#), "{html}");
-        if let Some(browser) = chromium(test) {
-            // The viewer in a real browser: it loads the served recording, and every call out it tries
-            // (Rerun's analytics to tel.rerun.io) is refused by the page's policy before it leaves.
-            let log = console_until(&browser, &dir, &format!("{link}&renderer=webgl"), "Finished decoding .rrd");
-            assert!(log.contains(&format!("Finished decoding .rrd file from \"{base}calm.rrd\"")), "{log}");
-            for line in log.lines().filter(|l| l.contains("tel.rerun.io") || l.contains("fonts.g")) {
-                assert!(line.contains("Content Security Policy"), "a call out not refused: {line}");
-            }
-        }
-        let (status, kind, js) = get(&format!("{base}viewer/re_viewer.js"));
-        assert_eq!((status, kind.as_str(), js.len() > 10_000), (200, "text/javascript; charset=utf-8", true));
-        let (status, kind, wasm) = get(&format!("{base}viewer/re_viewer_bg.wasm"));
-        assert_eq!((status, kind.as_str()), (200, "application/wasm"));
-        assert!(wasm.starts_with(b"\0asm"), "a wasm module");
-        assert_eq!(wasm.len() as u64, std::fs::metadata(dir.join("out/viewer/re_viewer_bg.wasm")).unwrap().len());
-    } else {
-        assert_eq!(target, "https://app.rerun.io/version/0.36.3/index.html");
-    }
 
     // Refused: out of the folder by `..` (raw and encoded), absolute paths, a symbolic link; other methods.
     for bad in ["GET /../secret.txt HTTP/1.1", "GET /%2e%2e/secret.txt HTTP/1.1", "GET //etc/passwd HTTP/1.1"] {
@@ -210,6 +173,44 @@ fn serve_gives_back_the_page_the_viewer_and_the_recording_and_refuses_paths_out_
     let mut err = String::new();
     server.0.stderr.take().unwrap().read_to_string(&mut err).unwrap();
     assert!(err.contains("refused, `..` in the path") && err.contains("stopped serving out"), "{err}");
+}
+
+/// With the Rerun viewer installed, the report's copy of its web viewer is served too, the page's link (as
+/// Chromium builds it from `location`) opens it on the served recording, and it stays off the network.
+#[test]
+#[ignore = "needs Chromium and the Rerun viewer: .ci/run runs it (cargo test --release -- --include-ignored)"]
+fn serve_gives_back_the_copied_viewer_and_the_page_links_to_it() {
+    let test = "serve_viewer";
+    let browser = viewer_and_chromium(test);
+    let (dir, _server, base, _) = served(test, &[]);
+    let dom = dump_dom(&browser, &dir.join("profile"), &base);
+    let a = dom.split("<a class=\"open\"").nth(1).expect("a viewer link");
+    let link = a.split("href=\"").nth(1).unwrap().split('"').next().unwrap().replace("&amp;", "&");
+    assert!(!dom.contains("id=\"file-note\">"), "served over HTTP: no file warning");
+    let (target, query) = link.split_once('?').unwrap();
+    let rrd_url = decode(query.strip_prefix("url=").unwrap().strip_suffix("&hide_welcome_screen").unwrap());
+    assert_eq!(rrd_url, format!("{base}calm.rrd"), "the viewer is pointed at the served recording");
+    assert_eq!(target, format!("{base}viewer/index.html"));
+    let (status, kind, html) = get(&link);
+    assert_eq!((status, kind.as_str()), (200, "text/html; charset=utf-8"));
+    let html = String::from_utf8(html).unwrap();
+    assert!(html.contains("re_viewer.js"), "Rerun's viewer page");
+    // Off the network: no font from Google, and a policy that lets the page fetch from its own origin only.
+    assert!(!html.contains("fonts.googleapis.com") && !html.contains("fonts.gstatic.com"), "{html}");
+    assert!(html.contains(r#"http-equiv="Content-Security-Policy" content="connect-src 'self';"#), "{html}");
+    // The viewer in a real browser: it loads the served recording, and every call out it tries (Rerun's
+    // analytics to tel.rerun.io) is refused by the page's policy before it leaves.
+    let log = console_until(&browser, &dir, &format!("{link}&renderer=webgl"), "Finished decoding .rrd");
+    assert!(log.contains(&format!("Finished decoding .rrd file from \"{base}calm.rrd\"")), "{log}");
+    for line in log.lines().filter(|l| l.contains("tel.rerun.io") || l.contains("fonts.g")) {
+        assert!(line.contains("Content Security Policy"), "a call out not refused: {line}");
+    }
+    let (status, kind, js) = get(&format!("{base}viewer/re_viewer.js"));
+    assert_eq!((status, kind.as_str(), js.len() > 10_000), (200, "text/javascript; charset=utf-8", true));
+    let (status, kind, wasm) = get(&format!("{base}viewer/re_viewer_bg.wasm"));
+    assert_eq!((status, kind.as_str()), (200, "application/wasm"));
+    assert!(wasm.starts_with(b"\0asm"), "a wasm module");
+    assert_eq!(wasm.len() as u64, std::fs::metadata(dir.join("out/viewer/re_viewer_bg.wasm")).unwrap().len());
 }
 
 #[test]

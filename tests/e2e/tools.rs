@@ -1,7 +1,8 @@
 //! Outside programs some tests need: headless Chromium (to open reports) and the Rerun viewer (to render
-//! thumbnails and to ship its web viewer). Tests install nothing. When a program is missing a test says so
-//! and passes, unless it is required: `.ci/run` installs both and sets `DRAPE_REQUIRE_BROWSER=1` (Chromium)
-//! and `DRAPE_REQUIRE_VIEWER=1` (`rerun`), and then a missing program fails the test loudly.
+//! thumbnails and to ship its web viewer). Tests install nothing. A test that needs one is `#[ignore]`d with
+//! the reason, so a plain `cargo test --release` runs everything else on a fresh machine and says how many
+//! it left out; `.ci/run` installs both and runs every test with `-- --include-ignored`. Run where a program
+//! is missing, such a test fails at once, naming it.
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
@@ -11,36 +12,25 @@ fn on_path(name: &str) -> Option<PathBuf> {
     std::env::split_paths(&path).map(|d| d.join(name)).find(|p| p.is_file())
 }
 
-fn required(var: &str) -> bool {
-    std::env::var(var).is_ok_and(|v| v == "1")
+/// Headless Chromium; a test that calls this is `#[ignore]`d, and fails here when Chromium is missing.
+pub fn chromium(test: &str) -> PathBuf {
+    ["chromium", "chromium-browser", "google-chrome"].iter().find_map(|n| on_path(n)).unwrap_or_else(|| {
+        panic!("{test} needs Chromium, which is not installed (apt-get install -y chromium; .ci/run does it)")
+    })
 }
 
-/// Headless Chromium, or `None` (after saying so) when it is not installed and not required.
-pub fn chromium(test: &str) -> Option<PathBuf> {
-    let found = ["chromium", "chromium-browser", "google-chrome"].iter().find_map(|n| on_path(n));
-    if found.is_none() {
-        assert!(
-            !required("DRAPE_REQUIRE_BROWSER"),
-            "{test}: DRAPE_REQUIRE_BROWSER=1 but Chromium is not installed (apt-get install -y chromium)"
-        );
-        eprintln!("{test}: SKIPPED, Chromium is not installed (apt-get install -y chromium; .ci/run does it)");
-    }
-    found
+/// The Rerun viewer is on PATH; a test that calls this is `#[ignore]`d, and fails here when it is missing.
+pub fn rerun_viewer(test: &str) {
+    assert!(
+        on_path("rerun").is_some(),
+        "{test} needs the Rerun viewer, which is not installed (pip install rerun-sdk==0.36.3; .ci/run does it)"
+    );
 }
 
-/// True when the `rerun` viewer is on PATH; false (after saying so) when it is not and not required.
-pub fn rerun_viewer(test: &str) -> bool {
-    let found = on_path("rerun").is_some();
-    if !found {
-        assert!(
-            !required("DRAPE_REQUIRE_VIEWER"),
-            "{test}: DRAPE_REQUIRE_VIEWER=1 but `rerun` is not installed (pip install rerun-sdk==0.36.3)"
-        );
-        eprintln!(
-            "{test}: the Rerun viewer is not installed: its parts are not checked (pip install rerun-sdk==0.36.3)"
-        );
-    }
-    found
+/// Both: the Rerun viewer on PATH, and headless Chromium (returned).
+pub fn viewer_and_chromium(test: &str) -> PathBuf {
+    rerun_viewer(test);
+    chromium(test)
 }
 
 /// Runs headless Chromium on `url` with `args` (e.g. `--dump-dom`), a profile of its own in `profile`.
