@@ -37,16 +37,13 @@ jobs:
         run: cargo test --release
 
       - name: Run every scene
-        # Exits non-zero if any scene is invalid, fails or diverges; the report is still written.
+        # Exits non-zero if any scene is invalid, fails or diverges; the thumbnails (the viewer is installed
+        # above) and the report are still written.
         run: cargo run --release -- run --all scenes --out-dir artifacts
 
       - name: Read every recording back
         if: always()
         run: cargo run --release -- verify artifacts/*.rrd
-
-      - name: Render thumbnails of the last frame
-        if: always()
-        run: cargo run --release -- thumbnail artifacts/*.rrd --out-dir artifacts
 
       - name: Fetch the baseline (the last successful run's report on this branch, or on the PR's base)
         if: always()

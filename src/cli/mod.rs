@@ -22,6 +22,7 @@ mod bench;
 mod check;
 mod compare;
 mod diff;
+mod out_dir;
 mod output;
 mod reference;
 mod report;
@@ -286,6 +287,14 @@ struct RunArgs {
     /// SLURM_ARRAY_TASK_ID/COUNT or DRAPE_SHARD_INDEX/COUNT when set.
     #[arg(long, value_name = "K/N", requires = "all")]
     shard: Option<String>,
+    /// With --all: write into an OUT that holds files run --all did not write (by default refused; what
+    /// the previous run --all wrote there is always removed first).
+    #[arg(long, requires = "all")]
+    force: bool,
+    /// With --all: do not render thumbnails (by default each recording gets OUT/<name>.png when the Rerun
+    /// viewer is installed).
+    #[arg(long, requires = "all")]
+    no_thumbnails: bool,
     /// Springs drawn as lines: all, structural or none (default: all below 20,000 springs, none above).
     #[arg(long)]
     springs: Option<String>,

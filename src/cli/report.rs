@@ -367,7 +367,7 @@ fn read_card(root: &Path, path: &Path, diffs: &BTreeMap<String, Motion>) -> Card
         .map(|r| r.with_extension("png"))
         .into_iter()
         .chain([folder.join(format!("{stem}.png"))])
-        .find(|p| p.is_file() && ran);
+        .find(|p| p.is_file() && ran && !older(p, recording.as_deref()));
     let motion = recording.as_ref().and_then(|r| diffs.get(&*r.file_name().unwrap_or_default().to_string_lossy()));
     Card {
         scene: scene.unwrap_or_else(|| stem.clone()),
@@ -378,6 +378,16 @@ fn read_card(root: &Path, path: &Path, diffs: &BTreeMap<String, Motion>) -> Card
         variants,
         comparison,
         motion: motion.cloned(),
+    }
+}
+
+/// True when `picture` was written before `recording`: a picture of an earlier run, never shown beside the
+/// new recording.
+fn older(picture: &Path, recording: Option<&Path>) -> bool {
+    let modified = |p: &Path| std::fs::metadata(p).and_then(|m| m.modified()).ok();
+    match (modified(picture), recording.and_then(modified)) {
+        (Some(p), Some(r)) => p < r,
+        _ => false,
     }
 }
 
@@ -502,8 +512,9 @@ main { display: grid; grid-template-columns: repeat(auto-fill, minmax(min(100%, 
 .pic.missing { display: flex; align-items: center; justify-content: center; color: #9198a1; text-decoration: none; }
 .pic.missing img { display: none; } .pic.missing::after { content: "picture missing"; }
 .nopic { aspect-ratio: 5 / 3; display: flex; align-items: center; justify-content: center; padding: 0 16px;
-  text-align: center; color: var(--muted); font-size: .9rem;
+  color: var(--muted); font-size: .9rem;
   background: repeating-linear-gradient(45deg, transparent 0 10px, rgba(127,127,127,.08) 10px 20px); }
+.nopic span { white-space: nowrap; overflow: hidden; text-overflow: ellipsis; }
 .body { padding: 10px 14px 12px; display: flex; flex-direction: column; gap: 6px; flex: 1; }
 h2 { margin: 0; font-size: 1.1rem; display: flex; align-items: center; gap: 8px; flex-wrap: wrap; word-break: break-word; }
 .badge { text-transform: uppercase; letter-spacing: .03em; font-size: .7rem; font-weight: 700; padding: 2px 8px;
@@ -605,9 +616,10 @@ fn card_html(h: &mut String, c: &Card) {
             let why = if c.variants.iter().any(|v| matches!(v.verdict, Verdict::Failed(_))) {
                 "no recording"
             } else {
-                "no picture: <code>drape thumbnail</code> renders one when the Rerun viewer is installed"
+                "no picture: the Rerun viewer was not installed"
             };
-            let _ = writeln!(h, "<div class=\"nopic\">{why}</div>");
+            // One element, so the flex box centres one line of text.
+            let _ = writeln!(h, "<div class=\"nopic\"><span>{why}</span></div>");
         }
     }
     let _ = write!(h, "<div class=\"body\">\n<h2>{} <span class=\"badge\">{}</span></h2>\n", esc(&c.scene), c.badge());
@@ -736,16 +748,7 @@ mod tests {
 
     #[test]
     fn failures_come_first_then_divergences_then_changed_motion() {
-        let v = |verdict| Variant {
-            integrator: "x".into(),
-            frames: None,
-            last_frame: None,
-            wall: None,
-            steps_per_second: None,
-            max_strain: None,
-            energy_drift: None,
-            verdict,
-        };
+        let v = |verdict| Variant { verdict, ..Variant::failed(Some("x"), String::new()) };
         let card = |verdict, changed: Option<bool>| Card {
             scene: "s".into(),
             scene_file: None,

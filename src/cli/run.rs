@@ -424,8 +424,8 @@ fn run_all(args: &RunArgs, dir: &Path) -> Result<(), Failure> {
         }
         if scenes.is_empty() {
             // An empty share is a valid run of nothing: its (empty) folder still joins the gathered report.
-            return std::fs::create_dir_all(&out_dir)
-                .map_err(|e| Failure::Input(format!("--out-dir {}: cannot create it: {e}", out_dir.display())));
+            super::out_dir::prepare(&out_dir, &[], args.force)?;
+            return Ok(());
         }
     }
     // Outputs are named by the scenes' `name`: two scenes of one name would overwrite each other's files.
@@ -446,10 +446,21 @@ fn run_all(args: &RunArgs, dir: &Path) -> Result<(), Failure> {
             )));
         }
     }
-    std::fs::create_dir_all(&out_dir)
-        .map_err(|e| Failure::Input(format!("--out-dir {}: cannot create it: {e}", out_dir.display())))?;
+    // A scene's outputs are named by its `name`, or by its file when it could not be built.
+    let outputs: Vec<String> = loaded
+        .iter()
+        .flat_map(|(path, scene)| {
+            let stem = path.file_stem().unwrap_or_default().to_string_lossy().into_owned();
+            std::iter::once(stem).chain(scene.as_ref().ok().map(|s| s.name.clone()))
+        })
+        .collect();
+    let removed = super::out_dir::prepare(&out_dir, &outputs, args.force)?;
+    if removed > 0 && !args.quiet {
+        eprintln!("note: removed the {removed} files the previous run --all left in {}", out_dir.display());
+    }
     let mut rows: Vec<(String, String, String, String, String)> = Vec::new();
-    let mut worst = 0;
+    let mut tally = Tally::default();
+    let mut recordings = Vec::new();
     let mut stopped = None;
     for (path, scene) in loaded {
         let label = path.file_name().unwrap_or_default().to_string_lossy().into_owned();
@@ -459,8 +470,8 @@ fn run_all(args: &RunArgs, dir: &Path) -> Result<(), Failure> {
             Err(f) => {
                 eprintln!("{label}: {}", f.message());
                 super::report::write_failure(&out_dir, &path, None, None, &f)?;
-                rows.push((label, "-".into(), "-".into(), "invalid".into(), "-".into()));
-                worst = worst.max(f.code());
+                rows.push((label.clone(), "-".into(), "-".into(), "invalid".into(), "-".into()));
+                tally.failed(f.code(), label);
                 continue;
             }
         };
@@ -471,13 +482,14 @@ fn run_all(args: &RunArgs, dir: &Path) -> Result<(), Failure> {
         let integrator = sim.scene.integrator.name().to_owned();
         match run_one(sim, Sink::File(rec.clone()), &args.springs, args.compress, args.quiet, Some(&summary), None) {
             Ok(o) => {
+                recordings.push(rec);
                 let status = if let Some(d) = &o.diverged {
-                    worst = worst.max(3);
+                    tally.diverged.push(label.clone());
                     format!("diverged at frame {}", d.frame)
                 } else if o.interrupted {
-                    worst = worst.max(130);
                     "interrupted".into()
                 } else {
+                    tally.ok += 1;
                     "ok".into()
                 };
                 rows.push((label.clone(), integrator, o.frames.to_string(), status, format!("{:.2}", o.wall)));
@@ -488,9 +500,9 @@ fn run_all(args: &RunArgs, dir: &Path) -> Result<(), Failure> {
             }
             Err(f) => {
                 eprintln!("{label}: {}", f.message());
-                worst = worst.max(f.code());
                 super::report::write_failure(&out_dir, &path, Some(&name), Some(&integrator), &f)?;
-                rows.push((label, integrator, "-".into(), "failed".into(), "-".into()));
+                rows.push((label.clone(), integrator, "-".into(), "failed".into(), "-".into()));
+                tally.failed(f.code(), label);
             }
         }
     }
@@ -498,20 +510,92 @@ fn run_all(args: &RunArgs, dir: &Path) -> Result<(), Failure> {
     for (a, b, c, d, e) in &rows {
         outln!("{a:<28} {b:<11} {c:>7} {d:<24} {e:>8}");
     }
+    if stopped.is_none() && !args.no_thumbnails {
+        super::thumbnail::render_all(&recordings, args.quiet);
+    }
+    let clean = tally.code().is_none() && stopped.is_none();
     if let Err(e) = super::report::write_quiet(&out_dir, args.quiet) {
-        if worst == 0 {
+        if clean {
             return Err(e);
         }
         eprintln!("error: the report in {}: {}", out_dir.display(), super::report::message(&e));
     }
-    match worst {
-        0 => Ok(()),
-        2 => Err(Failure::Input("some scenes are invalid (see above)".into())),
-        3 => Err(Failure::Diverged("some scenes diverged (see above)".into())),
-        130 => Err(Failure::Interrupted(format!(
-            "{}; its recording and summary are complete up to there, the scenes after it were not run",
-            stopped.unwrap_or_else(|| "interrupted".into())
-        ))),
-        _ => Err(Failure::Other(anyhow::anyhow!("some scenes failed (see above)"))),
+    if let Some(s) = stopped {
+        return Err(Failure::Interrupted(format!(
+            "{s}; its recording and summary are complete up to there, the scenes after it were not run"
+        )));
+    }
+    tally.verdict(rows.len())
+}
+
+/// What became of `run --all`'s scenes, by class, each with its scenes' file names.
+#[derive(Debug, Default)]
+struct Tally {
+    ok: usize,
+    invalid: Vec<String>,
+    diverged: Vec<String>,
+    failed: Vec<String>,
+}
+
+impl Tally {
+    /// A scene that did not run: invalid for exit code 2, else failed.
+    fn failed(&mut self, code: i32, label: String) {
+        if code == 2 {
+            self.invalid.push(label);
+        } else {
+            self.failed.push(label);
+        }
+    }
+
+    /// The exit code, in the README's order: 2 (invalid) before 3 (diverged) before 1 (failed).
+    fn code(&self) -> Option<i32> {
+        [(2, &self.invalid), (3, &self.diverged), (1, &self.failed)]
+            .into_iter()
+            .find(|(_, v)| !v.is_empty())
+            .map(|(c, _)| c)
+    }
+
+    /// Ok, or the failure whose one line names every class and its scenes.
+    fn verdict(&self, scenes: usize) -> Result<(), Failure> {
+        let Some(code) = self.code() else { return Ok(()) };
+        let classes: Vec<String> = [("invalid", &self.invalid), ("diverged", &self.diverged), ("failed", &self.failed)]
+            .into_iter()
+            .filter(|(_, v)| !v.is_empty())
+            .map(|(what, v)| format!("{} {what} ({})", v.len(), v.join(", ")))
+            .collect();
+        let text = format!(
+            "run --all: {} of {scenes} scene{} ran ok; {} (exit {code}: invalid before diverged before failed)",
+            self.ok,
+            super::plural(scenes),
+            classes.join(", ")
+        );
+        Err(match code {
+            2 => Failure::Input(text),
+            3 => Failure::Diverged(text),
+            _ => Failure::Other(anyhow::anyhow!(text)),
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn run_all_exits_invalid_before_diverged_before_failed_and_names_each_class() {
+        let mut t = Tally { ok: 2, ..Tally::default() };
+        assert!(t.verdict(2).is_ok());
+        t.failed(1, "f.toml".into());
+        assert_eq!(t.code(), Some(1));
+        t.diverged.push("d.toml".into());
+        assert_eq!(t.code(), Some(3));
+        t.failed(2, "i.toml".into());
+        let f = t.verdict(5).unwrap_err();
+        assert_eq!(f.code(), 2);
+        assert_eq!(
+            f.message(),
+            "run --all: 2 of 5 scenes ran ok; 1 invalid (i.toml), 1 diverged (d.toml), 1 failed (f.toml) (exit 2: \
+             invalid before diverged before failed)"
+        );
     }
 }

@@ -6,15 +6,15 @@
 
 use super::output::Output;
 use super::{Failure, ThumbnailArgs};
-use crate::record::blueprint::{self, Start};
+use crate::record::blueprint;
 use crate::record::layout::Entity;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
 const LAVAPIPE: &str = "/usr/share/vulkan/icd.d/lvp_icd.x86_64.json";
 
-/// Renders frame `frame` (default: the last) of `rrd` to `png`, in the recording's layout without its side
-/// panels: the 3D view at that frame, the plots and events of the whole run, with the time cursor there.
+/// Renders frame `frame` (default: the last the cloth was drawn at) of `rrd` to `png`: the 3D view alone
+/// (a comparison's variants side by side, without the hidden reference), as a report card shows it.
 /// The PNG is written under a temporary name and moved into place when the viewer is done.
 pub fn render(rrd: &Path, png: &Path, frame: Option<i64>) -> Result<(), Failure> {
     let rec = super::verify::read(rrd)?;
@@ -42,7 +42,15 @@ pub fn render(rrd: &Path, png: &Path, frame: Option<i64>) -> Result<(), Failure>
             }
         }
     }
-    let last_recorded = rec.last_frame().unwrap_or(0);
+    // The last frame the cloth was drawn at: a divergence's event comes one frame later, with no cloth.
+    let last_recorded = rec
+        .entities
+        .iter()
+        .filter(|(k, _)| k.as_str() == cloth || k.ends_with(&format!("/{cloth}")) || k.contains(&format!("{cloth}/")))
+        .filter_map(|(_, e)| e.last_frame())
+        .max()
+        .or_else(|| rec.last_frame())
+        .unwrap_or(0);
     let last = match frame {
         Some(f) if !(0..=last_recorded).contains(&f) => {
             return Err(Failure::Input(format!("--frame {f}: {} holds frames 0 to {last_recorded}", rrd.display())));
@@ -51,24 +59,8 @@ pub fn render(rrd: &Path, png: &Path, frame: Option<i64>) -> Result<(), Failure>
         None => last_recorded,
     };
     let cloths: Vec<String> = cloths.into_iter().collect();
-    let bp = if runs.is_empty() {
-        // Every run names its iterations' series; only implicit and xpbd plot any.
-        let plotted = |e: Entity| rec.entities.get(&e.path()).is_some_and(|e| !e.frames.is_empty());
-        let view = blueprint::SingleView {
-            solver: plotted(Entity::Iterations),
-            self_contacts: plotted(Entity::SelfContacts),
-            cloths,
-        };
-        blueprint::single_from(&view, Start::At(last))
-    } else {
-        let view = blueprint::CompareView {
-            reference: runs.iter().any(|r| r == "reference"),
-            cloths,
-            ..blueprint::CompareView::default()
-        };
-        let variants: Vec<String> = runs.into_iter().filter(|r| r != "reference").collect();
-        blueprint::compare_from(&variants, &view, Start::At(last))
-    };
+    let variants: Vec<String> = runs.into_iter().filter(|r| r != "reference").collect();
+    let bp = blueprint::picture(&variants, &cloths, last);
     let out = Output::prepare_keeping_extension(png)?;
     let copy = Output::prepare_keeping_extension(&png.with_extension("last-frame.rrd"))?;
     crate::record::read::copy_frame(rrd, copy.temp_path(), last, bp).map_err(Failure::Other)?;
@@ -83,7 +75,7 @@ fn render_file(rrd: &Path, png: &Path) -> Result<(), Failure> {
         .arg(rrd)
         .arg("--screenshot-to")
         .arg(png)
-        .args(["--window-size", "1200x720"]);
+        .args(["--window-size", "1000x600"]);
     // The viewer shows its log messages (software rasterizer, adapter, gRPC port, loading) as toasts over the
     // right of the window for the first seconds, when the screenshot is taken; with only errors logged it
     // has none to show.
@@ -125,4 +117,37 @@ pub fn thumbnail(args: ThumbnailArgs) -> Result<(), Failure> {
         outln!("{} -> {}{note}", f.display(), png.display());
     }
     Ok(())
+}
+
+/// True when a `rerun` program is on PATH.
+pub fn viewer_installed() -> bool {
+    std::env::var_os("PATH").is_some_and(|path| std::env::split_paths(&path).any(|d| d.join("rerun").is_file()))
+}
+
+/// `run --all`'s thumbnails: `<name>.png` beside each recording when the Rerun viewer is installed. Says
+/// how many it made, or that the viewer is missing (unless `quiet`); a recording the viewer fails on gets a
+/// warning and no picture, and the run goes on: the recordings themselves are fine.
+pub fn render_all(recordings: &[PathBuf], quiet: bool) {
+    if recordings.is_empty() {
+        return;
+    }
+    if !viewer_installed() {
+        if !quiet {
+            eprintln!(
+                "note: no thumbnails: the Rerun viewer is not installed (pip install rerun-sdk==0.36.3, and without \
+                 a GPU apt-get install mesa-vulkan-drivers)"
+            );
+        }
+        return;
+    }
+    let mut made = 0;
+    for r in recordings {
+        match render(r, &r.with_extension("png"), None) {
+            Ok(()) => made += 1,
+            Err(f) => eprintln!("warning: no thumbnail of {}: {}", r.display(), f.message()),
+        }
+    }
+    if !quiet {
+        eprintln!("thumbnails: {made} of {} rendered with the Rerun viewer", recordings.len());
+    }
 }

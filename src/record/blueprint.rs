@@ -207,3 +207,22 @@ pub fn compare_from(runs: &[String], view: &CompareView, start: Start) -> Bluepr
         start,
     )
 }
+
+/// A report card's picture: the 3D view alone, of a single run (`runs` empty) or of a comparison's
+/// variants, at frame `frame`, with every panel hidden.
+pub fn picture(runs: &[String], cloths: &[String], frame: i64) -> Blueprint {
+    let world = if runs.is_empty() {
+        Spatial3DView::new("cloth")
+            .with_origin(format!("/{}", Entity::World.path()))
+            .with_contents(world_contents("", cloths))
+    } else {
+        Spatial3DView::new("variants")
+            .with_origin("/")
+            .with_contents(runs.iter().flat_map(|r| world_contents(&format!("{r}/"), cloths)))
+    };
+    let panel = time_panel(Start::At(frame)).with_state(PanelState::Hidden);
+    Blueprint::new(world)
+        .with_time_panel(panel)
+        .with_blueprint_panel(BlueprintPanel::from_state(PanelState::Hidden))
+        .with_selection_panel(SelectionPanel::from_state(PanelState::Hidden))
+}

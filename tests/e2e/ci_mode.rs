@@ -1,6 +1,7 @@
 //! CI mode: `drape run --all DIR --out-dir OUT` writes one recording and one summary per scene, prints a
-//! table, and exits non-zero when a scene diverges or is invalid; `drape thumbnail` says clearly when the
-//! viewer is missing.
+//! table, and exits non-zero when a scene diverges or is invalid (2 before 3 before 1, the last line naming
+//! each class); a reused OUT shows that run only; `drape thumbnail` says clearly when the viewer is missing,
+//! and its picture is the 3D view of the run, a diverged run's included.
 
 use super::common::*;
 use drape::record::read::Recording;
@@ -62,6 +63,73 @@ fn run_all_writes_a_recording_and_summary_per_scene_and_fails_on_divergence() {
     let o = run_in(&dir, &["run", "--all", "scenes", "--out-dir", "out3", "--quiet"]);
     assert_eq!(o.status.code(), Some(2), "{}{}", stdout(&o), stderr(&o));
     assert!(stderr(&o).contains("d.toml"), "{}", stderr(&o));
+}
+
+/// Issue 32: `run --all ci --out-dir out` with an invalid and a diverging scene, then again after deleting
+/// both. The second run's report used to still say "3 of 5 runs passed (1 failed, 1 diverged)" with cards
+/// for the deleted scenes and an old picture beside the new recording; the first exited 3 and said only
+/// "some scenes diverged".
+#[test]
+fn a_reused_out_dir_shows_this_run_only_and_the_exit_code_names_each_class() {
+    let dir = scratch("run_all_reused");
+    let ci = dir.join("ci");
+    std::fs::create_dir(&ci).unwrap();
+    for name in ["a", "b", "c"] {
+        std::fs::write(ci.join(format!("{name}.toml")), format!("name = \"{name}\"\n{SMALL}")).unwrap();
+    }
+    std::fs::write(ci.join("bad.toml"), "[cloth]\nstifness = 3\n").unwrap();
+    let boom = SMALL
+        .replace("duration = 0.5", "duration = 0.5\nsubsteps = 1\nintegrator = \"explicit\"")
+        .replace("[[fixers]]", "stiffness = 40000.0\ndamping = 0.0\n[[fixers]]");
+    std::fs::write(ci.join("boom.toml"), format!("name = \"boom\"\n{boom}")).unwrap();
+    let o = run_in(&dir, &["run", "--all", "ci", "--out-dir", "out", "--no-thumbnails"]);
+    assert_eq!(o.status.code(), Some(2), "invalid before diverged: {}", stderr(&o));
+    let last = stderr(&o).lines().last().unwrap_or("").to_owned();
+    assert!(last.contains("3 of 5 scenes ran ok; 1 invalid (bad.toml), 1 diverged (boom.toml)"), "{last}");
+    let md = std::fs::read_to_string(dir.join("out/summary.md")).unwrap();
+    assert!(md.contains("3 of 5 runs passed** (1 failed, 1 diverged)"), "{md}");
+    // As `drape thumbnail` would have: a picture beside each recording.
+    for name in ["a", "boom"] {
+        std::fs::write(dir.join(format!("out/{name}.png")), "an old picture").unwrap();
+    }
+
+    for gone in ["bad.toml", "boom.toml"] {
+        std::fs::remove_file(ci.join(gone)).unwrap();
+    }
+    let o = run_in(&dir, &["run", "--all", "ci", "--out-dir", "out", "--no-thumbnails"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(stderr(&o).contains("note: removed the 13 files the previous run --all left in out"), "{}", stderr(&o));
+    let files: Vec<String> =
+        listing(&dir.join("out")).into_iter().filter(|f| !f.starts_with('.') && f != "viewer").collect();
+    let expected: Vec<String> = ["a", "b", "c"]
+        .iter()
+        .flat_map(|n| [format!("{n}.rrd"), format!("{n}.summary.json")])
+        .chain(["index.html".into(), "summary.md".into()])
+        .collect();
+    let mut expected = expected;
+    expected.sort();
+    assert_eq!(files, expected, "this run's files only: no old summaries, no old pictures");
+    let md = std::fs::read_to_string(dir.join("out/summary.md")).unwrap();
+    assert!(md.contains("**3 of 3 runs passed**") && !md.contains("boom") && !md.contains("bad"), "{md}");
+
+    // A picture older than its recording is never shown beside it.
+    let png = dir.join("out/a.png");
+    std::fs::write(&png, "a picture of an earlier run").unwrap();
+    let file = std::fs::File::options().write(true).open(&png).unwrap();
+    file.set_modified(std::time::SystemTime::now() - std::time::Duration::from_secs(3600)).unwrap();
+    assert!(run_in(&dir, &["report", "out", "--no-viewer"]).status.success());
+    let html = std::fs::read_to_string(dir.join("out/index.html")).unwrap();
+    assert!(!html.contains("src=\"a.png\""), "the stale picture is not shown");
+
+    // Files run --all did not write are refused, unless --force.
+    std::fs::write(dir.join("out/notes.txt"), "mine").unwrap();
+    let o = run_in(&dir, &["run", "--all", "ci", "--out-dir", "out", "--no-thumbnails"]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("holds 1 file that run --all did not write (notes.txt)"), "{}", stderr(&o));
+    assert!(dir.join("out/a.rrd").is_file(), "a refusal removes nothing");
+    let o = run_in(&dir, &["run", "--all", "ci", "--out-dir", "out", "--no-thumbnails", "--force", "-q"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(dir.join("out/notes.txt").is_file());
 }
 
 #[test]

@@ -45,8 +45,12 @@ fn run_all_writes_a_report_with_failures_first_and_it_opens_in_a_browser() {
     let test = "report_browser";
     let dir = scratch(test);
     three_scenes(&dir.join("scenes"));
+    let viewer = rerun_viewer(test);
+    // run --all renders the thumbnails itself when the viewer is installed, and says so when it is not.
     let o = run_in(&dir, &["run", "--all", "scenes", "--out-dir", "out"]);
-    assert_eq!(o.status.code(), Some(3), "a divergence and an invalid scene: exit 3\n{}", stderr(&o));
+    assert_eq!(o.status.code(), Some(2), "an invalid scene comes before a divergence: exit 2\n{}", stderr(&o));
+    let said = if viewer { "thumbnails: 2 of 2 rendered" } else { "no thumbnails: the Rerun viewer is not installed" };
+    assert!(stderr(&o).contains(said), "{}", stderr(&o));
     assert!(stderr(&o).contains("report: 1 of 3 runs passed"), "{}", stderr(&o));
     let out = dir.join("out").canonicalize().unwrap();
     let failed: serde_json::Value =
@@ -60,10 +64,15 @@ fn run_all_writes_a_report_with_failures_first_and_it_opens_in_a_browser() {
         assert_eq!(matches!(parsed, SummaryFile::Run(_)), run, "{name}: {parsed:?}");
     }
 
-    let viewer = rerun_viewer(test);
     if viewer {
-        let o = run_in(&dir, &["thumbnail", "out/calm.rrd", "out/boom.rrd", "--out-dir", "out"]);
-        assert!(o.status.success(), "{}", stderr(&o));
+        // A card's picture is the 3D view alone (5:3, as the card), the cloth in it: a diverged run's too,
+        // at its last recorded frame (it used to be the frame of the divergence's event, with no cloth).
+        for name in ["calm", "boom"] {
+            let (w, h, rgba) = read_png(&out.join(format!("{name}.png")));
+            assert_eq!(w * 3, h * 5, "{name}: {w} x {h}");
+            let cloth = rgba.chunks_exact(4).filter(|p| p[2] > 150 && p[2] as i32 > p[0] as i32 + 60).count();
+            assert!(cloth > 2000, "{name}: the blue cloth is in the picture ({cloth} px)");
+        }
         let o = run_in(&dir, &["report", "out"]);
         assert!(o.status.success(), "{}", stderr(&o));
         assert!(stderr(&o).contains("web viewer in viewer/"), "{}", stderr(&o));

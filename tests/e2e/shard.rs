@@ -28,7 +28,7 @@ fn shards_cover_every_scene_exactly_once_and_report_as_one() {
         for k in 1..=n {
             let out = format!("n{n}/shard-{k}");
             let spec = format!("{k}/{n}");
-            let o = run_in(&dir, &["run", "--all", "scenes", "--out-dir", &out, "--shard", &spec]);
+            let o = run_in(&dir, &["run", "--all", "scenes", "--out-dir", &out, "--shard", &spec, "--no-thumbnails"]);
             assert!(o.status.success(), "{spec}: {}", stderr(&o));
             let mine = recordings(&dir.join(&out));
             assert!(stderr(&o).contains(&format!("shard {spec} (from --shard): {} of 5 scenes", mine.len())));
@@ -44,7 +44,7 @@ fn shards_cover_every_scene_exactly_once_and_report_as_one() {
 
     // Slurm's variables (0-based task ids here), and the generic pair, stand in for --shard.
     let o = drape()
-        .args(["run", "--all", "scenes", "--out-dir", "slurm", "-q"])
+        .args(["run", "--all", "scenes", "--out-dir", "slurm", "-q", "--no-thumbnails"])
         .current_dir(&dir)
         .envs([("SLURM_ARRAY_TASK_ID", "1"), ("SLURM_ARRAY_TASK_COUNT", "3"), ("SLURM_ARRAY_TASK_MIN", "0")])
         .output()
@@ -52,7 +52,7 @@ fn shards_cover_every_scene_exactly_once_and_report_as_one() {
     assert!(o.status.success(), "{}", stderr(&o));
     assert_eq!(recordings(&dir.join("slurm")), ["b", "e"]);
     let o = drape()
-        .args(["run", "--all", "scenes", "--out-dir", "generic", "-q"])
+        .args(["run", "--all", "scenes", "--out-dir", "generic", "-q", "--no-thumbnails"])
         .current_dir(&dir)
         .envs([("DRAPE_SHARD_INDEX", "3"), ("DRAPE_SHARD_COUNT", "3")])
         .output()

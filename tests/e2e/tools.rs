@@ -67,15 +67,20 @@ pub fn screenshot(browser: &Path, profile: &Path, url: &str, png: &Path, size: (
     let shot = format!("--screenshot={}", png.display());
     let window = format!("--window-size={},{}", size.0, size.1);
     run_chromium(browser, profile, &[&shot, &window], url);
-    let decoder = png::Decoder::new(std::io::BufReader::new(std::fs::File::open(png).expect("a screenshot")));
-    let mut reader = decoder.read_info().expect("a PNG");
+    read_png(png)
+}
+
+/// A PNG file, decoded: (width, height, RGBA bytes).
+pub fn read_png(png: &Path) -> (u32, u32, Vec<u8>) {
+    let file = std::fs::File::open(png).unwrap_or_else(|e| panic!("{}: {e}", png.display()));
+    let mut reader = png::Decoder::new(std::io::BufReader::new(file)).read_info().expect("a PNG");
     let mut buf = vec![0; reader.output_buffer_size().expect("a size")];
     let info = reader.next_frame(&mut buf).expect("a frame");
     buf.truncate(info.buffer_size());
     let rgba: Vec<u8> = match info.color_type {
         png::ColorType::Rgba => buf,
         png::ColorType::Rgb => buf.chunks_exact(3).flat_map(|p| [p[0], p[1], p[2], 255]).collect(),
-        other => panic!("unexpected screenshot colour type {other:?}"),
+        other => panic!("unexpected PNG colour type {other:?}"),
     };
     (info.width, info.height, rgba)
 }
