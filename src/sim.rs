@@ -343,6 +343,10 @@ impl Simulation {
         } else {
             Parallel::No
         };
+        let mut scene = scene;
+        if scene.substeps_auto {
+            scene.substeps = Stability::estimate(&cloth, damping).auto_substeps(scene.integrator, scene.frame_rate);
+        }
         let h = scene.step();
         let params =
             ForceParams { gravity: scene.gravity, damping, wind: scene.wind.at(0.0), precision: scene.precision };
@@ -514,7 +518,8 @@ impl Simulation {
             let ratio = strain + 1.0;
             let ratio = if ratio < 1e6 { format!("{ratio:.1}") } else { format!("{ratio:.3e}") };
             return Err(bad(format!(
-                "a spring is stretched to {ratio} times its rest length (limit {limit}, simulation.divergence_stretch)"
+                "a spring is stretched to {ratio} times its rest length (limit {limit}, simulation.divergence_stretch){}",
+                self.step_advice().map_or(String::new(), |a| format!("; {a}"))
             )));
         }
         Ok(())
@@ -545,11 +550,25 @@ impl Simulation {
     /// The substeps that would bring the step under the stability limit of `kind`, if the current step is
     /// above it.
     pub fn suggested_substeps(&self, kind: IntegratorKind) -> Option<u64> {
-        let limit = self.stability().limit(kind)?;
+        let st = self.stability();
+        let limit = st.limit(kind)?;
         if limit <= 0.0 || self.h <= limit {
             return None;
         }
-        Some((1.0 / (self.scene.frame_rate * limit * 0.9)).ceil() as u64)
+        st.substeps_for(kind, self.scene.frame_rate)
+    }
+
+    /// When the step is above the estimated stability limit of the scene's integrator: that, and the
+    /// substeps that would bring it under (the likely cause of a blow-up, not the material).
+    pub fn step_advice(&self) -> Option<String> {
+        let kind = self.scene.integrator;
+        let limit = self.stability().limit(kind)?;
+        let substeps = self.suggested_substeps(kind)?;
+        Some(format!(
+            "the step h = {:.3e} s is above the estimated stability limit of {kind} ({limit:.3e} s): use substeps = \
+             {substeps} or more (now {}), or substeps = \"auto\"",
+            self.h, self.scene.substeps
+        ))
     }
 
     /// The warning to give once the largest structural strain passes [`RUBBER_STRAIN`], with the likely
@@ -565,12 +584,18 @@ impl Simulation {
         };
         Some(format!(
             "the cloth stretched by {:.0} % at frame {} (t = {:.3} s), more than {:.0} %: it behaves like rubber{expected}. \
-             It is too soft for its weight: raise the stiffness (stretch_modulus, or stiffness per spring), lower \
-             the density (or node_mass), or set max_strain",
+             {}",
             100.0 * strain,
             self.frame,
             self.time(),
-            100.0 * RUBBER_STRAIN
+            100.0 * RUBBER_STRAIN,
+            match self.step_advice() {
+                // Raising the stiffness would make an unstable step worse.
+                Some(a) => format!("It is more likely unstable than soft: {a}"),
+                None => "It is too soft for its weight: raise the stiffness (stretch_modulus, or stiffness per \
+                         spring), lower the density (or node_mass), or set max_strain"
+                    .to_owned(),
+            }
         ))
     }
 

@@ -10,9 +10,30 @@
 //!
 //! Each scheme turns the two bounds into a step limit ([`IntegratorKind::step_limit`]); `drape check` prints
 //! them and a run warns once when its step is above its scheme's.
+//!
+//! `substeps = "auto"` (the default) takes the fewest substeps per frame, at least [`AUTO_SUBSTEPS_FLOOR`],
+//! that keep the step at or under [`SAFETY`] times the scheme's limit:
+//!
+//! ```text
+//! substeps = max(10, ceil(1 / (frame_rate * 0.9 * h_limit)))    explicit, symplectic, verlet, rk4
+//! substeps = 10                                                 implicit, xpbd (no limit)
+//! ```
+//!
+//! The same margin gives the advice of the warning and of `drape check` for a hand-given number. Measured
+//! on the shipped scenes (tests/e2e/run.rs): explicit Euler at the substeps it says are enough runs without
+//! diverging.
 
 use crate::cloth::Cloth;
 use crate::integrator::IntegratorKind;
+
+/// The fewest substeps `substeps = "auto"` takes: the old fixed default, for accuracy rather than stability.
+pub const AUTO_SUBSTEPS_FLOOR: u32 = 10;
+
+/// The step is kept at or under this fraction of the estimated limit, for every scheme that has one.
+pub const SAFETY: f64 = 0.9;
+
+/// The most substeps a scene may have (and `auto` chooses).
+pub const MAX_SUBSTEPS: u64 = 100_000;
 
 /// What the stability estimate found.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -34,6 +55,35 @@ impl Stability {
 }
 
 impl Stability {
+    /// The fewest substeps at `frame_rate` (1/s) that keep the step at or under [`SAFETY`] times the limit of
+    /// `kind`; `None` when `kind` has no limit here (unconditionally stable, or unstable at any step).
+    pub fn substeps_for(&self, kind: IntegratorKind, frame_rate: f64) -> Option<u64> {
+        let limit = self.limit(kind)?;
+        (limit > 0.0).then(|| (1.0 / (frame_rate * limit * SAFETY)).ceil() as u64)
+    }
+
+    /// What `substeps = "auto"` chooses: [`Stability::substeps_for`], at least [`AUTO_SUBSTEPS_FLOOR`] and at
+    /// most [`MAX_SUBSTEPS`].
+    pub fn auto_substeps(&self, kind: IntegratorKind, frame_rate: f64) -> u32 {
+        let n = self.substeps_for(kind, frame_rate).unwrap_or(0);
+        n.clamp(AUTO_SUBSTEPS_FLOOR as u64, MAX_SUBSTEPS) as u32
+    }
+
+    /// What `substeps = "auto"` chose for `kind` at `frame_rate`, and why, in words.
+    pub fn auto_note(&self, kind: IntegratorKind, frame_rate: f64) -> String {
+        let n = self.auto_substeps(kind, frame_rate);
+        let h = 1.0 / (frame_rate * n as f64);
+        let why = match self.limit(kind) {
+            None => format!("{kind} is unconditionally stable"),
+            Some(l) if l <= 0.0 => format!("{kind} is unstable at any step here (no damping)"),
+            Some(l) if n > AUTO_SUBSTEPS_FLOOR => {
+                format!("h = {h:.3e} s is at most {SAFETY} x the estimated stability limit of {kind}, {l:.3e} s")
+            }
+            Some(l) => format!("the floor; the estimated stability limit of {kind}, {l:.3e} s, is above h = {h:.3e} s"),
+        };
+        format!("substeps = \"auto\" chose {n} ({why})")
+    }
+
     /// The bounds for `cloth` with spring damping `damping` (N s/m; or each spring's own,
     /// [`Cloth::spring_damping`]) and the cloth's own air drag per node ([`Cloth::air_drag`], N s/m).
     pub fn estimate(cloth: &Cloth, damping: f64) -> Stability {

@@ -51,7 +51,6 @@ struct Plan {
     triangles: u64,
     springs: [(SpringKind, u64); 3],
     stability: Stability,
-    h: f64,
     warnings: Vec<String>,
     /// Set when the plan is an estimate: why.
     estimated: Option<String>,
@@ -66,7 +65,6 @@ impl Plan {
             triangles: c.triangles.len() as u64,
             springs: SpringKind::ALL.map(|k| (k, c.springs.count(k) as u64)),
             stability: sim.stability(),
-            h: sim.h,
             warnings: sim.warnings(),
             estimated: None,
         }
@@ -110,7 +108,6 @@ impl Plan {
             triangles: 2 * (nx - 1) * (nz - 1),
             springs: grid_spring_counts(pattern, nx, nz),
             stability: Stability::estimate(&cloth, damping),
-            h: scene.step(),
             warnings: Vec::new(),
             estimated: Some(format!(
                 "{nodes} nodes, more than {BUILD_NODES}: counted without building the cloth (the stability \
@@ -285,16 +282,22 @@ pub fn check(args: CheckArgs) -> Result<(), Failure> {
         Err(_) => outln!("material     {}: not built (the cloth is counted, not built)", material_name(s.cloth())),
     }
     outln!("colliders    {}", s.colliders.len());
+    let st = &plan.stability;
+    // A built simulation has chosen its substeps; an estimated plan chooses them here the same way.
+    let substeps = if s.substeps_auto { st.auto_substeps(s.integrator, s.frame_rate) } else { s.substeps };
+    let h = 1.0 / (s.frame_rate * substeps as f64);
     outln!(
         "time         {} frames at {} fps, {} substeps: h = {:.4e} s, {} steps",
         s.last_frame(),
         s.frame_rate,
-        s.substeps,
-        plan.h,
-        s.last_frame() * s.substeps as u64
+        substeps,
+        h,
+        s.last_frame() * substeps as u64
     );
+    if s.substeps_auto {
+        outln!("  {}", st.auto_note(s.integrator, s.frame_rate));
+    }
     outln!("integrator   {}", s.integrator);
-    let st = &plan.stability;
     outln!(
         "stability    stiffest node: w_max <= {:.1} rad/s (Gershgorin), damping rate <= {:.1} 1/s",
         st.omega_max,
@@ -305,10 +308,10 @@ pub fn check(args: CheckArgs) -> Result<(), Failure> {
             None => "unconditionally stable".to_owned(),
             Some(0.0) => "unstable at any step (gains energy without damping)".to_owned(),
             Some(l) => {
-                let verdict = if plan.h <= l {
+                let verdict = if h <= l {
                     "ok".to_owned()
                 } else {
-                    format!("TOO LARGE: use substeps >= {}", (1.0 / (s.frame_rate * l * 0.9)).ceil())
+                    format!("TOO LARGE: use substeps >= {}", st.substeps_for(kind, s.frame_rate).unwrap_or(0))
                 };
                 format!("h < {l:.4e} s ({verdict})")
             }

@@ -108,11 +108,16 @@ pub fn compare(args: CompareArgs) -> Result<(), Failure> {
         apply_threads(&mut sim, threads);
         sims.push(sim);
     }
+    // The scene's substeps; with "auto", the most its variants chose.
+    let base_substeps = match base.substeps_auto {
+        true => sims.iter().map(|s| s.scene.substeps).max().unwrap_or(base.substeps),
+        false => base.substeps,
+    };
     let mut reference_sim = match &reference {
         Some(extra) => {
             let mut ov = vec![
                 format!("{INTEGRATOR_KEY}=\"{REFERENCE_INTEGRATOR}\""),
-                format!("simulation.substeps={}", reference_substeps(base.substeps)),
+                format!("simulation.substeps={}", reference_substeps(base_substeps)),
             ];
             ov.extend(extra.iter().cloned());
             let scene = args.scene_args.load_with(args.scene.as_ref(), &ov, "--reference")?;

@@ -299,6 +299,13 @@ fn run_one(
     for w in &sim.warnings() {
         eprintln!("warning: {}: {w}", sim.scene.file);
     }
+    if sim.scene.substeps_auto && !quiet {
+        eprintln!(
+            "note: {}: {}",
+            sim.scene.file,
+            sim.stability().auto_note(sim.scene.integrator, sim.scene.frame_rate)
+        );
+    }
     let stream_sink = match &output {
         Some(o) => Sink::File(o.temp_path().to_path_buf()),
         None => sink.clone(),

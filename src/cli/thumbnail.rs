@@ -105,6 +105,11 @@ fn render_file(rrd: &Path, png: &Path) -> Result<(), Failure> {
 }
 
 pub fn thumbnail(args: ThumbnailArgs) -> Result<(), Failure> {
+    // As `run --all --out-dir` does, the folder is made when missing.
+    if let Some(d) = &args.out_dir {
+        std::fs::create_dir_all(d)
+            .map_err(|e| Failure::Input(format!("--out-dir {}: cannot create it: {e}", d.display())))?;
+    }
     for f in &args.files {
         let name = f.with_extension("png");
         let png = match &args.out_dir {

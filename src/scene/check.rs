@@ -2,6 +2,7 @@
 //! section of the file, each failing with the file, the key and its line. Values that pass are always valid
 //! for the simulation: finite numbers, positive rates and masses, keyframes in time order.
 
+use super::schema::Substeps;
 use super::schema::{
     ClothSection, ClothTables, ColliderSection, FixerSection, PoseKey, SceneFile, SelfCollisionSection,
     SimulationSection, WindSection,
@@ -13,6 +14,7 @@ use crate::corrections::collider::{Collider, Shape};
 use crate::forces::Precision;
 use crate::integrator::{ImplicitSettings, IntegratorKind, IntegratorSettings, XpbdSettings};
 use crate::material::{presets, ClothMaterial, Given};
+use crate::stability::AUTO_SUBSTEPS_FLOOR;
 use crate::track::{rotation_from_degrees, Pose, Track};
 use crate::wind::{Wind, WindKey, WindNow};
 use glam::DVec3;
@@ -140,7 +142,7 @@ struct SimulationPart {
     integrator: IntegratorKind,
     settings: IntegratorSettings,
     frame_rate: f64,
-    substeps: u32,
+    substeps: Option<u32>,
     duration: f64,
     gravity: DVec3,
     divergence_stretch: f64,
@@ -166,7 +168,8 @@ pub fn check(raw: SceneFile, source: &str, file: &str, base: &Path, stem: &str) 
         integrator: s.integrator,
         settings: s.settings,
         frame_rate: s.frame_rate,
-        substeps: s.substeps,
+        substeps: s.substeps.unwrap_or(AUTO_SUBSTEPS_FLOOR),
+        substeps_auto: s.substeps.is_none(),
         duration: s.duration,
         gravity: s.gravity,
         divergence_stretch: s.divergence_stretch,
@@ -197,7 +200,14 @@ fn check_simulation(c: &Checker, s: &SimulationSection) -> Result<SimulationPart
     if frame_rate > 100_000.0 {
         return c.fail("simulation.frame_rate", format!("must be at most 100000 frames per second, got {frame_rate}"));
     }
-    let substeps = c.count("simulation.substeps", s.substeps, 100_000)?;
+    let substeps = match &s.substeps {
+        Substeps::Auto => None,
+        Substeps::Given(v) => Some(c.count("simulation.substeps", *v, 100_000)?),
+        Substeps::Other(w) => {
+            return c
+                .fail("simulation.substeps", format!("must be a whole number of at least 1 or \"auto\", got \"{w}\""))
+        }
+    };
     let duration = c.positive("simulation.duration", s.duration)?;
     if duration * frame_rate > 10_000_000.0 {
         return c.fail(

@@ -122,8 +122,11 @@ pub struct Scene {
     pub settings: IntegratorSettings,
     /// Recorded frames per second.
     pub frame_rate: f64,
-    /// Steps per frame.
+    /// Steps per frame: as given, or with `substeps = "auto"` (the default) [`crate::stability::AUTO_SUBSTEPS_FLOOR`] until
+    /// [`crate::sim::Simulation::build`] chooses them from the stability estimate.
     pub substeps: u32,
+    /// `substeps = "auto"`: chosen when the simulation is built.
+    pub substeps_auto: bool,
     /// Simulated time, s.
     pub duration: f64,
     /// m/s^2.

@@ -35,8 +35,9 @@ pub struct SimulationSection {
     pub integrator: String,
     /// Recorded frames per simulated second, 1/s (default `60`).
     pub frame_rate: f64,
-    /// Steps per recorded frame (default `10`); the step is h = 1 / (frame_rate * substeps).
-    pub substeps: i64,
+    /// Steps per recorded frame, or `"auto"` (the default): the fewest, at least 10, that keep the step under
+    /// 0.9 times the integrator's estimated stability limit; the step is h = 1 / (frame_rate * substeps).
+    pub substeps: Substeps,
     /// Simulated time, s (default `5.0`).
     pub duration: f64,
     /// Gravitational acceleration, m/s^2 (default `[0, -9.81, 0]`).
@@ -60,7 +61,7 @@ impl Default for SimulationSection {
         SimulationSection {
             integrator: "symplectic".into(),
             frame_rate: 60.0,
-            substeps: 10,
+            substeps: Substeps::Auto,
             duration: 5.0,
             gravity: [0.0, -9.81, 0.0],
             divergence_stretch: 10.0,
@@ -69,6 +70,39 @@ impl Default for SimulationSection {
             xpbd_iterations: XpbdSettings::default().iterations as i64,
             precision: "f64".into(),
         }
+    }
+}
+
+/// `simulation.substeps`: a whole number as written, or the word `"auto"`.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Substeps {
+    /// Chosen from the stability estimate when the simulation is built.
+    Auto,
+    /// As given (checked to be 1 to 100000 later).
+    Given(i64),
+    /// A word other than `auto` (refused by the check, which names it).
+    Other(String),
+}
+
+impl<'de> Deserialize<'de> for Substeps {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct V;
+        impl serde::de::Visitor<'_> for V {
+            type Value = Substeps;
+            fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+                f.write_str("an integer or \"auto\"")
+            }
+            fn visit_i64<E: serde::de::Error>(self, v: i64) -> Result<Substeps, E> {
+                Ok(Substeps::Given(v))
+            }
+            fn visit_u64<E: serde::de::Error>(self, v: u64) -> Result<Substeps, E> {
+                Ok(Substeps::Given(i64::try_from(v).unwrap_or(i64::MAX)))
+            }
+            fn visit_str<E: serde::de::Error>(self, v: &str) -> Result<Substeps, E> {
+                Ok(if v == "auto" { Substeps::Auto } else { Substeps::Other(v.to_owned()) })
+            }
+        }
+        d.deserialize_any(V)
     }
 }
 

@@ -140,6 +140,13 @@ fn thumbnail_says_clearly_when_the_viewer_is_not_installed() {
     assert_eq!(o.status.code(), Some(1));
     assert!(stderr(&o).contains("the Rerun viewer is not installed"), "{}", stderr(&o));
     assert!(!dir.join("x.png").exists());
+    // With the viewer, a missing --out-dir is made, as run --all makes its own (it used to fail: "the folder
+    // f60 does not exist").
+    if super::tools::rerun_viewer("thumbnail_out_dir") {
+        let o = run_in(&dir, &["thumbnail", "x.rrd", "--out-dir", "f60"]);
+        assert!(o.status.success(), "{}", stderr(&o));
+        assert!(dir.join("f60/x.png").is_file());
+    }
 }
 
 #[test]

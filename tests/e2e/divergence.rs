@@ -58,3 +58,62 @@ fn implicit_stays_finite_on_the_stiff_case_for_the_whole_duration() {
     let n = it.at(100, "Scalars:scalars").unwrap().numbers()[0];
     assert!((1.0..=200.0).contains(&n), "CG iterations per step recorded: {n}");
 }
+
+/// Issue 32: a first own scene, `[cloth]` with a 20 x 20 grid of cotton and nothing else, diverged at frame 4
+/// with the default 10 substeps. With `substeps = "auto"` (the default) it runs, and check and run say what
+/// was chosen; a hand-given 10 still diverges, and the message names the step and the substeps that are
+/// stable instead of calling the cloth too soft.
+#[test]
+fn a_first_own_scene_runs_with_the_defaults_and_a_too_large_step_is_named() {
+    let dir = scratch("first_scene");
+    std::fs::write(
+        dir.join("first.toml"),
+        "[cloth]\nmesh = { grid = { size = [1.0, 1.0], cells = [20, 20] } }\nmaterial = \"cotton\"\n",
+    )
+    .unwrap();
+    let chose = "substeps = \"auto\" chose 111 (h = 1.502e-4 s is at most 0.9 x the estimated stability limit of \
+                 symplectic, 1.672e-4 s)";
+    let o = run_in(&dir, &["check", "first.toml"]);
+    assert!(o.status.success() && stdout(&o).contains(chose), "{}", stdout(&o));
+    assert!(stdout(&o).contains("* symplectic  h < 1.6722e-4 s (ok)"), "{}", stdout(&o));
+    let o = run_in(&dir, &["run", "first.toml", "--duration", "0.5", "--save", "f.rrd", "--summary", "f.json"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(stderr(&o).contains(chose), "{}", stderr(&o));
+    let s: serde_json::Value = serde_json::from_slice(&std::fs::read(dir.join("f.json")).unwrap()).unwrap();
+    assert_eq!(s["steps"], 30 * 111, "30 frames of 111 steps");
+
+    let o = run_in(&dir, &["run", "first.toml", "--set", "simulation.substeps=10", "--save", "g.rrd"]);
+    assert_eq!(o.status.code(), Some(3), "{}", stderr(&o));
+    let err = stderr(&o);
+    assert!(
+        err.contains(
+            "the step h = 1.667e-3 s is above the estimated stability limit of symplectic (1.672e-4 s): use \
+                      substeps = 111 or more (now 10), or substeps = \"auto\""
+        ),
+        "{err}"
+    );
+    assert!(!err.contains("raise the stiffness"), "an unstable step is not a soft cloth: {err}");
+}
+
+/// Explicit Euler's estimate is true on every shipped scene: at the substeps `check` says are enough (and
+/// with `substeps = "auto"`) the scene runs half a second without diverging.
+#[test]
+fn explicit_euler_at_the_substeps_check_calls_enough_runs_every_shipped_scene() {
+    let dir = scratch("explicit_estimate");
+    for scene in shipped_scenes() {
+        let path = scene.to_str().unwrap();
+        let o = run_in(&dir, &["check", path, "--integrator", "explicit"]);
+        let text = stdout(&o);
+        let line = text.lines().find(|l| l.contains("* explicit")).unwrap_or_else(|| panic!("{path}: {text}"));
+        let substeps = match line.split("use substeps >= ").nth(1) {
+            Some(n) => n.trim_end_matches(')').to_owned(),
+            None => "\"auto\"".to_owned(),
+        };
+        for n in [substeps.as_str(), "\"auto\""] {
+            let set = format!("simulation.substeps={n}");
+            let args = ["run", path, "--integrator", "explicit", "--set", &set, "--duration", "0.5", "-q"];
+            let o = run_in(&dir, &[&args[..], &["--save", "e.rrd"]].concat());
+            assert!(o.status.success(), "{path} with explicit at {n} substeps: {}", stderr(&o));
+        }
+    }
+}
