@@ -2,7 +2,8 @@
 //!
 //! The variants are the cartesian product of `--vary KEY=V1,V2,...` lists ([`crate::scene::vary`]);
 //! `--integrators a,b` is `--vary simulation.integrator=a,b` (the last axis), and is the default
-//! (explicit, symplectic, implicit) when nothing is varied. Each variant is logged under its name
+//! (symplectic, rk4, implicit: [`DEFAULT_INTEGRATORS`]) when nothing is varied. A variant's wall time is
+//! its own: the time it waits for the reference's frames is taken out. Each variant is logged under its name
 //! (`<variant>/world/cloth`, `<variant>/metrics/...`), and each `<variant>/world` gets a static Transform3D
 //! that places it in a grid: the last axis along X, the others in rows downwards, spaced by 1.4 times the
 //! largest cloth's extent, with a label above it that gives its values in full. A run that diverges stops
@@ -29,6 +30,11 @@ use std::path::PathBuf;
 
 /// The most variants a comparison runs without `--force`.
 pub const MAX_VARIANTS: usize = 64;
+
+/// The integrators compared when nothing is varied: explicit Euler is left out, as it needs ten times the
+/// substeps of the others or more and so diverges on ordinary scenes (ask for it with `--integrators`).
+const DEFAULT_INTEGRATORS: [IntegratorKind; 3] =
+    [IntegratorKind::Symplectic, IntegratorKind::Rk4, IntegratorKind::Implicit];
 
 /// The reference's integrator and substep factor when `--reference` gives no overrides for them.
 const REFERENCE_INTEGRATOR: IntegratorKind = IntegratorKind::Rk4;
@@ -226,11 +232,16 @@ pub fn compare(args: CompareArgs) -> Result<(), Failure> {
                         rec = rec.coloured_by_error(*scale);
                     }
                     let mut worst: Option<f64> = None;
+                    // Time spent waiting for the reference's frames: not this variant's cost.
+                    let mut waited = 0.0f64;
                     let mut measure = |sim: &Simulation, rec: Option<&mut Recorder>| -> anyhow::Result<()> {
                         if !with_reference {
                             return Ok(());
                         }
-                        let Some(x_ref) = frames.wait(sim.frame) else { return Ok(()) };
+                        let start = std::time::Instant::now();
+                        let reference_frame = frames.wait(sim.frame);
+                        waited += start.elapsed().as_secs_f64();
+                        let Some(x_ref) = reference_frame else { return Ok(()) };
                         let (each, max, rms) = distances(&sim.state.x, &x_ref);
                         worst = Some(match worst {
                             Some(w) if w.is_nan() || max.is_nan() => f64::NAN,
@@ -242,7 +253,8 @@ pub fn compare(args: CompareArgs) -> Result<(), Failure> {
                             None => Ok(()),
                         }
                     };
-                    let outcome = simulate_watched(&mut sim, Some(&mut rec), None, &mut measure)?;
+                    let mut outcome = simulate_watched(&mut sim, Some(&mut rec), None, &mut measure)?;
+                    outcome.wall = (outcome.wall - waited).max(0.0);
                     Ok(Row { variant, outcome, sim, error: worst })
                 })
             })
@@ -260,7 +272,7 @@ pub fn compare(args: CompareArgs) -> Result<(), Failure> {
     if !args.quiet {
         print_table(&rows, reference_outcome.is_some());
         if let Some(r) = &reference_outcome {
-            let text = r.divergence_message().unwrap_or_else(|| format!("{} frames", r.frames));
+            let text = r.divergence_message().unwrap_or_else(|| format!("{} frames in {:.2} s", r.frames, r.wall));
             outln!("reference: {} at {} substeps: {text}", r.integrator, reference_substeps_used.unwrap_or(0));
         }
         let n = rows.len();
@@ -315,7 +327,7 @@ fn axes(args: &CompareArgs) -> Result<Vec<Axis>, Failure> {
     }
     let integrators = match (&args.integrators, axes.is_empty()) {
         (Some(list), _) => Some(list.clone()),
-        (None, true) => Some(vec!["explicit".into(), "symplectic".into(), "implicit".into()]),
+        (None, true) => Some(DEFAULT_INTEGRATORS.iter().map(|k| k.name().to_owned()).collect()),
         (None, false) => None,
     };
     if let Some(list) = integrators {

@@ -322,7 +322,7 @@ struct CompareArgs {
     /// Scene file (TOML). Default: the built-in hanging scene.
     scene: Option<PathBuf>,
     /// Comma-separated integrators to compare (shorthand for --vary simulation.integrator=a,b; default, when
-    /// no --vary is given: explicit,symplectic,implicit).
+    /// no --vary is given: symplectic,rk4,implicit; explicit Euler only when asked for).
     #[arg(long, value_delimiter = ',')]
     integrators: Option<Vec<String>>,
     /// Vary a scene key over values, e.g. --vary cloth.stiffness=100,400,1600 (repeatable: the runs are the

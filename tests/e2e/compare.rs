@@ -61,3 +61,15 @@ fn compare_puts_each_integrator_in_its_own_offset_subtree() {
     offsets.sort_by(f64::total_cmp);
     assert!(offsets.windows(2).all(|w| w[1] - w[0] > 10.0), "side by side, spaced by the cloth's extent: {offsets:?}");
 }
+
+/// Issue 32: plain `drape compare` included explicit Euler, so it exited 3 on an ordinary scene. The default
+/// set is symplectic, rk4 and implicit, and it passes on the built-in scene.
+#[test]
+fn plain_compare_compares_the_default_integrators_without_diverging() {
+    let dir = scratch("compare_default");
+    let o = run_in(&dir, &["compare", "--duration", "0.2", "--save", "c.rrd", "--summary", "c.json"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let s: serde_json::Value = serde_json::from_slice(&std::fs::read(dir.join("c.json")).unwrap()).unwrap();
+    let names: Vec<&str> = s["variants"].as_array().unwrap().iter().map(|v| v["name"].as_str().unwrap()).collect();
+    assert_eq!(names, ["symplectic", "rk4", "implicit"]);
+}

@@ -40,6 +40,15 @@ fn two_keys_give_their_product_each_variant_placed_coloured_and_measured_against
     assert_eq!(variants[3]["overrides"]["simulation.integrator"], "rk4");
     assert_eq!(s["reference"]["integrator"], "rk4");
     assert_eq!(s["reference"]["substeps"], 80, "8x the scene's 10 substeps, as a number");
+    // Each variant's wall time is its own, the reference timed apart (every variant used to show the
+    // reference's): rk4 at 80 substeps does 32 times the work of symplectic at 10.
+    let wall = |v: &serde_json::Value| v["wall_seconds"].as_f64().unwrap();
+    assert!(
+        wall(&s["variants"][0]) < wall(&s["reference"]),
+        "{} vs the reference's {}",
+        s["variants"][0],
+        s["reference"]
+    );
 
     let rec = Recording::read(&dir.join("v.rrd")).unwrap();
     let mut colours = Vec::new();
