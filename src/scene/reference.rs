@@ -163,6 +163,9 @@ fn written(ty: &str, all: &[Table]) -> String {
     if ty == "ClothTables" {
         return "a table, or several (`[[cloth]]`)".into();
     }
+    if ty == "Substeps" {
+        return "an integer, or `\"auto\"`".into();
+    }
     let (inner, wrapper) = unwrapped(ty);
     if table_in(ty, all).is_some() {
         return if wrapper == Some("Vec") { "tables" } else { "a table" }.into();

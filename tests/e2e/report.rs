@@ -45,13 +45,17 @@ fn articles(dom: &str) -> Vec<&str> {
 fn report_of_three(test: &str, env: &[(&str, &str)]) -> (std::path::PathBuf, std::path::PathBuf) {
     let dir = scratch(test);
     three_scenes(&dir.join("scenes"));
+    // run --all renders the thumbnails itself when the viewer is installed, and says so when it is not.
+    let viewer = !env.iter().any(|(k, _)| *k == "DRAPE_NO_VIEWER");
     let o = drape()
         .args(["run", "--all", "scenes", "--out-dir", "out"])
         .envs(env.iter().copied())
         .current_dir(&dir)
         .output()
         .unwrap();
-    assert_eq!(o.status.code(), Some(3), "a divergence and an invalid scene: exit 3\n{}", stderr(&o));
+    assert_eq!(o.status.code(), Some(2), "an invalid scene comes before a divergence: exit 2\n{}", stderr(&o));
+    let said = if viewer { "thumbnails: 2 of 2 rendered" } else { "no thumbnails: the Rerun viewer is not installed" };
+    assert!(stderr(&o).contains(said), "{}", stderr(&o));
     assert!(stderr(&o).contains("report: 1 of 3 runs passed"), "{}", stderr(&o));
     let out = dir.join("out").canonicalize().unwrap();
     let failed: serde_json::Value =
@@ -65,6 +69,24 @@ fn report_of_three(test: &str, env: &[(&str, &str)]) -> (std::path::PathBuf, std
         assert_eq!(matches!(parsed, SummaryFile::Run(_)), run, "{name}: {parsed:?}");
     }
 
+    if viewer {
+        // A card's picture is the 3D view alone (5:3, as the card), the cloth in it: a diverged run's too,
+        // at its last recorded frame (it used to be the frame of the divergence's event, with no cloth).
+        for name in ["calm", "boom"] {
+            let (w, h, rgba) = read_png(&out.join(format!("{name}.png")));
+            assert_eq!(w * 3, h * 5, "{name}: {w} x {h}");
+            let cloth = rgba.chunks_exact(4).filter(|p| p[2] > 150 && p[2] as i32 > p[0] as i32 + 60).count();
+            assert!(cloth > 2000, "{name}: the blue cloth is in the picture ({cloth} px)");
+        }
+        let o = run_in(&dir, &["report", "out"]);
+        assert!(o.status.success(), "{}", stderr(&o));
+        assert!(stderr(&o).contains("web viewer in viewer/"), "{}", stderr(&o));
+        for f in ["index.html", "re_viewer.js", "re_viewer_bg.wasm", "VERSION"] {
+            assert!(out.join("viewer").join(f).is_file(), "viewer/{f}: {:?}", listing(&out.join("viewer")));
+        }
+        let wasm = std::fs::read(out.join("viewer/re_viewer_bg.wasm")).unwrap();
+        assert!(wasm.starts_with(b"\0asm") && wasm.len() > 1_000_000, "a real wasm module");
+    }
     assert!(!listing(&out).iter().any(|f| f.contains("partial")), "{:?}", listing(&out));
 
     // summary.md: one row per run, failures first.
@@ -108,17 +130,8 @@ fn run_all_writes_a_report_with_failures_first() {
 fn the_report_opens_in_a_browser_with_its_pictures_and_the_copied_viewer() {
     let test = "report_browser";
     let browser = viewer_and_chromium(test);
+    // run --all rendered the pictures and `drape report` copied the viewer (checked in report_of_three).
     let (dir, out) = report_of_three(test, &[]);
-    let o = run_in(&dir, &["thumbnail", "out/calm.rrd", "out/boom.rrd", "--out-dir", "out"]);
-    assert!(o.status.success(), "{}", stderr(&o));
-    let o = run_in(&dir, &["report", "out"]);
-    assert!(o.status.success(), "{}", stderr(&o));
-    assert!(stderr(&o).contains("web viewer in viewer/"), "{}", stderr(&o));
-    for f in ["index.html", "re_viewer.js", "re_viewer_bg.wasm", "VERSION"] {
-        assert!(out.join("viewer").join(f).is_file(), "viewer/{f}: {:?}", listing(&out.join("viewer")));
-    }
-    let wasm = std::fs::read(out.join("viewer/re_viewer_bg.wasm")).unwrap();
-    assert!(wasm.starts_with(b"\0asm") && wasm.len() > 1_000_000, "a real wasm module");
     let url = format!("file://{}/index.html", out.display());
     let dom = dump_dom(&browser, &dir.join("profile"), &url);
     assert!(dom.contains("data-links=\"2\""), "the page's script ran and found two recordings:\n{dom}");
