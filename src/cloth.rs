@@ -36,6 +36,7 @@
 //! carry as one number, [`crate::forces::ForceParams::damping`]; one d per spring when they differ). The
 //! recorder splits the parts back out (`world/cloth/<name>`).
 
+use crate::bending::Bending;
 use crate::mesh::{Mesh, Topology};
 use glam::DVec3;
 
@@ -178,6 +179,9 @@ pub struct Cloth {
     /// ([`crate::springs::Sweep::of`]). `None`: every spring has the one d of
     /// [`crate::forces::ForceParams::damping`] (a single cloth, or several that agree: today's bits and speed).
     pub spring_damping: Option<Vec<f64>>,
+    /// Physical bending (`bending_rigidity`): the curvature energy of [`crate::bending`]; empty when the
+    /// cloth bends through springs only.
+    pub bending: Bending,
 }
 
 /// The air drag coefficient c_a of every node, N*s/m. One number when every node has the same (a single
@@ -334,6 +338,7 @@ impl Cloth {
             non_manifold_edges: 0,
             air_drag: AirDrag::default(),
             spring_damping: None,
+            bending: Bending::default(),
         }
     }
 
@@ -377,7 +382,13 @@ impl Cloth {
         let mut drag: Vec<f64> = Vec::new();
         let mut uniform = Vec::with_capacity(cloths.len());
         let (mut non_manifold, mut spring_start) = (0, 0);
+        let mut bending = Bending::default();
+        let bends = cloths.iter().any(|(_, c, _)| !c.bending.is_empty());
         for (name, c, x) in cloths {
+            if bends {
+                let own = if c.bending.is_empty() { Bending::none(c.nodes()) } else { c.bending.clone() };
+                bending.append(&own, mass.len() as u32);
+            }
             let off = mass.len() as u32;
             let s = &c.springs;
             list.extend((0..s.len()).map(|i| (s.a[i] + off, s.b[i] + off, s.kind[i], s.stiffness[i])));
@@ -409,6 +420,7 @@ impl Cloth {
         }
         joined.non_manifold_edges = non_manifold;
         joined.parts = parts;
+        joined.bending = bending;
         joined.air_drag = match uniform.into_iter().collect::<Option<Vec<_>>>() {
             Some(runs) => AirDrag::of_runs(&runs),
             None => AirDrag::PerNode(drag),

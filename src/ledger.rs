@@ -36,8 +36,8 @@
 //!
 //! The corrections ([`crate::corrections`]) are measured by the energy they change: before a correction
 //! moves a node it notes the node's old position and velocity in a [`Journal`]; afterwards the change of
-//! kinetic and gravitational energy of those nodes and of elastic energy of every spring touching them is
-//! exact (no step-size error):
+//! kinetic and gravitational energy of those nodes and of elastic energy of every spring touching them (and
+//! of every vertex's bending whose curvature reads them, [`crate::bending`]) is exact (no step-size error):
 //!
 //! ```text
 //! fixers              injected += dE            (the box's work; negative when it takes energy)
@@ -93,6 +93,9 @@ pub struct Ledger {
     touched: Vec<u32>,
     /// The springs with a pinned end.
     pinned_springs: Vec<u32>,
+    /// Physical bending: the positions before a correction, and the vertices seen.
+    bend_x: Vec<DVec3>,
+    bend_seen: Vec<bool>,
 }
 
 impl Ledger {
@@ -133,6 +136,8 @@ impl Ledger {
             stamp: 0,
             old_x: vec![DVec3::ZERO; n],
             touched: Vec::new(),
+            bend_x: Vec::new(),
+            bend_seen: Vec::new(),
         }
     }
 
@@ -230,6 +235,17 @@ impl Ledger {
                 let r = s.rest[k];
                 de += 0.5 * s.stiffness[k] * ((l1 - r) * (l1 - r) - (l0 - r) * (l0 - r));
             }
+        }
+        if !cloth.bending.is_empty() && !self.touched.is_empty() {
+            // The vertices whose curvature reads a moved node, before and after.
+            let after = cloth.bending.energy_near(&self.touched, &state.x, &mut self.bend_seen);
+            self.bend_x.clear();
+            self.bend_x.extend_from_slice(&state.x);
+            for &i in &self.touched {
+                self.bend_x[i as usize] = self.old_x[i as usize];
+            }
+            let before = cloth.bending.energy_near(&self.touched, &self.bend_x, &mut self.bend_seen);
+            de += after - before;
         }
         de
     }

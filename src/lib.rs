@@ -19,6 +19,7 @@
 //! springs      how springs are swept: the kernel, the lattice fast path, the general list
 //! material     cloth as a material: lumped masses, spring k from moduli, damping, fabric presets
 //! cloth        data only: nodes and springs built from a mesh, and the state
+//! bending      physical bending: the curvature energy B kappa^2 / 2 per area, its force and Hessian
 //! mesh         triangle meshes: grids, OBJ files, edges and bending pairs
 //! normals      area-weighted vertex normals (for drawing)
 //! wind, track  the wind and keyframed poses over time
@@ -27,6 +28,7 @@
 //! testing      what the unit tests share (built for tests only)
 //! ```
 
+pub mod bending;
 #[cfg(feature = "record")]
 pub mod cli;
 pub mod cloth;

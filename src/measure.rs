@@ -4,6 +4,7 @@
 //! kinetic        E_k = sum over nodes of m v^2 / 2                 J
 //! gravitational  E_g = sum over nodes of -m g . x                  J (height 0 along -g)
 //! elastic        E_e = sum over springs of k (l - l0)^2 / 2        J
+//!                      + the bending energy ([`crate::bending`]) of a cloth with `bending_rigidity`
 //! spring strain  max over springs with l0 > 0 of l / l0 - 1        (all springs: the divergence check)
 //! cloth strain   the same over the structural springs only          (how far the cloth itself stretches)
 //! ```
@@ -26,7 +27,7 @@ pub struct Energy {
     pub kinetic: f64,
     /// Sum of -m g . x over all nodes.
     pub gravitational: f64,
-    /// Sum of k (l - l0)^2 / 2 over all springs.
+    /// Sum of k (l - l0)^2 / 2 over all springs, plus the physical bending energy.
     pub elastic: f64,
 }
 
@@ -50,7 +51,7 @@ impl Energy {
         let x = &state.x;
         let (kinetic, gravitational) = Energy::of_nodes(cloth, state, g);
         if let Some(lat) = sweep.lattice() {
-            return Energy { kinetic, gravitational, elastic: lat.elastic_energy(x) };
+            return Energy { kinetic, gravitational, elastic: lat.elastic_energy(x) + cloth.bending.energy(x) };
         }
         let s = &cloth.springs;
         let elastic = chunked(s.len(), |r| {
@@ -59,7 +60,8 @@ impl Energy {
                 e + 0.5 * s.stiffness[i] * (l - s.rest[i]).powi(2)
             })
         });
-        Energy { kinetic, gravitational, elastic: elastic.into_iter().fold(0.0, |e, d| e + d) }
+        let springs = elastic.into_iter().fold(0.0, |e, d| e + d);
+        Energy { kinetic, gravitational, elastic: springs + cloth.bending.energy(x) }
     }
 }
 
@@ -116,6 +118,7 @@ pub fn energy_and_strain(cloth: &Cloth, sweep: &Sweep, state: &State, g: DVec3, 
             Parallel::No => (springs(), nodes()),
         };
         let strain = if r2.is_nan() { f64::NAN } else { (r2.sqrt() - 1.0).max(0.0) };
+        let elastic = elastic + cloth.bending.energy(&state.x);
         return (Energy { kinetic, gravitational, elastic }, strain);
     }
     (Energy::of(cloth, sweep, state, g), max_structural_strain(cloth, sweep, &state.x, par))

@@ -658,7 +658,9 @@ mod tests {
         let s = Simulation::build(Scene::default_scene(&[]).unwrap()).unwrap();
         assert_eq!(s.cloth.nodes(), 121);
         assert_eq!(s.cloth.pinned_count(), 11);
-        assert_eq!(s.cloth.springs.len(), 600);
+        // Cotton bends through the curvature energy (three rows a vertex), not springs.
+        assert_eq!(s.cloth.springs.len(), 320);
+        assert_eq!(s.cloth.bending.rows(), 3 * 121);
     }
 
     #[test]

@@ -1,7 +1,9 @@
 //! The stability estimate: how large a step each explicit scheme can take on a cloth, found before running.
 //!
 //! ```text
-//! w_max^2 <= max over free nodes i of 2 sum_j k_ij / m_i      (Gershgorin: rad^2/s^2, k N/m, m kg)
+//! w_max^2 <= max over free nodes i of (2 sum_j k_ij + q_i) / m_i   (Gershgorin: rad^2/s^2, k N/m, m kg;
+//!                                                          q_i the row sum of |Q| of physical bending,
+//!                                                          crate::bending, N/m)
 //! rate    <= max over free nodes i of (2 n_i d + c_a,i) / m_i (1/s; n_i springs at i, d damping N s/m,
 //!                                                              c_a,i node i's air drag N s/m)
 //! rate    <= max over free nodes i of (2 sum_s d_s + c_a,i) / m_i  (each spring s at i its own d_s, when
@@ -49,6 +51,11 @@ impl Stability {
                 if let Some(per) = &cloth.spring_damping {
                     d_sum[n as usize] += per[i];
                 }
+            }
+        }
+        if !cloth.bending.is_empty() {
+            for (k, q) in k_sum.iter_mut().zip(cloth.bending.row_sums()) {
+                *k += 0.5 * q;
             }
         }
         let mut omega2 = 0.0f64;

@@ -108,7 +108,11 @@ impl Plan {
             nodes,
             pinned: held.iter().sum(),
             triangles: 2 * (nx - 1) * (nz - 1),
-            springs: grid_spring_counts(pattern, nx, nz),
+            // A physical rigidity bends through crate::bending: no bending springs.
+            springs: grid_spring_counts(pattern, nx, nz).map(|(k, n)| match k {
+                SpringKind::Bending if scene.cloth().material.bending.is_physical() => (k, 0),
+                _ => (k, n),
+            }),
             stability: Stability::estimate(&cloth, damping),
             h: scene.step(),
             warnings: Vec::new(),
@@ -213,6 +217,11 @@ fn print_cloth(sim: &Simulation, spec: &crate::scene::ClothSpec, part: Option<(&
             let (lo, hi) = range(&k);
             outln!("  {:<10} k {} to {} N/m", kind.name(), g4(lo), g4(hi));
         }
+    }
+    if let crate::material::Given::Physical(b) = spec.material.bending {
+        // Peirce's bending length c = (B / (rho g0))^(1/3).
+        let c = (b / (mass / area * crate::material::G0)).cbrt();
+        outln!("  bending    B {} N*m as curvature energy (no bending springs), bending length {} m", g4(b), g4(c));
     }
     if part.is_some() {
         let limit = match spec.strain_limit {

@@ -6,6 +6,7 @@
 //! | springs   | [`spring`]    | each spring's ends| N    |
 //! | wind      | [`wind`]      | each triangle     | N    |
 //! | air drag  | [`drag`]      | each node         | N    |
+//! | bending   | [`crate::bending`] | each vertex's curvature, gathered per node | N |
 //!
 //! The parameters that are one number for the whole scene at an instant (gravity, spring damping, the wind)
 //! are [`ForceParams`]; what belongs to nodes and springs (masses, stiffnesses, each node's air drag
@@ -17,7 +18,7 @@
 //! f_i = finish_i( start_i + springs_i )
 //! start_i  = m_i g                                          (NodeForces::start)
 //! springs_i = sum of its springs, in the engine's order     (crate::springs: the lattice or the list)
-//! finish_i(f) = drag_i( wind_i(f) )                         (NodeForces::finish)
+//! finish_i(f) = drag_i( wind_i(f) + bending_i )             (NodeForces::finish)
 //! ```
 //!
 //! The spring engines ([`crate::springs::Sweep`]) only sweep springs; both take the start value and the
@@ -39,6 +40,7 @@ pub mod wind;
 pub use spring::spring_force;
 pub use wind::{wind_force, WindNow};
 
+use crate::bending::BendingScratch;
 use crate::cloth::{AirDrag, Cloth, Csr};
 use crate::parallel::{map_into, ByBlock, Deliver, EachNode, NodeOut, Parallel};
 use crate::springs::kernel::Real;
@@ -85,6 +87,10 @@ pub struct ForceScratch {
     pub lattice32: Vec<f32>,
     /// Wind force per triangle, a third of it (N).
     pub triangle: Vec<DVec3>,
+    /// The bending pass's per-vertex terms.
+    pub bending: BendingScratch,
+    /// Bending force per node (N).
+    pub bending_force: Vec<DVec3>,
 }
 
 /// The forces on single nodes and triangles at one state: where each node's sum starts (gravity) and how
@@ -98,20 +104,31 @@ pub struct NodeForces<'a> {
     triangle: Option<&'a [DVec3]>,
     air: DVec3,
     drag: &'a AirDrag,
+    /// Bending force per node, when the cloth bends physically and the caller wants it.
+    bending: Option<&'a [DVec3]>,
     /// Some node has drag (found once here: [`NodeEnds::finishes`] is asked once per block).
     drag_on: bool,
 }
 
 impl<'a> NodeForces<'a> {
-    /// Computes the wind force of every triangle (a third of it per node) when the wind blows.
+    /// Computes the wind force of every triangle (a third of it per node) when the wind blows, and the
+    /// bending force of every node when `bending` gives its buffers and the cloth bends physically.
     pub fn new(
         cloth: &'a Cloth,
         p: &ForceParams,
         x: &[DVec3],
         v: &'a [DVec3],
         triangle: &'a mut Vec<DVec3>,
+        bending: Option<(&mut BendingScratch, &'a mut Vec<DVec3>)>,
         par: Parallel,
     ) -> Self {
+        let bending = match bending {
+            Some((scratch, f)) if !cloth.bending.is_empty() => {
+                cloth.bending.forces(x, scratch, f, par);
+                Some(&f[..])
+            }
+            _ => None,
+        };
         let wind_on = p.wind.blows();
         if wind_on {
             triangle.resize(cloth.triangles.len(), DVec3::ZERO);
@@ -130,6 +147,7 @@ impl<'a> NodeForces<'a> {
             triangle: wind_on.then_some(&triangle[..]),
             air: p.wind.air_velocity(),
             drag: &cloth.air_drag,
+            bending,
             drag_on: !cloth.air_drag.is_zero(),
         }
     }
@@ -156,13 +174,16 @@ impl NodeEnds for NodeForces<'_> {
     /// its "is it on" in [`NodeEnds::finishes`]).
     #[inline(always)]
     fn finish(&self, i: usize, f: DVec3) -> DVec3 {
-        let f = self.add_wind(i, f);
+        let mut f = self.add_wind(i, f);
+        if let Some(b) = self.bending {
+            f += b[i];
+        }
         drag::add_drag(f, self.drag.at(i), self.v[i], self.air)
     }
 
     #[inline(always)]
     fn finishes(&self) -> bool {
-        self.triangle.is_some() || self.drag_on
+        self.triangle.is_some() || self.drag_on || self.bending.is_some()
     }
 
     /// Gravity plus the springs a block at a time, component by component (vectorised): the bits of
@@ -238,8 +259,8 @@ fn forces_delivered<O: NodeOut, D: Deliver<O>>(
     let n = cloth.nodes();
     assert!(x.len() == n && v.len() == n, "state of {} / {} nodes for a cloth of {n}", x.len(), v.len());
     assert_eq!(sweep.nodes(), n, "the spring engine belongs to another cloth");
-    let ForceScratch { pending, lattice, lattice32, triangle } = scratch;
-    let ends = NodeForces::new(cloth, p, x, v, triangle, par);
+    let ForceScratch { pending, lattice, lattice32, triangle, bending, bending_force } = scratch;
+    let ends = NodeForces::new(cloth, p, x, v, triangle, Some((bending, bending_force)), par);
     let d = p.damping;
     match sweep {
         // Sweep::of gives a cloth with damping per spring the list (the lattice takes one d).
@@ -281,8 +302,8 @@ pub fn total_forces(
     forces_with(cloth, sweep, p, x, v, scratch, par, out, |out, k, _, f| out[k] = f);
 }
 
-/// Every force but the springs (for schemes that treat springs as constraints), N: the pipeline's start
-/// value finished, for every node.
+/// Every force but the springs and bending (for schemes that treat both as constraints), N: the
+/// pipeline's start value finished, for every node.
 pub fn node_forces(
     cloth: &Cloth,
     p: &ForceParams,
@@ -292,7 +313,7 @@ pub fn node_forces(
     out: &mut [DVec3],
     par: Parallel,
 ) {
-    let ends = NodeForces::new(cloth, p, x, v, &mut scratch.triangle, par);
+    let ends = NodeForces::new(cloth, p, x, v, &mut scratch.triangle, None, par);
     map_into(par, out, |i, f| *f = ends.finish(i, ends.start(i)));
 }
 

@@ -31,6 +31,9 @@
 //! Every spring has the scene's one d unless its cloth gives its own ([`Cloth::spring_damping`], several
 //! cloths that differ): then the cloth has no lattice, and each spring's block takes its own d_s.
 //!
+//! Physical bending ([`crate::bending`]) adds its constant Hessian: K gets -Q (x 3 identity), so b gets
+//! -h^2 Q v_0, the system h^2 Q and the preconditioner's blocks h^2 Q_ii; each CG product computes Q c once.
+//!
 //! Stability: unconditional for the linear problem; the price is numerical damping that grows with h.
 
 use super::{StepReport, System};
@@ -86,6 +89,10 @@ pub struct Implicit {
     jacobian: Jacobian,
     partial: Vec<f64>,
     scratch: ForceScratch,
+    /// Bending: the per-vertex terms of a product, Q v (for b) and Q c (each CG iteration).
+    bend_y: Vec<DVec3>,
+    bend_v: Vec<DVec3>,
+    bend_c: Vec<DVec3>,
 }
 
 /// Nodes per chunk of the vector operations; dot products are summed per chunk, then over chunks in order,
@@ -152,6 +159,9 @@ impl Implicit {
             jacobian: Jacobian::default(),
             partial: Vec::new(),
             scratch: ForceScratch::default(),
+            bend_y: Vec::new(),
+            bend_v: Vec::new(),
+            bend_c: Vec::new(),
         }
     }
 
@@ -166,6 +176,15 @@ impl Implicit {
         crate::forces::total_forces(cloth, sys.sweep, &sys.forces, x, v, &mut self.scratch, &mut self.f, par);
         let w = &cloth.inv_mass;
         let diag_extra = DiagExtra::of(&cloth.air_drag, h);
+        // Bending's constant Hessian -Q: K v gets -Q v, the system h^2 Q, the preconditioner h^2 Q_ii.
+        let bend = &cloth.bending;
+        let bends = !bend.is_empty();
+        if bends {
+            bend.product(v, &mut self.bend_y, &mut self.bend_v, par);
+        }
+        let qv = &self.bend_v;
+        let kv0 = |i: usize| if bends { -qv[i] } else { DVec3::ZERO };
+        let bend_diag = |i: usize| if bends { h * h * bend.diagonal(i) } else { 0.0 };
         if let Sweep::Lattice(lat) = sys.sweep {
             // The same blocks and products, spring by spring, over the lattice's classes (SIMD).
             lat.jacobian(x, h, d, &mut self.jacobian);
@@ -174,7 +193,7 @@ impl Implicit {
                 &self.jacobian,
                 lattice::Matrix::Stiffness,
                 v,
-                |_| DVec3::ZERO,
+                kv0,
                 par,
                 &mut self.scratch.lattice,
                 &mut self.b[..],
@@ -185,8 +204,9 @@ impl Implicit {
                 *pm = if w[i] == 0.0 {
                     DMat3::ZERO
                 } else {
-                    (DMat3::from_diagonal(DVec3::splat(cloth.mass[i] + diag_extra.at(i))) + lat.diagonal_block(jac, i))
-                        .inverse()
+                    let own = cloth.mass[i] + diag_extra.at(i);
+                    let own = if bends { own + bend_diag(i) } else { own };
+                    (DMat3::from_diagonal(DVec3::splat(own)) + lat.diagonal_block(jac, i)).inverse()
                 };
             });
         } else if let Sweep::List(list) = sys.sweep {
@@ -220,7 +240,7 @@ impl Implicit {
                         -(bl.ka * dvel + bl.kb * bl.u.dot(dvel) * bl.u)
                     })
                 },
-                |_| DVec3::ZERO,
+                kv0,
                 |b, k, i, kv| b[k] = if w[i] == 0.0 { DVec3::ZERO } else { h * (f[i] + h * kv) },
             );
             // Block-Jacobi preconditioner: inverse of m_i I + h c_a I + sum_s C_s.
@@ -229,7 +249,9 @@ impl Implicit {
                     *pm = DMat3::ZERO;
                     return;
                 }
-                let mut m = DMat3::from_diagonal(DVec3::splat(cloth.mass[i] + diag_extra.at(i)));
+                let own = cloth.mass[i] + diag_extra.at(i);
+                let own = if bends { own + bend_diag(i) } else { own };
+                let mut m = DMat3::from_diagonal(DVec3::splat(own));
                 for &s in cloth.adjacency.springs.of(i) {
                     let bl = blocks[s as usize];
                     let uu = DMat3::from_cols(bl.u * bl.u.x, bl.u * bl.u.y, bl.u * bl.u.z);
@@ -255,12 +277,16 @@ impl Implicit {
         let tol2 = self.settings.tolerance * self.settings.tolerance;
         let mut iterations = 0;
         while delta_new > tol2 * delta0 && iterations < self.settings.max_iterations && delta0 > 0.0 {
+            if bends {
+                bend.product(&self.c, &mut self.bend_y, &mut self.bend_c, par);
+            }
             apply(
                 cloth,
                 sys.sweep,
                 &self.blocks,
                 &self.jacobian,
                 diag_extra,
+                (&self.bend_c[..bends as usize * self.bend_c.len()], h * h),
                 par,
                 &self.c,
                 &mut self.scratch,
@@ -380,6 +406,7 @@ fn apply(
     blocks: &[Linearised],
     jacobian: &Jacobian,
     diag_extra: DiagExtra,
+    (qb, h2): (&[DVec3], f64),
     par: Parallel,
     p: &[DVec3],
     scratch: &mut ForceScratch,
@@ -387,13 +414,21 @@ fn apply(
 ) {
     let w = &cloth.inv_mass;
     let m = &cloth.mass;
+    // The diagonal mass and drag, plus h^2 Q p when the cloth bends physically (qb = Q p, else empty).
+    let own = |i: usize| {
+        let a = (m[i] + diag_extra.at(i)) * p[i];
+        if qb.is_empty() {
+            a
+        } else {
+            a + h2 * qb[i]
+        }
+    };
     let list = match springs {
         Sweep::Lattice(lat) => {
             let filter = |q: &mut &mut [DVec3], k: usize, i: usize, acc: DVec3| {
                 q[k] = if w[i] == 0.0 { DVec3::ZERO } else { acc }
             };
-            let init = |i: usize| (m[i] + diag_extra.at(i)) * p[i];
-            return lat.product(jacobian, lattice::Matrix::System, p, init, par, &mut scratch.lattice, q, filter);
+            return lat.product(jacobian, lattice::Matrix::System, p, own, par, &mut scratch.lattice, q, filter);
         }
         Sweep::List(list) => list,
     };
@@ -409,7 +444,7 @@ fn apply(
                 bl.alpha * d + bl.beta * bl.u.dot(d) * bl.u
             })
         },
-        |i| (m[i] + diag_extra.at(i)) * p[i],
+        own,
         |q, k, i, acc| q[k] = if w[i] == 0.0 { DVec3::ZERO } else { acc },
     );
 }

@@ -16,6 +16,10 @@
 //! v   <- (p - x) / h,  x <- p
 //! ```
 //!
+//! Physical bending ([`crate::bending`]) is three more constraints per vertex, the vectors C_r = X_r - R Xr_r
+//! (its fitted second derivatives) with compliance 1 / (B A_i), projected after the springs in each sweep
+//! ([`crate::bending::Bending::project`]).
+//!
 //! Stability: unconditional, since constraints are projected rather than integrated as forces; with few
 //! iterations stiff cloth behaves softer than its k. Springs with k = 0 are skipped. The Gauss-Seidel sweep is
 //! sequential by nature, so this scheme runs on one thread whatever `--threads` says.
@@ -45,6 +49,8 @@ pub struct Xpbd {
     p: Vec<DVec3>,
     a: Vec<DVec3>,
     lambda: Vec<f64>,
+    /// The bending constraints' multipliers, one vector per row.
+    bend_lambda: Vec<DVec3>,
     scratch: ForceScratch,
 }
 
@@ -56,6 +62,7 @@ impl Xpbd {
             p: vec![DVec3::ZERO; cloth.nodes()],
             a: vec![DVec3::ZERO; cloth.nodes()],
             lambda: vec![0.0; cloth.springs.len()],
+            bend_lambda: vec![DVec3::ZERO; cloth.bending.rows()],
             scratch: ForceScratch::default(),
         }
     }
@@ -72,6 +79,7 @@ impl Xpbd {
             self.p[i] = st.x[i] + h * v;
         }
         self.lambda.iter_mut().for_each(|l| *l = 0.0);
+        self.bend_lambda.iter_mut().for_each(|l| *l = DVec3::ZERO);
         let sp = &cloth.springs;
         let d = sys.forces.damping;
         for _ in 0..self.settings.iterations {
@@ -101,6 +109,9 @@ impl Xpbd {
                 self.p[a] += w[a] * dl * u;
                 self.p[b] -= w[b] * dl * u;
                 self.lambda[s] += dl;
+            }
+            if !cloth.bending.is_empty() {
+                cloth.bending.project(&mut self.p, w, h, &mut self.bend_lambda);
             }
         }
         #[allow(clippy::needless_range_loop)] // several arrays indexed alike

@@ -6,7 +6,7 @@
 //! | areal density      | rho    | kg/m^2| `density`          | `node_mass` (kg)                 |
 //! | stretch modulus    | E      | N/m   | `stretch_modulus`  | `stiffness` (N/m)                |
 //! | shear modulus      | G      | N/m   | `shear_modulus`    | `shear_stiffness` (N/m, stencil) |
-//! | bending rigidity   | B      | N*m   | `bending_rigidity` | `bending_stiffness` (N/m)        |
+//! | bending rigidity   | B      | N*m   | `bending_rigidity` | `bending_stiffness` (N/m): springs |
 //! | damping ratio      | zeta   | 1     | `damping_ratio`    | `damping` (N*s/m)                |
 //!
 //! E and G are membrane moduli: Young's and shear modulus times thickness (force per unit width per unit
@@ -82,29 +82,12 @@
 //!
 //! # Bending
 //!
-//! A bending spring resists folding only through its shortening, which is quadratic in the curvature
-//! kappa: for the stencil's two-apart spring over an inextensible polyline of segments a turning by
-//! theta = a kappa at its middle node,
-//!
-//! ```text
-//! delta = 2 a (1 - cos(theta / 2)) = a^3 kappa^2 / 4
-//! ```
-//!
-//! and for a hinge across an edge (opposite vertices at heights h1, h2 from the edge, c-d distance L,
-//! fold angle theta = kappa (h1 + h2) / 3, the distance between the two triangles' centroids across it)
-//! delta = h1 h2 theta^2 / (2 L). Its energy k delta^2 / 2 over its share of the area A_s (a^2 for the
-//! stencil; a third of the two triangles for a hinge) is quartic in kappa, so no spring constant can
-//! reproduce the linear law B kappa^2 / 2 at every curvature. drape matches it at the curvature of the
-//! fabric's own folds, the inverse of Peirce's (1930) bending length c = (B / (rho g0))^(1/3):
-//!
-//! ```text
-//! k_b = B kappa_ref^2 A_s / delta(kappa_ref)^2,   kappa_ref = (rho g0 / B)^(1/3),  g0 = 9.80665 m/s^2
-//!     = 16 B / (a^4 kappa_ref^2)                  (stencil, square cells)
-//! energy per area = (B kappa^2 / 2) (kappa / kappa_ref)^2     the same at every a
-//! ```
-//!
-//! Since the energy density does not depend on a, the bending behaviour converges under refinement; k_b
-//! grows as a^-4 (at 1 m cells a cotton sheet has almost none: at that scale it is a membrane).
+//! `bending_rigidity` B (N*m) is not mapped onto springs: the cloth gets the curvature energy of
+//! [`crate::bending`], E = sum_i (B / (2 A_i)) |l_i - r_i u_i|^2 with l_i the cotangent Laplacian of the
+//! positions, which stores B kappa^2 / 2 per unit area at every curvature, resolution and angle (Bergou et al.
+//! 2006's quadratic model in its vertex form; the derivation and the measurements behind the choice are in
+//! that module). Such a cloth has no bending springs on either pattern; the stencil's axis springs then take
+//! no bending share (k_b = 0 below). `bending_stiffness` (N/m, per spring) still gives the seed's springs.
 //!
 //! # Damping
 //!
@@ -124,6 +107,7 @@
 
 pub mod presets;
 
+use crate::bending::Bending;
 use crate::cloth::{spring_list, Cloth, SpringKind, SpringPattern, Stiffness};
 use crate::mesh::Mesh;
 use glam::DVec3;
@@ -148,14 +132,6 @@ pub enum Given {
 }
 
 impl Given {
-    /// Itself, or a zero per-item value for a material property of zero (no springs' worth of it).
-    fn filter_positive(self) -> Given {
-        match self {
-            Given::Physical(v) if v <= 0.0 => Given::PerItem(0.0),
-            g => g,
-        }
-    }
-
     /// True for a material property.
     pub fn is_physical(self) -> bool {
         matches!(self, Given::Physical(_))
@@ -216,19 +192,25 @@ pub fn build(
     };
     let area = total_area(&mesh.triangles, positions);
     let rho = mass.iter().sum::<f64>() / area;
-    let (list, non_manifold) = spring_list(mesh, pattern);
+    let (mut list, non_manifold) = spring_list(mesh, pattern);
+    if material.bending.is_physical() {
+        list.retain(|s| s.2 != SpringKind::Bending);
+    }
     let grid = match (pattern, mesh.grid) {
         (SpringPattern::Stencil, Some(g)) => Some(g),
         _ => None,
     };
     let stiffness = match grid {
-        Some(g) => stencil_stiffness(&list, positions, g, material, rho)?,
-        None => triangle_stiffness(&list, &mesh.triangles, positions, material, rho),
+        Some(g) => stencil_stiffness(&list, positions, g, material)?,
+        None => triangle_stiffness(&list, &mesh.triangles, positions, material),
     };
     let springs: Vec<(u32, u32, SpringKind, f64)> =
         list.iter().zip(&stiffness).map(|(&(a, b, kind), &k)| (a, b, kind, k)).collect();
     let mut cloth = Cloth::from_parts(mass, springs, positions, mesh.triangles.clone());
     cloth.non_manifold_edges = non_manifold;
+    if let Given::Physical(b) = material.bending {
+        cloth.bending = Bending::new(&mesh.triangles, positions, b.max(0.0));
+    }
     let damping = match material.damping {
         Given::PerItem(d) => d,
         Given::Physical(zeta) => {
@@ -276,7 +258,6 @@ fn triangle_stiffness(
     triangles: &[[u32; 3]],
     x: &[DVec3],
     material: &ClothMaterial,
-    rho: f64,
 ) -> Vec<f64> {
     // Every edge with the triangles beside it: (edge, opposite vertex, triangle area), sorted.
     let mut half: Vec<((u32, u32), u32, f64)> = Vec::with_capacity(3 * triangles.len());
@@ -288,34 +269,6 @@ fn triangle_stiffness(
         }
     }
     half.sort_unstable_by_key(|h| (h.0, h.1));
-    // Bending pairs (c, d) with the k their hinge gets.
-    let mut hinge_k: Vec<((u32, u32), f64)> = Vec::new();
-    if let Given::Physical(b) = material.bending.filter_positive() {
-        let kappa = reference_curvature(rho, b);
-        let mut i = 0;
-        while i < half.len() {
-            let mut j = i;
-            while j < half.len() && half[j].0 == half[i].0 {
-                j += 1;
-            }
-            if j - i == 2 {
-                let (p, q) = half[i].0;
-                let (c, d) = (half[i].1, half[i + 1].1);
-                let k = hinge_stiffness(
-                    x[p as usize],
-                    x[q as usize],
-                    x[c as usize],
-                    x[d as usize],
-                    b,
-                    kappa,
-                    half[i].2 + half[i + 1].2,
-                );
-                hinge_k.push(((c.min(d), c.max(d)), k));
-            }
-            i = j;
-        }
-        hinge_k.sort_unstable_by_key(|h| h.0);
-    }
     list.iter()
         .map(|&(a, b, kind)| match kind {
             SpringKind::Structural => match material.stretch {
@@ -328,10 +281,8 @@ fn triangle_stiffness(
             },
             SpringKind::Bending => match material.bending {
                 Given::PerItem(k) => k,
-                Given::Physical(_) => {
-                    let at = hinge_k.partition_point(|h| h.0 < (a, b));
-                    hinge_k.get(at).filter(|h| h.0 == (a, b)).map_or(0.0, |h| h.1)
-                }
+                // A physical rigidity bends through crate::bending: its cloth has no bending springs.
+                Given::Physical(_) => 0.0,
             },
             SpringKind::Shear => match material.shear {
                 Given::PerItem(k) => k,
@@ -341,36 +292,21 @@ fn triangle_stiffness(
         .collect()
 }
 
-/// The bending spring across edge p-q between opposite vertices c and d, for rigidity `b` (N*m) matched at
-/// curvature `kappa` (1/m); `areas` is the two triangles' area (m^2), a third of which is the hinge's share.
-pub fn hinge_stiffness(p: DVec3, q: DVec3, c: DVec3, d: DVec3, b: f64, kappa: f64, areas: f64) -> f64 {
-    let e = (q - p).normalize();
-    let height = |o: DVec3| ((o - p) - e * (o - p).dot(e)).length();
-    let (h1, h2) = (height(c), height(d));
-    let theta = kappa * (h1 + h2) / 3.0;
-    let delta = h1 * h2 * theta * theta / (2.0 * c.distance(d));
-    b * kappa * kappa * (areas / 3.0) / (delta * delta)
-}
-
 /// Provot's stencil from E, G and B (module docs), on a grid of `nodes = (nx, nz)` nodes per side.
 fn stencil_stiffness(
     list: &[(u32, u32, SpringKind)],
     x: &[DVec3],
     (nx, nz): (usize, usize),
     material: &ClothMaterial,
-    rho: f64,
 ) -> Result<Vec<f64>, String> {
     let dx = x[0].distance(x[1]);
     let dz = x[0].distance(x[nx]);
     let area = dx * dz;
     // Bending springs along x and z, interior.
+    // A physical rigidity bends through crate::bending: no bending springs.
     let (kbx, kbz) = match material.bending {
         Given::PerItem(k) => (k, k),
-        Given::Physical(b) if b <= 0.0 => (0.0, 0.0),
-        Given::Physical(b) => {
-            let kappa = reference_curvature(rho, b);
-            (16.0 * b * area / (dx.powi(6) * kappa * kappa), 16.0 * b * area / (dz.powi(6) * kappa * kappa))
-        }
+        Given::Physical(_) => (0.0, 0.0),
     };
     let e = match material.stretch {
         Given::Physical(e) => Some(e),

@@ -209,26 +209,28 @@ fn spring_stiffness_and_damping_do_not_change_under_refinement() {
     }
 }
 
+/// A physical rigidity bends through the curvature energy on both patterns, not through springs: no bending
+/// springs, and a cylinder of curvature kappa stores B kappa^2 / 2 per area (less the border vertices across
+/// the curvature, 1 / n of the area) at every resolution.
 #[test]
-fn bending_energy_per_area_is_the_same_at_every_resolution() {
-    // The stencil's k_b a^4 is fixed: the energy per area (k_b a^4 kappa^4 / 32) does not depend on a.
-    let m = physical(0.12, 1.0e4, 56.0, 1.0e-5);
-    let kappa = reference_curvature(0.12, 1.0e-5);
-    for cells in [10, 20, 40] {
-        let mesh = Mesh::grid([1.0, 1.0], [cells, cells]);
-        let built = build(&mesh, &mesh.vertices, SpringPattern::Stencil, &m).unwrap();
-        let a = 1.0 / cells as f64;
-        let s = &built.cloth.springs;
-        let kb = s
-            .stiffness
-            .iter()
-            .zip(&s.kind)
-            .filter(|(_, &k)| k == SpringKind::Bending)
-            .map(|(&k, _)| k)
-            .fold(0.0, f64::max);
-        // At kappa_ref the energy per area is B kappa^2 / 2.
-        let per_area = kb * a.powi(4) * kappa.powi(4) / 32.0;
-        assert!((per_area / (0.5 * 1.0e-5 * kappa * kappa) - 1.0).abs() < 1e-9, "{cells}: {per_area}");
+fn a_physical_rigidity_bends_through_the_curvature_energy_at_every_resolution() {
+    let (b, kappa) = (1.0e-5, 12.0);
+    let m = physical(0.12, 1.0e4, 56.0, b);
+    for pattern in [SpringPattern::Triangles, SpringPattern::Stencil] {
+        for cells in [10, 20, 40] {
+            let mesh = Mesh::grid([0.5, 0.5], [cells, cells]);
+            let built = build(&mesh, &mesh.vertices, pattern, &m).unwrap();
+            assert_eq!(built.cloth.springs.count(SpringKind::Bending), 0, "{pattern:?}");
+            // Rolled about z: x -> (sin(kappa x) / kappa, (1 - cos(kappa x)) / kappa).
+            let rolled: Vec<DVec3> = mesh
+                .vertices
+                .iter()
+                .map(|p| DVec3::new((kappa * p.x).sin() / kappa, (1.0 - (kappa * p.x).cos()) / kappa, p.z))
+                .collect();
+            let per_area = built.cloth.bending.energy(&rolled) / 0.25;
+            let ratio = per_area / (0.5 * b * kappa * kappa);
+            assert!(ratio > 1.0 - 1.1 / cells as f64 && ratio < 1.001, "{pattern:?} {cells}: {ratio}");
+        }
     }
 }
 

@@ -136,7 +136,7 @@ fn every_preset_is_a_valid_scene_and_check_prints_its_material() {
             let mass =
                 format!("material     physical units: {} kg on 100 m^2", (p.density * 100.0 * 1e4).round() / 1e4);
             assert!(out.contains(&mass), "{}: {out}", p.name);
-            assert!(out.contains("structural k") && out.contains("bending    k"), "{out}");
+            assert!(out.contains("structural k") && out.contains("bending    B"), "{out}");
             assert!(out.contains("static sag   hanging 10.000 m from its fixers"), "{out}");
         }
     }

@@ -1,5 +1,6 @@
 mod bad_input;
 mod bench;
+mod bending;
 mod blueprint;
 mod ci_mode;
 mod cli_catalogue;

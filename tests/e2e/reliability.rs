@@ -346,11 +346,11 @@ fn check_on_a_huge_grid_estimates_without_building() {
     let o = run_in(&dir, &["check", "--set", "cloth.mesh.grid.cells=[2000,2000]"]);
     assert!(o.status.success(), "{}", stderr(&o));
     let out = stdout(&o);
-    // 2001^2 nodes; every triangle edge a structural
-    // spring (3 * 2000^2 + 2 * 2000), every interior one a bending spring (that less the 4 * 2000 on the rim).
+    // 2001^2 nodes; every triangle edge a structural spring (3 * 2000^2 + 2 * 2000); cotton bends through
+    // the curvature energy, with no bending springs.
     assert!(out.contains("nodes        4004001 ("), "{out}");
     assert!(out.contains("triangles    8000000"), "{out}");
-    assert!(out.contains("springs      24000000 (12004000 structural, 11996000 bending)"), "{out}");
+    assert!(out.contains("springs      12004000 (12004000 structural)"), "{out}");
     assert!(out.contains("estimated    4004001 nodes, more than 1000000: counted without building"), "{out}");
     assert!(out.contains("recording    about 32.9 GiB"), "{out}");
 }

@@ -112,8 +112,8 @@ fn no_arguments_runs_the_built_in_hanging_scene() {
     assert_eq!(pinned.at(0, "Points3D:positions").unwrap().numbers().len(), 3 * 11);
     let springs = rec.entity("world/cloth/springs/structural").unwrap();
     assert_eq!(springs.at(10, "LineStrips3D:strips").unwrap().numbers().len(), 320 * 2 * 3);
-    let bending = rec.entity("world/cloth/springs/bending").unwrap();
-    assert_eq!(bending.at(10, "LineStrips3D:colors").unwrap().numbers().len(), 280);
+    // Cotton's bending_rigidity is the curvature energy: no bending springs to draw.
+    assert!(rec.entity("world/cloth/springs/bending").is_err());
     // Wind: an arrow while it blows (t < 3 s), none while it is off (3 s <= t < 4.5 s).
     let wind = rec.entity("world/wind").unwrap();
     // The arrow is drawn to the cloth's scale: the strongest wind of the run ([3, 0, 3] m/s) 0.3 times the
@@ -171,7 +171,7 @@ fn check_prints_a_summary_for_every_shipped_scene() {
     let o = drape().args(["check"]).output().unwrap();
     let out = stdout(&o);
     assert!(out.contains("121 (11 pinned"), "{out}");
-    assert!(out.contains("600 (320 structural, 280 bending)"), "{out}");
+    assert!(out.contains("320 (320 structural)"), "{out}");
 }
 
 /// The recorded normals are the area-weighted normals of the recorded positions (grid scenes take the fast

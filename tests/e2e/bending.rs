@@ -1,0 +1,190 @@
+//! Physical bending against Peirce's cantilever (1930; ASTM D1388): a ribbon clamped level over its first
+//! 5 mm, free for L = 0.1 m, sags under its own weight to the heavy elastica
+//!
+//! ```text
+//! B theta'' = -rho g (L - s) cos theta,   theta(0) = 0,   theta'(L) = 0
+//! tip drop = integral over s of sin theta,   Gamma = rho g L^3 / B
+//! ```
+//!
+//! solved here by shooting on theta'(0) (RK4, bisection). The real binary runs each ribbon and the tip is
+//! read back from the recording's last frame.
+
+use super::common::*;
+use drape::record::read::Recording;
+
+/// Free length, width and clamp of the ribbon, m; its density, kg/m^2; gravity, m/s^2.
+const L: f64 = 0.1;
+const W: f64 = 0.02;
+const CLAMP: f64 = 0.005;
+const RHO: f64 = 0.2;
+const G: f64 = 9.81;
+
+/// The heavy elastica's tip drop over L for Gamma = rho g L^3 / B (s in units of L):
+/// theta'' = -Gamma (1 - s) cos theta, theta(0) = 0, theta'(1) = 0.
+fn elastica_drop(gamma: f64) -> f64 {
+    let steps = 4000;
+    let ds = 1.0 / steps as f64;
+    // (theta, theta', y) at s = 1 from theta'(0) = m.
+    let shoot = |m: f64| {
+        let rhs = |s: f64, [t, w, _]: [f64; 3]| [w, -gamma * (1.0 - s) * t.cos(), t.sin()];
+        let mut u = [0.0, m, 0.0];
+        for k in 0..steps {
+            let s = k as f64 * ds;
+            let add = |u: [f64; 3], d: [f64; 3], f: f64| [u[0] + f * d[0], u[1] + f * d[1], u[2] + f * d[2]];
+            let k1 = rhs(s, u);
+            let k2 = rhs(s + ds / 2.0, add(u, k1, ds / 2.0));
+            let k3 = rhs(s + ds / 2.0, add(u, k2, ds / 2.0));
+            let k4 = rhs(s + ds, add(u, k3, ds));
+            for c in 0..3 {
+                u[c] += ds / 6.0 * (k1[c] + 2.0 * k2[c] + 2.0 * k3[c] + k4[c]);
+            }
+        }
+        u
+    };
+    // theta'(1) < 0 at m = 0 and >= 0 at m = Gamma / 2 (cos theta <= 1).
+    let (mut lo, mut hi) = (0.0, gamma / 2.0);
+    for _ in 0..80 {
+        let mid = 0.5 * (lo + hi);
+        if shoot(mid)[1] < 0.0 {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    shoot(0.5 * (lo + hi))[2]
+}
+
+/// How a ribbon is run: integrator, spring pattern, simulated seconds, frames per second, steps per frame.
+#[derive(Clone, Copy)]
+struct Run {
+    integrator: &'static str,
+    springs: &'static str,
+    seconds: f64,
+    rate: u32,
+    substeps: u32,
+}
+
+/// Settles in 4 s: steps of 10 ms, air drag of 10 /s (the drag does no work at rest: the static answer is
+/// the undamped one).
+const IMPLICIT: Run = Run { integrator: "implicit", springs: "triangles", seconds: 4.0, rate: 25, substeps: 4 };
+
+/// Symplectic Euler below its step limit at 5 mm cells (20 us; the membrane's w_max is about 8e4 rad/s).
+const SYMPLECTIC: Run = Run { integrator: "symplectic", springs: "triangles", seconds: 3.0, rate: 25, substeps: 2000 };
+
+/// The ribbon's scene: cells of `cell` m, rigidity from `gamma`.
+fn ribbon(cell: f64, gamma: f64, run: Run) -> String {
+    let b = RHO * G * L.powi(3) / gamma;
+    let size = L + CLAMP;
+    let (nx, nz) = ((size / cell).round() as usize, (W / cell).round() as usize);
+    let x0 = -size / 2.0;
+    // A damping rate of 10 /s on every interior node (air drag c_a = rate * m).
+    let drag = 10.0 * RHO * cell * cell;
+    format!(
+        "name = \"ribbon\"\n\
+         [simulation]\nintegrator = \"{}\"\nframe_rate = {}\nsubsteps = {}\nduration = {}\n\
+         gravity = [0.0, -{G}, 0.0]\ncg_max_iterations = 5000\n\
+         [cloth]\nmesh = {{ grid = {{ size = [{size}, {W}], cells = [{nx}, {nz}], springs = \"{}\" }} }}\n\
+         density = {RHO}\nstretch_modulus = 4000.0\nshear_modulus = 1500.0\nbending_rigidity = {b:e}\n\
+         damping_ratio = 0.0\nair_drag = {drag:e}\n\
+         [[fixers]]\ncenter = [{cx}, 0.0, 0.0]\nhalf_extents = [{hx}, 0.01, 0.02]\n",
+        run.integrator,
+        run.rate,
+        run.substeps,
+        run.seconds,
+        run.springs,
+        cx = x0 + CLAMP / 2.0,
+        hx = CLAMP / 2.0 + 0.1 * cell,
+    )
+}
+
+/// Runs a ribbon scene and returns its tip drop (the mean over the tip's nodes, m) at the last frame.
+fn tip_drop(name: &str, scene: &str) -> f64 {
+    let dir = scratch(&format!("bending_{name}"));
+    std::fs::write(dir.join("ribbon.toml"), scene).unwrap();
+    let o = run_in(&dir, &["run", "ribbon.toml", "-q", "--save", "ribbon.rrd"]);
+    assert!(o.status.success(), "{name}: {}", stderr(&o));
+    let rec = Recording::read(&dir.join("ribbon.rrd")).unwrap();
+    let mesh = rec.entity("world/cloth").unwrap();
+    let last = mesh.last_frame().unwrap();
+    let x = mesh.at(last, "Mesh3D:vertex_positions").unwrap().numbers();
+    let first = mesh.at(0, "Mesh3D:vertex_positions").unwrap().numbers();
+    let xmax = first.chunks(3).map(|p| p[0]).fold(f64::NEG_INFINITY, f64::max);
+    let tip: Vec<usize> = (0..first.len() / 3).filter(|&i| (first[3 * i] - xmax).abs() < 1e-6).collect();
+    tip.iter().map(|&i| first[3 * i + 1] - x[3 * i + 1]).sum::<f64>() / tip.len() as f64
+}
+
+/// The shooting solution itself: the issue's figures (Gamma = 8: 0.641 L) and the small-deflection limit
+/// Gamma / 8.
+#[test]
+fn the_elastica_solver_gives_the_known_drops() {
+    assert!((elastica_drop(8.0) - 0.641).abs() < 1e-3, "{}", elastica_drop(8.0));
+    assert!((elastica_drop(1.0) - 0.123).abs() < 1e-3, "{}", elastica_drop(1.0));
+    assert!((elastica_drop(0.01) / (0.01 / 8.0) - 1.0).abs() < 1e-3, "{}", elastica_drop(0.01));
+}
+
+/// A ribbon of `cell` m at `gamma`: drape's tip drop over the elastica's, less one.
+fn error(cell: f64, gamma: f64, run: Run) -> (f64, f64) {
+    let name = format!("{}_{}_{cell}_{gamma}", run.integrator, run.springs);
+    let drop = tip_drop(&name, &ribbon(cell, gamma, run));
+    let exact = elastica_drop(gamma) * L;
+    (drop, drop / exact - 1.0)
+}
+
+/// Explore by hand: `DRAPE_RIBBON="cell gamma integrator springs seconds rate substeps" cargo test --release
+/// --test e2e explore_ribbon -- --ignored --nocapture`.
+#[test]
+#[ignore]
+fn explore_ribbon() {
+    let spec = std::env::var("DRAPE_RIBBON").unwrap_or("0.0025 8 implicit triangles 4 25 4".into());
+    let w: Vec<&str> = spec.split_whitespace().collect();
+    let leak = |s: &str| -> &'static str { Box::leak(s.to_owned().into_boxed_str()) };
+    let run = Run {
+        integrator: leak(w[2]),
+        springs: leak(w[3]),
+        seconds: w[4].parse().unwrap(),
+        rate: w[5].parse().unwrap(),
+        substeps: w[6].parse().unwrap(),
+    };
+    let (cell, gamma): (f64, f64) = (w[0].parse().unwrap(), w[1].parse().unwrap());
+    let t = std::time::Instant::now();
+    let (drop, err) = error(cell, gamma, run);
+    println!(
+        "cell {cell} gamma {gamma} {spec}: drape {:.2} mm, elastica {:.2} mm, {:+.2} % ({:.1} s)",
+        1e3 * drop,
+        1e3 * elastica_drop(gamma) * L,
+        100.0 * err,
+        t.elapsed().as_secs_f64()
+    );
+}
+
+/// Peirce's cantilever at Gamma = 1, 8 and 32 on 5 mm cells, both grid patterns, with the implicit scheme
+/// and symplectic Euler: the tip drop within 5 % of the heavy elastica (measured +3.6, +2.3 and +1.5 %; the
+/// remaining gap is the model's, the same with every integrator and pattern: see the module docs).
+#[test]
+fn a_ribbon_sags_like_the_heavy_elastica() {
+    let mut report = Vec::new();
+    let stencil = Run { springs: "stencil", ..IMPLICIT };
+    for (gamma, run) in [(1.0, IMPLICIT), (8.0, IMPLICIT), (32.0, IMPLICIT), (8.0, stencil), (8.0, SYMPLECTIC)] {
+        let (drop, err) = error(0.005, gamma, run);
+        report.push(format!(
+            "Gamma {gamma} {} {}: drape {:.2} mm, elastica {:.2} mm, {:+.2} %",
+            run.integrator,
+            run.springs,
+            1e3 * drop,
+            1e3 * elastica_drop(gamma) * L,
+            100.0 * err
+        ));
+        assert!(err.abs() < 0.05, "{}", report.join("\n"));
+    }
+    println!("{}", report.join("\n"));
+}
+
+/// At small deflection the tip drops rho g L^4 / (8 B) (Euler-Bernoulli), within 5 %.
+#[test]
+fn a_stiff_ribbon_drops_rho_g_l4_over_8_b() {
+    let gamma = 0.25;
+    let b = RHO * G * L.powi(3) / gamma;
+    let drop = tip_drop("small", &ribbon(0.005, gamma, IMPLICIT));
+    let linear = RHO * G * L.powi(4) / (8.0 * b);
+    assert!((drop / linear - 1.0).abs() < 0.05, "drape {drop} m, rho g L^4 / (8 B) {linear} m");
+}
