@@ -125,6 +125,7 @@ pub struct BendingScratch {
 
 /// Solves the 5 x 5 system `m a = b` for the columns of `b` (Gaussian elimination, partial pivoting);
 /// `None` when a pivot is below `1e-10` of the largest diagonal entry (a neighbourhood that cannot be fitted).
+#[allow(clippy::needless_range_loop)] // a 5 x 5 elimination reads best indexed
 fn solve5(mut m: [[f64; 5]; 5], mut b: Vec<[f64; 5]>) -> Option<Vec<[f64; 5]>> {
     let scale = (0..5).map(|k| m[k][k].abs()).fold(0.0, f64::max);
     for k in 0..5 {
@@ -373,6 +374,7 @@ impl Bending {
 
     /// (L^T y)_j: sum over the rows r of other vertices reading j of w_r,j y_r, minus j's own rows' diag y.
     #[inline]
+    #[allow(clippy::needless_range_loop)] // rows and diagonals indexed alike
     fn gather(&self, j: usize, y: &[DVec3]) -> DVec3 {
         let e = self.t_start[j] as usize..self.t_start[j + 1] as usize;
         let mut acc = DVec3::ZERO;
@@ -404,6 +406,7 @@ impl Bending {
     }
 
     /// Q_jj = sum over the rows r reading j of c_r L_rj^2, N/m: node j's diagonal of Q.
+    #[allow(clippy::needless_range_loop)] // rows and diagonals indexed alike
     pub fn diagonal(&self, j: usize) -> f64 {
         let e = self.t_start[j] as usize..self.t_start[j + 1] as usize;
         let mut d = 0.0;
@@ -417,6 +420,7 @@ impl Bending {
     }
 
     /// Gershgorin's row sum of |Q| at every node, N/m (module docs).
+    #[allow(clippy::needless_range_loop)] // rows and diagonals indexed alike
     pub fn row_sums(&self) -> Vec<f64> {
         let abs_row: Vec<f64> =
             (0..self.coef.len()).map(|r| self.diag[r].abs() + self.row(r).map(|(_, w)| w.abs()).sum::<f64>()).collect();
@@ -483,6 +487,7 @@ impl Bending {
 
     /// One Gauss-Seidel pass of the xpbd bending constraints over the predicted positions `p` (module
     /// docs), with inverse masses `w`, step `h` and the multipliers `lambda` (one per row).
+    #[allow(clippy::needless_range_loop)] // rows, multipliers and coefficients indexed alike
     pub fn project(&self, p: &mut [DVec3], w: &[f64], h: f64, lambda: &mut [DVec3]) {
         // Curved vertices' normals at the pass's start (they turn little within one pass).
         let normals = self.normals(p);

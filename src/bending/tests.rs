@@ -57,7 +57,8 @@ fn area(m: &Mesh) -> f64 {
     crate::material::total_area(&m.triangles, &m.vertices)
 }
 
-const ANGLES: [f64; 5] = [0.0, 0.3926990816987241, 0.7853981633974483, 1.5707963267948966, 2.356194490192345];
+use std::f64::consts::{FRAC_PI_2, FRAC_PI_4, FRAC_PI_8};
+const ANGLES: [f64; 5] = [0.0, FRAC_PI_8, FRAC_PI_4, FRAC_PI_2, 3.0 * FRAC_PI_4];
 
 /// The energy per area of a cylinder over B kappa^2 / 2, at every angle: within 1 % on the grid and 3 % on a
 /// scrambled mesh, and the grid's error at least halves with the cell.

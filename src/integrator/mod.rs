@@ -155,6 +155,7 @@ pub struct StepReport {
 
 /// One integration scheme with its buffers.
 #[derive(Clone, Debug)]
+#[allow(clippy::large_enum_variant)] // one per simulation, built once: boxing the implicit one buys nothing
 pub enum Integrator {
     /// See [`Explicit`].
     Explicit(Explicit),
