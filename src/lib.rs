@@ -30,6 +30,7 @@
 //!              regularly numbered meshes), list.rs (the general per-node sweep)
 //! material     cloth as a material: lumped masses, spring k from moduli, damping; presets.rs the fabrics
 //! cloth        data only: nodes and springs (structure of arrays), adjacency, several cloths joined
+//! bending      physical bending: the curvature energy B kappa^2 / 2 per area, its force and Hessian
 //! mesh         triangle meshes: grids, OBJ files, edges and bending pairs by sorting
 //! wind, track  the wind and keyframed poses over time
 //! memory       memory estimates, this process's peak memory and CPU time (getrusage)
@@ -53,6 +54,7 @@
 //! - **a collider shape**: a variant of `Shape` (`src/corrections/collider.rs`); every `match` over shapes,
 //!   the recorder's included, then asks for it.
 
+pub mod bending;
 #[cfg(feature = "record")]
 pub mod cli;
 pub mod cloth;
