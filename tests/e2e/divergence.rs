@@ -62,7 +62,9 @@ fn implicit_stays_finite_on_the_stiff_case_for_the_whole_duration() {
 /// Issue 32: a first own scene, `[cloth]` with a 20 x 20 grid of cotton and nothing else, diverged at frame 4
 /// with the default 10 substeps. With `substeps = "auto"` (the default) it runs, and check and run say what
 /// was chosen; a hand-given 10 still diverges, and the message names the step and the substeps that are
-/// stable instead of calling the cloth too soft.
+/// stable instead of calling the cloth too soft. (281 since bending is a curvature energy: the spring damping's
+/// k-weighted mean no longer counts the soft bending springs, so d is 0.695 N*s/m, not 0.183, and the
+/// damping rate, not w_max, sets symplectic's limit, h < 2 / c.)
 #[test]
 fn a_first_own_scene_runs_with_the_defaults_and_a_too_large_step_is_named() {
     let dir = scratch("first_scene");
@@ -71,24 +73,24 @@ fn a_first_own_scene_runs_with_the_defaults_and_a_too_large_step_is_named() {
         "[cloth]\nmesh = { grid = { size = [1.0, 1.0], cells = [20, 20] } }\nmaterial = \"cotton\"\n",
     )
     .unwrap();
-    let chose = "substeps = \"auto\" chose 111 (h = 1.502e-4 s is at most 0.9 x the estimated stability limit of \
-                 symplectic, 1.672e-4 s)";
+    let chose = "substeps = \"auto\" chose 281 (h = 5.931e-5 s is at most 0.9 x the estimated stability limit of \
+                 symplectic, 6.593e-5 s)";
     let o = run_in(&dir, &["check", "first.toml"]);
     assert!(o.status.success() && stdout(&o).contains(chose), "{}", stdout(&o));
-    assert!(stdout(&o).contains("* symplectic  h < 1.6722e-4 s (ok)"), "{}", stdout(&o));
+    assert!(stdout(&o).contains("* symplectic  h < 6.5926e-5 s (ok)"), "{}", stdout(&o));
     let o = run_in(&dir, &["run", "first.toml", "--duration", "0.5", "--save", "f.rrd", "--summary", "f.json"]);
     assert!(o.status.success(), "{}", stderr(&o));
     assert!(stderr(&o).contains(chose), "{}", stderr(&o));
     let s: serde_json::Value = serde_json::from_slice(&std::fs::read(dir.join("f.json")).unwrap()).unwrap();
-    assert_eq!(s["steps"], 30 * 111, "30 frames of 111 steps");
+    assert_eq!(s["steps"], 30 * 281, "30 frames of 281 steps");
 
     let o = run_in(&dir, &["run", "first.toml", "--set", "simulation.substeps=10", "--save", "g.rrd"]);
     assert_eq!(o.status.code(), Some(3), "{}", stderr(&o));
     let err = stderr(&o);
     assert!(
         err.contains(
-            "the step h = 1.667e-3 s is above the estimated stability limit of symplectic (1.672e-4 s): use \
-                      substeps = 111 or more (now 10), or substeps = \"auto\""
+            "the step h = 1.667e-3 s is above the estimated stability limit of symplectic (6.593e-5 s): use \
+                      substeps = 281 or more (now 10), or substeps = \"auto\""
         ),
         "{err}"
     );
