@@ -93,7 +93,7 @@ fn measure(case: &Case) -> Figures {
         let t = Instant::now();
         for _ in 0..case.steps {
             sc.invalidate();
-            sc.begin(&end.state.x, &end.state.v, end.h);
+            sc.begin(&end.state.x, &end.state.v, &[], end.h);
             sc.detect(&end.cloth);
         }
         best[2] = best[2].min(t.elapsed().as_secs_f64() / case.steps as f64);

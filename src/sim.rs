@@ -137,6 +137,8 @@ pub struct Simulation {
     pub crossing_seen: bool,
     /// The crossing count's buffers, kept from frame to frame.
     crossings: crate::crossing::Counter,
+    /// The pinned nodes and where their fixers place them at the end of the coming step (reused every step).
+    pin_ends: Vec<(u32, DVec3)>,
 }
 
 /// Refuses a grid whose nodes would need more memory than is available (about [`BYTES_PER_NODE`] a node), before
@@ -379,6 +381,7 @@ impl Simulation {
             self_contacts: 0,
             crossing_seen: false,
             crossings: crate::crossing::Counter::default(),
+            pin_ends: Vec::new(),
         })
     }
 
@@ -420,7 +423,14 @@ impl Simulation {
         let t1 = (self.steps + 1) as f64 * self.h;
         let h = self.h;
         if let Some(sc) = &mut self.self_collision {
-            sc.begin(&self.state.x, &self.state.v, h);
+            // Where the fixers place their nodes at t_{n+1}: self-collision cannot hold them back, so it
+            // plans for them.
+            let pins = &mut self.pin_ends;
+            pins.clear();
+            for fixer in &self.fixers {
+                fixer.place(t1, |i, p| pins.push((i as u32, p)));
+            }
+            sc.begin(&self.state.x, &self.state.v, pins, h);
         }
         let sys = System { cloth: &self.cloth, sweep: &self.sweep, forces: self.force_params(t0), par: self.par };
         let report = self.integrator.step(&sys, &mut self.state, h);

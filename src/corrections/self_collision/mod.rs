@@ -64,17 +64,25 @@
 //! motion bound (what makes tunnelling impossible), each free node moved back, in step k (k = 0 right
 //! after the detection):
 //!   towards y_i(k+1) until |x_i - y_i(k+1)| <= H_i = 0.45 R_i
-//!   then towards x0_i until |x_i - x0_i| <= b_i = min over listed primitives containing i of (0.45 D - P)
-//!            (P: their largest pinned motion), to the point of both balls nearest x0 when that leaves the
-//!            first; when the balls do not meet, every node is held within H_i of y_i(k) instead (which
-//!            holds x0) and within b_i of x0, and the list ends
+//!   then, for each listed primitive containing it (bound.rs), its approach along the primitive's axis n
+//!            (its closest points' direction at x0) bounded: e n . (x_i - x0_i) >= -beta,
+//!            beta = max(0, 0.45 max(0, S - 0.1 d) - P)   S: the separation along n at x0, P: its pinned
+//!            nodes' largest approach, e: +1 on the primitive's first side, -1 on its second;
+//!            by projection onto each half-space in turn, then scaling towards x0 until all hold; when that
+//!            leaves the first ball, back along the node's motion (x0 inside it) or to the point of the
+//!            segment from x0 to y_i(k+1) at H_i (when it keeps the half-spaces); when neither, every node is
+//!            held within H_i of y_i(k) instead (which holds x0) and scaled towards x0 into its half-spaces,
+//!            and the list ends
 //!   v_i += (x_i - x_i before self-collision) / h
 //! ```
 //!
 //! Why the bound is enough: two triangles start to cross only where a node meets a triangle or an edge meets
 //! an edge, and a point of a primitive is a convex combination of its nodes, so it moves no more than its
 //! fastest node. Each step moves a node along a straight line from x0 to x.
-//! - A listed primitive D apart at x0 whose nodes each stay within 0.45 D of x0 cannot close in the step.
+//! - A listed primitive S apart along its axis at x0 stays at least min(S, 0.1 d) apart along it, at every
+//!   moment of the step (bound.rs: the separation of two convex hulls along a fixed axis is concave in
+//!   time), so its gap has a floor and cannot shrink towards zero step after step; opening and sliding
+//!   are free.
 //! - A primitive not listed was at least R = d + (S_1 + S_2) / 2 + W apart at the anchor, or (the boxes and
 //!   diagonals) its predicted places stayed d + (S_1 + S_2) / 2 apart over the whole horizon: a triangle's
 //!   predicted corners move on straight lines, so at every point of the horizon it lies in the hull of its
@@ -92,13 +100,21 @@
 //!
 //! So if no triangles cross at the anchor, none cross until the next detection. Detection reruns before a
 //! node would pass T_i (from its step, twice over), so the hard bound only bites on a sudden jerk. Pinned
-//! nodes cannot be held back; their motion is taken out of their pairs' budget and counts towards the next
-//! detection.
+//! nodes cannot be held back, but their fixers' motion in the coming step is known before it: a step in
+//! which a pinned node would end farther than H_i from its prediction detects anew, with that motion as
+//! the pinned node's velocity (so it ends the step within its wander of its prediction). In a listed
+//! primitive their approach is taken from its allowance; a fixer that drives its nodes into the cloth by
+//! more than that is not held (nothing can hold it).
+//!
+//! So no two triangles that share no node ever pass through each other, and every primitive stays at least
+//! min(0.1 d, its distance at t = 0) apart, whatever the step, the integrator or the other corrections,
+//! except where a fixer itself drives its pinned nodes through the cloth.
 //!
 //! Everything is a serial loop over sorted lists: contacts are in a total order (kind, then node indices) and
 //! every node sums its contacts' pushes in that order, so the result is the same bits on any thread count
 //! (the typical velocity is a median, which does not depend on an order either).
 
+pub mod bound;
 pub mod grid;
 pub mod neighbours;
 pub mod patches;
@@ -191,8 +207,11 @@ pub struct SelfCollision {
     /// Per node, its predicted velocity u_i, m/s (its own at the detection, or the cloth's typical one): the
     /// list predicts it at xa_i + k h u_i, k steps on.
     velocity: Vec<DVec3>,
-    /// Per node, its velocity at the detection, m/s (from which the next detection tells how it changed).
+    /// Per node, its velocity at the detection, m/s (from which the next detection tells how it changed);
+    /// a pinned node's is that of its coming step.
     seen: Vec<DVec3>,
+    /// Scratch: the velocities a detection predicts from (the state's, pinned nodes' their coming step's).
+    ahead: Vec<DVec3>,
     /// Per node, whether it is pinned (inverse mass 0).
     pinned: Vec<bool>,
     /// Per node, its predicted motion over the list's horizon less the cloth's typical motion, m:
@@ -251,7 +270,7 @@ pub struct SelfCollision {
     node_items: Vec<u32>,
     /// Per node of the cloth, its place in `touched` (u32::MAX: none).
     rank: Vec<u32>,
-    /// Scratch: per contact slot, its push; per contact its motion budget; per touched node its position
+    /// Scratch: per contact slot, its push; per contact its allowance (bound.rs); per touched node its position
     /// before the response.
     push: Vec<DVec3>,
     /// Per contact, whether it pushed in the current pass (its slots of `push` hold this pass's pushes).
@@ -322,14 +341,35 @@ impl SelfCollision {
 
     /// Remembers the positions at the start of a step of `h` (s) (call before the integrator), and decides
     /// whether this step detects anew; at a detection, the list's predicted velocities are chosen from `v`
-    /// (m/s).
-    pub fn begin(&mut self, x: &[DVec3], v: &[DVec3], h: f64) {
-        // (The end of the previous step's response decided whether a node may leave its skin in this one.)
+    /// (m/s). `pins` are the pinned nodes with where their fixers place them at the end of the step (m):
+    /// their motion cannot be held back, so it is known before the step instead.
+    pub fn begin(&mut self, x: &[DVec3], v: &[DVec3], pins: &[(u32, DVec3)], h: f64) {
+        // (The end of the previous step's response decided whether a free node may leave its skin in this
+        // one.) A pinned node is not held by the bound: when its fixer would take it farther than H_i from
+        // its prediction at the end of the coming step, step k = since + 1, the list cannot serve that step,
+        // and this step detects anew.
         if self.anchor.len() != x.len() {
             self.stale = true;
         }
         self.h = h;
+        if !self.stale {
+            let end = (self.since + 2) as f64 * h;
+            let d = self.thickness;
+            self.stale = pins.iter().any(|&(i, p)| {
+                let i = i as usize;
+                p.distance_squared(self.anchor[i] + end * self.velocity[i]) > (0.45 * (d + self.skins[i])).powi(2)
+            });
+        }
         if self.stale {
+            // A pinned node's velocity is taken as its coming step's, (x(t + h) - x(t)) / h, which its fixer
+            // prescribes: so it ends the step within its wander of its prediction, inside its skin.
+            self.ahead.clear();
+            self.ahead.extend_from_slice(v);
+            for &(i, p) in pins {
+                self.ahead[i as usize] = (p - x[i as usize]) / h;
+            }
+            let ahead = std::mem::take(&mut self.ahead);
+            let v = &ahead[..];
             // Each node's prediction is one of two: the cloth's typical velocity vf, or its own velocity now
             // (any is correct; the better one keeps the list longer). With the cloth's, the node strays from
             // it by its step in that frame, l = h |v_i - vf| a step; with its own, by what its velocity will
@@ -370,6 +410,7 @@ impl SelfCollision {
             if !predicting {
                 // A list in the frame of the typical velocity: nothing sweeps, so it needs no horizon.
                 self.horizon = u64::MAX;
+                self.ahead = ahead;
                 return;
             }
             // The horizon: as many steps (up to SKIN_STEPS) as keep what the predictions let neighbouring
@@ -394,6 +435,7 @@ impl SelfCollision {
             self.horizon = fit.min(cap).clamp(2.0, SKIN_STEPS) as u64;
             let k = self.horizon as f64 * h;
             self.sweep.extend(self.velocity.iter().map(|&u| k * (u - vf)));
+            self.ahead = ahead;
         } else {
             self.since += 1;
             // Only the listed primitives' nodes need their start (the rest is bounded from the anchor).
@@ -787,39 +829,38 @@ impl SelfCollision {
             let vf = velocity.first().copied().unwrap_or(DVec3::ZERO);
             pass.run(x, v, journal, |_| vf)
         };
-        // The listed primitives' bound, from the start of the step (their pinned motion P is known now):
-        // moved back towards x0. A node may then have left the ball around its predicted place: it goes to
-        // the point of both balls nearest x0 when they meet, and when they do not (a node in contact
-        // predicted to move faster than both allow), the step falls back on balls around the predicted
-        // places at its start, which hold x0 ([`SelfCollision::hold_at_start`]).
-        let moved = |i: u32| if im[i as usize] == 0.0 { (x[i as usize] - x0[i as usize]).length() } else { 0.0 };
+        // The listed primitives' bound, from the start of the step (their pinned motion is known now,
+        // bound.rs): each free node's motion projected onto the half-spaces of its listed primitives, then
+        // scaled back until it keeps them all. A node may then have left the ball around its predicted
+        // place: it goes back along its motion when x0 lies in that ball, else to the point of the segment
+        // from x0 to the predicted place at the ball's edge when that keeps the half-spaces; when it does not
+        // (a node in contact predicted to move faster than its primitives allow), the step falls back on
+        // balls around the predicted places at its start, which hold x0 ([`SelfCollision::hold_at_start`]).
+        let sigma = bound::FLOOR * d;
         self.budget.clear();
-        self.budget.extend(self.contacts.iter().map(|c| {
-            let pinned = c.nodes.iter().map(|&i| moved(i)).fold(0.0, f64::max);
-            (0.45 * c.distance - pinned).max(0.0)
-        }));
+        self.budget.extend(self.contacts.iter().map(|c| bound::allowance(c, x0, x, im, sigma)));
+        let (contacts, budget) = (&self.contacts, &self.budget);
         let mut apart = false;
         for (k, &i) in self.touched.iter().enumerate() {
             let i = i as usize;
             if im[i] != 0.0 {
                 let items = &self.node_items[self.node_start[k] as usize..self.node_start[k + 1] as usize];
-                let b = items.iter().map(|&item| self.budget[item as usize / 4]).fold(f64::INFINITY, f64::min);
                 let old = x[i];
-                let to = x[i] - x0[i];
-                let len = to.length();
-                if len > b {
-                    x[i] = x0[i] + to * (b / len);
-                }
+                let dx = bound::bounded(x[i] - x0[i], items, contacts, budget, d, true);
+                x[i] = x0[i] + dx;
                 let hard = 0.45 * (d + skins[i]);
                 let centre = anchor[i] + next * velocity[i];
                 if x[i].distance_squared(centre) > hard * hard {
-                    // The balls around x0 (radius b) and the predicted place (radius H) meet on the segment
-                    // between their centres when they meet at all.
                     let gap = x0[i].distance(centre);
-                    if gap > b + hard {
-                        apart = true;
-                    } else if gap > hard {
-                        x[i] = x0[i] + (centre - x0[i]) * ((gap - hard) / gap);
+                    if gap <= hard {
+                        x[i] = bound::within(x0[i], dx, centre, hard);
+                    } else {
+                        let to = (centre - x0[i]) * ((gap - hard) / gap);
+                        if bound::keeps(to, items, contacts, budget, d) {
+                            x[i] = x0[i] + to;
+                        } else {
+                            apart = true;
+                        }
                     }
                 }
                 v[i] += (x[i] - old) / h;
@@ -840,11 +881,12 @@ impl SelfCollision {
         report
     }
 
-    /// The bound of a step in which a node in contact could not keep both to its listed primitives' budget
-    /// and to the ball around its predicted place at the end of the step: every free node is held instead
-    /// within H_i of its predicted place at the start of the step, xa_i + k h u_i, which holds x0 (the
-    /// trigger kept it within T_i < H_i), and the listed primitives' nodes within their budget of x0, which
-    /// keeps them in that ball too. Rare, and a whole pass over the nodes; the list ends after it.
+    /// The bound of a step in which a node in contact could not keep both to its listed primitives'
+    /// half-spaces (bound.rs) and to the ball around its predicted place at the end of the step: every free
+    /// node is held instead within H_i of its predicted place at the start of the step, xa_i + k h u_i,
+    /// which holds x0 (the trigger kept it within T_i < H_i), and the listed primitives' nodes scaled back
+    /// towards x0 until they keep their half-spaces, which keeps them in that ball too. Rare, and a whole
+    /// pass over the nodes; the list ends after it.
     fn hold_at_start(&mut self, cloth: &Cloth, x: &mut [DVec3], v: &mut [DVec3], h: f64, journal: &mut Journal) {
         let (x0, anchor, velocity, im) = (&self.start, &self.anchor, &self.velocity, &cloth.inv_mass);
         let now = self.since as f64 * h;
@@ -854,18 +896,15 @@ impl SelfCollision {
                 hold_within(x, v, i, anchor[i] + now * velocity[i], 0.45 * (d + self.skins[i]), h, journal);
             }
         }
+        // Scaled back towards x0 only (not projected), so that a node stays in the ball, which holds x0.
         for (k, &i) in self.touched.iter().enumerate() {
             let i = i as usize;
             if im[i] != 0.0 {
                 let items = &self.node_items[self.node_start[k] as usize..self.node_start[k + 1] as usize];
-                let b = items.iter().map(|&item| self.budget[item as usize / 4]).fold(f64::INFINITY, f64::min);
-                let to = x[i] - x0[i];
-                let len = to.length();
-                if len > b {
-                    let old = x[i];
-                    x[i] = x0[i] + to * (b / len);
-                    v[i] += (x[i] - old) / h;
-                }
+                let dx = bound::bounded(x[i] - x0[i], items, &self.contacts, &self.budget, d, false);
+                let old = x[i];
+                x[i] = x0[i] + dx;
+                v[i] += (x[i] - old) / h;
             }
         }
         self.stale = true;
@@ -1254,11 +1293,11 @@ mod tests {
             // frame (they did not).
             for predicting in [true, false] {
                 let mut sc = SelfCollision::new(0.01, 0.3);
-                sc.begin(&x, &v, h);
+                sc.begin(&x, &v, &[], h);
                 sc.detect(&cloth);
                 sc.lives = if predicting { [1.0, 100.0] } else { [100.0, 1.0] };
                 sc.invalidate();
-                sc.begin(&x1, &v1, h);
+                sc.begin(&x1, &v1, &[], h);
                 sc.detect(&cloth);
                 assert_eq!(sc.predicting, predicting);
                 let still = vec![DVec3::ZERO; x1.len()];
@@ -1303,7 +1342,7 @@ mod tests {
                 let (mut x, mut v) = (mesh.vertices.clone(), v0.clone());
                 let mut held = 0;
                 for step in 0..3u64 {
-                    sc.begin(&x, &v, h);
+                    sc.begin(&x, &v, &[], h);
                     sc.detect(&cloth);
                     for i in 0..n {
                         x[i] += h * v[i];
@@ -1328,7 +1367,7 @@ mod tests {
         // The upper triangle moves 1 m down in one step (far more than the thickness): it must stop above.
         let (cloth, x0) = layers(0.05);
         let mut sc = SelfCollision::new(0.01, 0.0);
-        sc.begin(&x0, &[DVec3::ZERO; 6], 0.01);
+        sc.begin(&x0, &[DVec3::ZERO; 6], &[], 0.01);
         let mut x = x0.clone();
         let mut v = vec![DVec3::ZERO; 6];
         for p in &mut x[3..6] {
@@ -1345,14 +1384,16 @@ mod tests {
     fn close_layers_are_pushed_to_the_thickness_equally() {
         let (cloth, x0) = layers(0.004);
         let mut sc = SelfCollision::new(0.01, 0.0);
-        sc.begin(&x0, &[DVec3::ZERO; 6], 0.01);
+        sc.begin(&x0, &[DVec3::ZERO; 6], &[], 0.01);
         let mut x = x0.clone();
         let mut v = vec![DVec3::ZERO; 6];
         sc.detect(&cloth);
         let report = sc.respond(&cloth, &mut x, &mut v, 0.01, &mut Journal::default());
         assert!(report.contacts > 0 && report.pairs == 1, "{report:?}");
+        // Opened to the thickness: the motion bound no longer cuts the push apart (it bounds only the
+        // approach), and the Jacobi passes' averages of the contacts' pushes overshoot it by a few per cent.
         let gap = x[3].y - x[0].y;
-        assert!(gap > 0.004 && gap <= 0.01 + 1e-12, "gap {gap}");
+        assert!(gap > 0.0099 && gap <= 0.0105, "gap {gap}");
         // Both layers give way: the lower one down, the upper one up, and the velocities say so.
         assert!(x[0].y < 0.0 && x[3].y > 0.004 && v[0].y < 0.0 && v[3].y > 0.0, "{x:?}");
     }
@@ -1362,7 +1403,7 @@ mod tests {
         let slide = |mu: f64| {
             let (cloth, x0) = layers(0.008);
             let mut sc = SelfCollision::new(0.01, mu);
-            sc.begin(&x0, &[DVec3::ZERO; 6], 0.01);
+            sc.begin(&x0, &[DVec3::ZERO; 6], &[], 0.01);
             let mut x = x0.clone();
             let mut v = vec![DVec3::ZERO; 6];
             for p in &mut x[3..6] {
