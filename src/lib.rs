@@ -23,7 +23,8 @@
 //! crossing     the exact count of triangles passing through each other (tests, the first-crossing warning)
 //! corrections  what runs after a step, in one listed order: fixer.rs, stretch_limit.rs, collider.rs,
 //!              self_collision/ (patches.rs: contact-free patches; grid.rs: broad phase; primitives.rs:
-//!              closest points; neighbours.rs; mod.rs: the list, push, friction, motion bound)
+//!              closest points; neighbours.rs; bound.rs: the listed primitives' motion bound; mod.rs: the
+//!              list, push, friction, the predictions' bound)
 //! measure      energies and strains of a state (plots, summaries, the divergence check)
 //! forces       the force pipeline (mod.rs: the one place a node's force is finished) and one law per file
 //! springs      how springs are swept: kernel.rs (the one SIMD spring kernel), lattice/ (the fast path for
