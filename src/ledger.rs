@@ -419,9 +419,9 @@ mod tests {
     use super::*;
     use crate::cloth::{SpringPattern, Stiffness};
     use crate::forces::Precision;
+    use crate::keyframes::wind::WindNow;
     use crate::measure::Energy;
     use crate::mesh::Mesh;
-    use crate::wind::WindNow;
 
     /// A 4 x 3 cell grid, node 0 pinned, slightly displaced and moving; forces without wind.
     fn fixture() -> (Cloth, State, ForceParams) {

@@ -20,12 +20,13 @@
 //! stability    the step-limit estimate (Gershgorin bounds), per integrator
 //! integrator   one file per scheme; each sees forces through one function and owns its buffers
 //! ledger       where the energy went: dissipated, injected, the integrator's drift
-//! crossing     the exact count of triangles passing through each other (tests, the first-crossing warning)
 //! corrections  what runs after a step, in one listed order: fixer.rs, stretch_limit.rs, collider.rs,
 //!              self_collision/ (patches.rs: contact-free patches; grid.rs: broad phase; primitives.rs:
 //!              closest points; neighbours.rs; bound.rs: the listed primitives' motion bound; mod.rs: the
 //!              list, push, friction, the predictions' bound)
-//! measure      energies and strains of a state (plots, summaries, the divergence check)
+//! measure      what a state measures (plots, summaries, the divergence check): energies and strains;
+//!              crossing.rs, the exact count of triangles passing through each other (independent of the
+//!              self-collision code: tests, the summary, the first-crossing warning)
 //! forces       the force pipeline (mod.rs: the one place a node's force is finished) and one law per file
 //! springs      how springs are swept: kernel.rs (the one SIMD spring kernel), lattice/ (the fast path for
 //!              regularly numbered meshes), list.rs (the general per-node sweep)
@@ -33,7 +34,7 @@
 //! cloth        data only: nodes and springs (structure of arrays), adjacency, several cloths joined
 //! bending      physical bending: the curvature energy B kappa^2 / 2 per area, its force and Hessian
 //! mesh         triangle meshes: grids, OBJ files, edges and bending pairs by sorting
-//! wind, track  the wind and keyframed poses over time
+//! keyframes    what the scene's clock drives: track.rs (keyframed poses), wind.rs (the wind's keys)
 //! memory       memory estimates, this process's peak memory and CPU time (getrusage)
 //! parallel     thread-pool plumbing: parts, split outputs, how sweeps deliver per-node totals
 //! testing      what the unit tests share (built for tests only)
@@ -60,9 +61,9 @@ pub mod bending;
 pub mod cli;
 pub mod cloth;
 pub mod corrections;
-pub mod crossing;
 pub mod forces;
 pub mod integrator;
+pub mod keyframes;
 pub mod ledger;
 pub mod material;
 pub mod measure;
@@ -77,5 +78,3 @@ pub mod springs;
 pub mod stability;
 #[cfg(test)]
 pub(crate) mod testing;
-pub mod track;
-pub mod wind;

@@ -136,7 +136,7 @@ pub struct Simulation {
     /// [`Simulation::advance_frame`]).
     pub crossing_seen: bool,
     /// The crossing count's buffers, kept from frame to frame.
-    crossings: crate::crossing::Counter,
+    crossings: crate::measure::crossing::Counter,
     /// The pinned nodes and where their fixers place them at the end of the coming step (reused every step).
     pin_ends: Vec<(u32, DVec3)>,
 }
@@ -384,7 +384,7 @@ impl Simulation {
             self_collision,
             self_contacts: 0,
             crossing_seen: false,
-            crossings: crate::crossing::Counter::default(),
+            crossings: crate::measure::crossing::Counter::default(),
             pin_ends: Vec::new(),
         })
     }
@@ -482,7 +482,7 @@ impl Simulation {
         self.check()
     }
 
-    /// With `[self_collision]` in the scene, counts crossing triangles ([`crate::crossing`], independent of
+    /// With `[self_collision]` in the scene, counts crossing triangles ([`crate::measure::crossing`], independent of
     /// the collision code) and schedules one warning, now, the first time there are any.
     fn check_crossings(&mut self) {
         if self.scene.self_collision.is_none() || self.crossing_seen {

@@ -4,12 +4,12 @@ use super::{spring_lines, CheckArgs, Failure};
 use crate::cloth::{grid_spring_counts, SpringKind, SpringPattern};
 use crate::corrections::fixer::Fixer;
 use crate::integrator::IntegratorKind;
+use crate::keyframes::track::Pose;
 use crate::mesh::Mesh;
 use crate::record::SpringLines;
 use crate::scene::{MeshSource, Scene};
 use crate::sim::Simulation;
 use crate::stability::Stability;
-use crate::track::Pose;
 
 /// Bytes a recording is expected to take, uncompressed: per frame, f32 positions and normals of every node, the
 /// pinned points, the drawn springs (two points, a colour and a list offset each: 32 bytes), and about 150

@@ -23,7 +23,7 @@
 //! moves a node back inside.
 
 use super::Journal;
-use crate::track::{Pose, Track};
+use crate::keyframes::track::{Pose, Track};
 use glam::DVec3;
 
 /// The geometry of a collider in its own frame.
@@ -197,7 +197,7 @@ mod tests {
     /// Static friction used to let a resting node creep downhill by g sin(theta) h^2 per step.
     #[test]
     fn friction_above_tan_theta_holds_a_node_on_a_slope_without_creep() {
-        let slope = crate::track::rotation_from_degrees([0.0, 0.0, 20.0]);
+        let slope = crate::keyframes::track::rotation_from_degrees([0.0, 0.0, 20.0]);
         let (g, h) = (DVec3::new(0.0, -9.81, 0.0), 1e-3);
         for (mu, sticks) in [(0.36, false), (0.37, true)] {
             // tan 20 degrees = 0.364

@@ -10,7 +10,7 @@
 //!
 //! A node inside two fixers belongs to the first.
 
-use crate::track::{Pose, Track};
+use crate::keyframes::track::{Pose, Track};
 use glam::DVec3;
 
 /// A kinematic box that holds nodes.
@@ -60,7 +60,7 @@ impl Fixer {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::track::rotation_from_degrees;
+    use crate::keyframes::track::rotation_from_degrees;
     use glam::DQuat;
 
     #[test]

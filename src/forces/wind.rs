@@ -6,9 +6,9 @@
 //! v_w the air velocity (m/s), c_w the friction coefficient (kg/(m^2 s)); F in N
 //! ```
 //!
-//! A zero-area triangle catches no wind. How the wind changes over time is [`crate::wind`].
+//! A zero-area triangle catches no wind. How the wind changes over time is [`crate::keyframes::wind`].
 
-pub use crate::wind::WindNow;
+pub use crate::keyframes::wind::WindNow;
 use glam::DVec3;
 
 /// Wind force on one triangle (each node gets a third); zero for a zero-area triangle.

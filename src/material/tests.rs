@@ -3,9 +3,9 @@
 
 use super::*;
 use crate::forces::{total_forces, ForceParams, ForceScratch};
+use crate::keyframes::wind::WindNow;
 use crate::parallel::Parallel;
 use crate::springs::Sweep;
-use crate::wind::WindNow;
 
 /// All five quantities physical.
 fn physical(rho: f64, e: f64, g: f64, b: f64) -> ClothMaterial {

@@ -13,10 +13,10 @@ use crate::cloth::SpringPattern;
 use crate::corrections::collider::{Collider, Shape};
 use crate::forces::Precision;
 use crate::integrator::{ImplicitSettings, IntegratorKind, IntegratorSettings, XpbdSettings};
+use crate::keyframes::track::{rotation_from_degrees, Pose, Track};
+use crate::keyframes::wind::{Wind, WindKey, WindNow};
 use crate::material::{presets, ClothMaterial, Given};
 use crate::stability::AUTO_SUBSTEPS_FLOOR;
-use crate::track::{rotation_from_degrees, Pose, Track};
-use crate::wind::{Wind, WindKey, WindNow};
 use glam::DVec3;
 use std::path::Path;
 

@@ -90,7 +90,7 @@ fn skirt_no_node_ends_a_step_inside_its_hips_or_legs() {
 
 /// A 0.4 m square cloth resting on a plane tilted 20 degrees, for 2 s. Returns how far its centre moved.
 fn slide_on_a_slope(friction: f64) -> f64 {
-    let n = drape::track::rotation_from_degrees([0.0, 0.0, 20.0]) * DVec3::Y;
+    let n = drape::keyframes::track::rotation_from_degrees([0.0, 0.0, 20.0]) * DVec3::Y;
     let thickness = 0.02;
     let text = format!(
         "[simulation]\nduration = 2.0\n\

@@ -8,10 +8,10 @@
 
 use super::common::*;
 use drape::integrator::IntegratorKind;
+use drape::keyframes::track::rotation_from_degrees;
 use drape::mesh::Mesh;
 use drape::scene::Scene;
 use drape::sim::Simulation;
-use drape::track::rotation_from_degrees;
 use glam::DVec3;
 
 /// SplitMix64 (Steele, Lea & Flood 2014): tiny, and the same sequence everywhere for a seed.

@@ -1,5 +1,5 @@
 //! Self-collision on the shipped scenes that need it: with every integrator at the scene's own step, no two
-//! triangles cross on any frame (counted by `drape::crossing`, the exact test that shares no code with the
+//! triangles cross on any frame (counted by `drape::measure::crossing`, the exact test that shares no code with the
 //! collision response); the same scenes with `self_collision.enabled = false` do cross, so the check can
 //! fail; and the result is the same bits on 1, 2 and 3 threads.
 
@@ -29,7 +29,7 @@ fn run_counting(sim: &mut Simulation) -> (Option<(u64, usize)>, usize) {
     while sim.frame < sim.last_frame() {
         sim.advance_frame().unwrap_or_else(|d| panic!("{}: diverged: {d:?}", sim.scene.name));
         most = most.max(sim.self_contacts);
-        let c = drape::crossing::count(&sim.state.x, &sim.cloth.triangles);
+        let c = drape::measure::crossing::count(&sim.state.x, &sim.cloth.triangles);
         if c.pairs > 0 {
             return (Some((sim.frame, c.pairs)), most);
         }
@@ -150,7 +150,7 @@ fn a_wrung_cloth_never_passes_through_itself() {
         while sim.frame < sim.last_frame() {
             sim.advance_frame().unwrap_or_else(|d| panic!("{case}: diverged: {d:?}"));
             most = most.max(sim.self_contacts);
-            let c = drape::crossing::count(&sim.state.x, &sim.cloth.triangles);
+            let c = drape::measure::crossing::count(&sim.state.x, &sim.cloth.triangles);
             assert_eq!(c.pairs, 0, "{case}: triangles cross at frame {} (first {:?})", sim.frame, c.first);
         }
         assert!(most > 100, "{case}: only {most} self-contacts: the cloth was not wrung onto itself");

@@ -12,6 +12,10 @@
 //! Sums run in fixed chunks combined in order, so they have the same bits on any number of threads; on a
 //! lattice the springs' terms come from [`crate::springs::lattice`]'s SIMD measures. A NaN anywhere makes
 //! a strain NaN (a diverged state is never reported as unstrained).
+//!
+//! [`crossing`] counts triangles that pass through each other, exactly, sharing no code with self-collision.
+
+pub mod crossing;
 
 use crate::cloth::{Cloth, SpringKind, State};
 use crate::parallel::Parallel;
