@@ -7,16 +7,27 @@
 //! ```
 //!
 //! One step, from t_n to t_{n+1}:
-//! 1. the integrator advances the free nodes under the forces at t_n (wind as it blows at t_n), seen through
+//! 1. with self-collision on, its list is made for the step: the pairs closer than the thickness plus what
+//!    the step may move them, with the pinned nodes' ends at t_{n+1} known in advance
+//!    ([`crate::corrections::self_collision`]);
+//! 2. the integrator advances the free nodes under the forces at t_n (wind as it blows at t_n), seen through
 //!    the force pipeline ([`crate::forces`]) and the cloth's spring engine ([`crate::springs::Sweep`]);
-//! 2. the corrections run in their listed order ([`crate::corrections`]): pinned nodes placed where their
+//! 3. the corrections run in their listed order ([`crate::corrections`]): pinned nodes placed where their
 //!    fixer holds them at t_{n+1} (velocity (x(t_{n+1}) - x(t_n)) / h), the stretch limiter (when
-//!    `max_strain` is set; Provot 1995), colliders with friction.
+//!    `max_strain` is set; Provot 1995), colliders with friction, self-collision;
+//! 4. the energy ledger books what the step and each correction did ([`crate::ledger`]).
 //!
 //! After every frame the state is checked: a position or velocity that is not finite, or a spring longer
-//! than `divergence_stretch` times its rest length, is a [`Divergence`].
+//! than `divergence_stretch` times its rest length, is a [`Divergence`]. With `[self_collision]` in the
+//! scene, the frame's triangles are also counted for crossings ([`crate::measure::crossing`]).
+//!
+//! ```text
+//! build.rs    Scene -> Simulation: memory check, cloths, pinning, sweep, integrator, auto substeps
+//! events.rs   the event log: scheduled events (wind keys, moving fixers and colliders) and levels
+//! advice.rs   advice in words: stability warnings, the expected hang, the rubber warning
+//! ```
 
-use crate::cloth::{AirDrag, Cloth, State};
+use crate::cloth::{Cloth, State};
 use crate::corrections::fixer::Fixer;
 use crate::corrections::self_collision::SelfCollision;
 use crate::corrections::stretch_limit::StretchLimit;
@@ -24,27 +35,21 @@ use crate::corrections::{self, Corrections, Journal};
 use crate::forces::ForceParams;
 use crate::integrator::{Integrator, IntegratorKind, System};
 use crate::ledger::Ledger;
-use crate::material::RUBBER_STRAIN;
 use crate::measure::{max_spring_strain, max_structural_strain, Energy};
-use crate::memory::{available_memory, human_bytes, BYTES_PER_NODE};
-use crate::mesh::Mesh;
 use crate::parallel::Parallel;
-use crate::scene::{MeshSource, Scene, SceneError};
+use crate::scene::Scene;
 use crate::springs::Sweep;
 pub use crate::stability::Stability;
 use glam::DVec3;
 use std::sync::Arc;
 
-/// What a cloth should do hanging at rest ([`Simulation::expected_hang`]).
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Hang {
-    /// The length that hangs: the farthest any node is from a pinned node, m.
-    pub length: f64,
-    /// How much a strip that long stretches under its own weight, rho g L^2 / (2 E_2D), m.
-    pub sag: f64,
-    /// Its strain at the top, rho g L / E_2D.
-    pub strain: f64,
-}
+mod advice;
+mod build;
+mod events;
+
+pub use advice::Hang;
+pub use build::check_memory;
+pub use events::{Event, Level};
 
 /// Why a run stopped early.
 #[derive(Clone, Debug, PartialEq)]
@@ -55,28 +60,6 @@ pub struct Divergence {
     pub time: f64,
     /// What went wrong.
     pub reason: String,
-}
-
-/// A line for the event log.
-#[derive(Clone, Debug, PartialEq)]
-pub struct Event {
-    /// When, s.
-    pub time: f64,
-    /// What happened.
-    pub text: String,
-    /// How serious it is.
-    pub level: Level,
-}
-
-/// Severity of an event.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Level {
-    /// Something happened as scheduled.
-    Info,
-    /// Something the user should look at.
-    Warn,
-    /// The run failed.
-    Error,
 }
 
 /// A cloth simulation built from a scene.
@@ -141,254 +124,7 @@ pub struct Simulation {
     pin_ends: Vec<(u32, DVec3)>,
 }
 
-/// Refuses a grid whose nodes would need more memory than is available (about [`BYTES_PER_NODE`] a node), before
-/// anything is built; `drape check` asks too.
-pub fn check_memory(scene: &Scene) -> Result<(), SceneError> {
-    let fail = |key: &str, message: String| scene.error_at(key, message);
-    for spec in &scene.cloths {
-        let MeshSource::Grid { cells, .. } = &spec.mesh else { continue };
-        let nodes = (cells[0] as u128 + 1) * (cells[1] as u128 + 1);
-        let need = nodes * BYTES_PER_NODE as u128;
-        let have = available_memory();
-        if need > have as u128 {
-            return Err(fail(
-                &spec.key_of("mesh.grid.cells"),
-                format!(
-                    "a {} x {} grid has {nodes} nodes and would need about {} of memory (about {BYTES_PER_NODE} \
-                     bytes per node), more than the {} available; use fewer cells",
-                    cells[0],
-                    cells[1],
-                    human_bytes(need),
-                    human_bytes(have as u128)
-                ),
-            ));
-        }
-    }
-    Ok(())
-}
-
-/// One cloth as built from its table, before any joining.
-struct BuiltCloth {
-    cloth: Cloth,
-    /// Its nodes placed in the world, m.
-    positions: Vec<DVec3>,
-    /// Spring damping d, N*s/m.
-    damping: f64,
-    /// E_2D, N/m.
-    stretch_modulus: f64,
-    /// The mesh's warnings.
-    warnings: Vec<String>,
-}
-
-/// Builds one cloth of the scene: its mesh placed, its material's masses and springs.
-fn build_cloth(scene: &Scene, spec: &crate::scene::ClothSpec) -> Result<BuiltCloth, SceneError> {
-    let fail = |key: &str, message: String| SceneError {
-        file: scene.file.clone(),
-        line: crate::scene::line_of_key(&scene.source, key),
-        key: crate::scene::dotted_key(key),
-        message,
-    };
-    let (mesh, stencil) = match &spec.mesh {
-        MeshSource::Grid { size, cells, stencil } => (Mesh::grid(*size, *cells), *stencil),
-        MeshSource::Obj { path, weld } => {
-            let mesh = Mesh::load_obj(path, *weld)
-                .map_err(|m| fail(&spec.key_of("mesh.obj"), format!("{}: {m}", path.display())))?;
-            (mesh, crate::cloth::SpringPattern::Triangles)
-        }
-    };
-    let positions: Vec<DVec3> = mesh.vertices.iter().map(|v| spec.position + spec.rotation * *v).collect();
-    let built = crate::material::build(&mesh, &positions, stencil, &spec.material)
-        .map_err(|m| fail(&spec.key_of("stretch_modulus"), m))?;
-    let (mut cloth, damping) = (built.cloth, built.damping);
-    cloth.air_drag = AirDrag::Uniform(spec.air_drag);
-    let stretch_modulus = match spec.material.stretch {
-        crate::material::Given::Physical(e) => e,
-        crate::material::Given::PerItem(_) => {
-            crate::material::effective_stretch_modulus(&cloth, &mesh, &positions, stencil)
-        }
-    };
-    // Every number was finite, but a huge mesh far from the origin can still overflow once placed.
-    let finite = positions.iter().all(|p| p.is_finite()) && cloth.springs.rest.iter().all(|l| l.is_finite());
-    if !finite {
-        return Err(fail(
-            &spec.key_of("position"),
-            "the placed cloth does not fit in floating point (a coordinate or a spring length beyond 1.8e308 m): \
-             make the mesh smaller or move it nearer the origin"
-                .into(),
-        ));
-    }
-    Ok(BuiltCloth { cloth, positions, damping, stretch_modulus, warnings: mesh.warnings.clone() })
-}
-
 impl Simulation {
-    /// Builds the cloth, pins nodes to fixers and prepares the integrator.
-    pub fn build(scene: Scene) -> Result<Simulation, SceneError> {
-        let fail = |key: &str, message: String| scene.error_at(key, message);
-        check_memory(&scene)?;
-        let mut built = Vec::with_capacity(scene.cloths.len());
-        for spec in &scene.cloths {
-            built.push(build_cloth(&scene, spec)?);
-        }
-        let several = built.len() > 1;
-        let mut warnings = Vec::new();
-        for (spec, b) in scene.cloths.iter().zip(&built) {
-            let of = match (&spec.name, several) {
-                (Some(name), true) => format!("cloth \"{name}\": "),
-                _ => String::new(),
-            };
-            warnings.extend(b.warnings.iter().map(|w| format!("{of}{w}")));
-        }
-        // Spring damping is each cloth's own: one d for the force parameters while every cloth agrees (the
-        // one-value fast path), one per spring when they differ (Cloth::set_part_damping, after the join).
-        let cloth_damping: Vec<f64> = built.iter().map(|b| b.damping).collect();
-        let damping = cloth_damping[0];
-        let stretch_modulus = built.iter().map(|b| b.stretch_modulus).fold(f64::INFINITY, f64::min);
-        let (mut cloth, positions) = if several {
-            let parts: Vec<(String, Cloth, &[DVec3])> = scene
-                .cloths
-                .iter()
-                .zip(&built)
-                .map(|(spec, b)| (spec.name.clone().unwrap_or_default(), b.cloth.clone(), &b.positions[..]))
-                .collect();
-            let joined = Cloth::join(&parts);
-            let positions: Vec<DVec3> = built.iter().flat_map(|b| b.positions.iter().copied()).collect();
-            (joined, positions)
-        } else {
-            let b = built.pop().expect("one cloth");
-            (b.cloth, b.positions)
-        };
-        if cloth.non_manifold_edges > 0 {
-            warnings.push(format!(
-                "{} edge(s) are shared by more than two triangles (non-manifold): each has one structural spring \
-                 and no bending spring",
-                cloth.non_manifold_edges
-            ));
-        }
-        let mut fixers = Vec::new();
-        for (f, spec) in scene.fixers.iter().enumerate() {
-            let mut fixer = Fixer::new(spec.half_extents, spec.track.clone());
-            let pose = spec.track.pose_at(0.0);
-            for (i, p) in positions.iter().enumerate() {
-                if cloth.pinned_by[i].is_none() && fixer.contains(&pose, *p) {
-                    cloth.pin(i, f as u32);
-                    fixer.hold(i as u32, *p);
-                }
-            }
-            if fixer.nodes.is_empty() {
-                // A node belongs to the first fixer that contains it: say so when that is why this one is empty.
-                let taken = positions.iter().filter(|p| fixer.contains(&pose, **p)).count();
-                let why = if taken > 0 {
-                    format!("contains {taken} vertex(es), but each is already held by an earlier fixer")
-                } else {
-                    "must contain at least one vertex".to_owned()
-                };
-                return Err(fail(
-                    &format!("fixers[{f}]"),
-                    format!(
-                        "holds no cloth node at t = 0: the box centred at [{}, {}, {}] with half extents [{}, {}, {}] \
-                         {why}",
-                        pose.center.x,
-                        pose.center.y,
-                        pose.center.z,
-                        spec.half_extents.x,
-                        spec.half_extents.y,
-                        spec.half_extents.z
-                    ),
-                ));
-            }
-            fixers.push(fixer);
-        }
-        if let Some(shortest) = cloth
-            .springs
-            .rest
-            .iter()
-            .zip(&cloth.springs.kind)
-            .filter(|(_, k)| **k == crate::cloth::SpringKind::Structural)
-            .map(|(l, _)| *l)
-            .reduce(f64::min)
-        {
-            warnings.extend(crate::scene::self_collision_thickness(&scene, shortest)?);
-        }
-        let self_collision = scene
-            .self_collision
-            .filter(|sc| sc.enabled)
-            .map(|sc| SelfCollision::new(sc.thickness, sc.friction).for_cloth(&cloth));
-        let n = positions.len();
-        let rest = positions.clone();
-        let state = State { x: positions, v: vec![DVec3::ZERO; n] };
-        // A joined cloth takes the lattice when its springs still form one (Lattice::detect: every slot has
-        // its own stiffness and rest length, so cloths of the same width do) and its cloths share one spring
-        // damping, the list otherwise.
-        cloth.set_part_damping(&cloth_damping);
-        let sweep = Sweep::of(&cloth);
-        let integrator = Integrator::new(scene.integrator, scene.settings, &cloth, &sweep);
-        let mut schedule: Vec<Event> = Vec::new();
-        for (time, text) in scene.wind.describe() {
-            schedule.push(Event { time, text, level: Level::Info });
-        }
-        for (f, fixer) in fixers.iter().enumerate() {
-            for (start, end) in fixer.track.moving_intervals() {
-                schedule.push(Event { time: start, text: format!("fixer {f} starts moving"), level: Level::Info });
-                schedule.push(Event { time: end, text: format!("fixer {f} stops moving"), level: Level::Info });
-            }
-        }
-        for (c, col) in scene.colliders.iter().enumerate() {
-            for (start, end) in col.track.moving_intervals() {
-                schedule.push(Event { time: start, text: format!("collider {c} starts moving"), level: Level::Info });
-                schedule.push(Event { time: end, text: format!("collider {c} stops moving"), level: Level::Info });
-            }
-        }
-        schedule.sort_by(|a, b| a.time.total_cmp(&b.time));
-        // Two threads pay from about 10,000 springs (1.2-1.45x on the 64 x 64 Warp grid); results are the same bits.
-        let par = if cloth.springs.len() >= 10_000 && rayon::current_num_threads() > 1 {
-            Parallel::Yes
-        } else {
-            Parallel::No
-        };
-        let mut scene = scene;
-        if scene.substeps_auto {
-            scene.substeps = Stability::estimate(&cloth, damping).auto_substeps(scene.integrator, scene.frame_rate);
-        }
-        let h = scene.step();
-        let params =
-            ForceParams { gravity: scene.gravity, damping, wind: scene.wind.at(0.0), precision: scene.precision };
-        let stretch_limits = scene
-            .cloths
-            .iter()
-            .map(|c| c.strain_limit.map(|max_strain| StretchLimit { max_strain, passes: c.strain_passes }))
-            .collect();
-        let total = Energy::of(&cloth, &sweep, &state, scene.gravity).total();
-        let ledger = Some(Ledger::new(&cloth, &sweep, &state, &params, total));
-        Ok(Simulation {
-            scene,
-            cloth: Arc::new(cloth),
-            sweep,
-            state,
-            fixers,
-            integrator,
-            h,
-            steps: 0,
-            frame: 0,
-            par,
-            frame_iterations: Vec::new(),
-            schedule,
-            build_warnings: warnings,
-            contacts: 0,
-            ledger,
-            journal: Journal::on(),
-            rest,
-            damping,
-            cloth_damping,
-            stretch_modulus,
-            stretch_limits,
-            self_collision,
-            self_contacts: 0,
-            crossing_seen: false,
-            crossings: crate::measure::crossing::Counter::default(),
-            pin_ends: Vec::new(),
-        })
-    }
-
     /// Every warning about this run: the build's (mesh problems), then the stability estimate's for the
     /// integrator in use.
     pub fn warnings(&self) -> Vec<String> {
@@ -550,113 +286,6 @@ impl Simulation {
     /// is stretched (bending springs span two cells and stretch when the cloth folds, so they are left out).
     pub fn structural_strain(&self) -> f64 {
         max_structural_strain(&self.cloth, &self.sweep, &self.state.x, self.par)
-    }
-
-    /// Gershgorin bounds on the stiffest free node's frequency and damping rate.
-    pub fn stability(&self) -> Stability {
-        Stability::estimate(&self.cloth, self.damping)
-    }
-
-    /// The substeps that would bring the step under the stability limit of `kind`, if the current step is
-    /// above it.
-    pub fn suggested_substeps(&self, kind: IntegratorKind) -> Option<u64> {
-        let st = self.stability();
-        let limit = st.limit(kind)?;
-        if limit <= 0.0 || self.h <= limit {
-            return None;
-        }
-        st.substeps_for(kind, self.scene.frame_rate)
-    }
-
-    /// When the step is above the estimated stability limit of the scene's integrator: that, and the
-    /// substeps that would bring it under (the likely cause of a blow-up, not the material).
-    pub fn step_advice(&self) -> Option<String> {
-        let kind = self.scene.integrator;
-        let limit = self.stability().limit(kind)?;
-        let substeps = self.suggested_substeps(kind)?;
-        Some(format!(
-            "the step h = {:.3e} s is above the estimated stability limit of {kind} ({limit:.3e} s): use substeps = \
-             {substeps} or more (now {}), or substeps = \"auto\"",
-            self.h, self.scene.substeps
-        ))
-    }
-
-    /// The warning to give once the largest structural strain passes [`RUBBER_STRAIN`], with the likely
-    /// cause; `None` below it.
-    pub fn rubber_warning(&self, strain: f64) -> Option<String> {
-        if strain.is_nan() || strain <= RUBBER_STRAIN {
-            return None;
-        }
-        let hang = self.expected_hang();
-        let expected = match hang {
-            Some(h) => format!(" (hanging at rest it would stretch about {:.1} %)", 100.0 * h.strain),
-            None => String::new(),
-        };
-        Some(format!(
-            "the cloth stretched by {:.0} % at frame {} (t = {:.3} s), more than {:.0} %: it behaves like rubber{expected}. \
-             {}",
-            100.0 * strain,
-            self.frame,
-            self.time(),
-            100.0 * RUBBER_STRAIN,
-            match self.step_advice() {
-                // Raising the stiffness would make an unstable step worse.
-                Some(a) => format!("It is more likely unstable than soft: {a}"),
-                None => "It is too soft for its weight: raise the stiffness (stretch_modulus, or stiffness per \
-                         spring), lower the density (or node_mass), or set max_strain"
-                    .to_owned(),
-            }
-        ))
-    }
-
-    /// What the cloth should do hanging at rest from its fixers: a strip of length L (the farthest any node
-    /// is from a pinned one) stretches by rho g L^2 / (2 E_2D), most at the top, rho g L / E_2D; `None`
-    /// when nothing holds it.
-    pub fn expected_hang(&self) -> Option<Hang> {
-        let c = &self.cloth;
-        let pinned: Vec<DVec3> = (0..c.nodes()).filter(|&i| c.is_pinned(i)).map(|i| self.rest_position(i)).collect();
-        if pinned.is_empty() || self.stretch_modulus <= 0.0 {
-            return None;
-        }
-        let length = (0..c.nodes())
-            .map(|i| {
-                let p = self.rest_position(i);
-                pinned.iter().map(|q| q.distance(p)).fold(f64::INFINITY, f64::min)
-            })
-            .fold(0.0, f64::max);
-        let area = crate::material::total_area(&c.triangles, &self.rest);
-        let rho = c.mass.iter().sum::<f64>() / area;
-        let g = self.scene.gravity.length();
-        Some(Hang {
-            length,
-            sag: rho * g * length * length / (2.0 * self.stretch_modulus),
-            strain: rho * g * length / self.stretch_modulus,
-        })
-    }
-
-    /// Node `i`'s position at t = 0, m.
-    fn rest_position(&self, i: usize) -> DVec3 {
-        self.rest[i]
-    }
-
-    /// The warning to give when the step is above the estimated limit for the scene's integrator.
-    pub fn stability_warning(&self) -> Option<String> {
-        let kind = self.scene.integrator;
-        let st = self.stability();
-        if kind == IntegratorKind::Explicit && st.damping_rate == 0.0 && st.omega_max > 0.0 {
-            return Some(
-                "explicit Euler gains energy at any step when there is no damping: expect the cloth to blow up; \
-                 use symplectic, verlet or implicit, or add damping"
-                    .into(),
-            );
-        }
-        let limit = st.limit(kind)?;
-        let substeps = self.suggested_substeps(kind)?;
-        Some(format!(
-            "the step h = {:.3e} s is above the estimated stability limit of {kind} ({:.3e} s, from the stiffest \
-             node: w_max = {:.1} rad/s); use substeps = {substeps} or more (now {})",
-            self.h, limit, st.omega_max, self.scene.substeps
-        ))
     }
 }
 
