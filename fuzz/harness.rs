@@ -177,9 +177,10 @@ fn build_step(scene: Scene) {
     assert!(scene.step().is_finite() && scene.step() > 0.0, "step {}", scene.step());
     for cloth in &scene.cloths {
         assert!(cloth.air_drag.is_finite() && cloth.air_drag >= 0.0);
-        assert!(cloth.node_mass.is_finite() && cloth.node_mass > 0.0);
-        for k in [cloth.stiffness, cloth.shear_stiffness, cloth.bending_stiffness, cloth.damping] {
-            assert!(k.is_finite() && k >= 0.0);
+        // Every material quantity, per item or physical: finite, a mass above zero, the rest not negative.
+        for (q, given) in cloth.material.keyed() {
+            let (drape::material::Given::PerItem(v) | drape::material::Given::Physical(v)) = given;
+            assert!(v.is_finite() && (v > 0.0 || !q.positive && v == 0.0), "{}: {v}", q.per_item);
         }
         match &cloth.mesh {
             // The OBJ loader has its own target; a scene's OBJ path would read whatever file it names.

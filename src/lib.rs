@@ -53,6 +53,8 @@
 //! - **a scene key**: its field in `src/scene/schema.rs` with a doc comment (meaning, unit, default), its
 //!   section's check in `src/scene/check.rs`, a field of `Scene`; then regenerate docs/scenes.md's reference
 //!   (`DRAPE_UPDATE_DOCS=1 cargo test --release --lib scene::reference`), which a test keeps in step;
+//!   a material quantity's two keys (per item, physical) are one row of `ClothMaterial::QUANTITIES`, which
+//!   the check, the recording's properties and the fuzz harness read;
 //! - **a collider shape**: a variant of `Shape` (`src/corrections/collider.rs`); every `match` over shapes,
 //!   the recorder's included, then asks for it.
 

@@ -153,10 +153,49 @@ pub struct ClothMaterial {
     pub damping: Given,
 }
 
+/// One quantity of a cloth's material and its two keys: per node or per spring (the seed's), or the material
+/// property. The scene check ([`crate::scene`]), the recording's properties and the docs name the keys from
+/// [`ClothMaterial::QUANTITIES`], their one list.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Quantity {
+    /// The per-node or per-spring key, e.g. `stiffness`.
+    pub per_item: &'static str,
+    /// The material property's key, e.g. `stretch_modulus`.
+    pub physical: &'static str,
+    /// What it is, for messages ("stretch stiffness").
+    pub what: &'static str,
+    /// Whether it must be above zero (a mass), or may be zero.
+    pub positive: bool,
+}
+
 impl ClothMaterial {
+    /// The quantities in the order of [`ClothMaterial::given`]: mass, stretch, shear, bending, damping.
+    pub const QUANTITIES: [Quantity; 5] = [
+        Quantity { per_item: "node_mass", physical: "density", what: "mass", positive: true },
+        Quantity { per_item: "stiffness", physical: "stretch_modulus", what: "stretch stiffness", positive: false },
+        Quantity { per_item: "shear_stiffness", physical: "shear_modulus", what: "shear stiffness", positive: false },
+        Quantity {
+            per_item: "bending_stiffness",
+            physical: "bending_rigidity",
+            what: "bending stiffness",
+            positive: false,
+        },
+        Quantity { per_item: "damping", physical: "damping_ratio", what: "damping", positive: false },
+    ];
+
+    /// Each quantity as given, in the order of [`ClothMaterial::QUANTITIES`].
+    pub fn given(&self) -> [Given; 5] {
+        [self.mass, self.stretch, self.shear, self.bending, self.damping]
+    }
+
+    /// Each quantity with its keys.
+    pub fn keyed(&self) -> impl Iterator<Item = (Quantity, Given)> {
+        Self::QUANTITIES.into_iter().zip(self.given())
+    }
+
     /// True when every quantity is given per node or per spring: the cloth is built exactly as before.
     pub fn per_item_only(&self) -> bool {
-        ![self.mass, self.stretch, self.shear, self.bending, self.damping].iter().any(|g| g.is_physical())
+        !self.given().iter().any(|g| g.is_physical())
     }
 }
 

@@ -125,16 +125,10 @@ fn scene_properties(sim: &Simulation) -> Vec<(String, String)> {
             (Some(name), true) => format!("{name}."),
             _ => String::new(),
         };
-        for (given, per_item, physical) in [
-            (m.mass, "node_mass", "density"),
-            (m.stretch, "stiffness", "stretch_modulus"),
-            (m.shear, "shear_stiffness", "shear_modulus"),
-            (m.bending, "bending_stiffness", "bending_rigidity"),
-            (m.damping, "damping", "damping_ratio"),
-        ] {
+        for (q, given) in m.keyed() {
             out.push(match given {
-                Given::PerItem(v) => (format!("{of}{per_item}"), format!("{v}")),
-                Given::Physical(v) => (format!("{of}{physical}"), format!("{v}")),
+                Given::PerItem(v) => (format!("{of}{}", q.per_item), format!("{v}")),
+                Given::Physical(v) => (format!("{of}{}", q.physical), format!("{v}")),
             });
         }
     }

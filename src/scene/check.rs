@@ -15,7 +15,7 @@ use crate::forces::Precision;
 use crate::integrator::{ImplicitSettings, IntegratorKind, IntegratorSettings, XpbdSettings};
 use crate::keyframes::track::{rotation_from_degrees, Pose, Track};
 use crate::keyframes::wind::{Wind, WindKey, WindNow};
-use crate::material::{presets, ClothMaterial, Given};
+use crate::material::{presets, ClothMaterial, Given, Quantity};
 use crate::stability::AUTO_SUBSTEPS_FLOOR;
 use glam::DVec3;
 use std::path::Path;
@@ -331,15 +331,6 @@ fn check_cloth(c: &Checker, cl: &ClothSection, base: &Path, key: &str) -> Result
         }
     };
     let material = check_material(c, cl, key)?;
-    let per = |g: Given, default: f64| match g {
-        Given::PerItem(v) => v,
-        Given::Physical(_) => default,
-    };
-    let node_mass = per(material.mass, DEFAULT_NODE_MASS);
-    let stiffness = per(material.stretch, DEFAULT_STIFFNESS);
-    let shear_stiffness = per(material.shear, stiffness);
-    let bending_stiffness = per(material.bending, DEFAULT_BENDING);
-    let damping = per(material.damping, DEFAULT_DAMPING);
     let air_drag = c.non_negative(&k("air_drag"), cl.air_drag)?;
     let strain_limit = match cl.max_strain {
         Some(m) => Some(c.non_negative(&k("max_strain"), m)?),
@@ -354,11 +345,6 @@ fn check_cloth(c: &Checker, cl: &ClothSection, base: &Path, key: &str) -> Result
         position: DVec3::from(cl.position),
         rotation: rotation_from_degrees(cl.rotation),
         material,
-        node_mass,
-        stiffness,
-        shear_stiffness,
-        bending_stiffness,
-        damping,
         air_drag,
         strain_limit,
         strain_passes,
@@ -382,88 +368,49 @@ fn check_material(c: &Checker, cl: &ClothSection, key: &str) -> Result<ClothMate
             }
         },
     };
-    // (physical key, its value, the per-item key, its value, what the quantity is)
-    let pick = |phys: &str,
-                given: Option<f64>,
-                from_preset: Option<f64>,
-                item: &str,
-                item_given: Option<f64>,
-                what: &str,
-                positive: bool|
-     -> Result<Option<Given>, SceneError> {
+    // A quantity given as the material's property, per node or spring, or by the preset (never two of them).
+    let pick = |q: Quantity, given: Option<f64>, from_preset: Option<f64>, item_given: Option<f64>| {
+        let (phys, item) = (q.physical, q.per_item);
         let key = k(phys);
+        let check = |key: &str, v: f64| if q.positive { c.positive(key, v) } else { c.non_negative(key, v) };
         match (given, item_given) {
             (Some(_), Some(_)) => c.fail(
                 &key,
                 format!(
-                    "`{phys}` and `{item}` both give the cloth's {what}: use one (`{phys}` is the material's, \
-                     `{item}` is per node or per spring)"
+                    "`{phys}` and `{item}` both give the cloth's {}: use one (`{phys}` is the material's, \
+                     `{item}` is per node or per spring)",
+                    q.what
                 ),
             ),
-            (Some(v), None) => {
-                let v = if positive { c.positive(&key, v)? } else { c.non_negative(&key, v)? };
-                Ok(Some(Given::Physical(v)))
-            }
-            (None, Some(v)) => {
-                let ikey = k(item);
-                let v = if positive { c.positive(&ikey, v)? } else { c.non_negative(&ikey, v)? };
-                Ok(Some(Given::PerItem(v)))
-            }
+            (Some(v), None) => Ok(Some(Given::Physical(check(&key, v)?))),
+            (None, Some(v)) => Ok(Some(Given::PerItem(check(&k(item), v)?))),
             (None, None) => Ok(from_preset.map(Given::Physical)),
         }
     };
-    let mass = pick("density", cl.density, preset.map(|p| p.density), "node_mass", cl.node_mass, "mass", true)?
-        .unwrap_or(Given::PerItem(DEFAULT_NODE_MASS));
+    let [q_mass, q_stretch, q_shear, q_bending, q_damping] = ClothMaterial::QUANTITIES;
+    let mass =
+        pick(q_mass, cl.density, preset.map(|p| p.density), cl.node_mass)?.unwrap_or(Given::PerItem(DEFAULT_NODE_MASS));
     if let Given::PerItem(m) = mass {
         if (1.0 / m).is_infinite() {
             let m = Shown(m);
-            return c
-                .fail(&k("node_mass"), format!("{m} kg is too small: its inverse overflows (use at least 1e-300)"));
+            return c.fail(
+                &k(q_mass.per_item),
+                format!("{m} kg is too small: its inverse overflows (use at least 1e-300)"),
+            );
         }
     }
-    let stretch = pick(
-        "stretch_modulus",
-        cl.stretch_modulus,
-        preset.map(|p| p.stretch_modulus),
-        "stiffness",
-        cl.stiffness,
-        "stretch stiffness",
-        false,
-    )?
-    .unwrap_or(Given::PerItem(DEFAULT_STIFFNESS));
-    let shear = pick(
-        "shear_modulus",
-        cl.shear_modulus,
-        preset.map(|p| p.shear_modulus),
-        "shear_stiffness",
-        cl.shear_stiffness,
-        "shear stiffness",
-        false,
-    )?
-    .unwrap_or(match stretch {
-        Given::PerItem(k) => Given::PerItem(k),
-        Given::Physical(e) => Given::Physical(0.375 * e),
-    });
-    let bending = pick(
-        "bending_rigidity",
-        cl.bending_rigidity,
-        preset.map(|p| p.bending_rigidity),
-        "bending_stiffness",
-        cl.bending_stiffness,
-        "bending stiffness",
-        false,
-    )?
-    .unwrap_or(Given::PerItem(DEFAULT_BENDING));
-    let damping = pick(
-        "damping_ratio",
-        cl.damping_ratio,
-        preset.map(|p| p.damping_ratio),
-        "damping",
-        cl.damping,
-        "damping",
-        false,
-    )?
-    .unwrap_or(Given::PerItem(DEFAULT_DAMPING));
+    let stretch = pick(q_stretch, cl.stretch_modulus, preset.map(|p| p.stretch_modulus), cl.stiffness)?
+        .unwrap_or(Given::PerItem(DEFAULT_STIFFNESS));
+    let shear = pick(q_shear, cl.shear_modulus, preset.map(|p| p.shear_modulus), cl.shear_stiffness)?.unwrap_or(
+        match stretch {
+            Given::PerItem(k) => Given::PerItem(k),
+            Given::Physical(e) => Given::Physical(0.375 * e),
+        },
+    );
+    let bending = pick(q_bending, cl.bending_rigidity, preset.map(|p| p.bending_rigidity), cl.bending_stiffness)?
+        .unwrap_or(Given::PerItem(DEFAULT_BENDING));
+    let damping = pick(q_damping, cl.damping_ratio, preset.map(|p| p.damping_ratio), cl.damping)?
+        .unwrap_or(Given::PerItem(DEFAULT_DAMPING));
     Ok(ClothMaterial { mass, stretch, shear, bending, damping })
 }
 

@@ -167,16 +167,6 @@ pub struct ClothSpec {
     pub rotation: glam::DQuat,
     /// The material, quantity by quantity: per node and per spring, or physical ([`crate::material`]).
     pub material: crate::material::ClothMaterial,
-    /// kg (the per-node value, or its default when the mass is given by `density`).
-    pub node_mass: f64,
-    /// N/m.
-    pub stiffness: f64,
-    /// N/m.
-    pub shear_stiffness: f64,
-    /// N/m.
-    pub bending_stiffness: f64,
-    /// N*s/m.
-    pub damping: f64,
     /// Air drag c_a, N*s/m per node of this cloth (`air_drag`, default 0).
     pub air_drag: f64,
     /// Stretch limit of this cloth's springs (`max_strain`, a strain), if any.
@@ -367,7 +357,11 @@ mod tests {
         let s = parse(MINIMAL).unwrap();
         assert_eq!((s.frame_rate, s.substeps, s.integrator), (60.0, 10, IntegratorKind::Symplectic));
         let c = s.cloth();
-        assert_eq!((c.node_mass, c.stiffness, c.bending_stiffness, c.damping), (1.0, 400.0, 40.0, 0.5));
+        let m = &c.material;
+        assert_eq!(
+            [m.mass, m.stretch, m.bending, m.damping],
+            [1.0, 400.0, 40.0, 0.5].map(crate::material::Given::PerItem)
+        );
         assert_eq!(s.name, "test");
         assert!((s.step() - 1.0 / 600.0).abs() < 1e-15);
     }
@@ -421,7 +415,7 @@ mod tests {
     #[test]
     fn set_overrides_and_rejects_unknown_keys() {
         let s = Scene::parse(MINIMAL, "t.toml", Path::new("."), "t", &["cloth.stiffness=800".into()]).unwrap();
-        assert_eq!(s.cloth().stiffness, 800.0);
+        assert_eq!(s.cloth().material.stretch, crate::material::Given::PerItem(800.0));
         let s = Scene::parse(MINIMAL, "t.toml", Path::new("."), "t", &["simulation.integrator=rk4".into()]).unwrap();
         assert_eq!(s.integrator, IntegratorKind::Rk4);
         let e = Scene::parse(MINIMAL, "t.toml", Path::new("."), "t", &["cloth.stifness=800".into()]).unwrap_err();
@@ -439,7 +433,10 @@ mod tests {
         assert_eq!(s.cloths.len(), 2);
         assert_eq!((s.cloths[0].name.as_deref(), s.cloths[1].name.as_deref()), (Some("a"), Some("b-2")));
         assert_eq!((s.cloths[0].key.as_str(), s.cloths[1].key.as_str()), ("cloth[0]", "cloth[1]"));
-        assert_eq!((s.cloths[0].stiffness, s.cloths[1].stiffness), (400.0, 9.0));
+        assert_eq!(
+            (s.cloths[0].material.stretch, s.cloths[1].material.stretch),
+            (crate::material::Given::PerItem(400.0), crate::material::Given::PerItem(9.0))
+        );
         assert_eq!((s.cloths[0].position, s.cloths[1].position), (DVec3::ZERO, DVec3::Y));
         let e = parse(&two.replace("stiffness = 9.0", "stiffness = -9.0")).unwrap_err();
         assert_eq!((e.key.as_str(), e.line), ("cloth.1.stiffness", Some(7)), "{e}");

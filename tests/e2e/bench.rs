@@ -32,7 +32,10 @@ fn bench_scenes_build_warps_grid_springs_and_two_pinned_corners() {
         assert!((corner - glam::DVec3::new(far, 0.0, far)).length() < 1e-9, "{dim}: {corner}");
         assert!(sim.cloth.springs.stiffness.iter().all(|&k| k == 1000.0));
         assert!(sim.cloth.mass.iter().all(|&m| m == 0.1));
-        assert_eq!((sim.scene.cloth().damping, sim.scene.substeps), (10.0, 16));
+        assert_eq!(
+            (sim.scene.cloth().material.damping, sim.scene.substeps),
+            (drape::material::Given::PerItem(10.0), 16)
+        );
         assert!((sim.h - 1.0 / 960.0).abs() < 1e-15);
     }
 }
