@@ -13,10 +13,14 @@
 //! `drape diff --summary` marks the card of its second recording: motion changed, or the same as the
 //! baseline. The page's script builds each viewer link from `location`, because the viewer needs an
 //! absolute http URL: `viewer/index.html?url=<recording URL>&hide_welcome_screen`.
+//!
+//! The page is one template, `report.html` beside this file (tinytemplate: `{value}` is HTML-escaped,
+//! `{{ if }}`/`{{ for }}` blocks), filled from `PageView`; the Markdown is written here.
 
 use super::summary::{FailedSummary, RunSummary, SummaryFile};
 use super::viewer::{self, Viewer};
 use super::{Failure, ReportArgs};
+use serde::Serialize;
 use serde_json::Value;
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
@@ -555,133 +559,144 @@ const SCRIPT: &str = r#"
 })();
 "#;
 
-fn html(title: &str, cards: &[Card], w: &Written) -> String {
-    let mut h = String::new();
-    let local = matches!(w.viewer, Viewer::Local);
-    let _ = write!(
-        h,
-        "<!doctype html>\n<html lang=\"en\">\n<head>\n<meta charset=\"utf-8\">\n\
-         <meta name=\"viewport\" content=\"width=device-width, initial-scale=1\">\n\
-         <title>drape report: {passed} of {runs} passed - {t}</title>\n<style>{CSS}</style>\n</head>\n\
-         <body data-viewer=\"{kind}\" data-hosted=\"{hosted}\">\n<header>\n<h1>drape report: {t}</h1>\n\
-         <p class=\"tally\"><b>{passed} of {runs}</b> runs passed",
-        passed = w.passed,
-        runs = w.runs,
-        t = esc(title),
-        kind = if local { "local" } else { "hosted" },
-        hosted = esc(&viewer::hosted_url()),
-    );
-    h.push_str("</p>\n<div>");
-    for (what, n) in counts(cards) {
-        let class = if what == "motion changed" { "changed" } else { what };
-        let _ = write!(h, "<span class=\"pill {class}\">{n} {what}</span>");
-    }
-    let _ = write!(
-        h,
-        "</div>\n<p class=\"note\">{}</p>\n<p class=\"note file\" id=\"file-note\" hidden>This page was opened \
-         from a file, and browsers do not let the viewer read recordings from disk. Serve the folder with \
-         <code>drape serve {}</code> and open the address it prints, or open a recording with \
-         <code>rerun FILE.rrd</code>.</p>\n</header>\n<main>\n",
-        viewer_note(w),
-        esc(title)
-    );
-    for c in cards {
-        card_html(&mut h, c);
-    }
-    let _ = write!(
-        h,
-        "</main>\n<footer>Written by <code>drape report</code> {} from the summaries in this folder. \
-         <a href=\"summary.md\">summary.md</a></footer>\n<script>{SCRIPT}</script>\n</body>\n</html>\n",
-        env!("CARGO_PKG_VERSION")
-    );
-    h
+/// The page: one template, [`PAGE`], filled from [`PageView`]; values are HTML-escaped by the template, the
+/// CSS, the script and the viewer note (which holds `<code>`) are not.
+const PAGE: &str = include_str!("report.html");
+
+/// What [`PAGE`] reads.
+#[derive(Serialize)]
+struct PageView<'a> {
+    title: &'a str,
+    passed: usize,
+    runs: usize,
+    viewer_kind: &'static str,
+    hosted: String,
+    pills: Vec<PillView>,
+    viewer_note: String,
+    cards: Vec<CardView>,
+    version: &'static str,
+    css: &'static str,
+    script: &'static str,
 }
 
-fn card_html(h: &mut String, c: &Card) {
-    let id = href(&c.summary.trim_end_matches(".summary.json").replace('/', "-"));
-    let _ = writeln!(h, "<article class=\"card {}\" id=\"{id}\" data-scene=\"{}\">", c.class(), esc(&c.scene));
-    match &c.thumbnail {
-        Some(t) => {
-            let _ = writeln!(
-                h,
-                "<a class=\"pic\" href=\"{}\"><img src=\"{}\" alt=\"{} at its last frame\" \
-                 onload=\"this.dataset.loaded='1'\" onerror=\"this.dataset.missing='1'; \
-                 this.parentNode.classList.add('missing')\"></a>",
-                href(t),
-                href(t),
-                esc(&c.scene)
-            );
-        }
-        None => {
-            let why = if c.variants.iter().any(|v| matches!(v.verdict, Verdict::Failed(_))) {
-                "no recording"
-            } else {
-                "no picture: the Rerun viewer was not installed"
-            };
-            // One element, so the flex box centres one line of text.
-            let _ = writeln!(h, "<div class=\"nopic\"><span>{why}</span></div>");
+/// A count in the header: "2 failed".
+#[derive(Serialize)]
+struct PillView {
+    class: &'static str,
+    text: String,
+}
+
+/// One card as the page shows it.
+#[derive(Serialize)]
+struct CardView {
+    class: &'static str,
+    id: String,
+    scene: String,
+    badge: &'static str,
+    /// The picture's link, when there is one.
+    thumbnail: Option<String>,
+    /// Why there is no picture (shown when `thumbnail` is none).
+    no_picture: &'static str,
+    /// A comparison's table rows.
+    comparison: bool,
+    variants: Vec<VariantView>,
+    /// A single run's details.
+    first: Option<VariantView>,
+    scene_file: Option<String>,
+    motion: Option<String>,
+    recording: Option<String>,
+    summary: String,
+    diff: Option<String>,
+}
+
+/// One run's numbers as text.
+#[derive(Clone, Serialize)]
+struct VariantView {
+    class: &'static str,
+    integrator: String,
+    verdict: String,
+    /// False for a run that failed before it started (no numbers to show).
+    ran: bool,
+    frames: String,
+    wall: String,
+    steps_per_second: String,
+    max_strain: String,
+    energy_drift: String,
+}
+
+impl VariantView {
+    fn of(v: &Variant) -> VariantView {
+        VariantView {
+            class: v.verdict.class(),
+            integrator: v.integrator.clone(),
+            verdict: v.verdict.text(),
+            ran: !matches!(v.verdict, Verdict::Failed(_)),
+            frames: frames(v),
+            wall: num(v.wall, 2),
+            steps_per_second: num(v.steps_per_second, 0),
+            max_strain: num(v.max_strain, 4),
+            energy_drift: drift(v.energy_drift),
         }
     }
-    let _ = write!(h, "<div class=\"body\">\n<h2>{} <span class=\"badge\">{}</span></h2>\n", esc(&c.scene), c.badge());
-    if c.comparison {
-        h.push_str(
-            "<div class=\"scroll\"><table><tr><th>integrator</th><th class=\"v\">verdict</th><th>frames</th>\
-             <th>max strain</th><th>energy drift</th><th>wall s</th></tr>\n",
-        );
-        for v in &c.variants {
-            let _ = writeln!(
-                h,
-                "<tr class=\"{}\"><td>{}</td><td class=\"v\">{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td></tr>",
-                v.verdict.class(),
-                esc(&v.integrator),
-                esc(&v.verdict.text()),
-                frames(v),
-                num(v.max_strain, 4),
-                drift(v.energy_drift),
-                num(v.wall, 2)
-            );
+}
+
+impl CardView {
+    fn of(c: &Card) -> CardView {
+        let variants: Vec<VariantView> = c.variants.iter().map(VariantView::of).collect();
+        let no_picture = if c.variants.iter().any(|v| matches!(v.verdict, Verdict::Failed(_))) {
+            "no recording"
+        } else {
+            "no picture: the Rerun viewer was not installed"
+        };
+        CardView {
+            class: c.class(),
+            id: href(&c.summary.trim_end_matches(".summary.json").replace('/', "-")),
+            scene: c.scene.clone(),
+            badge: c.badge(),
+            thumbnail: c.thumbnail.as_deref().map(href),
+            no_picture,
+            comparison: c.comparison,
+            first: if c.comparison { None } else { variants.first().cloned() },
+            variants: if c.comparison { variants } else { Vec::new() },
+            scene_file: c.scene_file.clone(),
+            motion: c.motion.as_ref().map(|m| {
+                if m.changed {
+                    m.verdict.clone()
+                } else {
+                    format!("same motion as the baseline: {}", m.verdict)
+                }
+            }),
+            recording: c.recording.as_deref().map(href),
+            summary: href(&c.summary),
+            diff: c.motion.as_ref().map(|m| href(&m.diff)),
         }
-        h.push_str("</table></div>\n");
-    } else if let Some(v) = c.variants.first() {
-        let _ = writeln!(h, "<p class=\"verdict\">{}</p>", esc(&v.verdict.text()));
-        let _ = write!(h, "<dl><dt>integrator</dt><dd>{}</dd>", esc(&v.integrator));
-        if !matches!(v.verdict, Verdict::Failed(_)) {
-            let _ = write!(
-                h,
-                "<dt>frames</dt><dd>{}</dd><dt>wall time</dt><dd>{} s</dd><dt>steps/s</dt><dd>{}</dd>\
-                 <dt>max strain</dt><dd>{}</dd><dt>energy drift</dt><dd>{}</dd>",
-                frames(v),
-                num(v.wall, 2),
-                num(v.steps_per_second, 0),
-                num(v.max_strain, 4),
-                drift(v.energy_drift)
-            );
-        }
-        if let Some(f) = &c.scene_file {
-            let _ = write!(h, "<dt>scene file</dt><dd>{}</dd>", esc(f));
-        }
-        h.push_str("</dl>\n");
     }
-    if let Some(m) = &c.motion {
-        let text = if m.changed { m.verdict.clone() } else { format!("same motion as the baseline: {}", m.verdict) };
-        let _ = writeln!(h, "<p class=\"motion\">{}</p>", esc(&text));
-    }
-    h.push_str("<p class=\"links\">");
-    if let Some(r) = &c.recording {
-        let _ = write!(
-            h,
-            "<a class=\"open\" data-rrd=\"{}\" href=\"viewer/index.html?url={}&amp;hide_welcome_screen\">open in the \
-             viewer</a><a class=\"rrd\" href=\"{}\">recording</a>",
-            href(r),
-            href(r),
-            href(r)
-        );
-    }
-    let _ = write!(h, "<a class=\"summary\" href=\"{}\">summary</a>", href(&c.summary));
-    if let Some(m) = &c.motion {
-        let _ = write!(h, "<a class=\"diff\" href=\"{}\">diff</a>", href(&m.diff));
-    }
-    h.push_str("</p>\n</div>\n</article>\n");
+}
+
+fn html(title: &str, cards: &[Card], w: &Written) -> String {
+    let view = PageView {
+        title,
+        passed: w.passed,
+        runs: w.runs,
+        viewer_kind: if matches!(w.viewer, Viewer::Local) { "local" } else { "hosted" },
+        hosted: viewer::hosted_url(),
+        pills: counts(cards)
+            .into_iter()
+            .map(|(what, n)| PillView {
+                class: if what == "motion changed" { "changed" } else { what },
+                text: format!("{n} {what}"),
+            })
+            .collect(),
+        viewer_note: viewer_note(w),
+        cards: cards.iter().map(CardView::of).collect(),
+        version: env!("CARGO_PKG_VERSION"),
+        css: CSS,
+        script: SCRIPT,
+    };
+    let mut tt = tinytemplate::TinyTemplate::new();
+    // The template is part of the program: a mistake in it is a bug, which the tests catch.
+    tt.add_template("page", PAGE).expect("report.html parses");
+    tt.render("page", &view).expect("report.html renders")
 }
 
 /// Escapes a table cell for Markdown.
