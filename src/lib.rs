@@ -20,7 +20,7 @@
 //! stability    the step-limit estimate (Gershgorin bounds), per integrator
 //! integrator   one file per scheme; each sees forces through one function and owns its buffers
 //! ledger       where the energy went: dissipated, injected, the integrator's drift
-//! crossing     the exact count of triangles passing through each other (tests, the first-crossing warning)
+//! crossing     the exact count of triangles passing through each other (tests, the summary's self_crossings)
 //! corrections  what runs after a step, in one listed order: fixer.rs, stretch_limit.rs, collider.rs,
 //!              self_collision/ (patches.rs: contact-free patches; grid.rs: broad phase; primitives.rs:
 //!              closest points; neighbours.rs; bound.rs: the listed primitives' motion bound; mod.rs: the

@@ -57,6 +57,24 @@ pub struct Divergence {
     pub reason: String,
 }
 
+/// What the per-frame crossing check ([`crate::crossing`]) found: the first frame with triangles passing
+/// through each other, and, while self-collision is enabled (the check then goes on every frame), the most
+/// pairs seen on one frame.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SelfCrossings {
+    /// The first frame whose triangles cross.
+    pub first_frame: u64,
+    /// Its time, s.
+    pub time: f64,
+    /// The pairs of triangles crossing at it.
+    pub pairs: usize,
+    /// Self-collision was enabled (a failure of the run); `false`: `self_collision.enabled = false`, only
+    /// warned about, and not checked again.
+    pub enabled: bool,
+    /// The most pairs crossing on one frame, and the first frame with that many (`enabled` only).
+    pub max: Option<(usize, u64)>,
+}
+
 /// A line for the event log.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Event {
@@ -132,9 +150,9 @@ pub struct Simulation {
     pub self_collision: Option<SelfCollision>,
     /// Self-contacts (node-triangle and edge-edge pairs closer than the thickness) found in the last step.
     pub self_contacts: usize,
-    /// True once a frame has been found with triangles crossing (warned about once, see
+    /// Set once a frame has been found with triangles crossing (warned about once, see
     /// [`Simulation::advance_frame`]).
-    pub crossing_seen: bool,
+    pub self_crossings: Option<SelfCrossings>,
     /// The crossing count's buffers, kept from frame to frame.
     crossings: crate::crossing::Counter,
     /// The pinned nodes and where their fixers place them at the end of the coming step (reused every step).
@@ -383,7 +401,7 @@ impl Simulation {
             stretch_limits,
             self_collision,
             self_contacts: 0,
-            crossing_seen: false,
+            self_crossings: None,
             crossings: crate::crossing::Counter::default(),
             pin_ends: Vec::new(),
         })
@@ -478,26 +496,38 @@ impl Simulation {
             self.step();
         }
         self.frame += 1;
+        self.check()?;
         self.check_crossings();
-        self.check()
+        Ok(())
     }
 
     /// With `[self_collision]` in the scene, counts crossing triangles ([`crate::crossing`], independent of
-    /// the collision code) and schedules one warning, now, the first time there are any.
+    /// the collision code) and schedules one warning, now, the first time there are any. With self-collision
+    /// enabled the count goes on every frame (the summary gives the most seen); with `enabled = false` it
+    /// stops at the first.
     fn check_crossings(&mut self) {
-        if self.scene.self_collision.is_none() || self.crossing_seen {
+        let enabled = self.self_collision.is_some();
+        if self.scene.self_collision.is_none() || (self.self_crossings.is_some() && !enabled) {
             return;
         }
         let found = self.crossings.count_cloth(&self.state.x, &self.cloth);
         let Some((a, b)) = found.first else { return };
-        self.crossing_seen = true;
+        if let Some(seen) = &mut self.self_crossings {
+            if seen.max.is_some_and(|(most, _)| found.pairs > most) {
+                seen.max = Some((found.pairs, self.frame));
+            }
+            return;
+        }
+        self.self_crossings = Some(SelfCrossings {
+            first_frame: self.frame,
+            time: self.time(),
+            pairs: found.pairs,
+            enabled,
+            max: enabled.then_some((found.pairs, self.frame)),
+        });
         let (ta, tb) = (self.cloth.triangles[a as usize], self.cloth.triangles[b as usize]);
         let at = (self.state.x[ta[0] as usize] + self.state.x[tb[0] as usize]) * 0.5;
-        let what = if self.self_collision.is_some() {
-            "self-collision failed to keep them apart"
-        } else {
-            "self_collision.enabled = false"
-        };
+        let what = if enabled { "self-collision failed to keep them apart" } else { "self_collision.enabled = false" };
         let text = format!(
             "{} pair(s) of triangles cross at t = {:.3} s (first: triangles {a} and {b}, near [{:.3}, {:.3}, {:.3}] m; {what})",
             found.pairs,

@@ -506,7 +506,8 @@ fn print_table(rows: &[Row], with_error: bool) {
 }
 
 /// The exit code of a comparison: 130 when a signal stopped it, else 3 when any run diverged (each one said
-/// on its own line: which, at which frame, why), else success.
+/// on its own line: which, at which frame, why), else 5 when any passed through itself with self-collision
+/// enabled (the same), else success.
 fn verdict(rows: &[Row]) -> Result<(), Failure> {
     if rows.iter().any(|r| r.outcome.interrupted) {
         let each: Vec<String> = rows.iter().map(|r| format!("{} {}", r.variant.name, r.outcome.status())).collect();
@@ -515,16 +516,22 @@ fn verdict(rows: &[Row]) -> Result<(), Failure> {
             each.join(", ")
         )));
     }
-    let diverged: Vec<String> = rows
-        .iter()
-        .filter_map(|r| {
-            let m = r.outcome.divergence_message()?;
-            // The message names the integrator; a variant named otherwise is named too.
-            Some(if r.variant.name == r.outcome.integrator { m } else { format!("{}: {m}", r.variant.name) })
-        })
-        .collect();
-    if !diverged.is_empty() {
-        return Err(Failure::Diverged(diverged.join("\n")));
+    // Each message names the integrator; a variant named otherwise is named too.
+    let each = |message: fn(&Outcome) -> Option<String>| -> Option<String> {
+        let lines: Vec<String> = rows
+            .iter()
+            .filter_map(|r| {
+                let m = message(&r.outcome)?;
+                Some(if r.variant.name == r.outcome.integrator { m } else { format!("{}: {m}", r.variant.name) })
+            })
+            .collect();
+        (!lines.is_empty()).then(|| lines.join("\n"))
+    };
+    if let Some(m) = each(Outcome::divergence_message) {
+        return Err(Failure::Diverged(m));
+    }
+    if let Some(m) = each(Outcome::crossing_message) {
+        return Err(Failure::Crossed(m));
     }
     Ok(())
 }

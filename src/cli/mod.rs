@@ -8,6 +8,7 @@
 //! | 2         | bad input: scene file, `--set`, arguments, output path         |
 //! | 3         | the simulation diverged (the recording is valid up to it)      |
 //! | 4         | `drape diff`: the recordings differ beyond the tolerance       |
+//! | 5         | self-collision on, yet the cloth passed through itself         |
 //! | 130       | interrupted by Ctrl-C or SIGTERM (the recording is valid)      |
 
 /// `println!` that ignores a closed stdout (`drape check | head -1`) instead of panicking.
@@ -56,6 +57,8 @@ pub enum Failure {
     Interrupted(String),
     /// `drape diff`: the recordings differ (exit 4); the message is the verdict.
     Differ(String),
+    /// Self-collision was enabled and triangles passed through each other (exit 5); the recording is whole.
+    Crossed(String),
     /// Anything else (exit 1).
     Other(anyhow::Error),
 }
@@ -68,6 +71,7 @@ impl Failure {
             Failure::Diverged(_) => 3,
             Failure::Interrupted(_) => 130,
             Failure::Differ(_) => 4,
+            Failure::Crossed(_) => 5,
             Failure::Other(_) => 1,
         }
     }
@@ -75,7 +79,11 @@ impl Failure {
     /// The message, without the `error: ` the binary puts before bad input and other failures.
     pub fn message(&self) -> String {
         match self {
-            Failure::Input(m) | Failure::Diverged(m) | Failure::Interrupted(m) | Failure::Differ(m) => m.clone(),
+            Failure::Input(m)
+            | Failure::Diverged(m)
+            | Failure::Interrupted(m)
+            | Failure::Differ(m)
+            | Failure::Crossed(m) => m.clone(),
             Failure::Other(e) => format!("{e:#}"),
         }
     }
@@ -541,7 +549,9 @@ pub fn main(args: impl IntoIterator<Item = OsString>) -> i32 {
         Err(f) => {
             match &f {
                 Failure::Input(_) | Failure::Other(_) => eprintln!("error: {}", f.message()),
-                Failure::Diverged(m) | Failure::Interrupted(m) | Failure::Differ(m) => eprintln!("{m}"),
+                Failure::Diverged(m) | Failure::Interrupted(m) | Failure::Differ(m) | Failure::Crossed(m) => {
+                    eprintln!("{m}")
+                }
             }
             f.code()
         }

@@ -29,8 +29,19 @@ const MAX_DEPTH: usize = 4;
 #[derive(Clone, Debug, PartialEq)]
 enum Verdict {
     Ok,
-    Diverged { frame: u64, time: f64, reason: String },
-    Interrupted { frame: u64 },
+    Diverged {
+        frame: u64,
+        time: f64,
+        reason: String,
+    },
+    Interrupted {
+        frame: u64,
+    },
+    /// Triangles crossed with self-collision enabled: a failure, though every frame was recorded.
+    Crossed {
+        frame: u64,
+        pairs: usize,
+    },
     Failed(String),
 }
 
@@ -42,6 +53,9 @@ impl Verdict {
                 format!("diverged at frame {frame} (t = {time:.4} s): {reason}")
             }
             Verdict::Interrupted { frame } => format!("interrupted at frame {frame}"),
+            Verdict::Crossed { frame, pairs } => {
+                format!("passed through itself at frame {frame} ({pairs} pair(s) of triangles cross)")
+            }
             Verdict::Failed(m) => format!("failed: {m}"),
         }
     }
@@ -49,7 +63,7 @@ impl Verdict {
     /// Lower comes first on the page.
     fn rank(&self) -> u8 {
         match self {
-            Verdict::Failed(_) => 0,
+            Verdict::Failed(_) | Verdict::Crossed { .. } => 0,
             Verdict::Diverged { .. } => 1,
             Verdict::Interrupted { .. } => 2,
             Verdict::Ok => 4,
@@ -58,7 +72,7 @@ impl Verdict {
 
     fn class(&self) -> &'static str {
         match self {
-            Verdict::Failed(_) => "failed",
+            Verdict::Failed(_) | Verdict::Crossed { .. } => "failed",
             Verdict::Diverged { .. } => "diverged",
             Verdict::Interrupted { .. } => "interrupted",
             Verdict::Ok => "ok",
@@ -172,10 +186,7 @@ fn print_line(dir: &Path, w: &Written) {
 
 /// The text of a failure, as the command line prints it.
 pub fn message(f: &Failure) -> String {
-    match f {
-        Failure::Input(m) | Failure::Diverged(m) | Failure::Interrupted(m) | Failure::Differ(m) => m.clone(),
-        Failure::Other(e) => format!("{e:#}"),
-    }
+    f.message()
 }
 
 /// Writes the summary of a scene that could not be run (invalid, or failed before the end), so that the
@@ -299,10 +310,12 @@ fn read_diffs(root: &Path, files: &[PathBuf]) -> BTreeMap<String, Motion> {
 impl Variant {
     /// A run as its summary tells it.
     fn of_run(r: &RunSummary) -> Variant {
-        let verdict = match (&r.diverged, r.interrupted) {
-            (Some(d), _) => Verdict::Diverged { frame: d.frame, time: d.time, reason: d.reason.clone() },
-            (None, true) => Verdict::Interrupted { frame: r.frames },
-            (None, false) => Verdict::Ok,
+        let crossed = r.self_crossings.as_ref().filter(|c| c.enabled);
+        let verdict = match (&r.diverged, r.interrupted, crossed) {
+            (Some(d), _, _) => Verdict::Diverged { frame: d.frame, time: d.time, reason: d.reason.clone() },
+            (None, true, _) => Verdict::Interrupted { frame: r.frames },
+            (None, false, Some(c)) => Verdict::Crossed { frame: c.first_frame, pairs: c.pairs },
+            (None, false, None) => Verdict::Ok,
         };
         Variant {
             integrator: r.integrator.clone(),
@@ -450,7 +463,7 @@ fn counts(cards: &[Card]) -> Vec<(&'static str, usize)> {
     for c in cards {
         for v in &c.variants {
             match v.verdict {
-                Verdict::Failed(_) => failed += 1,
+                Verdict::Failed(_) | Verdict::Crossed { .. } => failed += 1,
                 Verdict::Diverged { .. } => diverged += 1,
                 Verdict::Interrupted { .. } => interrupted += 1,
                 Verdict::Ok => {}
@@ -705,7 +718,7 @@ fn markdown(title: &str, cards: &[Card], w: &Written) -> String {
     for c in cards {
         for v in &c.variants {
             let mark = match (&v.verdict, c.passed(v)) {
-                (Verdict::Failed(_), _) => "❌",
+                (Verdict::Failed(_) | Verdict::Crossed { .. }, _) => "❌",
                 (Verdict::Diverged { .. }, _) => "💥",
                 (Verdict::Interrupted { .. }, _) => "⏹",
                 (Verdict::Ok, false) => "🔀",

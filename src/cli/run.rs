@@ -7,7 +7,7 @@ use crate::integrator::IntegratorKind;
 use crate::measure::Energy;
 use crate::parallel::Parallel;
 use crate::record::{self, Recorder, Sink};
-use crate::sim::{Divergence, Event, Level, Simulation};
+use crate::sim::{Divergence, Event, Level, SelfCrossings, Simulation};
 use indicatif::{ProgressBar, ProgressStyle};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -38,6 +38,8 @@ pub struct Outcome {
     pub cg_capped_steps: u64,
     /// The largest strain passed [`crate::material::RUBBER_STRAIN`] (warned once).
     pub rubber: bool,
+    /// Set when triangles crossed (the scene has `[self_collision]`; a failure when it is enabled).
+    pub self_crossings: Option<SelfCrossings>,
 }
 
 impl Outcome {
@@ -92,18 +94,38 @@ impl Outcome {
             max_strain: self.max_strain,
             rubber_warning: self.rubber,
             cg_capped_steps: self.cg_capped_steps,
+            self_crossings: self.self_crossings.as_ref().map(summary::SelfCrossings::of),
             output: output.map(|p| p.display().to_string()),
             cloths,
         }
     }
 
-    /// `ok`, `diverged at frame F` or `interrupted at frame F`.
+    /// `ok`, `diverged at frame F`, `interrupted at frame F` or `passed through itself at frame F`.
     pub fn status(&self) -> String {
-        match (&self.diverged, self.interrupted) {
-            (Some(d), _) => format!("diverged at frame {}", d.frame),
-            (None, true) => format!("interrupted at frame {}", self.frames),
-            (None, false) => "ok".to_owned(),
+        match (&self.diverged, self.interrupted, self.crossed()) {
+            (Some(d), _, _) => format!("diverged at frame {}", d.frame),
+            (None, true, _) => format!("interrupted at frame {}", self.frames),
+            (None, false, Some(c)) => format!("passed through itself at frame {}", c.first_frame),
+            (None, false, None) => "ok".to_owned(),
         }
+    }
+
+    /// The crossings, when self-collision was enabled: the run failed to keep its cloth from passing through
+    /// itself.
+    pub fn crossed(&self) -> Option<&SelfCrossings> {
+        self.self_crossings.as_ref().filter(|c| c.enabled)
+    }
+
+    /// The one-line message for crossings with self-collision enabled.
+    pub fn crossing_message(&self) -> Option<String> {
+        self.crossed().map(|c| {
+            let (most, at) = c.max.unwrap_or((c.pairs, c.first_frame));
+            format!(
+                "passed through itself at frame {} (t = {:.4} s) with {}: {} pair(s) of triangles cross although \
+                 self-collision is enabled (at most {most} on one frame, first at frame {at}); the recording is whole",
+                c.first_frame, c.time, self.integrator, c.pairs
+            )
+        })
     }
 
     /// The one-line message for a divergence.
@@ -157,6 +179,7 @@ pub fn simulate_watched(
     let cap = (sim.scene.integrator == IntegratorKind::Implicit).then_some(sim.scene.settings.implicit.max_iterations);
     let mut capped = 0u64;
     let mut rubber = false;
+    let mut crossing_warned = sim.self_crossings.is_some();
     while sim.frame < last {
         if stop_requested() {
             interrupted = true;
@@ -178,6 +201,21 @@ pub fn simulate_watched(
                     events.push(Event { time: sim.time(), text, level: Level::Warn });
                 }
                 capped += hit;
+                // With self-collision enabled the run fails and its last message says so; else one warning.
+                if let (Some(c), false) = (&sim.self_crossings, crossing_warned) {
+                    crossing_warned = true;
+                    if !c.enabled {
+                        eprintln!(
+                            "{}: {}: warning: {} pair(s) of triangles cross at frame {} (t = {:.3} s; \
+                             self_collision.enabled = false)",
+                            sim.scene.file,
+                            sim.scene.integrator.name(),
+                            c.pairs,
+                            c.first_frame,
+                            c.time
+                        );
+                    }
+                }
                 // A recorder measures the strain it logs; without one, the summary measures it.
                 let strain = match rec.as_deref_mut() {
                     Some(r) => {
@@ -243,6 +281,7 @@ pub fn simulate_watched(
         max_strain,
         cg_capped_steps: capped,
         rubber,
+        self_crossings: sim.self_crossings,
     })
 }
 
@@ -372,6 +411,9 @@ fn finish(outcome: &Outcome, sim_rate: f64) -> Result<(), Failure> {
             outcome.frames
         )));
     }
+    if let Some(m) = outcome.crossing_message() {
+        return Err(Failure::Crossed(m));
+    }
     Ok(())
 }
 
@@ -495,6 +537,9 @@ fn run_all(args: &RunArgs, dir: &Path) -> Result<(), Failure> {
                     format!("diverged at frame {}", d.frame)
                 } else if o.interrupted {
                     "interrupted".into()
+                } else if o.crossed().is_some() {
+                    tally.crossed.push(label.clone());
+                    o.status()
                 } else {
                     tally.ok += 1;
                     "ok".into()
@@ -541,6 +586,8 @@ struct Tally {
     ok: usize,
     invalid: Vec<String>,
     diverged: Vec<String>,
+    /// Passed through itself with self-collision enabled.
+    crossed: Vec<String>,
     failed: Vec<String>,
 }
 
@@ -554,9 +601,10 @@ impl Tally {
         }
     }
 
-    /// The exit code, in the README's order: 2 (invalid) before 3 (diverged) before 1 (failed).
+    /// The exit code, in the README's order: 2 (invalid) before 3 (diverged) before 5 (crossed itself) before 1
+    /// (failed).
     fn code(&self) -> Option<i32> {
-        [(2, &self.invalid), (3, &self.diverged), (1, &self.failed)]
+        [(2, &self.invalid), (3, &self.diverged), (5, &self.crossed), (1, &self.failed)]
             .into_iter()
             .find(|(_, v)| !v.is_empty())
             .map(|(c, _)| c)
@@ -565,13 +613,19 @@ impl Tally {
     /// Ok, or the failure whose one line names every class and its scenes.
     fn verdict(&self, scenes: usize) -> Result<(), Failure> {
         let Some(code) = self.code() else { return Ok(()) };
-        let classes: Vec<String> = [("invalid", &self.invalid), ("diverged", &self.diverged), ("failed", &self.failed)]
-            .into_iter()
-            .filter(|(_, v)| !v.is_empty())
-            .map(|(what, v)| format!("{} {what} ({})", v.len(), v.join(", ")))
-            .collect();
+        let classes: Vec<String> = [
+            ("invalid", &self.invalid),
+            ("diverged", &self.diverged),
+            ("crossed itself", &self.crossed),
+            ("failed", &self.failed),
+        ]
+        .into_iter()
+        .filter(|(_, v)| !v.is_empty())
+        .map(|(what, v)| format!("{} {what} ({})", v.len(), v.join(", ")))
+        .collect();
         let text = format!(
-            "run --all: {} of {scenes} scene{} ran ok; {} (exit {code}: invalid before diverged before failed)",
+            "run --all: {} of {scenes} scene{} ran ok; {} (exit {code}: invalid before diverged before crossed before \
+             failed)",
             self.ok,
             super::plural(scenes),
             classes.join(", ")
@@ -579,6 +633,7 @@ impl Tally {
         Err(match code {
             2 => Failure::Input(text),
             3 => Failure::Diverged(text),
+            5 => Failure::Crossed(text),
             _ => Failure::Other(anyhow::anyhow!(text)),
         })
     }
@@ -589,20 +644,22 @@ mod tests {
     use super::*;
 
     #[test]
-    fn run_all_exits_invalid_before_diverged_before_failed_and_names_each_class() {
+    fn run_all_exits_invalid_before_diverged_before_crossed_before_failed_and_names_each_class() {
         let mut t = Tally { ok: 2, ..Tally::default() };
         assert!(t.verdict(2).is_ok());
         t.failed(1, "f.toml".into());
         assert_eq!(t.code(), Some(1));
+        t.crossed.push("c.toml".into());
+        assert_eq!(t.verdict(4).unwrap_err().code(), 5);
         t.diverged.push("d.toml".into());
         assert_eq!(t.code(), Some(3));
         t.failed(2, "i.toml".into());
-        let f = t.verdict(5).unwrap_err();
+        let f = t.verdict(6).unwrap_err();
         assert_eq!(f.code(), 2);
         assert_eq!(
             f.message(),
-            "run --all: 2 of 5 scenes ran ok; 1 invalid (i.toml), 1 diverged (d.toml), 1 failed (f.toml) (exit 2: \
-             invalid before diverged before failed)"
+            "run --all: 2 of 6 scenes ran ok; 1 invalid (i.toml), 1 diverged (d.toml), 1 crossed itself (c.toml), 1 \
+             failed (f.toml) (exit 2: invalid before diverged before crossed before failed)"
         );
     }
 }

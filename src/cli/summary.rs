@@ -32,7 +32,7 @@ pub struct RunSummary {
     /// In a comparison's `runs`: the variant's name.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub variant: Option<String>,
-    /// `ok`, `diverged at frame F` or `interrupted at frame F`.
+    /// `ok`, `diverged at frame F`, `interrupted at frame F` or `passed through itself at frame F`.
     pub status: String,
     /// The last frame recorded: the recording holds frames 0 to `frames`.
     pub frames: u64,
@@ -66,6 +66,9 @@ pub struct RunSummary {
     pub rubber_warning: bool,
     /// Implicit: steps whose CG stopped at `cg_max_iterations` before reaching `cg_tolerance`.
     pub cg_capped_steps: u64,
+    /// Set when triangles passed through each other (checked only with `[self_collision]` in the scene).
+    #[serde(default)]
+    pub self_crossings: Option<SelfCrossings>,
     /// Where the recording went.
     pub output: Option<String>,
     /// Only with several cloths: each one's figures, in file order.
@@ -87,6 +90,36 @@ pub struct Diverged {
 impl Diverged {
     pub fn of(d: &crate::sim::Divergence) -> Diverged {
         Diverged { frame: d.frame, time: d.time, reason: d.reason.clone() }
+    }
+}
+
+/// The first frame whose triangles cross, counted exactly ([`crate::crossing`]) after every frame.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SelfCrossings {
+    /// The first frame with crossing triangles.
+    pub first_frame: u64,
+    /// Its time, s.
+    pub time: f64,
+    /// The pairs of triangles crossing at it.
+    pub pairs: usize,
+    /// Self-collision was enabled: the run failed (exit 5). `false`: `enabled = false`, only warned.
+    pub enabled: bool,
+    /// With self-collision enabled the check goes on every frame: the most pairs on one frame (else `None`).
+    pub max_pairs: Option<usize>,
+    /// The first frame with `max_pairs` pairs.
+    pub max_frame: Option<u64>,
+}
+
+impl SelfCrossings {
+    pub fn of(c: &crate::sim::SelfCrossings) -> SelfCrossings {
+        SelfCrossings {
+            first_frame: c.first_frame,
+            time: c.time,
+            pairs: c.pairs,
+            enabled: c.enabled,
+            max_pairs: c.max.map(|(n, _)| n),
+            max_frame: c.max.map(|(_, f)| f),
+        }
     }
 }
 
@@ -308,6 +341,14 @@ mod tests {
             max_strain: 0.05,
             rubber_warning: false,
             cg_capped_steps: 2,
+            self_crossings: Some(SelfCrossings {
+                first_frame: 3,
+                time: 0.05,
+                pairs: 4,
+                enabled: true,
+                max_pairs: Some(9),
+                max_frame: Some(3),
+            }),
             output: Some("s.rrd".into()),
             cloths: Some(vec![ClothSummary {
                 name: "a".into(),

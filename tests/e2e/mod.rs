@@ -21,6 +21,7 @@ mod reliability;
 mod report;
 mod run;
 mod self_collision;
+mod self_crossing;
 mod serve;
 mod several_cloths;
 mod shard;
