@@ -22,9 +22,10 @@
 //! ledger       where the energy went: dissipated, injected, the integrator's drift
 //! crossing     the exact count of triangles passing through each other (tests, the summary's self_crossings)
 //! corrections  what runs after a step, in one listed order: fixer.rs, stretch_limit.rs, collider.rs,
-//!              self_collision/ (patches.rs: contact-free patches; grid.rs: broad phase; primitives.rs:
-//!              closest points; neighbours.rs; bound.rs: the listed primitives' motion bound; mod.rs: the
-//!              list, push, friction, the predictions' bound)
+//!              self_collision/ (mod.rs: the method and why it cannot tunnel; list.rs: the list and its
+//!              detection; response.rs: the push and friction; predict.rs: the predictions, the trigger and
+//!              their bound; bound.rs: the listed primitives' motion bound; patches.rs: contact-free
+//!              patches; grid.rs: broad phase; primitives.rs: closest points; neighbours.rs)
 //! measure      energies and strains of a state (plots, summaries, the divergence check)
 //! forces       the force pipeline (mod.rs: the one place a node's force is finished) and one law per file
 //! springs      how springs are swept: kernel.rs (the one SIMD spring kernel), lattice/ (the fast path for
