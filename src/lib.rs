@@ -21,12 +21,13 @@
 //! integrator   one file per scheme; each sees forces through one function and owns its buffers
 //! ledger       where the energy went: dissipated, injected, the integrator's drift
 //! corrections  what runs after a step, in one listed order: fixer.rs, stretch_limit.rs, collider.rs,
-//!              self_collision/ (patches.rs: contact-free patches; grid.rs: broad phase; primitives.rs:
-//!              closest points; neighbours.rs; bound.rs: the listed primitives' motion bound; mod.rs: the
-//!              list, push, friction, the predictions' bound)
+//!              self_collision/ (mod.rs: the method and why it cannot tunnel; list.rs: the list and its
+//!              detection; response.rs: the push and friction; predict.rs: the predictions, the trigger and
+//!              their bound; bound.rs: the listed primitives' motion bound; patches.rs: contact-free
+//!              patches; grid.rs: broad phase; primitives.rs: closest points; neighbours.rs)
 //! measure      what a state measures (plots, summaries, the divergence check): energies and strains;
 //!              crossing.rs, the exact count of triangles passing through each other (independent of the
-//!              self-collision code: tests, the summary, the first-crossing warning)
+//!              self-collision code: tests, the summary's self_crossings, the first-crossing warning)
 //! forces       the force pipeline (mod.rs: the one place a node's force is finished) and one law per file
 //! springs      how springs are swept: kernel.rs (the one SIMD spring kernel), lattice/ (the fast path for
 //!              regularly numbered meshes), list.rs (the general per-node sweep)

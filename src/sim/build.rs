@@ -272,7 +272,7 @@ impl Simulation {
             stretch_limits,
             self_collision,
             self_contacts: 0,
-            crossing_seen: false,
+            self_crossings: None,
             crossings: crate::measure::crossing::Counter::default(),
             pin_ends: Vec::new(),
         })
