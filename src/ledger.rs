@@ -11,28 +11,18 @@
 //!                                                                     (> 0) or destroyed (< 0)
 //! ```
 //!
-//! The rates at a state `s`, W, summed over free nodes (pinned nodes move with their fixer, so the forces on
-//! them do no work on the cloth):
+//! The rates at a state are the forces' power there, split into what they remove (D) and what they put in
+//! (I), summed over free nodes: each force gives its share beside its law and [`crate::forces::power`]
+//! adds them (spring damping, air drag, the wind; gravity, the springs' elasticity and bending are
+//! conservative: their work is the change of the total). The ledger itself writes no force's power. The
+//! step's work is the trapezoid rule over the states after two successive steps (one evaluation of the
+//! rates per step), so it is second-order accurate in `h`, whatever the integrator.
 //!
-//! ```text
-//! spring damping  D += d ((v_a - v_b) . u)^2        for each spring with a free end (u = (x_a - x_b) / l)
-//!                 I += -F_p . v_p                   for each pinned end p (F_a = -d s u, F_b = d s u,
-//!                                                   s = (v_a - v_b) . u): the fixer's work through the
-//!                                                   damping, since F_a . v_a = -d s^2 - d s (u . v_b)
-//! air drag        D += c_a |v|^2                    F = -c_a (v - v_w);  F . v = -c_a |v|^2 + c_a v_w . v:
-//!                 I += c_a v_w . v                  still air's resistance, and the moving air's push
-//! wind            F_t = c_w A ((v_w - v_mean) . n) n = P_t + R_t on triangle t, a third to each node:
-//!                 I += P_t . v_i / 3                the air's push P_t = c_w A (v_w . n) n
-//!                 D += -R_t . v_i / 3               the resistance R_t = -c_w A (v_mean . n) n, summed over
-//!                                                   the triangle's free nodes i (>= 0 when all are free; a
-//!                                                   triangle dragged by a pinned node books it in I)
-//! ```
-//!
-//! `d` spring damping (N s/m; each spring its own cloth's d when the cloths differ,
-//! [`crate::cloth::Cloth::spring_damping`]), `c_a` air drag (N s/m; each node its own cloth's, [`crate::cloth::AirDrag`]), `v_w` the air's velocity (m/s), `F_t` the wind force on
-//! triangle t ([`crate::forces::wind`]). The step's work is the trapezoid rule over the states after two
-//! successive steps (one evaluation of the rates per step), so it is second-order accurate in `h`, whatever
-//! the integrator.
+//! Within a frame the wind's share at a step's end comes from the next step's force pass, which computes
+//! the same per-triangle terms at that very state (the integrators whose first pass is at the step's
+//! start, [`crate::integrator::Integrator::start_pass`]): the step waits for it ([`Ledger::awaits_wind`],
+//! [`Ledger::complete`]); after a frame's last step the ledger computes it itself
+//! ([`Ledger::finish_wind`]), so the books are whole whenever they are read. Both ways give the same bits.
 //!
 //! The corrections ([`crate::corrections`]) are measured by the energy they change: before a correction
 //! moves a node it notes the node's old position and velocity in a [`Journal`]; afterwards the change of
@@ -53,21 +43,15 @@
 //! of what was dissipated; explicit Euler's drift grows (it creates energy), implicit Euler's is negative
 //! (numerical damping).
 
-use crate::cloth::{AirDrag, Cloth, State};
+use crate::cloth::{Cloth, State};
 use crate::corrections::{Correction, Journal};
-use crate::forces::ForceParams;
-use crate::measure::chunked;
+use crate::forces::power::{node_power, pinned_springs, power, wind_power};
+use crate::forces::{ForceParams, Power};
 use crate::springs::Sweep;
 use glam::DVec3;
 
-/// The dissipation and injection rates at a state, W.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
-pub struct Rates {
-    /// Power removed by spring damping and air drag (never negative).
-    pub dissipated: f64,
-    /// Power put in by the wind, the moving air and the fixers' motion through damping.
-    pub injected: f64,
-}
+/// The dissipation and injection rates at a state, W: the forces' power ([`Power`]).
+pub type Rates = Power;
 
 /// The cumulative ledger of one run (see the module docs).
 #[derive(Clone, Debug)]
@@ -81,6 +65,9 @@ pub struct Ledger {
     gravity: DVec3,
     /// The rates after the last step (the trapezoid's left end).
     last: Rates,
+    /// The last step, booked but for the wind's share at its end: its h (s) and every other force's
+    /// power there.
+    waiting: Option<(f64, Power)>,
     /// Springs at each node: `springs[offsets[i]..offsets[i + 1]]`.
     offsets: Vec<u32>,
     springs: Vec<u32>,
@@ -127,7 +114,8 @@ impl Ledger {
             injected: 0.0,
             initial_total,
             gravity: params.gravity,
-            last: rates_of(cloth, sweep, state, params, &pinned_springs),
+            last: power(cloth, sweep, params, &state.x, &state.v, &pinned_springs),
+            waiting: None,
             pinned_springs,
             offsets,
             springs,
@@ -143,7 +131,7 @@ impl Ledger {
 
     /// The dissipation and injection rates of the forces `params` at `state` (see the module docs), W.
     pub fn rates(&self, cloth: &Cloth, sweep: &Sweep, state: &State, params: &ForceParams) -> Rates {
-        rates_of(cloth, sweep, state, params, &self.pinned_springs)
+        power(cloth, sweep, params, &state.x, &state.v, &self.pinned_springs)
     }
 
     /// What the integrator created or destroyed, J, given the total energy now.
@@ -155,6 +143,44 @@ impl Ledger {
     /// with the rates at the new state under `params` (the forces at the step's end).
     pub fn step(&mut self, cloth: &Cloth, sweep: &Sweep, state: &State, params: &ForceParams, h: f64) {
         let now = self.rates(cloth, sweep, state, params);
+        self.book(h, now);
+    }
+
+    /// [`Ledger::step`], but when the wind blows its share at the new state is left to the next step's force
+    /// pass, which computes it anyway: the step then waits ([`Ledger::awaits_wind`]) until
+    /// [`Ledger::complete`] or [`Ledger::finish_wind`] gives it.
+    pub fn step_awaiting_wind(&mut self, cloth: &Cloth, sweep: &Sweep, state: &State, params: &ForceParams, h: f64) {
+        assert!(self.waiting.is_none(), "a step still waits for its wind");
+        let nodes = node_power(cloth, sweep, params, &state.x, &state.v, &self.pinned_springs);
+        if params.wind.blows() {
+            self.waiting = Some((h, nodes));
+        } else {
+            self.book(h, nodes);
+        }
+    }
+
+    /// True when the last step waits for the wind's power at its end.
+    pub fn awaits_wind(&self) -> bool {
+        self.waiting.is_some()
+    }
+
+    /// Books the waiting step with `wind`, the wind's power at its end (the state after it, under the
+    /// forces at its end), W.
+    pub fn complete(&mut self, wind: Power) {
+        let (h, nodes) = self.waiting.take().expect("no step waits for its wind");
+        self.book(h, nodes + wind);
+    }
+
+    /// Books the waiting step, if any, computing the wind's power at `state` under `params` (the state after
+    /// it and the forces at its end) here.
+    pub fn finish_wind(&mut self, cloth: &Cloth, state: &State, params: &ForceParams) {
+        if self.waiting.is_some() {
+            self.complete(wind_power(cloth, params, &state.x, &state.v));
+        }
+    }
+
+    /// The trapezoid of a step of `h` ending at the rates `now`.
+    fn book(&mut self, h: f64, now: Rates) {
         self.dissipated += 0.5 * h * (self.last.dissipated + now.dissipated);
         self.injected += 0.5 * h * (self.last.injected + now.injected);
         self.last = now;
@@ -251,177 +277,19 @@ impl Ledger {
     }
 }
 
-/// Spring damping's dissipation and injection rates (W) when each spring has its own d (`per`, N s/m;
-/// several cloths that differ, [`Cloth::spring_damping`]): the module docs' sums with each term's own d_s,
-/// D = sum over springs with a free end of d_s s^2, I = the fixers' work at pinned ends. In fixed chunks.
-fn damping_rates_per_spring(cloth: &Cloth, per: &[f64], state: &State, pinned_springs: &[u32]) -> (f64, f64) {
-    let (x, v, w, s) = (&state.x, &state.v, &cloth.inv_mass, &cloth.springs);
-    // d_s ((v_a - v_b) . (x_a - x_b))^2 / l^2 of spring k, with (v_a - v_b) . (x_a - x_b) and (x_a - x_b),
-    // l^2; None for a spring too short to have a direction.
-    let term = |k: usize| {
-        let (a, b) = (s.a[k] as usize, s.b[k] as usize);
-        let d = x[a] - x[b];
-        let l2 = d.length_squared();
-        let dv = (v[a] - v[b]).dot(d);
-        (l2 > f64::MIN_POSITIVE).then_some((per[k] * dv * dv / l2, dv, d, l2))
-    };
-    let parts = chunked(s.len(), |r| r.fold(0.0, |acc, k| term(k).map_or(acc, |(t, ..)| acc + t)));
-    let (mut diss, mut inj) = (parts.into_iter().fold(0.0, |a, b| a + b), 0.0);
-    for &k in pinned_springs {
-        let k = k as usize;
-        let Some((t, dv, d, l2)) = term(k) else { continue };
-        let (a, b) = (s.a[k] as usize, s.b[k] as usize);
-        let (free_a, free_b) = (w[a] != 0.0, w[b] != 0.0);
-        if !(free_a || free_b) {
-            diss -= t;
-            continue;
-        }
-        if !free_a {
-            inj += per[k] * dv * d.dot(v[a]) / l2;
-        }
-        if !free_b {
-            inj -= per[k] * dv * d.dot(v[b]) / l2;
-        }
-    }
-    (diss, inj)
-}
-
-/// The dissipation and injection rates of the forces at `state` (see the module docs), W, with
-/// `pinned_springs` the springs with a pinned end. Summed in fixed chunks ([`crate::measure::chunked`]): the
-/// same bits on any number of threads.
-fn rates_of(cloth: &Cloth, sweep: &Sweep, state: &State, p: &ForceParams, pinned_springs: &[u32]) -> Rates {
-    let (x, v, w) = (&state.x, &state.v, &cloth.inv_mass);
-    let s = &cloth.springs;
-    let (mut diss, mut inj) = (0.0, 0.0);
-    if let Some(per) = &cloth.spring_damping {
-        (diss, inj) = damping_rates_per_spring(cloth, per, state, pinned_springs);
-    } else if p.damping != 0.0 {
-        // s^2 = ((v_a - v_b) . d)^2 / l^2 for every spring (no square root), then the springs with a pinned
-        // end put right: none dissipates between two pinned nodes, and a pinned end is the fixer's work.
-        let mut sum = match sweep.lattice() {
-            Some(lattice) => lattice.damping_power(x, v),
-            None => {
-                let parts = chunked(s.len(), |r| {
-                    r.fold(0.0, |acc, k| {
-                        let (a, b) = (s.a[k] as usize, s.b[k] as usize);
-                        let d = x[a] - x[b];
-                        let l2 = d.length_squared();
-                        let dv = (v[a] - v[b]).dot(d);
-                        if l2 > f64::MIN_POSITIVE {
-                            acc + dv * dv / l2
-                        } else {
-                            acc
-                        }
-                    })
-                });
-                parts.into_iter().fold(0.0, |a, b| a + b)
-            }
-        };
-        for &k in pinned_springs {
-            let (a, b) = (s.a[k as usize] as usize, s.b[k as usize] as usize);
-            let d = x[a] - x[b];
-            let l2 = d.length_squared();
-            if l2 <= f64::MIN_POSITIVE {
-                continue;
-            }
-            let dv = (v[a] - v[b]).dot(d);
-            let (free_a, free_b) = (w[a] != 0.0, w[b] != 0.0);
-            if !(free_a || free_b) {
-                sum -= dv * dv / l2;
-                continue;
-            }
-            // -F_p . v_p at a pinned end p, with F_a = -d s u and F_b = d s u.
-            if !free_a {
-                inj += p.damping * dv * d.dot(v[a]) / l2;
-            }
-            if !free_b {
-                inj -= p.damping * dv * d.dot(v[b]) / l2;
-            }
-        }
-        diss += p.damping * sum;
-    }
-    let air = p.wind.air_velocity();
-    match &cloth.air_drag {
-        AirDrag::Uniform(c) if *c != 0.0 => {
-            let parts =
-                chunked(x.len(), |r| {
-                    r.fold((0.0, 0.0), |(d, i), k| {
-                        if w[k] != 0.0 {
-                            (d + v[k].length_squared(), i + air.dot(v[k]))
-                        } else {
-                            (d, i)
-                        }
-                    })
-                });
-            let (d, i) = parts.into_iter().fold((0.0, 0.0), |(a, b), (c, e)| (a + c, b + e));
-            diss += c * d;
-            inj += c * i;
-        }
-        AirDrag::Uniform(_) => {}
-        // Each node's own coefficient (several cloths that differ): c_a,k inside the sums.
-        AirDrag::PerNode(c) => {
-            let parts = chunked(x.len(), |r| {
-                r.fold((0.0, 0.0), |(d, i), k| {
-                    if w[k] != 0.0 {
-                        (d + c[k] * v[k].length_squared(), i + c[k] * air.dot(v[k]))
-                    } else {
-                        (d, i)
-                    }
-                })
-            });
-            let (d, i) = parts.into_iter().fold((0.0, 0.0), |(a, b), (c, e)| (a + c, b + e));
-            diss += d;
-            inj += i;
-        }
-    }
-    if p.wind.blows() {
-        let tris = &cloth.triangles;
-        let parts = chunked(tris.len(), |r| {
-            r.fold((0.0, 0.0), |(dsum, isum), t| {
-                let [a, b, c] = tris[t].map(|i| i as usize);
-                let cross = (x[b] - x[a]).cross(x[c] - x[a]);
-                let twice_area = cross.length();
-                if twice_area <= f64::MIN_POSITIVE {
-                    return (dsum, isum);
-                }
-                let n = cross / twice_area;
-                let ca = p.wind.friction * 0.5 * twice_area;
-                let v_mean = (v[a] + v[b] + v[c]) / 3.0;
-                let v_free = [a, b, c].iter().filter(|&&i| w[i] != 0.0).fold(DVec3::ZERO, |f, &i| f + v[i]) / 3.0;
-                // F = c_w A ((v_w - v_mean) . n) n: the push c_w A (v_w . n) n and the resistance
-                // -c_w A (v_mean . n) n, each times the free nodes' share of the velocity.
-                let along = n.dot(v_free);
-                let pushed = ca * p.wind.velocity.dot(n) * along;
-                let resisted = -ca * v_mean.dot(n) * along;
-                // Non-positive unless a pinned node drags the triangle: then it is the fixer's work.
-                if resisted <= 0.0 {
-                    (dsum - resisted, isum + pushed)
-                } else {
-                    (dsum, isum + pushed + resisted)
-                }
-            })
-        });
-        let (d, i) = parts.into_iter().fold((0.0, 0.0), |(a, b), (c, e)| (a + c, b + e));
-        diss += d;
-        inj += i;
-    }
-    Rates { dissipated: diss, injected: inj }
-}
-
-/// The springs of `cloth` with a pinned end.
-fn pinned_springs(cloth: &Cloth) -> Vec<u32> {
-    let (s, w) = (&cloth.springs, &cloth.inv_mass);
-    (0..s.len()).filter(|&k| w[s.a[k] as usize] == 0.0 || w[s.b[k] as usize] == 0.0).map(|k| k as u32).collect()
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::cloth::{SpringPattern, Stiffness};
+    use crate::cloth::{AirDrag, SpringPattern, Stiffness};
     use crate::forces::Precision;
     use crate::measure::Energy;
     use crate::mesh::Mesh;
     use crate::wind::WindNow;
+
+    /// The rates as the ledger takes them.
+    fn rates(cloth: &Cloth, sweep: &Sweep, state: &State, p: &ForceParams) -> Rates {
+        power(cloth, sweep, p, &state.x, &state.v, &pinned_springs(cloth))
+    }
 
     /// A 4 x 3 cell grid, node 0 pinned, slightly displaced and moving; forces without wind.
     fn fixture() -> (Cloth, State, ForceParams) {
@@ -460,7 +328,7 @@ mod tests {
                 }
             }
         }
-        let r = rates_of(&cloth, &Sweep::list(&cloth), &state, &p, &pinned_springs(&cloth));
+        let r = rates(&cloth, &Sweep::list(&cloth), &state, &p);
         assert!((r.dissipated - diss).abs() <= 1e-12 * diss, "{} vs {diss}", r.dissipated);
         assert!((r.injected - inj).abs() <= 1e-12 * diss, "{} vs {inj}", r.injected);
         // What the springs' damping does to the free nodes is exactly the injected minus the dissipated.
@@ -491,13 +359,13 @@ mod tests {
                 }
             }
         }
-        let r = rates_of(&cloth, &Sweep::of(&cloth), &state, &p, &pinned_springs(&cloth));
+        let r = rates(&cloth, &Sweep::of(&cloth), &state, &p);
         assert!((r.dissipated - diss).abs() <= 1e-12 * diss, "{} vs {diss}", r.dissipated);
         assert!((r.injected - inj).abs() <= 1e-12 * diss, "{} vs {inj}", r.injected);
         assert!((power - (r.injected - r.dissipated)).abs() <= 1e-12 * diss);
         // Not the scene's one d (2 N s/m) on every spring.
         cloth.spring_damping = None;
-        let uniform = rates_of(&cloth, &Sweep::of(&cloth), &state, &p, &pinned_springs(&cloth));
+        let uniform = rates(&cloth, &Sweep::of(&cloth), &state, &p);
         assert!((uniform.dissipated - r.dissipated).abs() > 1e-3 * diss);
     }
 
@@ -506,11 +374,7 @@ mod tests {
         let (cloth, state, p) = fixture();
         let lattice = Sweep::of(&cloth);
         assert!(lattice.lattice().is_some(), "a grid's springs form a lattice");
-        let pinned = pinned_springs(&cloth);
-        let (a, b) = (
-            rates_of(&cloth, &lattice, &state, &p, &pinned),
-            rates_of(&cloth, &Sweep::list(&cloth), &state, &p, &pinned),
-        );
+        let (a, b) = (rates(&cloth, &lattice, &state, &p), rates(&cloth, &Sweep::list(&cloth), &state, &p));
         assert!((a.dissipated - b.dissipated).abs() <= 1e-12 * a.dissipated, "{a:?} vs {b:?}");
         assert_eq!(a.injected, b.injected);
     }
@@ -520,20 +384,20 @@ mod tests {
         let (mut cloth, mut state, mut p) = fixture();
         p.damping = 0.0;
         cloth.air_drag = AirDrag::Uniform(0.5);
-        let r = rates_of(&cloth, &Sweep::list(&cloth), &state, &p, &pinned_springs(&cloth));
+        let r = rates(&cloth, &Sweep::list(&cloth), &state, &p);
         let free: f64 = (1..cloth.nodes()).map(|i| state.v[i].length_squared()).sum();
         assert!((r.dissipated - 0.5 * free).abs() <= 1e-12 * free);
         assert_eq!(r.injected, 0.0);
         // Each node its own coefficient: c_a,i |v_i|^2 summed over the free nodes.
         let c = |i: usize| [0.0, 0.5, 2.0][i % 3];
         cloth.air_drag = AirDrag::PerNode((0..cloth.nodes()).map(c).collect());
-        let r = rates_of(&cloth, &Sweep::list(&cloth), &state, &p, &pinned_springs(&cloth));
+        let r = rates(&cloth, &Sweep::list(&cloth), &state, &p);
         let free: f64 = (1..cloth.nodes()).map(|i| c(i) * state.v[i].length_squared()).sum();
         assert!(free > 0.0 && (r.dissipated - free).abs() <= 1e-12 * free, "{} vs {free}", r.dissipated);
         assert_eq!(r.injected, 0.0);
         state.v.iter_mut().for_each(|v| *v = DVec3::ZERO);
         p.wind = WindNow { velocity: DVec3::new(0.0, 0.0, 3.0), friction: 1.0, enabled: true };
-        let r = rates_of(&cloth, &Sweep::list(&cloth), &state, &p, &pinned_springs(&cloth));
+        let r = rates(&cloth, &Sweep::list(&cloth), &state, &p);
         assert_eq!(r.dissipated, 0.0);
         assert_eq!(r.injected, 0.0, "a still cloth takes no work, whatever pushes it");
     }
@@ -557,7 +421,7 @@ mod tests {
                 }
             }
         }
-        let r = rates_of(&cloth, &Sweep::list(&cloth), &state, &p, &pinned_springs(&cloth));
+        let r = rates(&cloth, &Sweep::list(&cloth), &state, &p);
         assert!(r.dissipated > 0.0 && r.injected != 0.0);
         assert!((r.injected - r.dissipated - power).abs() <= 1e-12 * r.dissipated, "{r:?} vs {power}");
     }

@@ -19,7 +19,8 @@
 //!              per section -> Scene)
 //! stability    the step-limit estimate (Gershgorin bounds), per integrator
 //! integrator   one file per scheme; each sees forces through one function and owns its buffers
-//! ledger       where the energy went: dissipated, injected, the integrator's drift
+//! ledger       where the energy went: dissipated, injected (the forces' power, forces/power.rs), the
+//!              integrator's drift
 //! crossing     the exact count of triangles passing through each other (tests, the first-crossing warning)
 //! corrections  what runs after a step, in one listed order: fixer.rs, stretch_limit.rs, collider.rs,
 //!              self_collision/ (patches.rs: contact-free patches; grid.rs: broad phase; primitives.rs:
@@ -43,7 +44,9 @@
 //! things go:
 //!
 //! - **a force**: its law in a file of `src/forces/`, a field in `ForceParams`, one line in
-//!   `NodeForces::finish` (the one place a node's force is finished; both spring engines call it);
+//!   `NodeForces::finish` (the one place a node's force is finished; both spring engines call it), and its
+//!   power beside its law, added in `forces::power::node_power` (the ledger books it from there; a test
+//!   fails until it is);
 //! - **a correction** (run after every step, whatever the integrator): a file in `src/corrections/`, a
 //!   variant of `Correction` in `Correction::ORDER`, its arm in `corrections::apply_noted` (noting each node
 //!   in the `Journal` before it moves it), and its line in `Ledger::settle` (dissipated or injected);

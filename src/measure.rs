@@ -18,7 +18,6 @@ use crate::parallel::Parallel;
 use crate::springs::{worse, Sweep};
 use glam::DVec3;
 use rayon::prelude::*;
-use std::ops::Range;
 
 /// The energies of a state, J. Gravitational energy is measured from height 0 along -g.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -65,21 +64,7 @@ impl Energy {
     }
 }
 
-/// Items per chunk of [`chunked`].
-const SUM_CHUNK: usize = 8192;
-
-/// `f` over `0..n` in fixed chunks of [`SUM_CHUNK`], on rayon's pool when there are many: the results in
-/// chunk order, so combining them in order gives the same bits on any number of threads. Each call
-/// allocates one small vector (a per-frame metric, not a per-step pass).
-pub(crate) fn chunked<T: Send>(n: usize, f: impl Fn(Range<usize>) -> T + Sync) -> Vec<T> {
-    let chunk = |c: usize| f(c * SUM_CHUNK..((c + 1) * SUM_CHUNK).min(n));
-    let count = n.div_ceil(SUM_CHUNK);
-    if count > 4 {
-        (0..count).into_par_iter().map(chunk).collect()
-    } else {
-        (0..count).map(chunk).collect()
-    }
-}
+pub(crate) use crate::parallel::chunked;
 
 /// Largest strain (l - l0) / l0 over all springs with a non-zero rest length (the divergence check's).
 pub fn max_spring_strain(cloth: &Cloth, sweep: &Sweep, x: &[DVec3]) -> f64 {

@@ -7,7 +7,7 @@
 
 use glam::DVec3;
 use rayon::prelude::*;
-use std::ops::Range;
+use std::ops::{Add, Range};
 
 /// Whether passes over nodes and springs run on rayon's thread pool.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -103,5 +103,47 @@ impl<O, B: Fn(&mut O, usize, usize, [&[f64]; 3]) + Sync> Deliver<O> for ByBlock<
     #[inline(always)]
     fn deliver(&self, out: &mut O, k0: usize, i0: usize, f: [&[f64]; 3]) {
         (self.0)(out, k0, i0, f)
+    }
+}
+
+/// Items per chunk of [`chunked`] and [`sum_chunked`].
+pub const SUM_CHUNK: usize = 8192;
+
+/// `f` over `0..n` in fixed chunks of [`SUM_CHUNK`], on rayon's pool when there are many: the results in
+/// chunk order, so combining them in order gives the same bits on any number of threads. Each call
+/// allocates one small vector (a per-frame metric; per-step sums take [`sum_chunked`]).
+pub fn chunked<T: Send>(n: usize, f: impl Fn(Range<usize>) -> T + Sync) -> Vec<T> {
+    let chunk = |c: usize| f(c * SUM_CHUNK..((c + 1) * SUM_CHUNK).min(n));
+    let count = n.div_ceil(SUM_CHUNK);
+    if count > 4 {
+        (0..count).into_par_iter().map(chunk).collect()
+    } else {
+        (0..count).map(chunk).collect()
+    }
+}
+
+/// The results of [`chunked`] added in chunk order, starting from `zero`: the same bits as folding its
+/// vector, with no allocation up to four chunks.
+pub fn sum_chunked<T: Send + Copy + Add<Output = T>>(n: usize, zero: T, f: impl Fn(Range<usize>) -> T + Sync) -> T {
+    if n.div_ceil(SUM_CHUNK) > 4 {
+        return chunked(n, f).into_iter().fold(zero, |a, b| a + b);
+    }
+    (0..n.div_ceil(SUM_CHUNK)).fold(zero, |a, c| a + f(c * SUM_CHUNK..((c + 1) * SUM_CHUNK).min(n)))
+}
+
+/// [`map_into`] over two outputs of the same length: `f(i, &mut a[i], &mut b[i])`.
+#[inline]
+pub fn map_into2<A: Send, B: Send, F: Fn(usize, &mut A, &mut B) + Sync + Send>(
+    par: Parallel,
+    a: &mut [A],
+    b: &mut [B],
+    f: F,
+) {
+    assert_eq!(a.len(), b.len(), "two outputs of one length");
+    match par {
+        Parallel::No => a.iter_mut().zip(b.iter_mut()).enumerate().for_each(|(i, (a, b))| f(i, a, b)),
+        Parallel::Yes => {
+            a.par_iter_mut().zip(b.par_iter_mut()).with_min_len(CHUNK).enumerate().for_each(|(i, (a, b))| f(i, a, b))
+        }
     }
 }

@@ -417,12 +417,29 @@ impl Simulation {
 
     /// Switches the integrator (keeping the state), e.g. for `--integrator`.
     pub fn set_integrator(&mut self, kind: IntegratorKind) {
+        self.finish_ledger();
         self.scene.integrator = kind;
         self.integrator = Integrator::new(kind, self.scene.settings, &self.cloth, &self.sweep);
     }
 
-    /// One step of length h.
+    /// One step of length h; the energy ledger is whole after it.
     pub fn step(&mut self) {
+        self.step_in_frame();
+        self.finish_ledger();
+    }
+
+    /// Books the energy ledger's last step if it waits for the wind's power at its end
+    /// ([`Ledger::awaits_wind`]): after it the books are whole.
+    pub fn finish_ledger(&mut self) {
+        let params = self.force_params(self.time());
+        if let Some(ledger) = &mut self.ledger {
+            ledger.finish_wind(&self.cloth, &self.state, &params);
+        }
+    }
+
+    /// One step of length h within a frame: the energy ledger may wait for the next step's force pass to
+    /// give the wind's power at this step's end ([`crate::ledger`]); [`Simulation::finish_ledger`] ends that.
+    fn step_in_frame(&mut self) {
         let t0 = self.time();
         let t1 = (self.steps + 1) as f64 * self.h;
         let h = self.h;
@@ -437,7 +454,18 @@ impl Simulation {
             sc.begin(&self.state.x, &self.state.v, pins, h);
         }
         let sys = System { cloth: &self.cloth, sweep: &self.sweep, forces: self.force_params(t0), par: self.par };
+        // The last step's books wait for the wind's power at this state: this step's first pass gives it.
+        let awaits = self.ledger.as_ref().is_some_and(Ledger::awaits_wind);
+        if awaits {
+            self.integrator.start_pass().expect("only a start pass is waited for").want_wind_power = true;
+        }
         let report = self.integrator.step(&sys, &mut self.state, h);
+        if awaits {
+            let wind = self.integrator.start_pass().and_then(|s| s.wind_power.take());
+            let ledger = self.ledger.as_mut().expect("it waits");
+            ledger.complete(wind.expect("the start pass gives the wind's power when asked"));
+        }
+        let start_pass = self.integrator.start_pass().is_some();
         if let Some(it) = report.iterations {
             self.frame_iterations.push(it);
         }
@@ -461,7 +489,11 @@ impl Simulation {
                     |c, journal, state| ledger.settle(c, cloth, journal, state),
                 );
                 let params = ForceParams { wind: self.scene.wind.at(t1), ..sys.forces };
-                ledger.step(cloth, &self.sweep, &self.state, &params, h);
+                if start_pass {
+                    ledger.step_awaiting_wind(cloth, &self.sweep, &self.state, &params, h);
+                } else {
+                    ledger.step(cloth, &self.sweep, &self.state, &params, h);
+                }
                 report
             }
             None => corrections::apply(&mut corrections, t0, t1, h, &mut self.state),
@@ -475,8 +507,9 @@ impl Simulation {
     pub fn advance_frame(&mut self) -> Result<(), Divergence> {
         self.frame_iterations.clear();
         for _ in 0..self.scene.substeps {
-            self.step();
+            self.step_in_frame();
         }
+        self.finish_ledger();
         self.frame += 1;
         self.check_crossings();
         self.check()
@@ -667,6 +700,35 @@ mod tests {
 
     fn sim(text: &str) -> Simulation {
         Simulation::build(Scene::parse(text, "t.toml", std::path::Path::new("."), "t", &[]).unwrap()).unwrap()
+    }
+
+    /// Within a frame the ledger takes the wind's power at a step's end from the next step's force pass;
+    /// stepping one step at a time it computes it itself. The books have the same bits either way, with
+    /// every integrator, the wind blowing and the fixer moving (the built-in scene from t = 2 s).
+    #[test]
+    fn the_ledger_has_the_same_bits_by_frames_and_by_single_steps() {
+        for kind in IntegratorKind::ALL {
+            // Explicit Euler needs 56 substeps here to stay stable.
+            let substeps = if kind == IntegratorKind::Explicit { 60 } else { 10 };
+            let set = ["simulation.duration=2.1".to_string(), format!("simulation.substeps={substeps}")];
+            let build = || {
+                let mut s = Simulation::build(Scene::default_scene(&set).unwrap()).unwrap();
+                s.set_integrator(kind);
+                s
+            };
+            let (mut frames, mut steps) = (build(), build());
+            for _ in 0..frames.scene.last_frame() {
+                frames.advance_frame().unwrap();
+                for _ in 0..steps.scene.substeps {
+                    steps.step();
+                }
+                let (a, b) = (frames.ledger.as_ref().unwrap(), steps.ledger.as_ref().unwrap());
+                assert!(!a.awaits_wind() && !b.awaits_wind());
+                assert_eq!((a.dissipated, a.injected), (b.dissipated, b.injected), "{kind} at t = {}", frames.time());
+                assert_eq!(frames.state.x, steps.state.x);
+            }
+            assert!(frames.ledger.as_ref().unwrap().injected > 0.0);
+        }
     }
 
     /// A blown-up run's stretch used to be printed with all its digits (a 138-digit number); large ratios are

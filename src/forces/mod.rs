@@ -1,12 +1,12 @@
 //! The force pipeline: every force on a node, from one place, for both spring engines.
 //!
-//! | force     | law in        | acts on           | unit |
-//! |-----------|---------------|-------------------|------|
-//! | gravity   | [`gravity`]   | each node         | N    |
-//! | springs   | [`spring`]    | each spring's ends| N    |
-//! | wind      | [`wind`]      | each triangle     | N    |
-//! | air drag  | [`drag`]      | each node         | N    |
-//! | bending   | [`crate::bending`] | each vertex's curvature, gathered per node | N |
+//! | force     | law in        | acts on           | unit | its power (W, [`power`])          |
+//! |-----------|---------------|-------------------|------|-----------------------------------|
+//! | gravity   | [`gravity`]   | each node         | N    | conservative: -dE_g/dt            |
+//! | springs   | [`spring`]    | each spring's ends| N    | elastic -dE_e/dt; damping [`spring::damping_power`] |
+//! | wind      | [`wind`]      | each triangle     | N    | [`wind::wind_power`], from the force pass when asked |
+//! | air drag  | [`drag`]      | each node         | N    | [`drag::drag_power`]              |
+//! | bending   | [`crate::bending`] | each vertex's curvature, gathered per node | N | conservative: -dE_b/dt |
 //!
 //! The parameters that are one number for the whole scene at an instant (gravity, spring damping, the wind)
 //! are [`ForceParams`]; what belongs to nodes and springs (masses, stiffnesses, each node's air drag
@@ -26,7 +26,10 @@
 //!
 //! **Adding a force:** its law in a file of its own in this folder (formula, units, source), a field for its
 //! parameters in [`ForceParams`], and one line in [`NodeForces::finish`] (or, for a force that acts on
-//! triangles like the wind, a per-triangle pass in [`NodeForces::new`] beside the wind's). Corrections
+//! triangles like the wind, a per-triangle pass in [`NodeForces::new`] beside the wind's). Its power goes
+//! beside its law and is added in [`power::node_power`] (the energy ledger books it from there; a force that
+//! is the gradient of an energy instead adds that energy to [`crate::measure::Energy`]):
+//! `power::tests::every_force_s_power_is_in_the_ledger_s_sum` fails until one of the two is done. Corrections
 //! applied after a step (fixers, the stretch limiter, colliders) are not forces: see [`crate::corrections`].
 //!
 //! Determinism: every node's total is summed in one fixed order whatever the thread count (see
@@ -34,15 +37,17 @@
 
 pub mod drag;
 pub mod gravity;
+pub mod power;
 pub mod spring;
 pub mod wind;
 
+pub use power::Power;
 pub use spring::spring_force;
 pub use wind::{wind_force, WindNow};
 
 use crate::bending::BendingScratch;
 use crate::cloth::{AirDrag, Cloth, Csr};
-use crate::parallel::{map_into, ByBlock, Deliver, EachNode, NodeOut, Parallel};
+use crate::parallel::{map_into, map_into2, ByBlock, Deliver, EachNode, NodeOut, Parallel};
 use crate::springs::kernel::Real;
 use crate::springs::lattice::BLOCK;
 use crate::springs::{lattice, list, NodeEnds, Sweep};
@@ -91,6 +96,14 @@ pub struct ForceScratch {
     pub bending: BendingScratch,
     /// Bending force per node (N).
     pub bending_force: Vec<DVec3>,
+    /// Set to have the next pass of [`forces_with`] or [`forces_by_block`] (and only that one: it clears
+    /// the flag) also give the wind's power at its state in [`ForceScratch::wind_power`] (the energy
+    /// ledger's share of the wind, [`power`]), from its per-triangle pass.
+    pub want_wind_power: bool,
+    /// The wind's power the last asked-for pass found, W (zero when it did not blow).
+    pub wind_power: Option<Power>,
+    /// That pass's per-triangle wind powers.
+    pub triangle_power: Vec<Power>,
 }
 
 /// The forces on single nodes and triangles at one state: where each node's sum starts (gravity) and how
@@ -112,7 +125,9 @@ pub struct NodeForces<'a> {
 
 impl<'a> NodeForces<'a> {
     /// Computes the wind force of every triangle (a third of it per node) when the wind blows, and the
-    /// bending force of every node when `bending` gives its buffers and the cloth bends physically.
+    /// bending force of every node when `bending` gives its buffers and the cloth bends physically. With
+    /// `wind_power`, also the wind's power on every triangle's free nodes into it ([`wind::wind_power`]).
+    #[allow(clippy::too_many_arguments)]
     pub fn new(
         cloth: &'a Cloth,
         p: &ForceParams,
@@ -120,6 +135,7 @@ impl<'a> NodeForces<'a> {
         v: &'a [DVec3],
         triangle: &'a mut Vec<DVec3>,
         bending: Option<(&mut BendingScratch, &'a mut Vec<DVec3>)>,
+        wind_power: Option<&mut Vec<Power>>,
         par: Parallel,
     ) -> Self {
         let bending = match bending {
@@ -132,12 +148,25 @@ impl<'a> NodeForces<'a> {
         let wind_on = p.wind.blows();
         if wind_on {
             triangle.resize(cloth.triangles.len(), DVec3::ZERO);
-            map_into(par, triangle, |t, f| {
-                let tri = cloth.triangles[t];
-                let pos = tri.map(|i| x[i as usize]);
-                let vel = tri.map(|i| v[i as usize]);
-                *f = wind_force(pos, vel, &p.wind) / 3.0;
-            });
+            let corners = |t: usize| {
+                let tri = cloth.triangles[t].map(|i| i as usize);
+                (tri.map(|i| x[i]), tri.map(|i| v[i]), tri)
+            };
+            match wind_power {
+                None => map_into(par, triangle, |t, f| {
+                    let (pos, vel, _) = corners(t);
+                    *f = wind_force(pos, vel, &p.wind) / 3.0;
+                }),
+                Some(power) => {
+                    power.resize(cloth.triangles.len(), Power::ZERO);
+                    let w = &cloth.inv_mass;
+                    map_into2(par, triangle, power, |t, f, pw| {
+                        let (pos, vel, tri) = corners(t);
+                        let (force, power) = wind::wind_force_and_power(pos, vel, tri.map(|i| w[i] != 0.0), &p.wind);
+                        (*f, *pw) = (force / 3.0, power);
+                    });
+                }
+            }
         }
         NodeForces {
             mass: &cloth.mass,
@@ -259,8 +288,25 @@ fn forces_delivered<O: NodeOut, D: Deliver<O>>(
     let n = cloth.nodes();
     assert!(x.len() == n && v.len() == n, "state of {} / {} nodes for a cloth of {n}", x.len(), v.len());
     assert_eq!(sweep.nodes(), n, "the spring engine belongs to another cloth");
-    let ForceScratch { pending, lattice, lattice32, triangle, bending, bending_force } = scratch;
-    let ends = NodeForces::new(cloth, p, x, v, triangle, Some((bending, bending_force)), par);
+    let ForceScratch {
+        pending,
+        lattice,
+        lattice32,
+        triangle,
+        bending,
+        bending_force,
+        want_wind_power,
+        wind_power,
+        triangle_power,
+    } = scratch;
+    // The wind's power when asked (and it blows: else zero, and nothing to sum).
+    let asked = std::mem::take(want_wind_power);
+    let blows = p.wind.blows();
+    let tp = (asked && blows).then_some(&mut *triangle_power);
+    let ends = NodeForces::new(cloth, p, x, v, triangle, Some((bending, bending_force)), tp, par);
+    if asked {
+        *wind_power = Some(if blows { power::sum_triangles(triangle_power) } else { Power::ZERO });
+    }
     let d = p.damping;
     match sweep {
         // Sweep::of gives a cloth with damping per spring the list (the lattice takes one d).
@@ -313,7 +359,7 @@ pub fn node_forces(
     out: &mut [DVec3],
     par: Parallel,
 ) {
-    let ends = NodeForces::new(cloth, p, x, v, &mut scratch.triangle, None, par);
+    let ends = NodeForces::new(cloth, p, x, v, &mut scratch.triangle, None, None, par);
     map_into(par, out, |i, f| *f = ends.finish(i, ends.start(i)));
 }
 

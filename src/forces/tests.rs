@@ -89,7 +89,7 @@ fn reference_forces(cloth: &Cloth, p: &ForceParams, x: &[DVec3], v: &[DVec3]) ->
         })
         .collect();
     let mut tri = Vec::new();
-    let ends = NodeForces::new(cloth, p, x, v, &mut tri, None, Parallel::No);
+    let ends = NodeForces::new(cloth, p, x, v, &mut tri, None, None, Parallel::No);
     (0..cloth.nodes())
         .map(|i| {
             let mut acc = ends.start(i);

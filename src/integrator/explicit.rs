@@ -22,7 +22,7 @@ use glam::DVec3;
 pub struct Explicit {
     x: Vec<DVec3>,
     v: Vec<DVec3>,
-    scratch: ForceScratch,
+    pub(super) scratch: ForceScratch,
 }
 
 impl Explicit {

@@ -197,6 +197,21 @@ impl Integrator {
         }
     }
 
+    /// The force scratch of the schemes whose first force pass of a step is at the step's start state
+    /// `(x_n, v_n)` with the step's forces, the whole pipeline (explicit, symplectic, Verlet, RK4's first
+    /// stage): asked through it ([`ForceScratch::want_wind_power`]), that pass also gives the wind's power
+    /// there, which the energy ledger needs at the previous step's end. `None` for the others (implicit,
+    /// xpbd).
+    pub fn start_pass(&mut self) -> Option<&mut ForceScratch> {
+        match self {
+            Integrator::Explicit(s) => Some(&mut s.scratch),
+            Integrator::Symplectic(s) => Some(&mut s.scratch),
+            Integrator::Verlet(s) => Some(&mut s.scratch),
+            Integrator::Rk4(s) => Some(&mut s.scratch),
+            Integrator::Implicit(_) | Integrator::Xpbd(_) => None,
+        }
+    }
+
     /// Advances `state` by `h` seconds.
     pub fn step(&mut self, sys: &System, state: &mut State, h: f64) -> StepReport {
         match self {

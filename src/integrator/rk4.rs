@@ -27,7 +27,7 @@ pub struct Rk4 {
     next_v: Vec<DVec3>,
     sum_x: Vec<DVec3>,
     sum_v: Vec<DVec3>,
-    scratch: ForceScratch,
+    pub(super) scratch: ForceScratch,
 }
 
 impl Rk4 {

@@ -36,7 +36,7 @@ pub struct Verlet {
     x: Vec<DVec3>,
     v: Vec<DVec3>,
     started: bool,
-    scratch: ForceScratch,
+    pub(super) scratch: ForceScratch,
 }
 
 impl Verlet {
