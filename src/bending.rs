@@ -53,12 +53,27 @@
 //! motions and for every flat rest shape; for a curved one away from rest it has a non-conservative part of
 //! relative size about kappa a (rest curvature times cell size), which vanishes under refinement.
 //!
-//! **Clamps.** A fixer holds nodes, not tangents: behind a clamp's edge node the held node is level, so the
-//! edge vertex sees half the root curvature and the cloth bends as if clamped half a cell further back. A
-//! cantilever of free length L then sags as one of L + a / 2, 2 a / L more at small deflection (a 1D beam
-//! with the same stencil gives +3.6 %, +5.1 %, +2.5 % at 5, 2.5, 1.25 mm cells with a 5 mm clamp; drape's
-//! ribbon +3.6 % and +5.3 %): first order in a, and the same for every integrator.
+//! **Clamps.** A fixer holds nodes; a clamp (Peirce's test holds the ribbon's root flat) holds a rigid
+//! region, and the curvature jumps at its edge from zero to the root's kappa_0. One quadratic fitted across
+//! that jump averages it: the edge vertex saw about kappa_0 / 2, the root turned by about kappa_0 a, and the
+//! ribbon sagged as one clamped half a cell further back (measured on the linear cantilever, L = 0.1 m:
+//! +5.4, +2.6, +1.3 % at 2.5, 1.25, 0.625 mm cells, first order). With the held nodes known
+//! ([`Bending::hold`]), the rest shape is split where the clamp's edge runs:
 //!
+//! ```text
+//! held triangles (all three nodes held)        no area: they cannot bend
+//! inner held node (every neighbour held)       no term
+//! edge held vertex i (a free neighbour)        fits x_j - x_i ~= u_j X_u + v_j X_v       (inner j: the clamp's plane)
+//!                                                   x_j - x_i ~= full quadratic             (free and edge j)
+//! free vertex                                  its fit leaves inner held nodes out
+//! ```
+//!
+//! so the edge vertex's second derivatives are the free side's, with the clamp's tangent plane, and its
+//! area is its free triangles' third (the 1D limit is the mirrored, second-order clamp of finite
+//! differences). The same linear cantilever then errs +0.24, +0.054, +0.013 % at 2.5, 1.25, 0.625 mm (second
+//! order; `the_linear_cantilever_converges_at_second_order`, and docs/physics.md for the elastica).
+//! A node held alone (a corner pin) has free neighbours only and keeps its full fit: a pin is no clamp.
+
 //! # Force, Jacobian, constraint
 //!
 //! Row r is one (vertex, second derivative) pair, with weight c_r = B A_i (2 B A_i for X_uv):
@@ -87,6 +102,8 @@ pub const ROWS: usize = 3;
 /// (no rows) for cloths without `bending_rigidity`.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Bending {
+    /// B of each vertex's cloth, N*m (kept to build again with clamps: [`Bending::hold`]).
+    pub rigidity: Vec<f64>,
     /// Row r's entries are `start[r]..start[r + 1]` of `col` and `weight` (off-diagonal, ascending j).
     pub start: Vec<u32>,
     /// Neighbour j of each entry.
@@ -162,7 +179,14 @@ fn solve5(mut m: [[f64; 5]; 5], mut b: Vec<[f64; 5]>) -> Option<Vec<[f64; 5]>> {
 /// The fitted rows of vertex `i` over the neighbours `ring` (rest positions `x`, rest unit normal `n`):
 /// for each neighbour its three weights (X_uu, X_uv, X_vv), 1/m^2, and the e_1 neighbour; `None` when the
 /// neighbourhood cannot be fitted.
-fn fit(i: usize, ring: &[u32], x: &[DVec3], n: DVec3) -> Option<(Vec<[f64; ROWS]>, u32)> {
+fn fit(
+    i: usize,
+    ring: &[u32],
+    x: &[DVec3],
+    n: DVec3,
+    held: &[bool],
+    inner: &[bool],
+) -> Option<(Vec<[f64; ROWS]>, u32)> {
     if ring.len() < 5 {
         return None;
     }
@@ -176,7 +200,9 @@ fn fit(i: usize, ring: &[u32], x: &[DVec3], n: DVec3) -> Option<(Vec<[f64; ROWS]
         .map(|&j| {
             let d = (x[j as usize] - x[i]) / h;
             let (u, v) = (d.dot(e1), d.dot(e2));
-            [u, v, 0.5 * u * u, u * v, 0.5 * v * v]
+            // Behind a held edge vertex the cloth is the clamp's rigid plane: its nodes fix the tangent only.
+            let q = if held[i] && inner[j as usize] { 0.0 } else { 1.0 };
+            [u, v, 0.5 * q * u * u, q * u * v, 0.5 * q * v * v]
         })
         .collect();
     let mut m = [[0.0; 5]; 5];
@@ -194,15 +220,31 @@ fn fit(i: usize, ring: &[u32], x: &[DVec3], n: DVec3) -> Option<(Vec<[f64; ROWS]
 }
 
 impl Bending {
-    /// The bending of the mesh `triangles` at rest positions `x` with rigidity `b` (N*m).
+    /// The bending of the mesh `triangles` at rest positions `x` with rigidity `b` (N*m), no node held.
     pub fn new(triangles: &[[u32; 3]], x: &[DVec3], b: f64) -> Bending {
+        Bending::build(triangles, x, &vec![b; x.len()], &vec![false; x.len()])
+    }
+
+    /// The same bending with the nodes `held` (by fixers) as clamps: built again from the rest shape `x`
+    /// (module docs, "Clamps"). Nothing changes when no node is held.
+    pub fn hold(&mut self, triangles: &[[u32; 3]], x: &[DVec3], held: &[bool]) {
+        if !self.is_empty() && held.iter().any(|&h| h) {
+            *self = Bending::build(triangles, x, &self.rigidity, held);
+        }
+    }
+
+    /// The bending of the mesh `triangles` at rest positions `x`, rigidity `b[i]` at vertex i (N*m), the
+    /// nodes `held` by fixers.
+    pub fn build(triangles: &[[u32; 3]], x: &[DVec3], b: &[f64], held: &[bool]) -> Bending {
         let n = x.len();
-        // One-rings, from the sorted edges, and a third of each triangle's area per vertex.
+        // One-rings, from the sorted edges, and a third of each triangle's area per vertex (none of a
+        // triangle held whole: it cannot bend).
         let mut edges: Vec<(u32, u32)> = Vec::with_capacity(6 * triangles.len());
         let mut area = vec![0.0f64; n];
         for t in triangles {
             let p = t.map(|i| x[i as usize]);
-            let third = (p[1] - p[0]).cross(p[2] - p[0]).length() / 6.0;
+            let rigid = t.iter().all(|&i| held[i as usize]);
+            let third = if rigid { 0.0 } else { (p[1] - p[0]).cross(p[2] - p[0]).length() / 6.0 };
             for k in 0..3 {
                 let (i, j) = (t[k], t[(k + 1) % 3]);
                 edges.push((i, j));
@@ -221,7 +263,10 @@ impl Bending {
         }
         let one = |i: usize| edges[ring_start[i]..ring_start[i + 1]].iter().map(|e| e.1);
         let normals = vertex_normals(triangles, x);
+        // Held nodes inside a clamp: every neighbour held too.
+        let inner: Vec<bool> = (0..n).map(|i| held[i] && one(i).all(|j| held[j as usize])).collect();
         let mut bending = Bending {
+            rigidity: b.to_vec(),
             start: vec![0],
             frame: vec![u32::MAX; n],
             rest: vec![DVec3::ZERO; ROWS * n],
@@ -230,16 +275,17 @@ impl Bending {
         for i in 0..n {
             let nrm = normals[i].normalize_or_zero();
             let ring1: Vec<u32> = one(i).collect();
-            let fitted = (b > 0.0 && area[i] > 0.0 && nrm != DVec3::ZERO)
+            let fitted = (b[i] > 0.0 && area[i] > 0.0 && nrm != DVec3::ZERO)
                 .then(|| {
-                    let one_ring = (ring1.len() >= 6).then(|| fit(i, &ring1, x, nrm)).flatten();
+                    let one_ring = (ring1.len() >= 6).then(|| fit(i, &ring1, x, nrm, held, &inner)).flatten();
                     one_ring.map(|f| (ring1.clone(), f)).or_else(|| {
                         let mut ring2: Vec<u32> =
                             ring1.iter().flat_map(|&j| one(j as usize)).chain(ring1.clone()).collect();
                         ring2.sort_unstable();
                         ring2.dedup();
-                        ring2.retain(|&j| j as usize != i);
-                        fit(i, &ring2, x, nrm).map(|f| (ring2, f))
+                        // A free vertex's fit does not reach into a clamp past its edge.
+                        ring2.retain(|&j| j as usize != i && (held[i] || !inner[j as usize]));
+                        fit(i, &ring2, x, nrm, held, &inner).map(|f| (ring2, f))
                     })
                 })
                 .flatten();
@@ -251,7 +297,7 @@ impl Bending {
                             bending.weight.push(wj[r]);
                         }
                         let factor = if r == 1 { 2.0 } else { 1.0 };
-                        factor * b * area[i]
+                        factor * b[i] * area[i]
                     }
                     None => 0.0,
                 };
@@ -351,17 +397,17 @@ impl Bending {
 
     /// The current vertex normals when some vertex is curved (else none).
     fn normals(&self, x: &[DVec3]) -> Vec<DVec3> {
+        let mut n = Vec::new();
         if self.curved {
-            vertex_normals(&self.triangles, x)
-        } else {
-            Vec::new()
+            vertex_normals_into(&self.triangles, x, &mut n);
         }
+        n
     }
 
     /// y_r = c_r (X_r - R Xr_r) of every row into `scratch.y`, J.
     fn y_into(&self, x: &[DVec3], scratch: &mut BendingScratch, par: Parallel) {
         if self.curved {
-            scratch.normal = vertex_normals(&self.triangles, x);
+            vertex_normals_into(&self.triangles, x, &mut scratch.normal);
         }
         let BendingScratch { y, normal } = scratch;
         y.resize(self.coef.len(), DVec3::ZERO);
@@ -486,11 +532,15 @@ impl Bending {
     }
 
     /// One Gauss-Seidel pass of the xpbd bending constraints over the predicted positions `p` (module
-    /// docs), with inverse masses `w`, step `h` and the multipliers `lambda` (one per row).
+    /// docs), with inverse masses `w`, step `h` and the multipliers `lambda` (one per row); `normals` is
+    /// scratch for curved rest shapes.
     #[allow(clippy::needless_range_loop)] // rows, multipliers and coefficients indexed alike
-    pub fn project(&self, p: &mut [DVec3], w: &[f64], h: f64, lambda: &mut [DVec3]) {
+    pub fn project(&self, p: &mut [DVec3], w: &[f64], h: f64, lambda: &mut [DVec3], normals: &mut Vec<DVec3>) {
         // Curved vertices' normals at the pass's start (they turn little within one pass).
-        let normals = self.normals(p);
+        if self.curved {
+            vertex_normals_into(&self.triangles, p, normals);
+        }
+        let normals = &normals[..];
         for r in 0..self.coef.len() {
             let c = self.coef[r];
             if c == 0.0 {
@@ -504,7 +554,7 @@ impl Bending {
             if wsum == 0.0 {
                 continue;
             }
-            let constraint = self.second_derivative(r, p) - self.rest_now(r, p, &normals);
+            let constraint = self.second_derivative(r, p) - self.rest_now(r, p, normals);
             let alpha = 1.0 / (c * h * h);
             if !alpha.is_finite() {
                 continue;
@@ -531,6 +581,7 @@ impl Bending {
         }
         let base = *self.start.last().unwrap_or(&0);
         let row_base = self.coef.len() as u32;
+        self.rigidity.extend_from_slice(&other.rigidity);
         self.start.extend(other.start.iter().skip(1).map(|s| s + base));
         self.col.extend(other.col.iter().map(|j| j + offset));
         self.weight.extend_from_slice(&other.weight);
@@ -549,6 +600,7 @@ impl Bending {
     /// An empty bending over `n` nodes (a cloth without `bending_rigidity`), so cloths can be joined.
     pub fn none(n: usize) -> Bending {
         Bending {
+            rigidity: vec![0.0; n],
             start: vec![0; ROWS * n + 1],
             diag: vec![0.0; ROWS * n],
             coef: vec![0.0; ROWS * n],
@@ -569,7 +621,15 @@ fn frame_of(xi: DVec3, xf: DVec3, n: DVec3) -> (DVec3, DVec3) {
 
 /// Area-weighted vertex normals (unnormalised), m^2.
 fn vertex_normals(triangles: &[[u32; 3]], x: &[DVec3]) -> Vec<DVec3> {
-    let mut n = vec![DVec3::ZERO; x.len()];
+    let mut n = Vec::new();
+    vertex_normals_into(triangles, x, &mut n);
+    n
+}
+
+/// [`vertex_normals`] into `n` (its buffer reused).
+fn vertex_normals_into(triangles: &[[u32; 3]], x: &[DVec3], n: &mut Vec<DVec3>) {
+    n.clear();
+    n.resize(x.len(), DVec3::ZERO);
     for t in triangles {
         let p = t.map(|i| x[i as usize]);
         let c = (p[1] - p[0]).cross(p[2] - p[0]);
@@ -577,7 +637,6 @@ fn vertex_normals(triangles: &[[u32; 3]], x: &[DVec3]) -> Vec<DVec3> {
             n[i as usize] += c;
         }
     }
-    n
 }
 
 #[cfg(test)]

@@ -298,6 +298,8 @@ impl Simulation {
             }
             fixers.push(fixer);
         }
+        let held: Vec<bool> = cloth.pinned_by.iter().map(Option::is_some).collect();
+        cloth.bending.hold(&cloth.triangles, &positions, &held);
         if let Some(shortest) = cloth
             .springs
             .rest

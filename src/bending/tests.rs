@@ -223,3 +223,73 @@ fn a_narrow_strip_bent_along_its_length_stores_b_kappa_squared_over_two() {
         assert!((ratio - 1.0).abs() < 0.005, "{cell}: {ratio}");
     }
 }
+
+/// The linear cantilever (small deflection) of a ribbon `mesh` whose nodes `held` are clamped: solves
+/// Q y = m g on the free nodes by conjugate gradients and returns the mean tip deflection over
+/// rho g L^4 / (8 B), less one.
+fn linear_cantilever(mesh: &Mesh, held: &[bool], bend: &Bending, rho: f64, b: f64, l: f64) -> f64 {
+    let n = mesh.vertices.len();
+    let m = crate::material::lumped_masses(&mesh.triangles, &mesh.vertices, rho);
+    let free = |v: &mut Vec<f64>| (0..n).for_each(|i| v[i] = if held[i] { 0.0 } else { v[i] });
+    let (mut y, mut q, mut pv) = (vec![], vec![], vec![DVec3::ZERO; n]);
+    let mut apply = |p: &[f64]| -> Vec<f64> {
+        pv.iter_mut().zip(p).for_each(|(v, &p)| *v = DVec3::new(0.0, p, 0.0));
+        bend.product(&pv, &mut y, &mut q, Parallel::No);
+        let mut out: Vec<f64> = q.iter().map(|q| q.y).collect();
+        free(&mut out);
+        out
+    };
+    let diag: Vec<f64> = (0..n).map(|i| if held[i] { 1.0 } else { bend.diagonal(i) }).collect();
+    let dot = |a: &[f64], b: &[f64]| a.iter().zip(b).map(|(a, b)| a * b).sum::<f64>();
+    let mut x = vec![0.0; n];
+    let mut r: Vec<f64> = (0..n).map(|i| m[i] * 9.81).collect();
+    free(&mut r);
+    let mut z: Vec<f64> = r.iter().zip(&diag).map(|(a, d)| a / d).collect();
+    let mut p = z.clone();
+    let mut rz = dot(&r, &z);
+    let r0 = rz;
+    for _ in 0..100_000 {
+        let ap = apply(&p);
+        let alpha = rz / dot(&p, &ap);
+        for i in 0..n {
+            x[i] += alpha * p[i];
+            r[i] -= alpha * ap[i];
+        }
+        z = r.iter().zip(&diag).map(|(a, d)| a / d).collect();
+        let rz1 = dot(&r, &z);
+        if rz1 < 1e-26 * r0 {
+            break;
+        }
+        for i in 0..n {
+            p[i] = z[i] + rz1 / rz * p[i];
+        }
+        rz = rz1;
+    }
+    let xmax = mesh.vertices.iter().map(|p| p.x).fold(f64::NEG_INFINITY, f64::max);
+    let tip: Vec<usize> = (0..n).filter(|&i| (mesh.vertices[i].x - xmax).abs() < 1e-9).collect();
+    let d = tip.iter().map(|&i| x[i]).sum::<f64>() / tip.len() as f64;
+    d / (rho * 9.81 * l.powi(4) / (8.0 * b)) - 1.0
+}
+
+/// Peirce's ribbon (L = 0.1 m free, 2 cm wide, clamped over 5 mm) at small deflection against
+/// rho g L^4 / (8 B). What used to go wrong: one quadratic fitted across the clamp's edge averaged the
+/// curvature's jump there, and the ribbon sagged as if clamped half a cell back (+5.4 % at 2.5 mm, first
+/// order). Now the error is second order: +1.4 % at 5 mm, +0.24 % at 2.5 mm on the grid.
+#[test]
+fn the_linear_cantilever_converges_at_second_order() {
+    let (l, w, clamp, rho, b): (f64, f64, f64, f64, f64) = (0.1, 0.02, 0.005, 0.2, 1e-4);
+    let size = l + clamp;
+    let x0 = -size / 2.0;
+    let run = |mesh: &Mesh, cell: f64| {
+        let held: Vec<bool> = mesh.vertices.iter().map(|p| p.x <= x0 + clamp + 0.1 * cell).collect();
+        let mut bend = Bending::new(&mesh.triangles, &mesh.vertices, b);
+        bend.hold(&mesh.triangles, &mesh.vertices, &held);
+        linear_cantilever(mesh, &held, &bend, rho, b, l)
+    };
+    let cells = |cell: f64| [(size / cell).round() as usize, (w / cell).round() as usize];
+    let coarse = run(&Mesh::grid([size, w], cells(0.005)), 0.005);
+    let fine = run(&Mesh::grid([size, w], cells(0.0025)), 0.0025);
+    let report = format!("5 mm {:+.3} %, 2.5 mm {:+.3} %", 1e2 * coarse, 1e2 * fine);
+    println!("{report}");
+    assert!(fine.abs() < 0.005 && fine.abs() < 0.3 * coarse.abs(), "{report}");
+}

@@ -51,6 +51,8 @@ pub struct Xpbd {
     lambda: Vec<f64>,
     /// The bending constraints' multipliers, one vector per row.
     bend_lambda: Vec<DVec3>,
+    /// Vertex normals of a curved rest shape's bending (scratch).
+    bend_normals: Vec<DVec3>,
     scratch: ForceScratch,
 }
 
@@ -63,6 +65,7 @@ impl Xpbd {
             a: vec![DVec3::ZERO; cloth.nodes()],
             lambda: vec![0.0; cloth.springs.len()],
             bend_lambda: vec![DVec3::ZERO; cloth.bending.rows()],
+            bend_normals: Vec::new(),
             scratch: ForceScratch::default(),
         }
     }
@@ -111,7 +114,7 @@ impl Xpbd {
                 self.lambda[s] += dl;
             }
             if !cloth.bending.is_empty() {
-                cloth.bending.project(&mut self.p, w, h, &mut self.bend_lambda);
+                cloth.bending.project(&mut self.p, w, h, &mut self.bend_lambda, &mut self.bend_normals);
             }
         }
         #[allow(clippy::needless_range_loop)] // several arrays indexed alike

@@ -158,8 +158,9 @@ fn explore_ribbon() {
 }
 
 /// Peirce's cantilever at Gamma = 1, 8 and 32 on 5 mm cells, both grid patterns, with the implicit scheme
-/// and symplectic Euler: the tip drop within 5 % of the heavy elastica (measured +3.6, +2.3 and +1.5 %; the
-/// remaining gap is the model's, the same with every integrator and pattern: see the module docs).
+/// and symplectic Euler: the tip drop within 2 % of the heavy elastica (measured +1.37, +0.98 and +0.87 %).
+/// What used to go wrong: the clamp's edge was fitted across the curvature's jump, and the ribbon sagged as
+/// if clamped half a cell back, an error that grew from 5 to 2.5 mm (+3.6 to +5.3 % at Gamma 1).
 #[test]
 fn a_ribbon_sags_like_the_heavy_elastica() {
     let mut report = Vec::new();
@@ -174,17 +175,33 @@ fn a_ribbon_sags_like_the_heavy_elastica() {
             1e3 * elastica_drop(gamma) * L,
             100.0 * err
         ));
-        assert!(err.abs() < 0.05, "{}", report.join("\n"));
+        assert!(err.abs() < 0.02, "{}", report.join("\n"));
     }
     println!("{}", report.join("\n"));
 }
 
-/// At small deflection the tip drops rho g L^4 / (8 B) (Euler-Bernoulli), within 5 %.
+/// At 2.5 mm cells the tip drop is within 2 % at Gamma = 1, 8 and 32 and nearer the elastica than at 5 mm
+/// (measured +0.24, +0.19, +0.17 %; 5 mm: +1.37, +0.98, +0.87 %).
+#[test]
+#[ignore = "slow: 40 to 90 s a ribbon with today's implicit solve (its speed is issue 28's solver part)"]
+fn a_finer_ribbon_sags_nearer_the_heavy_elastica() {
+    let mut report = Vec::new();
+    for gamma in [1.0, 8.0, 32.0] {
+        let (_, coarse) = error(0.005, gamma, IMPLICIT);
+        let (_, fine) = error(0.0025, gamma, IMPLICIT);
+        report.push(format!("Gamma {gamma}: 5 mm {:+.2} %, 2.5 mm {:+.2} %", 1e2 * coarse, 1e2 * fine));
+        assert!(fine.abs() < 0.02 && fine.abs() < coarse.abs(), "{}", report.join("\n"));
+    }
+    println!("{}", report.join("\n"));
+}
+
+/// At small deflection the tip drops rho g L^4 / (8 B) (Euler-Bernoulli), within 2 % (measured on the
+/// linear problem: +1.4 % at 5 mm cells).
 #[test]
 fn a_stiff_ribbon_drops_rho_g_l4_over_8_b() {
     let gamma = 0.25;
     let b = RHO * G * L.powi(3) / gamma;
     let drop = tip_drop("small", &ribbon(0.005, gamma, IMPLICIT));
     let linear = RHO * G * L.powi(4) / (8.0 * b);
-    assert!((drop / linear - 1.0).abs() < 0.05, "drape {drop} m, rho g L^4 / (8 B) {linear} m");
+    assert!((drop / linear - 1.0).abs() < 0.02, "drape {drop} m, rho g L^4 / (8 B) {linear} m");
 }
