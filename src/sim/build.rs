@@ -203,6 +203,9 @@ impl Simulation {
             ));
         }
         let fixers = pin_to_fixers(&scene, &mut cloth, &positions)?;
+        // The clamp holds tangents too: bending's fits stop at the held nodes (Bending::hold).
+        let held: Vec<bool> = cloth.pinned_by.iter().map(Option::is_some).collect();
+        cloth.bending.hold(&cloth.triangles, &positions, &held);
         if let Some(shortest) = cloth
             .springs
             .rest
