@@ -51,7 +51,12 @@ struct Row {
     outcome: Outcome,
     sim: Simulation,
     error: Option<f64>,
+    /// The lowest and highest value of each series it plotted.
+    spans: Spans,
 }
+
+/// The lowest and highest value of each series a run plotted.
+type Spans = Vec<(Entity, [f64; 2])>;
 
 pub fn compare(args: CompareArgs) -> Result<(), Failure> {
     args.scene_args.refuse("compare", true, false, false)?;
@@ -176,6 +181,7 @@ pub fn compare(args: CompareArgs) -> Result<(), Failure> {
         title: if integrators_only { "integrators side by side" } else { "variants side by side" },
         reference: reference_sim.is_some(),
         cloths: sims.first().map(record::cloth_names).unwrap_or_default(),
+        ranges: Vec::new(),
     };
     let stream = record::open_stream(
         &Sink::File(output.temp_path().to_path_buf()),
@@ -186,13 +192,14 @@ pub fn compare(args: CompareArgs) -> Result<(), Failure> {
     .map_err(Failure::Other)?;
     let reference_substeps_used = reference_sim.as_ref().map(|s| s.scene.substeps as u64);
     let all: Vec<&Simulation> = sims.iter().chain(reference_sim.as_ref()).collect();
-    let place = Placement::of(&axes, &all);
+    let cells: Vec<Vec<usize>> = variants.iter().map(|v| v.cell.clone()).collect();
+    let place = Placement::of(&axes, &cells, &all);
     let scale = ErrorScale::for_extent(place.extent);
     let layout = || -> anyhow::Result<()> {
         stream.rec.log_static("/", &rerun::ViewCoordinates::RIGHT_HAND_Y_UP())?;
-        for (i, v) in variants.iter().enumerate() {
-            let label = if integrators_only { v.name.clone() } else { short_label(v) };
-            place.log(&stream, &v.name, place.offset(&v.cell), &label, variant_colour(i))?;
+        place.log_bounds(&stream)?;
+        for (i, (v, at)) in variants.iter().zip(&place.offsets).enumerate() {
+            place.log(&stream, &v.name, *at, &v.label_parts().join("\n"), variant_colour(i))?;
         }
         record::log_legend(&stream.rec, reference_sim.as_ref().map(|_| &scale))?;
         if reference_sim.is_some() {
@@ -207,14 +214,15 @@ pub fn compare(args: CompareArgs) -> Result<(), Failure> {
         let reference_handle = reference_sim.take().map(|mut sim| {
             let stream = stream.clone();
             let frames = &frames;
-            scope.spawn(move || -> anyhow::Result<Outcome> {
+            scope.spawn(move || -> anyhow::Result<(Outcome, Spans)> {
                 let _finish = FinishOnDrop(frames);
                 let mut rec = Recorder::new(stream, "reference/", lines).tinted(REFERENCE_GREY);
                 let mut push = |sim: &Simulation, _: Option<&mut Recorder>| {
                     frames.push(&sim.state.x);
                     Ok(())
                 };
-                simulate_watched(&mut sim, Some(&mut rec), None, &mut push)
+                let outcome = simulate_watched(&mut sim, Some(&mut rec), None, &mut push)?;
+                Ok((outcome, rec.spans()))
             })
         });
         let handles: Vec<_> = sims
@@ -225,9 +233,10 @@ pub fn compare(args: CompareArgs) -> Result<(), Failure> {
                 let stream = stream.clone();
                 let frames = &frames;
                 let scale = &scale;
+                let place = &place;
                 scope.spawn(move || -> anyhow::Result<Row> {
                     let prefix = format!("{}/", variant.name);
-                    let mut rec = Recorder::new(stream, &prefix, lines).tinted(variant_colour(i));
+                    let mut rec = Recorder::new(stream.clone(), &prefix, lines).tinted(variant_colour(i));
                     if with_reference {
                         rec = rec.coloured_by_error(*scale);
                     }
@@ -255,7 +264,14 @@ pub fn compare(args: CompareArgs) -> Result<(), Failure> {
                     };
                     let mut outcome = simulate_watched(&mut sim, Some(&mut rec), None, &mut measure)?;
                     outcome.wall = (outcome.wall - waited).max(0.0);
-                    Ok(Row { variant, outcome, sim, error: worst })
+                    if let Some(d) = &outcome.diverged {
+                        let label = format!("{} (diverged at frame {})", variant.name, d.frame);
+                        rec.mark_diverged(&sim, d.frame, d.time, &label)?;
+                        let text = format!("{}\n(diverged at frame {})", variant.label_parts().join("\n"), d.frame);
+                        place.label(&stream, &variant.name, &text, variant_colour(i))?;
+                    }
+                    let spans = rec.spans();
+                    Ok(Row { variant, outcome, sim, error: worst, spans })
                 })
             })
             .collect();
@@ -265,9 +281,21 @@ pub fn compare(args: CompareArgs) -> Result<(), Failure> {
             reference_handle.map(|h| h.join().unwrap_or_else(|_| Err(anyhow::anyhow!("the reference run panicked"))));
         (results, reference_outcome)
     });
+    let rows = results.into_iter().collect::<anyhow::Result<Vec<_>>>();
+    let reference_run = reference_outcome.transpose();
+    if let (Ok(rows), Ok(reference)) = (&rows, &reference_run) {
+        // Some diverged, some did not: the layout again, each plot's y-range that of the runs that did not.
+        let healthy = rows.iter().filter(|r| r.outcome.diverged.is_none()).map(|r| &r.spans);
+        let reference = reference.iter().filter(|(o, _)| o.diverged.is_none()).map(|(_, s)| s);
+        let ranges = healthy_ranges(healthy.chain(reference));
+        if rows.iter().any(|r| r.outcome.diverged.is_some()) && !ranges.is_empty() {
+            let view = record::blueprint::CompareView { ranges, ..view };
+            record::send_layout(&stream.rec, &record::blueprint::compare(&names, &view)).map_err(Failure::Other)?;
+        }
+    }
     record::close_stream(stream).map_err(Failure::Other)?;
-    let rows = results.into_iter().collect::<anyhow::Result<Vec<_>>>().map_err(Failure::Other)?;
-    let reference_outcome = reference_outcome.transpose().map_err(Failure::Other)?;
+    let rows = rows.map_err(Failure::Other)?;
+    let reference_outcome = reference_run.map_err(Failure::Other)?.map(|(o, _)| o);
     let final_path = output.commit()?;
     if !args.quiet {
         print_table(&rows, reference_outcome.is_some());
@@ -313,6 +341,27 @@ pub fn compare(args: CompareArgs) -> Result<(), Failure> {
         )?;
     }
     verdict(&rows)
+}
+
+/// Each series' y-range over `runs` (the spans of the runs that did not diverge): their lowest to highest
+/// value, widened by 5 % of the span on each side (a flat series by 5 % of its value, or 1e-9) so no line
+/// lies on the plot's edge.
+fn healthy_ranges<'a>(runs: impl Iterator<Item = &'a Vec<(Entity, [f64; 2])>>) -> Vec<(Entity, [f64; 2])> {
+    let mut out: Vec<(Entity, [f64; 2])> = Vec::new();
+    for (e, [lo, hi]) in runs.flatten() {
+        match out.iter_mut().find(|(o, _)| o == e) {
+            Some((_, span)) => *span = [span[0].min(*lo), span[1].max(*hi)],
+            None => out.push((*e, [*lo, *hi])),
+        }
+    }
+    for (_, span) in &mut out {
+        let pad = match span[1] - span[0] {
+            d if d > 0.0 => 0.05 * d,
+            _ => (0.05 * span[0].abs()).max(1e-9),
+        };
+        *span = [span[0] - pad, span[1] + pad];
+    }
+    out
 }
 
 /// The grey the reference is drawn and plotted in.
@@ -367,22 +416,72 @@ fn reference_overrides(text: &str) -> Result<Vec<String>, Failure> {
     Ok(items)
 }
 
-/// Where each variant goes: a grid with the last axis along X and the rows downwards, spaced by 1.4 times
-/// the largest cloth's extent.
+/// The width over the height the grid of variants aims at: the 3D view is a little wider than tall.
+const GRID_ASPECT: f64 = 1.3;
+
+/// A grid's shape is kept to the axes (rows of one key, columns of another) unless that is more than this
+/// factor wider or taller than [`GRID_ASPECT`]; then the variants wrap, in product order.
+const GRID_SLACK: f64 = 2.5;
+
+/// The grid of variants: each variant's column and row, for any number of variants and of axes.
+///
+/// The axes split into rows (the first ones) and columns (the rest), or the other way round, whichever
+/// shape comes nearest [`GRID_ASPECT`]; with one long axis (six integrators) or a split far from it, the
+/// variants wrap into `ceil(sqrt(n * GRID_ASPECT))` columns in product order.
+fn grid(sizes: &[usize], cells: &[Vec<usize>]) -> (usize, usize, Vec<(usize, usize)>) {
+    let n = cells.len().max(1);
+    let index = |cell: &[usize], axes: std::ops::Range<usize>| {
+        axes.fold(0usize, |i, a| i * sizes[a] + cell.get(a).copied().unwrap_or(0))
+    };
+    let prod = |axes: std::ops::Range<usize>| sizes[axes].iter().product::<usize>().max(1);
+    let off = |cols: usize, rows: usize| ((cols as f64 / rows as f64).ln() - GRID_ASPECT.ln()).abs();
+    // (columns are axes[k..] when `!rows_last`, else axes[..k]; rows the others)
+    let mut best: Option<(f64, usize, bool)> = None;
+    for k in 0..=sizes.len() {
+        for rows_last in [false, true] {
+            let (c, r) =
+                if rows_last { (prod(0..k), prod(k..sizes.len())) } else { (prod(k..sizes.len()), prod(0..k)) };
+            let score = off(c, r);
+            if best.is_none_or(|(b, _, _)| score < b - 1e-9) {
+                best = Some((score, k, rows_last));
+            }
+        }
+    }
+    match best {
+        Some((score, k, rows_last)) if score <= GRID_SLACK.ln() => {
+            let (cols_axes, rows_axes) = if rows_last { (0..k, k..sizes.len()) } else { (k..sizes.len(), 0..k) };
+            let place = cells.iter().map(|c| (index(c, cols_axes.clone()), index(c, rows_axes.clone()))).collect();
+            (prod(cols_axes), prod(rows_axes), place)
+        }
+        _ => {
+            let cols = ((n as f64 * GRID_ASPECT).sqrt().ceil() as usize).clamp(1, n);
+            let place = (0..cells.len()).map(|i| (i % cols, i / cols)).collect();
+            (cols, n.div_ceil(cols), place)
+        }
+    }
+}
+
+/// Where each variant goes: the cells of [`grid`], spaced by 1.4 times the largest cloth's extent, columns
+/// along X and rows downwards (from the viewer's oblique default camera, rows one behind the other would
+/// overlap), centred on the origin so the view's default camera, which frames what is drawn, frames them all.
 struct Placement {
-    /// Axis lengths.
-    sizes: Vec<usize>,
+    /// Each variant's offset, in product order, m.
+    offsets: Vec<DVec3>,
+    /// Columns and rows of the grid.
+    cols: usize,
+    rows: usize,
     /// Step between columns and between rows, m.
-    column: DVec3,
-    row: DVec3,
+    spacing: f64,
     /// The largest cloth extent, m.
     extent: f64,
     /// The label's position in a variant's frame.
     top: [f32; 3],
+    /// The middle of where a cloth goes, in a variant's frame, m.
+    centre: DVec3,
 }
 
 impl Placement {
-    fn of(axes: &[Axis], sims: &[&Simulation]) -> Placement {
+    fn of(axes: &[Axis], cells: &[Vec<usize>], sims: &[&Simulation]) -> Placement {
         let mut lo = DVec3::splat(f64::INFINITY);
         let mut hi = DVec3::splat(f64::NEG_INFINITY);
         for s in sims {
@@ -393,32 +492,41 @@ impl Placement {
         let size = (hi - lo).max(DVec3::splat(1e-3));
         let extent = size.max_element();
         let spacing = 1.4 * extent;
-        // Rows go down: from the viewer's oblique default camera, rows one behind the other would overlap.
-        let row = DVec3::new(0.0, -spacing, 0.0);
         let top = [((lo.x + hi.x) / 2.0) as f32, (hi.y + 0.1 * spacing) as f32, ((lo.z + hi.z) / 2.0) as f32];
-        Placement {
-            sizes: axes.iter().map(|a| a.values.len()).collect(),
-            column: DVec3::new(spacing, 0.0, 0.0),
-            row,
-            extent,
-            top,
-        }
+        let sizes: Vec<usize> = axes.iter().map(|a| a.values.len()).collect();
+        let (cols, rows, place) = grid(&sizes, cells);
+        let offsets = place
+            .iter()
+            .map(|&(c, r)| {
+                DVec3::new(
+                    (c as f64 - 0.5 * (cols as f64 - 1.0)) * spacing,
+                    -(r as f64 - 0.5 * (rows as f64 - 1.0)) * spacing,
+                    0.0,
+                )
+            })
+            .collect();
+        // A cloth hangs up to one extent below where it starts.
+        let centre = (lo + hi) * 0.5 - DVec3::new(0.0, 0.5 * extent, 0.0);
+        Placement { offsets, cols, rows, spacing, extent, top, centre }
     }
 
-    /// The offset of the variant in `cell` (its index on each axis), centred on the columns.
-    fn offset(&self, cell: &[usize]) -> DVec3 {
-        let (cols, last) = match (self.sizes.last(), cell.last()) {
-            (Some(&n), Some(&c)) => (n, c),
-            _ => (1, 0),
-        };
-        let row = cell[..cell.len().saturating_sub(1)].iter().zip(&self.sizes).fold(0usize, |r, (&c, &n)| r * n + c);
-        (last as f64 - 0.5 * (cols as f64 - 1.0)) * self.column + row as f64 * self.row
+    /// Logs invisible corners around the grid, as deep as it is wide: the viewer's default camera looks at
+    /// what is drawn from an oblique angle and a distance set by its bounding box, which a flat wall of
+    /// cloths leaves too close to show the outer columns.
+    fn log_bounds(&self, stream: &record::Stream) -> anyhow::Result<()> {
+        let half = DVec3::new(self.cols as f64, self.rows as f64, 0.0) * 0.5 * self.spacing;
+        let depth = 0.5 * half.x.max(half.y);
+        let corners =
+            [DVec3::new(-half.x, -half.y, -depth), DVec3::new(half.x, half.y, depth)].map(|c| c + self.centre);
+        let points = rerun::Points3D::new(corners.map(|c| c.as_vec3().to_array())).with_radii([0.0f32]);
+        stream.rec.log_static(Entity::GridBounds.path(), &points)?;
+        Ok(())
     }
 
-    /// A place to the right of the grid's first row.
+    /// A place to the right of the grid's first row (where the reference goes, hidden by default).
     fn beside(&self) -> DVec3 {
-        let cols = self.sizes.last().copied().unwrap_or(1);
-        (0.5 * (cols as f64 - 1.0) + 1.0) * self.column
+        let first_row = self.offsets.first().map_or(0.0, |o| o.y);
+        DVec3::new((0.5 * (self.cols as f64 - 1.0) + 1.0) * self.spacing, first_row, 0.0)
     }
 
     /// Logs a subtree's static offset and its label.
@@ -427,9 +535,14 @@ impl Placement {
         stream
             .rec
             .log_static(Entity::World.under(&prefix), &rerun::Transform3D::from_translation(at.as_vec3().to_array()))?;
+        self.label(stream, name, label, colour)
+    }
+
+    /// Logs a subtree's label, in its colour: what names a variant (the plots have no legend).
+    fn label(&self, stream: &record::Stream, name: &str, label: &str, colour: [u8; 3]) -> anyhow::Result<()> {
         let [r, g, b] = colour;
         stream.rec.log_static(
-            Entity::Label.under(&prefix),
+            Entity::Label.under(&format!("{name}/")),
             &rerun::Points3D::new([self.top])
                 .with_labels([label.to_owned()])
                 .with_colors([rerun::Color::from_rgb(r, g, b)])
@@ -438,12 +551,6 @@ impl Placement {
         )?;
         Ok(())
     }
-}
-
-/// A variant's label: each value in full, one per line, after its key's last part (`substeps=10`).
-fn short_label(v: &Variant) -> String {
-    let line = |(k, val): &(String, String)| format!("{}={val}", k.rsplit('.').next().unwrap_or(k));
-    v.values.iter().map(line).collect::<Vec<_>>().join("\n")
 }
 
 /// A variant's entry in the summary's `variants` list.
@@ -527,4 +634,55 @@ fn verdict(rows: &[Row]) -> Result<(), Failure> {
         return Err(Failure::Diverged(diverged.join("\n")));
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Every cell of the product of axes of `sizes`, the last axis fastest.
+    fn cells(sizes: &[usize]) -> Vec<Vec<usize>> {
+        let mut out = vec![vec![]];
+        for &n in sizes {
+            out = out.into_iter().flat_map(|c| (0..n).map(move |i| [c.clone(), vec![i]].concat())).collect();
+        }
+        out
+    }
+
+    /// The grid's columns and rows, checking every variant has a cell of its own inside it.
+    fn shape(sizes: &[usize]) -> (usize, usize) {
+        let c = cells(sizes);
+        let (cols, rows, place) = grid(sizes, &c);
+        let mut seen = place.clone();
+        seen.sort();
+        seen.dedup();
+        assert_eq!(seen.len(), c.len(), "{sizes:?}: one cell each");
+        assert!(place.iter().all(|&(x, y)| x < cols && y < rows), "{sizes:?}: inside {cols} x {rows}");
+        (cols, rows)
+    }
+
+    /// Issue 32: six integrators stood in one row whose ends were out of view; two keys and one integrator
+    /// in one column. The grid stays near the view's shape for any count and any number of axes, keeping
+    /// an axis to rows or columns where that shape allows.
+    #[test]
+    fn the_grid_fits_the_view_for_any_number_of_variants_and_axes() {
+        assert_eq!(shape(&[1]), (1, 1));
+        assert_eq!(shape(&[3]), (3, 1), "the default three side by side");
+        assert_eq!(shape(&[6]), (3, 2), "six integrators: three columns, two rows");
+        assert_eq!(shape(&[4, 2]), (4, 2), "four substeps in columns, two integrators in rows");
+        assert_eq!(shape(&[3, 2, 1]), (3, 2), "two keys and one integrator: not one column");
+        assert_eq!(shape(&[2, 2, 2]), (4, 2));
+        for n in 1..=64 {
+            let (cols, rows) = shape(&[n]);
+            let aspect = cols as f64 / rows as f64;
+            assert!(cols * rows < n + cols, "{n}: no empty row");
+            assert!(n < 3 || (0.5..=3.0).contains(&aspect), "{n}: {cols} x {rows}");
+        }
+        // Products of several axes keep near the view's shape too.
+        for sizes in [[2, 3, 4], [4, 4, 4], [1, 8, 1], [5, 1, 3]] {
+            let (cols, rows) = shape(&sizes);
+            let aspect = cols as f64 / rows as f64;
+            assert!((0.4..=3.3).contains(&aspect), "{sizes:?}: {cols} x {rows}");
+        }
+    }
 }

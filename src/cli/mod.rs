@@ -127,10 +127,14 @@ enum Command {
     /// Simulate a scene and write a recording (the default command).
     Run(RunArgs),
     /// Load and check a scene without running it; print what it would build.
+    // The shared options a command refuses ([`SceneArgs::refuse`]) are left out of its help.
+    #[command(mut_arg("threads", |a| a.hide(true)))]
     Check(CheckArgs),
     /// Run one scene with several integrators into one recording, side by side.
+    #[command(mut_arg("integrator", |a| a.hide(true)))]
     Compare(CompareArgs),
     /// Time a scene: milliseconds per frame, nanoseconds per spring update, peak memory.
+    #[command(mut_arg("duration", |a| a.hide(true)))]
     Bench(BenchArgs),
     /// Read recordings back and check they are complete and valid.
     Verify(VerifyArgs),

@@ -156,7 +156,7 @@ fn with_key(world: Spatial3DView) -> rerun::blueprint::ContainerLike {
 }
 
 /// What a comparison's layout shows besides its variants.
-#[derive(Clone, Debug, PartialEq, Eq)]
+#[derive(Clone, Debug, PartialEq)]
 pub struct CompareView {
     /// The 3D view's title.
     pub title: &'static str,
@@ -164,48 +164,97 @@ pub struct CompareView {
     pub reference: bool,
     /// The cloths' names when there are several, else empty.
     pub cloths: Vec<String>,
+    /// The y-range of the plot of each entity given, low and high: the span of the variants that did not
+    /// diverge (a diverged variant's last frames would set the axis, and the others be flat lines at 0).
+    pub ranges: Vec<(Entity, [f64; 2])>,
 }
 
 impl Default for CompareView {
     fn default() -> Self {
-        CompareView { title: "variants side by side", reference: false, cloths: Vec::new() }
+        CompareView { title: "variants side by side", reference: false, cloths: Vec::new(), ranges: Vec::new() }
+    }
+}
+
+/// A blueprint and the view properties Rerun 0.36's Rust blueprint cannot set on a `TimeSeriesView` (its
+/// `ScalarAxis` and `PlotLegend`, which the viewer reads at `view/<id>/ScalarAxis` and `view/<id>/PlotLegend`
+/// in the blueprint store): [`super::open_stream`] logs them beside the blueprint.
+#[derive(Debug)]
+pub struct Layout {
+    /// The views and panels.
+    pub blueprint: Blueprint,
+    /// The plots whose properties are set.
+    pub plots: Vec<PlotProperties>,
+}
+
+/// One plot's properties (see [`Layout`]).
+#[derive(Clone, Debug, PartialEq)]
+pub struct PlotProperties {
+    /// The view's path in the blueprint store, `view/<id>`.
+    pub view: String,
+    /// The entity it plots, under each run's prefix.
+    pub entity: Entity,
+    /// Its y-range, low and high (none: the viewer fits the data).
+    pub range: Option<[f64; 2]>,
+    /// Whether its legend is shown.
+    pub legend: bool,
+}
+
+impl From<Blueprint> for Layout {
+    fn from(blueprint: Blueprint) -> Layout {
+        Layout { blueprint, plots: Vec::new() }
     }
 }
 
 /// Layout for a comparison of `runs` (the variants' names, which are the entity prefixes).
-pub fn compare(runs: &[String], view: &CompareView) -> Blueprint {
+pub fn compare(runs: &[String], view: &CompareView) -> Layout {
     compare_from(runs, view, Start::Playing)
 }
 
 /// Layout for a comparison, with the time cursor starting as asked.
-pub fn compare_from(runs: &[String], view: &CompareView, start: Start) -> Blueprint {
+///
+/// The plots have no legend: a legend's height grows with the variants and the viewer cuts it to the
+/// plot's (it listed 4 of 8), while each cloth's label in the 3D view names its variant in the colour of its
+/// series, for any number of variants; hovering a line still names it.
+pub fn compare_from(runs: &[String], view: &CompareView, start: Start) -> Layout {
     let plotted: Vec<String> = runs.iter().cloned().chain(view.reference.then(|| "reference".to_owned())).collect();
-    let metric = |title: &str, e: Entity, with_reference: bool| -> rerun::blueprint::ContainerLike {
+    let mut plots = Vec::new();
+    let mut metric = |title: &str, e: Entity, with_reference: bool| -> rerun::blueprint::ContainerLike {
         let of = if with_reference { &plotted[..] } else { runs };
-        TimeSeriesView::new(title)
+        let plot: rerun::blueprint::ContainerLike = TimeSeriesView::new(title)
             .with_origin("/")
             .with_contents(of.iter().map(|r| format!("/{}", e.under(&format!("{r}/")))))
-            .into()
+            .into();
+        if let rerun::blueprint::ContainerLike::View(v) = &plot {
+            let range = view.ranges.iter().find(|(r, _)| *r == e).map(|(_, span)| *span);
+            plots.push(PlotProperties { view: v.blueprint_path().to_string(), entity: e, range, legend: false });
+        }
+        plot
     };
     let logs = TextLogView::new("events")
         .with_origin("/")
         .with_contents(plotted.iter().map(|r| format!("/{}", Entity::Events.under(&format!("{r}/")))));
-    let mut right = vec![
-        metric("total energy (J)", Entity::Energy(EnergyTerm::Total), true),
-        metric("energy drift (J): total - total(0) + dissipated - injected", Entity::Ledger(LedgerTerm::Drift), true),
-    ];
+    let mut right = Vec::new();
     if view.reference {
-        right.insert(0, metric("largest distance from the reference (m)", Entity::Error(ErrorTerm::Max), false));
+        right.push(metric("largest distance from the reference (m)", Entity::Error(ErrorTerm::Max), false));
     }
+    right.push(metric("total energy (J)", Entity::Energy(EnergyTerm::Total), true));
+    right.push(metric(
+        "energy drift (J): total - total(0) + dissipated - injected",
+        Entity::Ledger(LedgerTerm::Drift),
+        true,
+    ));
     // The strain and the events share the last row, as tabs: fewer, taller plots read better.
-    right.push(Tabs::new([metric("max strain", Entity::Strain, true), logs.into()]).into());
-    let world = Spatial3DView::new(view.title)
-        .with_origin("/")
-        .with_contents(runs.iter().flat_map(|r| world_contents(&format!("{r}/"), &view.cloths)));
-    panels(
+    let strain = metric("max strain", Entity::Strain, true);
+    right.push(Tabs::new([strain, logs.into()]).into());
+    let grid = format!("/{}", Entity::GridBounds.path());
+    let world = Spatial3DView::new(view.title).with_origin("/").with_contents(
+        std::iter::once(grid).chain(runs.iter().flat_map(|r| world_contents(&format!("{r}/"), &view.cloths))),
+    );
+    let blueprint = panels(
         Blueprint::new(Horizontal::new([with_key(world), Vertical::new(right).into()]).with_column_shares([0.6, 0.4])),
         start,
-    )
+    );
+    Layout { blueprint, plots }
 }
 
 /// A report card's picture: the 3D view alone, of a single run (`runs` empty) or of a comparison's

@@ -151,6 +151,8 @@ struct Rows {
     blocks: Vec<Joined>,
     /// Rows not joined yet, one each.
     rows: Vec<Joined>,
+    /// The lowest and highest value plotted ([`Rows::plot`]), for a comparison's axis ranges.
+    span: Option<[f64; 2]>,
 }
 
 /// Rows of an entity joined: per component (in the first row's order), the rows' arrays concatenated, and
@@ -202,7 +204,16 @@ impl Rows {
             times: Vec::new(),
             blocks: Vec::new(),
             rows: Vec::new(),
+            span: None,
         }
+    }
+
+    /// Adds a plotted value at `frame`, `time` (s), keeping its span.
+    fn plot(&mut self, rec: &RecordingStream, frame: u64, time: f64, value: f64) -> Result<()> {
+        if value.is_finite() {
+            self.span = Some(self.span.map_or([value, value], |[lo, hi]| [lo.min(value), hi.max(value)]));
+        }
+        self.push(rec, frame, time, &rerun::Scalars::single(value))
     }
 
     /// Rows of a few numbers each (a scalar, a pose, an arrow).
@@ -364,6 +375,15 @@ impl FrameWriter {
             .chain(ledger)
             .chain([strain, iterations, self_contacts])
             .try_for_each(|r| r.send(&self.rec))
+    }
+
+    /// The lowest and highest value of each series plotted so far.
+    pub fn spans(&self) -> Vec<(Entity, [f64; 2])> {
+        let Plotted { energy, ledger, strain, iterations, self_contacts } = &self.plotted;
+        let energy = EnergyTerm::ALL.into_iter().map(Entity::Energy).zip(energy);
+        let ledger = LedgerTerm::ALL.into_iter().map(Entity::Ledger).zip(ledger);
+        let rest = [(Entity::Strain, strain), (Entity::Iterations, iterations), (Entity::SelfContacts, self_contacts)];
+        energy.chain(ledger).chain(rest).filter_map(|(e, rows)| rows.span.map(|s| (e, s))).collect()
     }
 
     /// Everything that changes, at the simulation's current frame. Returns the largest structural strain
@@ -562,7 +582,7 @@ fn log_plotted(rec: &RecordingStream, rows: &mut Plotted, sim: &Simulation, par:
             EnergyTerm::Elastic => e.elastic,
             EnergyTerm::Total => e.total(),
         };
-        rows.push(rec, frame, t, &rerun::Scalars::single(value))?;
+        rows.plot(rec, frame, t, value)?;
     }
     if let Some(ledger) = &sim.ledger {
         for (term, rows) in LedgerTerm::ALL.into_iter().zip(&mut rows.ledger) {
@@ -571,17 +591,17 @@ fn log_plotted(rec: &RecordingStream, rows: &mut Plotted, sim: &Simulation, par:
                 LedgerTerm::Injected => ledger.injected,
                 LedgerTerm::Drift => ledger.drift(e.total()),
             };
-            rows.push(rec, frame, t, &rerun::Scalars::single(value))?;
+            rows.plot(rec, frame, t, value)?;
         }
     }
-    rows.strain.push(rec, frame, t, &rerun::Scalars::single(strain))?;
+    rows.strain.plot(rec, frame, t, strain)?;
     let iterations = &sim.frame_iterations;
     if !iterations.is_empty() {
         let mean = iterations.iter().map(|&i| i as f64).sum::<f64>() / iterations.len() as f64;
-        rows.iterations.push(rec, frame, t, &rerun::Scalars::single(mean))?;
+        rows.iterations.plot(rec, frame, t, mean)?;
     }
     if sim.scene.self_collision.is_some() {
-        rows.self_contacts.push(rec, frame, t, &rerun::Scalars::single(sim.self_contacts as f64))?;
+        rows.self_contacts.plot(rec, frame, t, sim.self_contacts as f64)?;
     }
     Ok(strain)
 }

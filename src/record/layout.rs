@@ -19,6 +19,8 @@
 //! Label                                   <prefix>world/label                        Points3D label (comparisons)
 //! Bounds                                  <prefix>world/bounds                       Points3D of radius 0, static:
 //!                                                                                    where the cloth can go (framing)
+//! GridBounds                              grid/bounds                                Points3D of radius 0, static:
+//!                                                                                    around a comparison's grid (framing)
 //! Energy(term)                            <prefix>metrics/energy/<term>              Scalars, J
 //! Ledger(term)                            <prefix>metrics/energy/<term>              Scalars, J: dissipated,
 //!                                                                                    injected, drift
@@ -58,6 +60,8 @@ pub enum Entity {
     Label,
     /// Invisible corners of the region the cloth can reach, which the viewer's camera frames.
     Bounds,
+    /// Invisible corners around a comparison's grid of variants, which the viewer's camera frames.
+    GridBounds,
     /// One energy plot.
     Energy(EnergyTerm),
     /// One term of the energy ledger.
@@ -190,6 +194,7 @@ impl Entity {
             Entity::Wind => "world/wind".into(),
             Entity::Label => "world/label".into(),
             Entity::Bounds => "world/bounds".into(),
+            Entity::GridBounds => "grid/bounds".into(),
             Entity::Energy(term) => format!("{}/{}", Group::Energy.path(), term.name()),
             Entity::Ledger(term) => format!("{}/{}", Group::Energy.path(), term.name()),
             Entity::Error(term) => format!("metrics/error/{}", term.name()),
@@ -231,16 +236,19 @@ impl Entity {
     }
 }
 
-/// The colours of a comparison's variants, in order (Okabe & Ito's palette for colour-blind readers, 2008),
-/// then again.
-pub const PALETTE: [[u8; 3]; 7] = [
+/// The colours of a comparison's variants, in order, then again: Okabe & Ito's palette for colour-blind
+/// readers (2008) without its black, its three darkest (bluish green 0, 158, 115; blue 0, 114, 178;
+/// vermillion 213, 94, 0) made lighter, and a light grey as the eighth. Each is a label and a line on the viewer's dark background, so each keeps a contrast of at least
+/// 4.5 against it (WCAG 2's ratio for text; the test below measures it).
+pub const PALETTE: [[u8; 3]; 8] = [
     [230, 159, 0],   // orange
     [86, 180, 233],  // sky blue
-    [0, 158, 115],   // bluish green
+    [30, 180, 130],  // bluish green, lightened
     [240, 228, 66],  // yellow
-    [0, 114, 178],   // blue
-    [213, 94, 0],    // vermillion
+    [100, 143, 255], // blue, lightened (IBM's colour-blind safe blue)
+    [240, 110, 50],  // vermillion, lightened
     [204, 121, 167], // reddish purple
+    [225, 225, 225], // light grey
 ];
 
 /// Variant `i`'s colour.
@@ -281,6 +289,37 @@ pub fn series_colour(e: Entity) -> [u8; 3] {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// WCAG 2's relative luminance of an sRGB colour.
+    fn luminance(c: [u8; 3]) -> f64 {
+        let lin = |v: u8| {
+            let v = v as f64 / 255.0;
+            if v <= 0.04045 {
+                v / 12.92
+            } else {
+                ((v + 0.055) / 1.055).powf(2.4)
+            }
+        };
+        0.2126 * lin(c[0]) + 0.7152 * lin(c[1]) + 0.0722 * lin(c[2])
+    }
+
+    /// Issue 32: xpbd's dark-blue label was nearly unreadable on the dark background. Every variant colour
+    /// has a contrast of 4.5 or more against the viewer's lightest dark background (its 3D view's gradient
+    /// reaches about (40, 40, 48)), and the eight are distinct.
+    #[test]
+    fn variant_colours_read_on_the_dark_background() {
+        let background = luminance([40, 40, 48]);
+        for c in PALETTE {
+            let contrast = (luminance(c) + 0.05) / (background + 0.05);
+            assert!(contrast >= 4.5, "{c:?}: contrast {contrast:.2}");
+        }
+        for (i, a) in PALETTE.iter().enumerate() {
+            for b in &PALETTE[..i] {
+                let d: i32 = (0..3).map(|k| (a[k] as i32 - b[k] as i32).abs()).sum();
+                assert!(d > 60, "{a:?} and {b:?} are too alike");
+            }
+        }
+    }
 
     #[test]
     fn paths_are_the_documented_ones() {

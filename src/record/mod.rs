@@ -116,12 +116,13 @@ pub struct Stream {
 pub fn open_stream(
     sink: &Sink,
     identity: &identity::Identity,
-    bp: rerun::blueprint::Blueprint,
+    layout: impl Into<blueprint::Layout>,
     compress: bool,
 ) -> Result<Stream> {
     // A recording id turns the automatic properties off; they would carry the wall-clock start time (and the
     // same run would no longer give the same file), so the name is sent by hand below instead.
-    let builder = RecordingStreamBuilder::new(APP_ID).recording_id(identity.id.clone()).with_blueprint(bp);
+    let layout = layout.into();
+    let builder = RecordingStreamBuilder::new(APP_ID).recording_id(identity.id.clone());
     let mut pump = None;
     let rec = match sink {
         Sink::File(path) => {
@@ -139,9 +140,50 @@ pub fn open_stream(
     };
     rec.set_log_time_enabled(false);
     rec.set_log_tick_enabled(false);
+    send_layout(&rec, &layout)?;
     rec.send_recording_name(identity.name.clone()).context("cannot write the recording's name")?;
     rec.send_property("scene", &text_values(&identity.scene)).context("cannot write the recording's properties")?;
     Ok(Stream { rec, pump })
+}
+
+/// Sends a layout: its blueprint, then the plots' properties into the same blueprint store, then the command
+/// that activates it (so the viewer never shows it half-sent). A comparison sends its layout again once its
+/// runs are done, with the y-ranges of the variants that did not diverge; the later one is the active one.
+pub fn send_layout(rec: &RecordingStream, layout: &blueprint::Layout) -> Result<()> {
+    use rerun::external::re_sdk_types::blueprint::archetypes::{PlotLegend, ScalarAxis};
+    use rerun::log::LogMsg;
+    // Rerun 0.36 makes a blueprint's messages only inside `Blueprint::send`: they are caught in memory here.
+    let (catch, caught) = RecordingStreamBuilder::new(APP_ID).memory()?;
+    layout.blueprint.send(&catch, rerun::blueprint::BlueprintActivation { make_active: true, make_default: true })?;
+    catch.flush_blocking()?;
+    let mut msgs: Vec<LogMsg> =
+        caught.take().into_iter().filter(|m| m.store_id().kind() == rerun::StoreKind::Blueprint).collect();
+    let activate = msgs.iter().position(|m| matches!(m, LogMsg::BlueprintActivationCommand(_)));
+    let Some(LogMsg::BlueprintActivationCommand(command)) = activate.map(|i| msgs.remove(i)) else {
+        anyhow::bail!("the blueprint was not sent whole");
+    };
+    if !layout.plots.is_empty() {
+        // The properties, logged as the blueprint logs its views (on its `blueprint` timeline, at 0), by a
+        // blueprint stream of their own whose messages are moved into the blueprint's store.
+        let (props, logged) = RecordingStreamBuilder::new(APP_ID).blueprint().memory()?;
+        props.set_time_sequence("blueprint", 0);
+        for p in &layout.plots {
+            props.log(format!("{}/PlotLegend", p.view), &PlotLegend::new().with_visible(p.legend))?;
+            if let Some([lo, hi]) = p.range {
+                let axis = ScalarAxis::new().with_range(rerun::components::Range1D::new(lo, hi));
+                props.log(format!("{}/ScalarAxis", p.view), &axis)?;
+            }
+        }
+        props.flush_blocking()?;
+        for mut m in logged.take() {
+            if let LogMsg::ArrowMsg(..) = m {
+                m.set_store_id(command.blueprint_id.clone());
+                msgs.push(m);
+            }
+        }
+    }
+    rec.send_blueprint(msgs, command);
+    Ok(())
 }
 
 /// Flushes and closes a stream so a file gets its footer.
@@ -185,6 +227,8 @@ pub struct Recorder {
     colour: Option<[u8; 3]>,
     /// Set when the cloth is coloured by its distance from a reference ([`Recorder::coloured_by_error`]).
     error: Option<ErrorScale>,
+    /// The lowest and highest distance from the reference logged, largest and rms (m).
+    error_spans: [Option<[f64; 2]>; 2],
 }
 
 impl Recorder {
@@ -198,6 +242,7 @@ impl Recorder {
             frames: None,
             colour: None,
             error: None,
+            error_spans: [None; 2],
         }
     }
 
@@ -212,8 +257,12 @@ impl Recorder {
     /// plots, and `each` node's as the cloth's colours.
     pub fn log_error(&mut self, sim: &Simulation, max: f64, rms: f64, each: &[f64]) -> Result<()> {
         self.set_time(sim.frame, sim.time());
-        self.rec.log(self.path(Entity::Error(ErrorTerm::Max)), &rerun::Scalars::single(max))?;
-        self.rec.log(self.path(Entity::Error(ErrorTerm::Rms)), &rerun::Scalars::single(rms))?;
+        for ((term, value), span) in ErrorTerm::ALL.into_iter().zip([max, rms]).zip(&mut self.error_spans) {
+            self.rec.log(Entity::Error(term).under(&self.prefix), &rerun::Scalars::single(value))?;
+            if value.is_finite() {
+                *span = Some(span.map_or([value, value], |[lo, hi]| [lo.min(value), hi.max(value)]));
+            }
+        }
         if let Some(scale) = &self.error {
             for part in &sim.cloth.parts {
                 let colours: Vec<rerun::Color> = each[part.nodes.clone()]
@@ -333,11 +382,20 @@ impl Recorder {
                 )?,
             }
         }
-        // Every series gets a fixed name and colour (the viewer's default colour is a hash of the path, which
-        // gives two variants one colour and one variant several). In a comparison each is named by its
-        // variant and drawn in the variant's colour, so overlaid plots tell them apart; in a single run each
-        // quantity has a colour of its own.
-        let run = self.prefix.trim_end_matches('/');
+        self.log_series(sim, None)?;
+        self.frames = Some(self.frame_writer(sim));
+        // Frames reach the sink as chunks of their own, around the batcher: the static part (the triangles
+        // above all) goes first, or a viewer reading the file meets positions before their triangles.
+        rec.flush_blocking().context("cannot flush the recording")?;
+        Ok(())
+    }
+
+    /// Every plotted series' name and colour, static. The viewer's default colour is a hash of the path,
+    /// which gives two variants one colour and one variant several: in a comparison each series is named by
+    /// its variant (or `name`) and drawn in the variant's colour, so overlaid plots tell them apart; in a
+    /// single run each quantity has a colour of its own.
+    fn log_series(&self, sim: &Simulation, name: Option<&str>) -> Result<()> {
+        let run = name.unwrap_or(self.prefix.trim_end_matches('/'));
         let errors = self.error.map(|_| ErrorTerm::ALL.map(Entity::Error)).into_iter().flatten();
         // The self-contact count is plotted only when the scene has self-collision (frame.rs logs it then).
         let contacts = sim.scene.self_collision.map(|_| Entity::SelfContacts);
@@ -347,13 +405,28 @@ impl Recorder {
                 _ => (layout::series_name(m), layout::series_colour(m)),
             };
             let series = rerun::SeriesLines::new().with_names([name]).with_colors([rerun::Color::from_rgb(r, g, b)]);
-            rec.log_static(self.path(m), &series)?;
+            self.rec.log_static(self.path(m), &series)?;
         }
-        self.frames = Some(self.frame_writer(sim));
-        // Frames reach the sink as chunks of their own, around the batcher: the static part (the triangles
-        // above all) goes first, or a viewer reading the file meets positions before their triangles.
-        rec.flush_blocking().context("cannot flush the recording")?;
         Ok(())
+    }
+
+    /// A run that diverged at `frame` (`time`, s): its series renamed `label` (the variant and where it
+    /// diverged), and its cloth cleared from that frame on, so its last, exploded shape is not what the 3D
+    /// view frames for the rest of the comparison.
+    pub fn mark_diverged(&self, sim: &Simulation, frame: u64, time: f64, label: &str) -> Result<()> {
+        self.log_series(sim, Some(label))?;
+        self.set_time(frame, time);
+        self.rec.log(self.path(Entity::Cloth), &rerun::Clear::recursive())?;
+        Ok(())
+    }
+
+    /// The lowest and highest value of each series plotted so far: the frames' and the distance from the
+    /// reference.
+    pub fn spans(&self) -> Vec<(Entity, [f64; 2])> {
+        let frames = self.frames.as_ref().map(FrameWriter::spans).unwrap_or_default();
+        let errors =
+            ErrorTerm::ALL.into_iter().zip(self.error_spans).filter_map(|(t, s)| s.map(|s| (Entity::Error(t), s)));
+        frames.into_iter().chain(errors).collect()
     }
 
     fn frame_writer(&self, sim: &Simulation) -> FrameWriter {

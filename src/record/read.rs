@@ -78,6 +78,9 @@ pub struct Recording {
     pub blueprint_entities: Vec<String>,
     /// Every text in the blueprint stores, in order (view names, their origins and contents' queries, ...).
     pub blueprint_texts: Vec<String>,
+    /// Every value in the blueprint stores, in order, with its entity (`view/<id>/ScalarAxis`) and component
+    /// (`ScalarAxis:range`).
+    pub blueprint_values: Vec<(String, String, Values)>,
     /// `sim_time` (s) of each frame.
     pub sim_time: BTreeMap<i64, f64>,
     /// Number of messages decoded.
@@ -124,12 +127,16 @@ impl Recording {
                 }
                 if store.is_blueprint() {
                     out.blueprint_entities.push(chunk.entity_path().to_string());
+                    let entity = chunk.entity_path().to_string().trim_start_matches('/').to_owned();
                     for column in chunk.components().0.values() {
                         let list = &column.list_array;
                         for row in (0..chunk.num_rows()).filter(|&r| !list.is_null(r)) {
-                            if let Ok(Values::Texts(t)) = flatten(&list.value(row)) {
-                                out.blueprint_texts.extend(t);
+                            let Ok(values) = flatten(&list.value(row)) else { continue };
+                            if let Values::Texts(t) = &values {
+                                out.blueprint_texts.extend(t.iter().cloned());
                             }
+                            let component = column.descriptor.component.to_string();
+                            out.blueprint_values.push((entity.clone(), component, values));
                         }
                     }
                 } else {
@@ -184,6 +191,16 @@ impl Recording {
             }
         }
         Ok(())
+    }
+
+    /// The blueprint's value of `component` at the property `property` (`ScalarAxis`) of the last view named
+    /// `view` (a comparison's layout sent again once its runs are done is the later, active one).
+    pub fn view_property(&self, view: &str, property: &str, component: &str) -> Option<&Values> {
+        let named = self.blueprint_values.iter().rev().find(|(_, c, v)| {
+            c == "ViewBlueprint:display_name" && matches!(v, Values::Texts(t) if t.iter().any(|t| t == view))
+        })?;
+        let path = format!("{}/{property}", named.0);
+        self.blueprint_values.iter().rev().find(|(e, c, _)| *e == path && c == component).map(|(_, _, v)| v)
     }
 
     /// An entity by path, or an error listing what is there.

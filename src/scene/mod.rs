@@ -22,6 +22,7 @@
 //! docs/scenes.md (`DRAPE_UPDATE_DOCS=1 cargo test --release --lib scene::reference`, see `reference.rs`).
 
 mod check;
+mod keys;
 mod locate;
 mod overrides;
 #[cfg(test)]
@@ -296,7 +297,12 @@ impl Scene {
             let inner = e.into_inner();
             let message =
                 inner.message().lines().map(str::trim).filter(|l| !l.is_empty()).collect::<Vec<_>>().join("; ");
-            let (key, message) = explain_serde(&path, &message);
+            let (key, mut message) = explain_serde(&path, &message);
+            if message.starts_with("unknown key") {
+                if let Some(hint) = keys::missing_header(&key) {
+                    message = format!("{message}; {hint}");
+                }
+            }
             if let Some(set) = from_set(&key) {
                 if message.starts_with("unknown key") {
                     return err(None, &set, format!("--set names a key that does not exist: {message}"));

@@ -14,8 +14,8 @@
 //! Every default a doc comment gives as a literal, "(default `X`)", is checked too: a scene with the key
 //! set to X checks into the same [`super::Scene`] as the scene without it.
 
+use super::keys::accepted;
 use super::schema;
-use serde::Deserialize;
 use std::path::{Path, PathBuf};
 
 /// One key of a table, as `schema.rs` writes it.
@@ -72,52 +72,6 @@ fn tables(source: &str) -> Vec<Table> {
         }
     }
     out
-}
-
-/// The error [`Probe`] stops with: the fields a struct's `Deserialize` asked for.
-#[derive(Debug)]
-struct Asked(Vec<&'static str>);
-
-impl std::fmt::Display for Asked {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(f, "{:?}", self.0)
-    }
-}
-
-impl std::error::Error for Asked {}
-
-impl serde::de::Error for Asked {
-    fn custom<T: std::fmt::Display>(_: T) -> Self {
-        Asked(Vec::new())
-    }
-}
-
-/// A deserializer that holds nothing: a derived `Deserialize` of a struct hands it the struct's field names
-/// (after `rename`s), which it returns as its error.
-struct Probe;
-
-impl<'de> serde::Deserializer<'de> for Probe {
-    type Error = Asked;
-    fn deserialize_any<V: serde::de::Visitor<'de>>(self, _: V) -> Result<V::Value, Asked> {
-        Err(Asked(Vec::new()))
-    }
-    fn deserialize_struct<V: serde::de::Visitor<'de>>(
-        self,
-        _: &'static str,
-        fields: &'static [&'static str],
-        _: V,
-    ) -> Result<V::Value, Asked> {
-        Err(Asked(fields.to_vec()))
-    }
-    serde::forward_to_deserialize_any! {
-        bool i8 i16 i32 i64 i128 u8 u16 u32 u64 u128 f32 f64 char str string bytes byte_buf option unit
-        unit_struct newtype_struct seq tuple tuple_struct map enum identifier ignored_any
-    }
-}
-
-/// The keys serde accepts in a table of type `T`.
-fn accepted<T: for<'de> Deserialize<'de>>() -> Vec<&'static str> {
-    T::deserialize(Probe).err().expect("a struct").0
 }
 
 /// The keys serde accepts in the table of the schema's struct `name`; `None` for a struct not listed here.

@@ -156,9 +156,12 @@ pub struct ClothSection {
     /// Required with several cloths (`[[cloth]]`), unique; optional with one, whose recording layout stays
     /// `world/cloth` (default: none).
     pub name: Option<String>,
-    /// `{ grid = { size, cells, springs } }` or `{ obj = "path.obj", weld = false }`. Required.
+    /// `{ grid = { size, cells, springs } }` (a flat grid in the local XZ plane, centred on `position` and
+    /// turned about its centre by `rotation`: with none, a horizontal sheet at the height of `position`) or
+    /// `{ obj = "path.obj", weld = false }` (the file's coordinates, turned about their origin by `rotation`,
+    /// then moved by `position`). Required.
     pub mesh: MeshSection,
-    /// Where the mesh's origin is placed, m (default `[0, 0, 0]`).
+    /// Where the mesh's origin is placed, m: a grid's centre, an OBJ's origin (default `[0, 0, 0]`).
     #[serde(default, deserialize_with = "exact::array")]
     pub position: [f64; 3],
     /// Mesh orientation, degrees about X, Y, Z applied Z, X, Y like Unity (default `[0, 0, 0]`).

@@ -3,9 +3,10 @@
 //!
 //! Each axis is a key and its values (TOML text, as `--set` takes them). The product runs the first axis
 //! slowest: `--vary a=1,2 --vary b=x,y` gives `a=1 b=x`, `a=1 b=y`, `a=2 b=x`, `a=2 b=y`. Each variant is
-//! named from its values, one part per axis joined by `_`: `<last key part>-<value>` (`stiffness-100`), or
-//! the bare value for the integrator (`substeps-10_rk4`). A name is a valid Rerun entity-path part: letters,
-//! digits, `-`, `_` and `.`, anything else becoming `-`; names that would repeat get `-2`, `-3`, ...
+//! named from its values, one part per axis joined by `_`: `<key>-<value>` with the key's table
+//! (`cloth.stiffness-100`), or the bare value for the integrator (`simulation.substeps-10_rk4`). A name is a
+//! valid Rerun entity-path part: letters, digits, `-`, `_` and `.`, anything else becoming `-`; names that
+//! would repeat get `-2`, `-3`, ... Its label gives the values as written, `simulation.substeps=10 / rk4`.
 //!
 //! Whether a value has the right type for its key is not known here: each variant's scene is loaded with
 //! its values as overrides, so a wrong value gets the scene's own checks and messages.
@@ -49,14 +50,13 @@ impl Axis {
         Ok(Axis { key: key.to_owned(), values })
     }
 
-    /// The name part of value `v` of this axis (`stiffness-100`, or `rk4` for the integrator); `short` is the
-    /// key's last part (or the whole key, dashed, when two axes share a last part).
-    fn part(&self, short: &str, v: &str) -> String {
+    /// The name part of value `v` of this axis (`cloth.stiffness-100`, or `rk4` for the integrator).
+    fn part(&self, v: &str) -> String {
         let value = slug(v);
         if self.key == INTEGRATOR_KEY {
             value
         } else {
-            format!("{short}-{value}")
+            format!("{}-{value}", slug(&self.key))
         }
     }
 }
@@ -66,7 +66,7 @@ impl Axis {
 pub struct Variant {
     /// A valid entity-path part, unique in the comparison.
     pub name: String,
-    /// `key=value` for each axis, joined by spaces: what the variant's label shows.
+    /// `key=value` for each axis (the integrator by its name alone), joined by ` / `: the variant's label.
     pub label: String,
     /// `(key, value)` for each axis, in axis order.
     pub values: Vec<(String, String)>,
@@ -75,6 +75,15 @@ pub struct Variant {
 }
 
 impl Variant {
+    /// The label's parts, one per axis: `key=value` as given (`cloth.stiffness=100`), or the integrator by
+    /// its name alone.
+    pub fn label_parts(&self) -> Vec<String> {
+        self.values
+            .iter()
+            .map(|(k, v)| if k == INTEGRATOR_KEY { v.trim_matches('"').to_owned() } else { format!("{k}={v}") })
+            .collect()
+    }
+
     /// The overrides that make this variant, as `--set` takes them.
     pub fn overrides(&self) -> Vec<String> {
         self.values.iter().map(|(k, v)| format!("{k}={v}")).collect()
@@ -93,14 +102,6 @@ pub fn product(axes: &[Axis]) -> Result<Vec<Variant>, String> {
             return Err(format!("--vary {}: the key is varied twice; give its values in one list", a.key));
         }
     }
-    let shorts: Vec<String> = axes
-        .iter()
-        .map(|a| {
-            let last = a.key.rsplit('.').next().unwrap_or(&a.key);
-            let shared = axes.iter().filter(|b| b.key.rsplit('.').next() == Some(last)).count() > 1;
-            slug(if shared { &a.key } else { last })
-        })
-        .collect();
     let mut out: Vec<Variant> = Vec::with_capacity(count(axes));
     let mut cell = vec![0usize; axes.len()];
     if axes.iter().any(|a| a.values.is_empty()) {
@@ -109,8 +110,7 @@ pub fn product(axes: &[Axis]) -> Result<Vec<Variant>, String> {
     loop {
         let values: Vec<(String, String)> =
             axes.iter().zip(&cell).map(|(a, &i)| (a.key.clone(), a.values[i].clone())).collect();
-        let parts: Vec<String> =
-            axes.iter().zip(&cell).zip(&shorts).map(|((a, &i), s)| a.part(s, &a.values[i])).collect();
+        let parts: Vec<String> = axes.iter().zip(&cell).map(|(a, &i)| a.part(&a.values[i])).collect();
         let mut name = parts.join("_");
         if name.is_empty() {
             name = "variant".into();
@@ -121,8 +121,9 @@ pub fn product(axes: &[Axis]) -> Result<Vec<Variant>, String> {
             n += 1;
             name = format!("{base}-{n}");
         }
-        let label = values.iter().map(|(k, v)| format!("{k}={v}")).collect::<Vec<_>>().join(" ");
-        out.push(Variant { name, label, values, cell: cell.clone() });
+        let mut v = Variant { name, label: String::new(), values, cell: cell.clone() };
+        v.label = v.label_parts().join(" / ");
+        out.push(v);
         // The next cell, the last axis fastest.
         let mut d = axes.len();
         loop {
@@ -186,9 +187,17 @@ mod tests {
     fn the_product_runs_the_first_axis_slowest_and_names_each_cell() {
         let v = product(&[axis("simulation.substeps=5,10"), axis("simulation.integrator=symplectic,rk4")]).unwrap();
         let names: Vec<&str> = v.iter().map(|v| v.name.as_str()).collect();
-        assert_eq!(names, ["substeps-5_symplectic", "substeps-5_rk4", "substeps-10_symplectic", "substeps-10_rk4"]);
+        assert_eq!(
+            names,
+            [
+                "simulation.substeps-5_symplectic",
+                "simulation.substeps-5_rk4",
+                "simulation.substeps-10_symplectic",
+                "simulation.substeps-10_rk4"
+            ]
+        );
         assert_eq!(v[2].cell, [1, 0]);
-        assert_eq!(v[3].label, "simulation.substeps=10 simulation.integrator=rk4");
+        assert_eq!(v[3].label, "simulation.substeps=10 / rk4");
         assert_eq!(v[1].overrides(), ["simulation.substeps=5", "simulation.integrator=rk4"]);
         assert_eq!(count(&[axis("a=1,2,3"), axis("b=1,2"), axis("c=1,2")]), 12);
     }
@@ -196,15 +205,16 @@ mod tests {
     #[test]
     fn names_are_valid_entity_parts_and_unique() {
         let v = product(&[axis("wind.velocity=[0,0,2],[0,0,-6.5]")]).unwrap();
-        assert_eq!(v[0].name, "velocity-0-0-2");
-        assert_eq!(v[1].name, "velocity-0-0--6.5");
+        assert_eq!(v[0].name, "wind.velocity-0-0-2");
+        assert_eq!(v[1].name, "wind.velocity-0-0--6.5");
         // Two values that slug alike still get distinct names.
         let v = product(&[axis("scene.label=\"a b\",\"a/b\"")]).unwrap();
-        assert_eq!(v[0].name, "label-a-b");
-        assert_eq!(v[1].name, "label-a-b-2");
-        // Two axes with the same last part are told apart by their whole key.
+        assert_eq!(v[0].name, "scene.label-a-b");
+        assert_eq!(v[1].name, "scene.label-a-b-2");
+        // The key's table is kept: two axes with the same last part are told apart.
         let v = product(&[axis("cloth.damping=1,2"), axis("wind.damping=3")]).unwrap();
         assert_eq!(v[0].name, "cloth.damping-1_wind.damping-3");
+        assert_eq!(v[0].label, "cloth.damping=1 / wind.damping=3");
         assert!(product(&[axis("a=1"), axis("a=2")]).unwrap_err().contains("varied twice"));
     }
 }

@@ -104,3 +104,34 @@ fn unwritable_outputs_fail_before_simulating() {
         let _ = std::fs::remove_file(ro.join("probe"));
     }
 }
+
+/// Issue 32: `[cloth]`'s keys written after `[simulation]` (the header forgotten) gave only
+/// "simulation.material: unknown key"; the message now says the `[cloth]` header is missing.
+#[test]
+fn a_cloth_key_under_another_table_says_the_cloth_header_is_missing() {
+    let scene = root().join("tests/bad_scenes/missing_cloth_header.toml");
+    let o = drape().args(["check", scene.to_str().unwrap()]).output().unwrap();
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    let e = stderr(&o);
+    assert!(e.contains("simulation.mesh") || e.contains("simulation.material"), "{e}");
+    assert!(
+        e.contains("is a key of [cloth], not in [simulation]: is the `[cloth]` table header missing above it?"),
+        "{e}"
+    );
+}
+
+/// Issue 32: `check --help` listed `--threads`, which check then refused. A command's help lists only the
+/// shared options it takes; given anyway, they are still refused with the reason.
+#[test]
+fn each_command_help_lists_only_the_options_it_takes() {
+    for (command, refused) in [("check", "--threads"), ("compare", "--integrator "), ("bench", "--duration")] {
+        let o = drape().args([command, "--help"]).output().unwrap();
+        assert!(o.status.success());
+        let help = stdout(&o);
+        assert!(!help.contains(refused), "`drape {command} --help` lists {refused}:\n{help}");
+        assert!(help.contains("--set"), "{help}");
+    }
+    let o = drape().args(["check", "--threads", "2"]).output().unwrap();
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("--threads: does not apply to `drape check`"), "{}", stderr(&o));
+}

@@ -73,3 +73,111 @@ fn plain_compare_compares_the_default_integrators_without_diverging() {
     let names: Vec<&str> = s["variants"].as_array().unwrap().iter().map(|v| v["name"].as_str().unwrap()).collect();
     assert_eq!(names, ["symplectic", "rk4", "implicit"]);
 }
+
+/// A pinned 1 m cotton sheet at 80 substeps: above explicit Euler's stability limit (it diverges at frame
+/// 13), below every other integrator's.
+const HANGING_SHEET: &str =
+    "name = \"sheet\"\n[simulation]\nsubsteps = 80\nduration = 0.4\n[cloth]\nmesh = { grid = { \
+     size = [1.0, 1.0], cells = [10, 10] } }\nmaterial = \"cotton\"\n[[fixers]]\ncenter = [-0.5, 0.0, 0.0]\n\
+     half_extents = [0.03, 0.03, 0.55]\n";
+
+/// The numbers of an entity's scalar plot at every frame it has.
+fn series(rec: &Recording, entity: &str) -> Vec<f64> {
+    let e = rec.entity(entity).unwrap_or_else(|e| panic!("no {entity}: {e}"));
+    e.frames_with("Scalars:scalars").iter().map(|&f| e.at(f, "Scalars:scalars").unwrap().numbers()[0]).collect()
+}
+
+/// Issue 32: with six integrators, explicit's last frames before it diverged (thousands of J) set every
+/// plot's y-axis and the five healthy variants were flat lines at 0; xpbd was missing from a legend cut
+/// to the plot's height. Each plot's range now spans the variants that did not diverge, the legends are
+/// off (the labels on the cloths name the variants), and the diverged variant says so in its label and
+/// series name; its cloth is cleared from the frame it diverged at.
+#[test]
+fn a_diverged_variant_does_not_set_the_axes_and_is_marked_in_its_label() {
+    let dir = scratch("compare_diverged_axes");
+    std::fs::write(dir.join("sheet.toml"), HANGING_SHEET).unwrap();
+    let all = "explicit,symplectic,verlet,rk4,implicit,xpbd";
+    let o = run_in(&dir, &["compare", "sheet.toml", "--integrators", all, "--save", "c.rrd", "--summary", "c.json"]);
+    assert_eq!(o.status.code(), Some(3), "{}", stderr(&o));
+    let s: serde_json::Value = serde_json::from_slice(&std::fs::read(dir.join("c.json")).unwrap()).unwrap();
+    assert_eq!(s["diverged"], serde_json::json!(["explicit"]), "only explicit diverges here: {}", s["diverged"]);
+    let frame = s["variants"][0]["diverged"]["frame"].as_i64().unwrap();
+    let rec = Recording::read(&dir.join("c.rrd")).unwrap();
+    let marked = format!("explicit (diverged at frame {frame})");
+    let names = rec.entity("explicit/metrics/energy/total").unwrap().statics["SeriesLines:names"].texts().to_vec();
+    assert_eq!(names, [marked]);
+    let label = rec.entity("explicit/world/label").unwrap().statics["Points3D:labels"].texts().join("|");
+    assert_eq!(label, format!("explicit\n(diverged at frame {frame})"));
+    let cloth = rec.entity("explicit/world/cloth").unwrap();
+    assert!(cloth.at(frame, "Clear:is_recursive").is_some(), "the exploded cloth is cleared at frame {frame}");
+    let healthy = ["symplectic", "verlet", "rk4", "implicit", "xpbd"];
+    for (title, leaf) in [
+        ("total energy (J)", "metrics/energy/total"),
+        ("energy drift (J): total - total(0) + dissipated - injected", "metrics/energy/drift"),
+        ("max strain", "metrics/strain/max"),
+    ] {
+        let range = rec.view_property(title, "ScalarAxis", "ScalarAxis:range").unwrap_or_else(|| panic!("{title}"));
+        let [lo, hi] = range.numbers() else { panic!("{title}: {range:?}") };
+        let values: Vec<f64> = healthy.iter().flat_map(|v| series(&rec, &format!("{v}/{leaf}"))).collect();
+        let (min, max) = values.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| (a.min(v), b.max(v)));
+        assert!(*lo <= min && max <= *hi, "{title}: [{lo}, {hi}] holds every healthy value ({min} to {max})");
+        assert!(hi - lo <= 1.2 * (max - min) + 1e-6, "{title}: [{lo}, {hi}] is about their span ({min} to {max})");
+        let explicit = series(&rec, &format!("explicit/{leaf}"));
+        assert!(explicit.iter().any(|&v| v > *hi || v < *lo), "{title}: explicit's values would have set the axis");
+        let legend = rec.view_property(title, "PlotLegend", "PlotLegend:visible").unwrap();
+        assert_eq!(legend.numbers(), [0.0], "{title}: no legend, the labels name the variants");
+    }
+}
+
+/// Issue 32: two `--vary` keys and one integrator stacked six cloths in one column, the first out of view,
+/// and the names dropped the key's table (`material-cotton_enabled-false_implicit`). The grid takes both
+/// directions, and each name keeps its key whole.
+#[test]
+fn variants_of_two_keys_and_one_integrator_make_a_grid_named_by_whole_keys() {
+    let dir = scratch("compare_grid");
+    std::fs::write(dir.join("sheet.toml"), HANGING_SHEET).unwrap();
+    let o = run_in(
+        &dir,
+        &[
+            "compare",
+            "sheet.toml",
+            "--vary",
+            "cloth.material=cotton,silk,polyester",
+            "--vary",
+            "cloth.damping_ratio=0.1,0.2",
+            "--integrators",
+            "implicit",
+            "--duration",
+            "0.05",
+            "--save",
+            "g.rrd",
+            "--summary",
+            "g.json",
+        ],
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let s: serde_json::Value = serde_json::from_slice(&std::fs::read(dir.join("g.json")).unwrap()).unwrap();
+    let names: Vec<&str> = s["variants"].as_array().unwrap().iter().map(|v| v["name"].as_str().unwrap()).collect();
+    assert_eq!(names[0], "cloth.material-cotton_cloth.damping_ratio-0.1_implicit");
+    assert_eq!(names.len(), 6);
+    let rec = Recording::read(&dir.join("g.rrd")).unwrap();
+    let (mut xs, mut ys) = (Vec::new(), Vec::new());
+    for n in &names {
+        let t = rec.entity(&format!("{n}/world")).unwrap().statics["Transform3D:translation"].numbers().to_vec();
+        xs.push(t[0]);
+        ys.push(t[1]);
+    }
+    let distinct = |v: &mut Vec<f64>| {
+        v.sort_by(f64::total_cmp);
+        v.dedup();
+        v.len()
+    };
+    let (columns, rows) = (distinct(&mut xs), distinct(&mut ys));
+    assert!(columns >= 2 && rows >= 2 && columns * rows >= 6 && columns * rows <= 8, "{columns} x {rows}");
+    // Centred on the origin, with invisible corners around it that the 3D view frames.
+    assert!((xs[0] + xs[xs.len() - 1]).abs() < 1e-6 && (ys[0] + ys[ys.len() - 1]).abs() < 1e-6, "{xs:?} {ys:?}");
+    let corners = rec.entity("grid/bounds").unwrap().statics["Points3D:positions"].numbers().to_vec();
+    assert!(corners[0] < xs[0] && corners[3] > xs[xs.len() - 1], "{corners:?} around {xs:?}");
+    let label = rec.entity(&format!("{}/world/label", names[0])).unwrap().statics["Points3D:labels"].texts().join("|");
+    assert_eq!(label, "cloth.material=cotton\ncloth.damping_ratio=0.1\nimplicit", "the values as given");
+}

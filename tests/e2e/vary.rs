@@ -35,7 +35,15 @@ fn two_keys_give_their_product_each_variant_placed_coloured_and_measured_against
     let s: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(dir.join("v.json")).unwrap()).unwrap();
     let variants = s["variants"].as_array().unwrap();
     let names: Vec<&str> = variants.iter().map(|v| v["name"].as_str().unwrap()).collect();
-    assert_eq!(names, ["substeps-10_symplectic", "substeps-10_rk4", "substeps-40_symplectic", "substeps-40_rk4"]);
+    assert_eq!(
+        names,
+        [
+            "simulation.substeps-10_symplectic",
+            "simulation.substeps-10_rk4",
+            "simulation.substeps-40_symplectic",
+            "simulation.substeps-40_rk4"
+        ]
+    );
     assert_eq!(variants[3]["overrides"]["simulation.substeps"], 40);
     assert_eq!(variants[3]["overrides"]["simulation.integrator"], "rk4");
     assert_eq!(s["reference"]["integrator"], "rk4");
@@ -86,7 +94,7 @@ fn two_keys_give_their_product_each_variant_placed_coloured_and_measured_against
     assert!(error(1) * 20.0 < error(0), "rk4 {} vs symplectic {}", error(1), error(0));
     assert!(error(3) < error(1), "rk4 converges too");
     // The summary's figure is the largest of the recorded per-frame maxima.
-    let recorded = series(&rec, "substeps-10_symplectic/metrics/error/max").into_iter().fold(0.0, f64::max);
+    let recorded = series(&rec, "simulation.substeps-10_symplectic/metrics/error/max").into_iter().fold(0.0, f64::max);
     assert!((recorded - error(0)).abs() <= 1e-6 * error(0), "{recorded} vs {}", error(0));
 }
 
