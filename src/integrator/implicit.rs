@@ -20,10 +20,31 @@
 //! Air drag adds -c_a,i I to D on every node i (its own cloth's coefficient, [`crate::cloth::AirDrag`]), so
 //! the system's diagonal is m_i + h c_a,i; wind is treated explicitly. The system matrix is symmetric positive
 //! definite, solved matrix-free with preconditioned conjugate gradients: each product gathers
-//! `C_s (p_a - p_b)` per spring, where `C_s = -(h D_aa + h^2 K_aa) = alpha I + beta u u^T`. The preconditioner
-//! is block Jacobi (each node's 3x3 diagonal block inverted). Pinned nodes are held by the constraint filter
-//! of Baraff & Witkin (their rows and columns projected out, dv = 0), then moved with their fixer.
-//! Iteration stops when |r| <= tolerance |b| (preconditioned norms) or after `max_iterations`.
+//! `C_s (p_a - p_b)` per spring, where `C_s = -(h D_aa + h^2 K_aa) = alpha I + beta u u^T`. Pinned nodes
+//! are held by the constraint filter of Baraff & Witkin (their rows and columns projected out, dv = 0), then
+//! moved with their fixer. Iteration stops when |r| <= tolerance |b| (preconditioned norms) or after
+//! `max_iterations`.
+//!
+//! **Preconditioner** (`cg_preconditioner`). Block Jacobi (each node's 3x3 diagonal block inverted) needs
+//! about sqrt(kappa) ln(2 / tol) / 2 iterations, kappa ~ 1 + (h w_max)^2 ([`crate::stability`]'s w_max):
+//! a few on soft cloths, thousands on a stiff fabric at fine cells (Peirce's ribbon at 2.5 mm: h w_max ~
+//! 2000 at h = 10 ms, and bending is a fourth-order operator). There the preconditioner is a sparse
+//! Cholesky factor of the system itself ([`super::cholesky`]): exact when fresh (one or two iterations),
+//! and kept while the matrix changes slowly. A step with a factor of an earlier step's matrix that has
+//! not converged after as many iterations as one factorisation costs (at least 4) factors this step's
+//! matrix and restarts CG with it, so no step goes past that plus a few iterations. `auto` (the default)
+//! weighs the two at the first step: the factor when
+//!
+//! ```text
+//! n_J I_J > F + 5 (I_J + 2 nnz(L))      n_J = min(cap, sqrt(1 + (h w_max)^2) ln(2 / tol) / 2)
+//! ```
+//!
+//! (I_J the multiply-adds of one block-Jacobi iteration, F of one factorisation, nnz(L) the factor's
+//! entries; 5 iterations a step with the factor, measured 3 to 8), and only when F <= 1e8. A large cloth
+//! (128^2 nodes and up) never gets the factor; the shipped scenes do not either (their CG takes 5 to 8
+//! iterations). The matrix is symmetric positive definite ([`super::cholesky`]), so CG with either
+//! preconditioner converges to the same solution; the factor's sums run on one thread in a fixed order,
+//! so the same bits on any number of threads.
 //!
 //! On a cloth with a lattice ([`crate::springs::lattice`]) the blocks are kept per offset class and the
 //! products run in SIMD over the classes ([`crate::springs::lattice::Lattice::product`]); otherwise per
@@ -36,8 +57,9 @@
 //!
 //! Stability: unconditional for the linear problem; the price is numerical damping that grows with h.
 
+use super::cholesky::Cholesky;
 use super::{StepReport, System};
-use crate::cloth::{AirDrag, Cloth, State};
+use crate::cloth::{AirDrag, Cloth, Springs, State};
 use crate::forces::ForceScratch;
 use crate::parallel::{map_into, Parallel};
 use crate::springs::lattice::{self, Jacobian};
@@ -53,11 +75,37 @@ pub struct ImplicitSettings {
     pub tolerance: f64,
     /// Most CG iterations per step (default `200`).
     pub max_iterations: u32,
+    /// How CG is preconditioned (default [`Preconditioner::Auto`]).
+    pub preconditioner: Preconditioner,
 }
 
 impl Default for ImplicitSettings {
     fn default() -> Self {
-        ImplicitSettings { tolerance: 1e-6, max_iterations: 200 }
+        ImplicitSettings { tolerance: 1e-6, max_iterations: 200, preconditioner: Preconditioner::Auto }
+    }
+}
+
+/// The CG preconditioner (`simulation.cg_preconditioner`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Preconditioner {
+    /// The Cholesky factor when one factorisation costs at most [`FACTOR_BUDGET`] multiply-adds, else
+    /// block Jacobi.
+    Auto,
+    /// The Cholesky factor whatever it costs (up to [`FACTOR_NODES`] nodes).
+    Cholesky,
+    /// Block Jacobi: each node's 3x3 diagonal block inverted.
+    Jacobi,
+}
+
+impl Preconditioner {
+    /// Parses `auto`, `cholesky` or `jacobi`; the error lists them.
+    pub fn parse(name: &str) -> Result<Preconditioner, String> {
+        match name {
+            "auto" => Ok(Preconditioner::Auto),
+            "cholesky" => Ok(Preconditioner::Cholesky),
+            "jacobi" => Ok(Preconditioner::Jacobi),
+            _ => Err(format!("unknown preconditioner \"{name}\": use \"auto\", \"cholesky\" or \"jacobi\"")),
+        }
     }
 }
 
@@ -70,6 +118,31 @@ struct Linearised {
     /// K_aa = -(ka I + kb u u^T)
     ka: f64,
     kb: f64,
+}
+
+impl Linearised {
+    /// Spring `s` of `sp` at positions `x`, step `h`, damping `d_s` (N s/m).
+    #[inline]
+    fn of(x: &[DVec3], sp: &Springs, s: usize, h: f64, d_s: f64) -> Linearised {
+        let delta = x[sp.a[s] as usize] - x[sp.b[s] as usize];
+        let l = delta.length();
+        let k = sp.stiffness[s];
+        if l <= f64::MIN_POSITIVE {
+            // Direction undefined: a zero-length spring is treated as isotropic with stiffness k c = 0.
+            return Linearised::default();
+        }
+        let u = delta / l;
+        let c = (1.0 - sp.rest[s] / l).max(0.0);
+        let (ka, kb) = (k * c, k * (1.0 - c));
+        Linearised { u, alpha: h * h * ka, beta: h * d_s + h * h * kb, ka, kb }
+    }
+}
+
+/// The profile Cholesky preconditioner and the step `h` it was factored for (NaN: to be factored).
+#[derive(Clone, Debug)]
+struct Direct {
+    chol: Cholesky,
+    h: f64,
 }
 
 /// Backward Euler with its CG buffers (allocated once; a step allocates nothing).
@@ -93,7 +166,29 @@ pub struct Implicit {
     bend_y: Vec<DVec3>,
     bend_v: Vec<DVec3>,
     bend_c: Vec<DVec3>,
+    /// The profile Cholesky preconditioner, on cloths small enough to factor.
+    direct: Option<Direct>,
+    /// CG iterations a stale factor may take before the matrix is factored again: as many as one
+    /// factorisation costs, at least [`MIN_STALE_ITERATIONS`].
+    stale_limit: u32,
+    /// Whether `auto` has weighed the factor against block Jacobi yet (at the first step, when h is known).
+    weighed: bool,
 }
+
+/// The most nodes a cloth may have for the factor to be planned at all (the ordering's graph is built
+/// first, then the cost is checked against [`FACTOR_BUDGET`]).
+const FACTOR_NODES: usize = 20_000;
+
+/// The most multiply-adds one factorisation may cost for the factor to be used, instead of block Jacobi.
+const FACTOR_BUDGET: f64 = 1e8;
+
+/// The fewest CG iterations a factor of an earlier step's matrix may take before this step's matrix is
+/// factored and CG restarted with it (the limit is the factorisation's cost in iterations, at least this).
+pub(super) const MIN_STALE_ITERATIONS: u32 = 4;
+
+/// CG iterations per step expected with the factor, in `auto`'s weighing (measured: 3 to 8 on Peirce's
+/// ribbon).
+const FACTORED_ITERATIONS: f64 = 5.0;
 
 /// Nodes per chunk of the vector operations; dot products are summed per chunk, then over chunks in order,
 /// so they have the same bits sequentially or in parallel.
@@ -137,10 +232,24 @@ fn dot(par: Parallel, partial: &mut Vec<f64>, a: &[DVec3], b: &[DVec3]) -> f64 {
 }
 
 impl Implicit {
-    /// Buffers for the cloth.
+    /// Buffers for the cloth, and its profile Cholesky factor when that costs at most [`FACTOR_BUDGET`].
     pub fn new(cloth: &Cloth, springs: &Sweep, settings: ImplicitSettings) -> Self {
         let n = cloth.nodes();
         let z = vec![DVec3::ZERO; n];
+        let sp = &cloth.springs;
+        let budget = match settings.preconditioner {
+            Preconditioner::Auto => FACTOR_BUDGET,
+            Preconditioner::Cholesky => f64::INFINITY,
+            Preconditioner::Jacobi => -1.0,
+        };
+        let direct = (n <= FACTOR_NODES && budget >= 0.0)
+            .then(|| Cholesky::plan(n, |i| !cloth.is_pinned(i), &sp.a, &sp.b, &cloth.bending, budget))
+            .flatten()
+            .map(|chol| Direct { chol, h: f64::NAN });
+        let stale_limit = direct.as_ref().map_or(0, |dir| {
+            let with_factor = iteration_cost(cloth) + 2.0 * dir.chol.entries() as f64;
+            ((dir.chol.cost / with_factor).ceil() as u32).max(MIN_STALE_ITERATIONS)
+        });
         Implicit {
             settings,
             f: z.clone(),
@@ -151,7 +260,7 @@ impl Implicit {
             q: z.clone(),
             s: z,
             precond: vec![DMat3::IDENTITY; n],
-            blocks: if springs.lattice().is_some() {
+            blocks: if springs.lattice().is_some() && direct.is_none() {
                 Vec::new()
             } else {
                 vec![Linearised::default(); cloth.springs.len()]
@@ -162,7 +271,15 @@ impl Implicit {
             bend_y: Vec::new(),
             bend_v: Vec::new(),
             bend_c: Vec::new(),
+            direct,
+            stale_limit,
+            weighed: settings.preconditioner != Preconditioner::Auto,
         }
+    }
+
+    /// True when the solve is preconditioned by a Cholesky factor (the cloth is small enough to factor).
+    pub fn factored(&self) -> bool {
+        self.direct.is_some()
     }
 
     /// One step.
@@ -184,7 +301,6 @@ impl Implicit {
         }
         let qv = &self.bend_v;
         let kv0 = |i: usize| if bends { -qv[i] } else { DVec3::ZERO };
-        let bend_diag = |i: usize| if bends { h * h * bend.diagonal(i) } else { 0.0 };
         if let Sweep::Lattice(lat) = sys.sweep {
             // The same blocks and products, spring by spring, over the lattice's classes (SIMD).
             lat.jacobian(x, h, d, &mut self.jacobian);
@@ -199,32 +315,9 @@ impl Implicit {
                 &mut self.b[..],
                 |b, k, i, kv| b[k] = if w[i] == 0.0 { DVec3::ZERO } else { h * (f[i] + h * kv) },
             );
-            let jac = &self.jacobian;
-            map_into(par, &mut self.precond, |i, pm| {
-                *pm = if w[i] == 0.0 {
-                    DMat3::ZERO
-                } else {
-                    let own = cloth.mass[i] + diag_extra.at(i);
-                    let own = if bends { own + bend_diag(i) } else { own };
-                    (DMat3::from_diagonal(DVec3::splat(own)) + lat.diagonal_block(jac, i)).inverse()
-                };
-            });
         } else if let Sweep::List(list) = sys.sweep {
             self.blocks.resize(sp.len(), Linearised::default());
-            map_into(par, &mut self.blocks, |s, bl| {
-                let delta = x[sp.a[s] as usize] - x[sp.b[s] as usize];
-                let l = delta.length();
-                let k = sp.stiffness[s];
-                if l <= f64::MIN_POSITIVE {
-                    // Direction undefined: a zero-length spring is treated as isotropic with stiffness k c = 0.
-                    *bl = Linearised::default();
-                    return;
-                }
-                let u = delta / l;
-                let c = (1.0 - sp.rest[s] / l).max(0.0);
-                let (ka, kb) = (k * c, k * (1.0 - c));
-                *bl = Linearised { u, alpha: h * h * ka, beta: h * cloth.damping_of(s, d) + h * h * kb, ka, kb };
-            });
+            map_into(par, &mut self.blocks, |s, bl| *bl = Linearised::of(x, sp, s, h, cloth.damping_of(s, d)));
             // b = h (f0 + h K v0), filtered; K v gathered per node from K_aa (v_a - v_b) per spring.
             let blocks = &self.blocks;
             let f = &self.f;
@@ -243,15 +336,112 @@ impl Implicit {
                 kv0,
                 |b, k, i, kv| b[k] = if w[i] == 0.0 { DVec3::ZERO } else { h * (f[i] + h * kv) },
             );
-            // Block-Jacobi preconditioner: inverse of m_i I + h c_a I + sum_s C_s.
-            map_into(par, &mut self.precond, |i, pm| {
-                if cloth.inv_mass[i] == 0.0 {
+        }
+        // The preconditioner: the factor while it keeps CG within `stale_limit` iterations (refactored at
+        // this step's matrix, and CG restarted, when it does not), else block Jacobi.
+        if !self.weighed {
+            self.weighed = true;
+            if !self.factor_pays(sys, h) {
+                self.direct = None;
+            }
+        }
+        let max = self.settings.max_iterations;
+        let mut iterations = 0;
+        let mut jacobi = false;
+        loop {
+            let mut fresh = false;
+            if self.direct.as_ref().is_some_and(|dir| dir.h != h) {
+                fresh = self.refactor(sys, x, h, diag_extra);
+                if !fresh {
+                    // Not positive definite in floating point: block Jacobi from here on.
+                    self.direct = None;
+                }
+            }
+            if self.direct.is_none() && !jacobi {
+                self.block_jacobi(sys, h, diag_extra);
+                jacobi = true;
+            }
+            let limit = if fresh || jacobi { max - iterations } else { self.stale_limit.min(max - iterations) };
+            let (used, done) = self.pcg(sys, h, diag_extra, limit);
+            iterations += used;
+            if done || fresh || jacobi || iterations >= max {
+                break;
+            }
+            if let Some(dir) = &mut self.direct {
+                dir.h = f64::NAN;
+            }
+        }
+        let w = &cloth.inv_mass;
+        #[allow(clippy::needless_range_loop)] // three arrays indexed alike
+        for i in 0..st.x.len() {
+            if w[i] != 0.0 {
+                st.v[i] += self.dv[i];
+                st.x[i] += h * st.v[i];
+            }
+        }
+        StepReport { iterations: Some(iterations) }
+    }
+
+    /// `auto`'s choice (module docs, "Preconditioner"): the factor when a step with it, factored every
+    /// step, is expected to cost less than block-Jacobi CG's expected iterations.
+    fn factor_pays(&mut self, sys: &System, h: f64) -> bool {
+        let Some(dir) = &self.direct else { return false };
+        let cloth = sys.cloth;
+        let per_iteration = iteration_cost(cloth);
+        let with_factor = per_iteration + 2.0 * dir.chol.entries() as f64;
+        let omega = crate::stability::Stability::estimate(cloth, sys.forces.damping).omega_max;
+        let jacobi_iterations = 0.5 * (2.0 / self.settings.tolerance).ln() * (1.0 + (h * omega).powi(2)).sqrt();
+        let jacobi_iterations = jacobi_iterations.min(self.settings.max_iterations as f64);
+        jacobi_iterations * per_iteration > dir.chol.cost + FACTORED_ITERATIONS * with_factor
+    }
+
+    /// Factors this step's matrix at `x` (the springs linearised as in the list path); false when the
+    /// factorisation failed.
+    fn refactor(&mut self, sys: &System, x: &[DVec3], h: f64, diag_extra: DiagExtra) -> bool {
+        let cloth = sys.cloth;
+        let (sp, d) = (&cloth.springs, sys.forces.damping);
+        self.blocks.resize(sp.len(), Linearised::default());
+        map_into(sys.par, &mut self.blocks, |s, bl| *bl = Linearised::of(x, sp, s, h, cloth.damping_of(s, d)));
+        let Some(dir) = &mut self.direct else { return false };
+        let blocks = &self.blocks;
+        let own = |i: usize| cloth.mass[i] + diag_extra.at(i);
+        let ok = dir.chol.factor(own, h * h, (&sp.a, &sp.b), |s| (blocks[s].alpha, blocks[s].beta, blocks[s].u));
+        dir.h = if ok { h } else { f64::NAN };
+        ok
+    }
+
+    /// The block-Jacobi preconditioner: the inverse of each free node's 3x3 diagonal block,
+    /// m_i I + h c_a I + h^2 Q_ii I + sum_s C_s.
+    fn block_jacobi(&mut self, sys: &System, h: f64, diag_extra: DiagExtra) {
+        let cloth = sys.cloth;
+        let w = &cloth.inv_mass;
+        let bend = &cloth.bending;
+        let bends = !bend.is_empty();
+        let own = |i: usize| {
+            let own = cloth.mass[i] + diag_extra.at(i);
+            if bends {
+                own + h * h * bend.diagonal(i)
+            } else {
+                own
+            }
+        };
+        if let Sweep::Lattice(lat) = sys.sweep {
+            let jac = &self.jacobian;
+            map_into(sys.par, &mut self.precond, |i, pm| {
+                *pm = if w[i] == 0.0 {
+                    DMat3::ZERO
+                } else {
+                    (DMat3::from_diagonal(DVec3::splat(own(i))) + lat.diagonal_block(jac, i)).inverse()
+                };
+            });
+        } else {
+            let blocks = &self.blocks;
+            map_into(sys.par, &mut self.precond, |i, pm| {
+                if w[i] == 0.0 {
                     *pm = DMat3::ZERO;
                     return;
                 }
-                let own = cloth.mass[i] + diag_extra.at(i);
-                let own = if bends { own + bend_diag(i) } else { own };
-                let mut m = DMat3::from_diagonal(DVec3::splat(own));
+                let mut m = DMat3::from_diagonal(DVec3::splat(own(i)));
                 for &s in cloth.adjacency.springs.of(i) {
                     let bl = blocks[s as usize];
                     let uu = DMat3::from_cols(bl.u * bl.u.x, bl.u * bl.u.y, bl.u * bl.u.z);
@@ -260,23 +450,42 @@ impl Implicit {
                 *pm = m.inverse();
             });
         }
-        // Preconditioned CG from dv = 0 (Baraff & Witkin's modified PCG with z = 0).
-        let pc = &self.precond;
+    }
+
+    /// Preconditioned CG from dv = 0 (Baraff & Witkin's modified PCG with z = 0) for at most `limit`
+    /// iterations, preconditioned by the factor when there is one, else by block Jacobi: the iterations
+    /// used, and whether it stopped before `limit` (converged, or no further progress possible).
+    fn pcg(&mut self, sys: &System, h: f64, diag_extra: DiagExtra, limit: u32) -> (u32, bool) {
+        let (cloth, par) = (sys.cloth, sys.par);
+        let bend = &cloth.bending;
+        let bends = !bend.is_empty();
         let (b, r) = (&self.b, &mut self.r[..]);
-        let mut delta_new = chunk_sum(par, &mut self.partial, &mut self.c[..], |c, i0| {
-            let mut sum = 0.0;
-            for (k, ci) in c.iter_mut().enumerate() {
-                *ci = pc[i0 + k] * b[i0 + k];
-                sum += b[i0 + k].dot(*ci);
+        let mut delta_new = match &mut self.direct {
+            Some(dir) => {
+                dir.chol.solve(b, &mut self.c);
+                dot(par, &mut self.partial, b, &self.c)
             }
-            sum
-        });
+            None => {
+                let pc = &self.precond;
+                chunk_sum(par, &mut self.partial, &mut self.c[..], |c, i0| {
+                    let mut sum = 0.0;
+                    for (k, ci) in c.iter_mut().enumerate() {
+                        *ci = pc[i0 + k] * b[i0 + k];
+                        sum += b[i0 + k].dot(*ci);
+                    }
+                    sum
+                })
+            }
+        };
         r.copy_from_slice(b);
         self.dv.iter_mut().for_each(|e| *e = DVec3::ZERO);
         let delta0 = delta_new;
         let tol2 = self.settings.tolerance * self.settings.tolerance;
         let mut iterations = 0;
-        while delta_new > tol2 * delta0 && iterations < self.settings.max_iterations && delta0 > 0.0 {
+        while delta_new > tol2 * delta0 && delta0 > 0.0 {
+            if iterations >= limit {
+                return (iterations, false);
+            }
             if bends {
                 bend.product(&self.c, &mut self.bend_y, &mut self.bend_c, par);
             }
@@ -298,27 +507,36 @@ impl Implicit {
                 break;
             }
             let alpha = delta_new / cq;
-            // dv += alpha c, r -= alpha q, s = P r, and r . s, in one pass.
             let (dv, r) = (&mut self.dv, &mut self.r);
-            let mut parts = std::mem::take(&mut self.partial);
             let delta_old = delta_new;
-            delta_new = fused_update(par, &mut parts, dv, r, &mut self.s, c, q, pc, alpha);
-            self.partial = parts;
+            delta_new = match &mut self.direct {
+                Some(dir) => {
+                    // dv += alpha c, r -= alpha q, then s = L^-T L^-1 r and r . s.
+                    map_into(par, dv, |i, e| *e += alpha * c[i]);
+                    map_into(par, r, |i, e| *e -= alpha * q[i]);
+                    dir.chol.solve(r, &mut self.s);
+                    dot(par, &mut self.partial, r, &self.s)
+                }
+                None => {
+                    // dv += alpha c, r -= alpha q, s = P r, and r . s, in one pass.
+                    let mut parts = std::mem::take(&mut self.partial);
+                    let sum = fused_update(par, &mut parts, dv, r, &mut self.s, c, q, &self.precond, alpha);
+                    self.partial = parts;
+                    sum
+                }
+            };
             let beta = delta_new / delta_old;
             let s = &self.s;
             map_into(par, &mut self.c, |i, ci| *ci = s[i] + beta * *ci);
             iterations += 1;
         }
-        let w = &cloth.inv_mass;
-        #[allow(clippy::needless_range_loop)] // three arrays indexed alike
-        for i in 0..st.x.len() {
-            if w[i] != 0.0 {
-                st.v[i] += self.dv[i];
-                st.x[i] += h * st.v[i];
-            }
-        }
-        StepReport { iterations: Some(iterations) }
+        (iterations, true)
     }
+}
+
+/// Multiply-adds of one block-Jacobi CG iteration, roughly: 30 per spring and per node, 6 per bending entry.
+fn iteration_cost(cloth: &Cloth) -> f64 {
+    30.0 * (cloth.springs.len() + cloth.nodes()) as f64 + 6.0 * cloth.bending.col.len() as f64
 }
 
 /// What air drag adds to node i's diagonal of the system matrix, h c_a,i (kg): one number for a cloth whose

@@ -20,6 +20,7 @@
 //! | `implicit`   | 1     | unconditional, numerical damping                            |
 //! | `xpbd`       | 1     | unconditional (constraints, not forces)                     |
 
+mod cholesky;
 mod explicit;
 mod implicit;
 mod rk4;
@@ -28,7 +29,7 @@ mod verlet;
 mod xpbd;
 
 pub use explicit::Explicit;
-pub use implicit::{Implicit, ImplicitSettings};
+pub use implicit::{Implicit, ImplicitSettings, Preconditioner};
 pub use rk4::Rk4;
 pub use symplectic::Symplectic;
 pub use verlet::Verlet;

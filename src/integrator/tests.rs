@@ -237,3 +237,76 @@ fn every_integrator_agrees_on_a_lattice_and_on_the_spring_list() {
         assert!(a.x.iter().all(|p| p.is_finite()));
     }
 }
+
+/// Peirce's ribbon (0.105 m x 2 cm at 2.5 mm cells, 0.2 kg/m^2, springs of 4000 N/m, B at Gamma =
+/// rho g L^3 / B = 0.5), its first 5 mm pinned: stiff enough that block-Jacobi CG needs thousands of
+/// iterations a step.
+fn stiff_ribbon(cells: [usize; 2]) -> (Cloth, State) {
+    use crate::bending::Bending;
+    use crate::cloth::{SpringPattern, Stiffness};
+    use crate::mesh::Mesh;
+    let (size, cell) = ([0.105, 0.02], 0.105 / cells[0] as f64);
+    let mesh = Mesh::grid(size, cells);
+    let k = Stiffness { structural: 4000.0, shear: 1500.0, bending: 0.0 };
+    let mut cloth = Cloth::build(&mesh, &mesh.vertices, 0.2 * cell * cell, k, SpringPattern::Triangles);
+    cloth.bending = Bending::new(&mesh.triangles, &mesh.vertices, 0.2 * G * 1e-3 / 0.5);
+    for i in 0..mesh.vertices.len() {
+        if mesh.vertices[i].x < -size[0] / 2.0 + 0.005 + 1e-9 {
+            cloth.pin(i, 0);
+        }
+    }
+    let state = State { x: mesh.vertices.clone(), v: vec![DVec3::ZERO; mesh.vertices.len()] };
+    (cloth, state)
+}
+
+fn implicit_with(preconditioner: Preconditioner, tolerance: f64, max_iterations: u32) -> IntegratorSettings {
+    let implicit = ImplicitSettings { tolerance, max_iterations, preconditioner };
+    IntegratorSettings { implicit, ..Default::default() }
+}
+
+/// The Cholesky-preconditioned solve reaches the same state as block-Jacobi CG run to convergence (the
+/// reference: its fixed point is the exact solve), on a small bending ribbon over 20 steps of 10 ms.
+#[test]
+fn the_cholesky_preconditioned_step_matches_a_converged_reference() {
+    let (cloth, start) = stiff_ribbon([12, 3]);
+    let sweep = Sweep::of(&cloth);
+    let sys = System { cloth: &cloth, sweep: &sweep, forces: params(G, 0.01), par: Parallel::No };
+    let run = |settings: IntegratorSettings| {
+        let mut integ = Integrator::new(IntegratorKind::Implicit, settings, &cloth, &sweep);
+        let Integrator::Implicit(imp) = &integ else { unreachable!() };
+        let factored = imp.factored();
+        let mut state = start.clone();
+        let mut most = 0;
+        for _ in 0..20 {
+            most = most.max(integ.step(&sys, &mut state, 0.01).iterations.unwrap());
+        }
+        (state, factored, most)
+    };
+    let (reference, f0, it0) = run(implicit_with(Preconditioner::Jacobi, 1e-13, 1_000_000));
+    let (direct, f1, it1) = run(implicit_with(Preconditioner::Auto, 1e-13, 1_000_000));
+    assert!(!f0 && f1, "auto factors a small cloth, jacobi does not");
+    let scale = reference.x.iter().zip(&start.x).map(|(p, q)| (*p - *q).length()).fold(0.0, f64::max);
+    let worst = reference.x.iter().zip(&direct.x).map(|(p, q)| (*p - *q).length()).fold(0.0, f64::max);
+    assert!(scale > 1e-3, "the ribbon sags: {scale} m");
+    assert!(worst < 1e-9 * scale, "positions differ by {worst:e} m of {scale:e} m moved");
+    assert!(it1 * 10 < it0, "the factor needs far fewer iterations: {it1} against {it0}");
+}
+
+/// Regression: on Peirce's ribbon at 2.5 mm cells block-Jacobi CG stopped at its cap (200) and the inexact
+/// solves acted as damping; with the Cholesky factor no step of the first 0.5 s comes near the cap.
+#[test]
+fn a_stiff_ribbon_at_2_5_mm_never_reaches_the_cg_cap() {
+    let (cloth, start) = stiff_ribbon([42, 8]);
+    let sweep = Sweep::of(&cloth);
+    let sys = System { cloth: &cloth, sweep: &sweep, forces: params(G, 0.01), par: Parallel::No };
+    let steps = |settings: IntegratorSettings, n: usize| {
+        let mut integ = Integrator::new(IntegratorKind::Implicit, settings, &cloth, &sweep);
+        let mut state = start.clone();
+        (0..n).map(|_| integ.step(&sys, &mut state, 0.01).iterations.unwrap()).collect::<Vec<u32>>()
+    };
+    let jacobi = steps(implicit_with(Preconditioner::Jacobi, 1e-6, 200), 3);
+    assert!(jacobi.contains(&200), "block Jacobi reaches the cap here: {jacobi:?}");
+    let auto = steps(implicit_with(Preconditioner::Auto, 1e-6, 200), 50);
+    let most = *auto.iter().max().unwrap();
+    assert!(most <= 40, "a step took {most} iterations: {auto:?}");
+}

@@ -12,7 +12,7 @@ use super::{locate::line_of_key, ClothSpec, FixerSpec, MeshSource, Scene, SceneE
 use crate::cloth::SpringPattern;
 use crate::corrections::collider::{Collider, Shape};
 use crate::forces::Precision;
-use crate::integrator::{ImplicitSettings, IntegratorKind, IntegratorSettings, XpbdSettings};
+use crate::integrator::{ImplicitSettings, IntegratorKind, IntegratorSettings, Preconditioner, XpbdSettings};
 use crate::material::{presets, ClothMaterial, Given};
 use crate::stability::AUTO_SUBSTEPS_FLOOR;
 use crate::track::{rotation_from_degrees, Pose, Track};
@@ -221,12 +221,16 @@ fn check_simulation(c: &Checker, s: &SimulationSection) -> Result<SimulationPart
     }
     let tolerance = c.positive("simulation.cg_tolerance", s.cg_tolerance)?;
     let max_iterations = c.count("simulation.cg_max_iterations", s.cg_max_iterations, 1_000_000)?;
+    let preconditioner = match Preconditioner::parse(&s.cg_preconditioner) {
+        Ok(p) => p,
+        Err(m) => return c.fail("simulation.cg_preconditioner", m),
+    };
     let xpbd_iterations = c.count("simulation.xpbd_iterations", s.xpbd_iterations, 10_000)?;
 
     Ok(SimulationPart {
         integrator,
         settings: IntegratorSettings {
-            implicit: ImplicitSettings { tolerance, max_iterations },
+            implicit: ImplicitSettings { tolerance, max_iterations, preconditioner },
             xpbd: XpbdSettings { iterations: xpbd_iterations },
         },
         frame_rate,

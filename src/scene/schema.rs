@@ -49,6 +49,11 @@ pub struct SimulationSection {
     pub cg_tolerance: f64,
     /// CG iteration cap per step for `implicit` (default `200`).
     pub cg_max_iterations: i64,
+    /// CG preconditioner for `implicit`: `"auto"` (the default: a sparse Cholesky factor of the system when
+    /// block-Jacobi CG would need many iterations, a stiff fabric at fine cells, and one factorisation costs
+    /// at most 1e8 multiply-adds, up to a few thousand nodes; else block Jacobi), `"cholesky"` (the factor
+    /// whatever it costs) or `"jacobi"` (block Jacobi).
+    pub cg_preconditioner: String,
     /// Gauss-Seidel sweeps per step for `xpbd` (default `10`).
     pub xpbd_iterations: i64,
     /// Float type of the spring forces on grid-numbered cloths: `"f64"` or `"f32"` (about twice as fast,
@@ -67,6 +72,7 @@ impl Default for SimulationSection {
             divergence_stretch: 10.0,
             cg_tolerance: ImplicitSettings::default().tolerance,
             cg_max_iterations: ImplicitSettings::default().max_iterations as i64,
+            cg_preconditioner: "auto".into(),
             xpbd_iterations: XpbdSettings::default().iterations as i64,
             precision: "f64".into(),
         }

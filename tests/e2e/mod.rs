@@ -25,5 +25,6 @@ mod serve;
 mod several_cloths;
 mod shard;
 mod signals;
+mod stiff_solve;
 mod tools;
 mod vary;
