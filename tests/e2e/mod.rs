@@ -26,5 +26,6 @@ mod serve;
 mod several_cloths;
 mod shard;
 mod signals;
+mod stiff_solve;
 mod tools;
 mod vary;
