@@ -1,4 +1,4 @@
-//! Triangle meshes: the grid generator, OBJ loading, and the topology a mass-spring cloth is built from.
+//! Triangle meshes: the grid and disc generators, OBJ loading, and the topology a mass-spring cloth is built from.
 //!
 //! A mesh is a list of vertices (metres, in the cloth's local frame) and counter-clockwise triangles whose
 //! normals `(b - a) x (c - a)` point to the cloth's front side. From it drape derives:
@@ -77,6 +77,54 @@ impl Mesh {
             }
         }
         Mesh { vertices, triangles, grid: Some((nx + 1, nz + 1)), warnings: Vec::new() }
+    }
+
+    /// A flat disc of `radius` m in the local XZ plane, centred on the origin, normals +Y, in `rings` rings:
+    /// ring k (k = 0 ..= rings) has 6 k vertices on the circle of radius k radius / rings, vertex m of it at
+    /// the angle 2 pi m / (6 k) from +X towards +Z (ring 0 is the centre, index 0; ring k starts at index
+    /// 1 + 3 k (k - 1)). Neighbouring rings are zipped by angle, so every triangle has a radial side of
+    /// about radius / rings and arcs of pi radius / (3 rings) = 1.05 radius / rings: near-equilateral, as on
+    /// a hexagonal lattice. 1 + 3 rings (rings + 1) nodes, 6 rings^2 triangles; the outline is the regular
+    /// 6 rings-gon inscribed in the circle, of area (n / 2) radius^2 sin(2 pi / n) with n = 6 rings
+    /// (pi radius^2 to 1 % from 5 rings on, 0.07 % at 20).
+    pub fn disc(radius: f64, rings: usize) -> Mesh {
+        let start = |k: usize| if k == 0 { 0 } else { 1 + 3 * k * (k - 1) };
+        let mut vertices = vec![DVec3::ZERO];
+        for k in 1..=rings {
+            let r = radius * k as f64 / rings as f64;
+            for m in 0..6 * k {
+                let a = std::f64::consts::TAU * m as f64 / (6 * k) as f64;
+                vertices.push(DVec3::new(r * a.cos(), 0.0, r * a.sin()));
+            }
+        }
+        let mut triangles = Vec::with_capacity(6 * rings * rings);
+        // Counter-clockwise seen from +Y: the angle runs from +X towards +Z, so (inner, outer next, outer)
+        // has its normal up.
+        let mut push = |a: usize, b: usize, c: usize| triangles.push([node_id(a), node_id(c), node_id(b)]);
+        for k in 1..=rings {
+            let (inner, outer) = (start(k - 1), start(k));
+            let (ni, no) = (6 * (k - 1), 6 * k);
+            if k == 1 {
+                for m in 0..6 {
+                    push(0, outer + m, outer + (m + 1) % 6);
+                }
+                continue;
+            }
+            // Walk both rings by angle, advancing the one whose next vertex comes first (compared exactly, as
+            // fractions of a turn: (i + 1) / ni against (o + 1) / no); on a tie the inner ring first, so the two
+            // vertices at the same angle are joined radially, as on a hexagonal lattice.
+            let (mut i, mut o) = (0, 0);
+            while i < ni || o < no {
+                if o < no && (i == ni || (o + 1) * ni < (i + 1) * no) {
+                    push(inner + i % ni, outer + o, outer + (o + 1) % no);
+                    o += 1;
+                } else {
+                    push(inner + i, outer + o % no, inner + (i + 1) % ni);
+                    i += 1;
+                }
+            }
+        }
+        Mesh { vertices, triangles, grid: None, warnings: Vec::new() }
     }
 
     /// Loads a Wavefront OBJ file with `tobj`: polygons are triangulated, normals and texture coordinates
@@ -381,6 +429,46 @@ mod tests {
     }
 
     /// Two triangles sharing one edge: a square split along its diagonal.
+    /// The disc generator's mesh: its area against pi r^2, closed topology (every interior edge in two
+    /// triangles, the outline's 6 rings edges in one), normals up, no triangle far from equilateral.
+    #[test]
+    fn disc_is_a_closed_near_equilateral_circle() {
+        for (rings, radius) in [(5, 0.15), (12, 0.15), (20, 1.0)] {
+            let mesh = Mesh::disc(radius, rings);
+            assert_eq!(mesh.vertices.len(), 1 + 3 * rings * (rings + 1));
+            assert_eq!(mesh.triangles.len(), 6 * rings * rings);
+            let mut area = 0.0;
+            let mut worst = f64::INFINITY;
+            for t in &mesh.triangles {
+                let [a, b, c] = t.map(|i| mesh.vertices[i as usize]);
+                let normal = (b - a).cross(c - a);
+                assert!(normal.y > 0.0 && normal.x == 0.0 && normal.z == 0.0, "{rings} rings: {t:?} faces down");
+                area += normal.y / 2.0;
+                // Quality: 4 sqrt(3) A / (sum of squared sides), 1 for an equilateral triangle, 0 degenerate.
+                let sides = (b - a).length_squared() + (c - b).length_squared() + (a - c).length_squared();
+                worst = worst.min(2.0 * 3f64.sqrt() * normal.y / sides);
+            }
+            let exact = std::f64::consts::PI * radius * radius;
+            assert!((area / exact - 1.0).abs() < 0.01, "{rings} rings: area {area}, pi r^2 = {exact}");
+            assert!(worst > 0.75, "{rings} rings: the worst triangle's quality is {worst}");
+            let mut uses = std::collections::BTreeMap::new();
+            for t in &mesh.triangles {
+                for e in 0..3 {
+                    let (i, j) = (t[e], t[(e + 1) % 3]);
+                    *uses.entry((i.min(j), i.max(j))).or_insert(0) += 1;
+                }
+            }
+            let boundary: Vec<_> = uses.iter().filter(|(_, &n)| n == 1).map(|(e, _)| *e).collect();
+            assert!(uses.values().all(|&n| n <= 2), "{rings} rings: an edge in three triangles");
+            assert_eq!(boundary.len(), 6 * rings, "{rings} rings: only the outline has edges in one triangle");
+            let first_outer = 1 + 3 * rings * (rings - 1);
+            assert!(boundary.iter().all(|&(i, j)| i as usize >= first_outer && j as usize >= first_outer));
+            let topo = mesh.topology();
+            assert!(topo.non_manifold.is_empty());
+            assert_eq!(topo.bending.len(), topo.edges.len() - 6 * rings);
+        }
+    }
+
     #[test]
     fn hand_made_quad_has_five_edges_and_one_bending_pair() {
         let mesh = Mesh {

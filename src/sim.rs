@@ -190,6 +190,7 @@ fn build_cloth(scene: &Scene, spec: &crate::scene::ClothSpec) -> Result<BuiltClo
     };
     let (mesh, stencil) = match &spec.mesh {
         MeshSource::Grid { size, cells, stencil } => (Mesh::grid(*size, *cells), *stencil),
+        MeshSource::Disc { radius, rings } => (Mesh::disc(*radius, *rings), crate::cloth::SpringPattern::Triangles),
         MeshSource::Obj { path, weld } => {
             let mesh = Mesh::load_obj(path, *weld)
                 .map_err(|m| fail(&spec.key_of("mesh.obj"), format!("{}: {m}", path.display())))?;

@@ -1,4 +1,4 @@
-//! Colliders: planes, spheres and boxes the cloth cannot enter, optionally moving along keyframes.
+//! Colliders: planes, spheres, boxes and capped cylinders the cloth cannot enter, optionally moving along keyframes.
 //!
 //! After each step every free node is tested against every collider at the new time. With phi the signed
 //! distance to the surface (m), n the outward normal and `thickness` the collision margin:
@@ -21,6 +21,18 @@
 //! node by h v, so h dv undoes the part friction takes away); without it a sticking node would still creep
 //! by g sin(theta) h^2 every step. The correction lies in the tangent plane, so on a convex collider it never
 //! moves a node back inside.
+//!
+//! A capped cylinder of radius r and half height h_c along the unit axis a (through the pose's centre c) has,
+//! with y = (p - c).a the height along the axis, rho the distance from it and u the radial unit vector,
+//!
+//! ```text
+//! d_r = rho - r,  d_y = |y| - h_c
+//! outside (d_r > 0 or d_y > 0):  phi = |(max(d_r, 0), max(d_y, 0))|,  n = (max(d_r, 0) u + max(d_y, 0) sign(y) a) / phi
+//! inside:                        phi = max(d_r, d_y), n = u (side nearer) or sign(y) a (cap nearer)
+//! ```
+//!
+//! the exact Euclidean distance outside (to the side, a cap or the rim) and to the nearest face inside. A
+//! flat disc support (Cusick's drape tester, BS 5058) is a short cylinder.
 
 use super::Journal;
 use crate::track::{Pose, Track};
@@ -35,6 +47,9 @@ pub enum Shape {
     Sphere { radius: f64 },
     /// An oriented box with these half extents, m.
     Box { half_extents: DVec3 },
+    /// A capped cylinder about the unit `axis` (rotated by the pose) through the pose's centre: `radius` and
+    /// `half_height` (along the axis from the centre to each cap), m.
+    Cylinder { axis: DVec3, radius: f64, half_height: f64 },
 }
 
 impl Shape {
@@ -44,6 +59,7 @@ impl Shape {
             Shape::Plane { .. } => "plane",
             Shape::Sphere { .. } => "sphere",
             Shape::Box { .. } => "box",
+            Shape::Cylinder { .. } => "cylinder",
         }
     }
 }
@@ -94,6 +110,25 @@ impl Collider {
                     let mut n = DVec3::ZERO;
                     n[axis] = if local[axis] >= 0.0 { 1.0 } else { -1.0 };
                     (q[axis], n)
+                };
+                (phi, pose.rotation * n_local)
+            }
+            Shape::Cylinder { axis, radius, half_height } => {
+                let local = pose.to_local(p);
+                let y = local.dot(axis);
+                let radial = local - y * axis;
+                let rho = radial.length();
+                let u = if rho > 0.0 { radial / rho } else { axis.any_orthonormal_vector() };
+                let up = if y >= 0.0 { axis } else { -axis };
+                let (dr, dy) = (rho - radius, y.abs() - half_height);
+                let (phi, n_local) = if dr > 0.0 || dy > 0.0 {
+                    let (a, b) = (dr.max(0.0), dy.max(0.0));
+                    let phi = a.hypot(b);
+                    (phi, (a * u + b * up) / phi)
+                } else if dr >= dy {
+                    (dr, u)
+                } else {
+                    (dy, up)
                 };
                 (phi, pose.rotation * n_local)
             }
@@ -175,6 +210,64 @@ mod tests {
         assert_eq!(bx.distance(&pose, DVec3::new(0.2, 0.9, 0.0)), (-0.09999999999999998, DVec3::Y));
         let (d, n) = bx.distance(&pose, DVec3::new(2.0, 2.0, 0.0));
         assert!((d - 2f64.sqrt()).abs() < 1e-12 && (n - DVec3::new(1.0, 1.0, 0.0).normalize()).length() < 1e-12);
+    }
+
+    fn disc(radius: f64, half_height: f64) -> Collider {
+        fixed(Shape::Cylinder { axis: DVec3::Y, radius, half_height }, DVec3::ZERO)
+    }
+
+    #[test]
+    fn cylinder_distances_to_side_cap_and_rim() {
+        let pose = Pose { center: DVec3::ZERO, rotation: DQuat::IDENTITY };
+        let c = disc(1.0, 0.5);
+        let close = |(d, n): (f64, DVec3), (d0, n0): (f64, DVec3)| (d - d0).abs() < 1e-12 && (n - n0).length() < 1e-12;
+        // Outside: the side, the top cap, the bottom cap, the rim (a 3-4-5 triangle).
+        assert!(close(c.distance(&pose, DVec3::new(0.0, 0.2, 3.0)), (2.0, DVec3::Z)));
+        assert!(close(c.distance(&pose, DVec3::new(0.3, 1.5, 0.0)), (1.0, DVec3::Y)));
+        assert!(close(c.distance(&pose, DVec3::new(0.3, -0.7, 0.0)), (0.2, -DVec3::Y)));
+        assert!(close(c.distance(&pose, DVec3::new(1.3, 0.9, 0.0)), (0.5, DVec3::new(0.6, 0.8, 0.0))));
+        // Inside: the nearer of side and cap.
+        assert!(close(c.distance(&pose, DVec3::new(0.0, 0.0, 0.9)), (-0.1, DVec3::Z)));
+        assert!(close(c.distance(&pose, DVec3::new(0.1, 0.45, 0.0)), (-0.05, DVec3::Y)));
+        // On the axis the radial direction is any perpendicular; the cap is nearer here anyway.
+        assert!(close(c.distance(&pose, DVec3::new(0.0, 0.3, 0.0)), (-0.2, DVec3::Y)));
+        // A tilted axis: a cylinder along X.
+        let along_x = fixed(Shape::Cylinder { axis: DVec3::X, radius: 1.0, half_height: 0.5 }, DVec3::ZERO);
+        assert!(close(along_x.distance(&pose, DVec3::new(2.5, 0.0, 0.0)), (2.0, DVec3::X)));
+        assert!(close(along_x.distance(&pose, DVec3::new(0.0, 4.0, 0.0)), (3.0, DVec3::Y)));
+    }
+
+    /// A node inside the disc support is pushed to the nearest surface plus the margin; on the cap it takes the
+    /// same Coulomb friction as a plane: it sticks when mu |v_n| covers |v_t|, slides with less speed otherwise.
+    #[test]
+    fn cylinder_pushes_nodes_to_its_surface_with_friction() {
+        let mut c = disc(0.09, 0.01);
+        c.thickness = 0.002;
+        let h = 0.01;
+        // Just under the top cap: out through the top, approach removed.
+        let (mut x, mut v) = (vec![DVec3::new(0.02, 0.008, -0.03)], vec![DVec3::new(0.5, -2.0, 0.0)]);
+        assert_eq!(c.resolve(0.0, h, &mut x, &mut v, &[1.0], &mut Journal::default()), 1);
+        assert!((x[0].y - 0.012).abs() < 1e-15 && x[0].x == 0.02, "{}", x[0]);
+        assert_eq!(v[0], DVec3::new(0.5, 0.0, 0.0), "frictionless: tangential speed kept");
+        // Near the side: out through the side, radially.
+        let (mut x, mut v) = (vec![DVec3::new(0.0, 0.0, 0.088)], vec![DVec3::new(0.0, 0.0, -1.0)]);
+        c.resolve(0.0, h, &mut x, &mut v, &[1.0], &mut Journal::default());
+        assert!((x[0] - DVec3::new(0.0, 0.0, 0.092)).length() < 1e-15, "{}", x[0]);
+        assert_eq!(v[0], DVec3::ZERO);
+        // Friction on the cap, as on the other shapes.
+        c.friction = 1.0;
+        let (mut x, mut v) = (vec![DVec3::new(0.0, 0.005, 0.0)], vec![DVec3::new(1.0, -3.0, 0.0)]);
+        c.resolve(0.0, h, &mut x, &mut v, &[1.0], &mut Journal::default());
+        assert_eq!(v[0], DVec3::ZERO, "mu |v_n| = 3 > |v_t| = 1: sticks");
+        assert!((x[0] - DVec3::new(-0.01, 0.012, 0.0)).length() < 1e-15, "the slide taken back: {}", x[0]);
+        c.friction = 0.25;
+        let (mut x, mut v) = (vec![DVec3::new(0.0, 0.005, 0.0)], vec![DVec3::new(1.0, -2.0, 0.0)]);
+        c.resolve(0.0, h, &mut x, &mut v, &[1.0], &mut Journal::default());
+        assert!((v[0] - DVec3::new(0.5, 0.0, 0.0)).length() < 1e-15, "slides at 1 - 0.25 * 2 = 0.5 m/s: {}", v[0]);
+        // Outside the margin nothing happens; pinned nodes are left alone.
+        let (mut x, mut v) = (vec![DVec3::new(0.0, 0.02, 0.0), DVec3::ZERO], vec![DVec3::NEG_Y; 2]);
+        assert_eq!(c.resolve(0.0, h, &mut x, &mut v, &[1.0, 0.0], &mut Journal::default()), 0);
+        assert_eq!((x[1], v[0]), (DVec3::ZERO, DVec3::NEG_Y));
     }
 
     #[test]

@@ -493,6 +493,10 @@ fn log_drawn(
             let n = pose.rotation * normal;
             centre = scene.centre - (scene.centre - pose.center).dot(n) * n;
         }
+        if let Shape::Cylinder { axis, .. } = col.shape {
+            // Rerun's cylinder stands along its local Z.
+            rotation = pose.rotation * glam::DQuat::from_rotation_arc(glam::DVec3::Z, axis);
+        }
         let (c, q) = (centre.as_vec3().to_array(), quat(rotation));
         match col.shape {
             Shape::Sphere { .. } => {
@@ -500,6 +504,9 @@ fn log_drawn(
             }
             Shape::Plane { .. } | Shape::Box { .. } => {
                 rows.push(rec, frame, t, &rerun::Boxes3D::update_fields().with_centers([c]).with_quaternions([q]))?
+            }
+            Shape::Cylinder { .. } => {
+                rows.push(rec, frame, t, &rerun::Cylinders3D::update_fields().with_centers([c]).with_quaternions([q]))?
             }
         }
     }

@@ -13,8 +13,9 @@
 //! Pinned                                  <prefix>world/cloth/pinned                 Points3D per frame
 //!   (several cloths: these three under <prefix>world/cloth/<name>, one set per cloth, Entity::of_part)
 //! Fixer(i)                                <prefix>world/fixers/<i>                   Boxes3D, pose per frame
-//! Collider(i)                             <prefix>world/colliders/<i>                Boxes3D (plane, box) or
-//!                                                                                    Ellipsoids3D (sphere)
+//! Collider(i)                             <prefix>world/colliders/<i>                Boxes3D (plane, box),
+//!                                                                                    Ellipsoids3D (sphere) or
+//!                                                                                    Cylinders3D (cylinder)
 //! Wind                                    <prefix>world/wind                         Arrows3D per frame
 //! Label                                   <prefix>world/label                        Points3D label (comparisons)
 //! Bounds                                  <prefix>world/bounds                       Points3D of radius 0, static:

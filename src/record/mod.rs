@@ -331,6 +331,15 @@ impl Recorder {
                         .with_colors(colour)
                         .with_fill_mode(rerun::FillMode::Solid),
                 )?,
+                // Rerun's cylinders stand along their local Z; the frame writer turns Z onto the axis.
+                Shape::Cylinder { radius, half_height, .. } => rec.log_static(
+                    path.as_str(),
+                    &rerun::Cylinders3D::update_fields()
+                        .with_lengths([2.0 * half_height as f32])
+                        .with_radii([radius as f32])
+                        .with_colors(colour)
+                        .with_fill_mode(rerun::FillMode::Solid),
+                )?,
             }
         }
         // Every series gets a fixed name and colour (the viewer's default colour is a hash of the path, which

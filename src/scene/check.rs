@@ -293,6 +293,22 @@ fn check_cloths(c: &Checker, raw: &ClothTables, base: &Path) -> Result<Vec<Cloth
 /// One cloth table (`key` is `cloth` or `cloth[i]`): the mesh and the material (per node and per spring).
 fn check_cloth(c: &Checker, cl: &ClothSection, base: &Path, key: &str) -> Result<ClothSpec, SceneError> {
     let k = |name: &str| format!("{key}.{name}");
+    let given = [cl.mesh.grid.is_some(), cl.mesh.disc.is_some(), cl.mesh.obj.is_some()];
+    if given.iter().filter(|&&g| g).count() > 1 {
+        return c.fail(&k("mesh"), "give one of `grid`, `disc` and `obj`, not several");
+    }
+    if let Some(d) = &cl.mesh.disc {
+        if cl.mesh.weld {
+            return c.fail(&k("mesh.weld"), "only applies to OBJ meshes; a disc has no duplicate vertices");
+        }
+        let radius = c.positive(&k("mesh.disc.radius"), d.radius)?;
+        if !radius.is_finite() {
+            return c.fail(&k("mesh.disc.radius"), "must be a finite number of metres");
+        }
+        let rings = c.count(&k("mesh.disc.rings"), d.rings, 2000)? as usize;
+        let mesh = MeshSource::Disc { radius, rings };
+        return check_cloth_material(c, cl, key, mesh);
+    }
     let mesh = match (&cl.mesh.grid, &cl.mesh.obj) {
         (Some(g), None) => {
             let size = [c.positive(&k("mesh.grid.size"), g.size[0])?, c.positive(&k("mesh.grid.size"), g.size[1])?];
@@ -325,11 +341,20 @@ fn check_cloth(c: &Checker, cl: &ClothSection, base: &Path, key: &str) -> Result
             MeshSource::Grid { size, cells, stencil }
         }
         (None, Some(obj)) => MeshSource::Obj { path: base.join(obj), weld: cl.mesh.weld },
-        (Some(_), Some(_)) => return c.fail(&k("mesh"), "give either `grid` or `obj`, not both"),
+        (Some(_), Some(_)) => unreachable!("refused above"),
         (None, None) => {
-            return c.fail(&k("mesh"), "needs `grid = { size = [x, z], cells = [nx, nz] }` or `obj = \"file.obj\"`")
+            return c.fail(
+                &k("mesh"),
+                "needs `grid = { size = [x, z], cells = [nx, nz] }`, `disc = { radius = r, rings = n }` or `obj = \"file.obj\"`",
+            )
         }
     };
+    check_cloth_material(c, cl, key, mesh)
+}
+
+/// The rest of a cloth table once its mesh is known.
+fn check_cloth_material(c: &Checker, cl: &ClothSection, key: &str, mesh: MeshSource) -> Result<ClothSpec, SceneError> {
+    let k = |name: &str| format!("{key}.{name}");
     let material = check_material(c, cl, key)?;
     let per = |g: Given, default: f64| match g {
         Given::PerItem(v) => v,
@@ -540,12 +565,15 @@ fn check_colliders(c: &Checker, raw: &[ColliderSection]) -> Result<Vec<Collider>
             ("center", col.center.is_some()),
             ("radius", col.radius.is_some()),
             ("half_extents", col.half_extents.is_some()),
+            ("height", col.height.is_some()),
+            ("axis", col.axis.is_some()),
         ];
         let allowed: &[&str] = match col.shape.as_str() {
             "plane" => &["point", "normal"],
             "sphere" => &["center", "radius"],
             "box" => &["center", "half_extents"],
-            _ => &["point", "normal", "center", "radius", "half_extents"],
+            "cylinder" => &["center", "radius", "height", "axis"],
+            _ => &["point", "normal", "center", "radius", "half_extents", "height", "axis"],
         };
         if let Some((name, _)) = given.iter().find(|(name, set)| *set && !allowed.contains(name)) {
             return c.fail(
@@ -581,10 +609,25 @@ fn check_colliders(c: &Checker, raw: &[ColliderSection]) -> Result<Vec<Collider>
                 }
                 (Shape::Box { half_extents: h }, need3("center", col.center)?)
             }
+            "cylinder" => {
+                let r = col.radius.map_or_else(|| c.fail(&key, "a cylinder collider needs `radius`"), Ok)?;
+                let height = col.height.map_or_else(|| c.fail(&key, "a cylinder collider needs `height`"), Ok)?;
+                let axis = DVec3::from(col.axis.unwrap_or([0.0, 1.0, 0.0]));
+                let axis = axis / axis.abs().max_element();
+                if !axis.is_finite() || axis.length() == 0.0 {
+                    return c.fail(&format!("{key}.axis"), "must be a finite vector other than zero");
+                }
+                let shape = Shape::Cylinder {
+                    axis: axis.normalize(),
+                    radius: c.positive(&format!("{key}.radius"), r)?,
+                    half_height: c.positive(&format!("{key}.height"), height)? / 2.0,
+                };
+                (shape, need3("center", col.center)?)
+            }
             other => {
                 return c.fail(
                     &format!("{key}.shape"),
-                    format!("unknown collider shape \"{other}\": use \"plane\", \"sphere\" or \"box\""),
+                    format!("unknown collider shape \"{other}\": use \"plane\", \"sphere\", \"box\" or \"cylinder\""),
                 )
             }
         };

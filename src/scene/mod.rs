@@ -92,6 +92,8 @@ impl std::error::Error for SceneError {}
 pub enum MeshSource {
     /// A generated grid: size (m), cells, spring layout.
     Grid { size: [f64; 2], cells: [usize; 2], stencil: SpringPattern },
+    /// A generated disc: radius (m), rings ([`crate::mesh::Mesh::disc`]).
+    Disc { radius: f64, rings: usize },
     /// An OBJ file (resolved path).
     Obj { path: PathBuf, weld: bool },
 }

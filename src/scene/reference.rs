@@ -128,6 +128,7 @@ fn accepted_by(name: &str) -> Option<Vec<&'static str>> {
         "ClothSection" => accepted::<schema::ClothSection>(),
         "MeshSection" => accepted::<schema::MeshSection>(),
         "GridSection" => accepted::<schema::GridSection>(),
+        "DiscSection" => accepted::<schema::DiscSection>(),
         "FixerSection" => accepted::<schema::FixerSection>(),
         "PoseKey" => accepted::<schema::PoseKey>(),
         "WindSection" => accepted::<schema::WindSection>(),

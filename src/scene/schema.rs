@@ -156,7 +156,8 @@ pub struct ClothSection {
     /// Required with several cloths (`[[cloth]]`), unique; optional with one, whose recording layout stays
     /// `world/cloth` (default: none).
     pub name: Option<String>,
-    /// `{ grid = { size, cells, springs } }` or `{ obj = "path.obj", weld = false }`. Required.
+    /// `{ grid = { size, cells, springs } }`, `{ disc = { radius, rings } }` or `{ obj = "path.obj", weld =
+    /// false }`. Required.
     pub mesh: MeshSection,
     /// Where the mesh's origin is placed, m (default `[0, 0, 0]`).
     #[serde(default, deserialize_with = "exact::array")]
@@ -225,12 +226,14 @@ fn yes() -> bool {
     true
 }
 
-/// `cloth.mesh`: exactly one of `grid` and `obj`.
+/// `cloth.mesh`: exactly one of `grid`, `disc` and `obj`.
 #[derive(Clone, Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct MeshSection {
     /// A generated grid.
     pub grid: Option<GridSection>,
+    /// A generated disc.
+    pub disc: Option<DiscSection>,
     /// An OBJ file, relative to the scene file.
     pub obj: Option<String>,
     /// Merge OBJ vertices with identical positions into one node (default `false`).
@@ -253,6 +256,19 @@ pub struct GridSection {
     /// shear springs, axis neighbours two apart as bending springs) (default `"triangles"`).
     #[serde(default = "default_springs")]
     pub springs: String,
+}
+
+/// `cloth.mesh.disc`: a flat disc in the local XZ plane, centred on `position`, in concentric rings of
+/// near-equilateral triangles (ring k has 6 k nodes; 1 + 3 rings (rings + 1) nodes in all). Its springs are
+/// the triangles' edges, as on an OBJ mesh.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DiscSection {
+    /// Radius, m. Required.
+    pub radius: f64,
+    /// Rings of triangles from the centre to the rim, 1 to 2000; triangles' sides are about radius / rings
+    /// (at least 5 keep the outline's area within 1 % of pi radius^2). Required.
+    pub rings: i64,
 }
 
 fn default_springs() -> String {
@@ -331,8 +347,9 @@ pub struct WindKeySection {
 #[derive(Clone, Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ColliderSection {
-    /// `"plane"` (with `point` and `normal`), `"sphere"` (`center`, `radius`) or `"box"` (`center`,
-    /// `half_extents`). Required.
+    /// `"plane"` (with `point` and `normal`), `"sphere"` (`center`, `radius`), `"box"` (`center`,
+    /// `half_extents`) or `"cylinder"` (`center`, `radius`, `height`, optional `axis`: a capped cylinder, or
+    /// a flat disc support when short). Required.
     pub shape: String,
     /// Plane: a point on it, m.
     #[serde(default, deserialize_with = "exact::option")]
@@ -340,15 +357,20 @@ pub struct ColliderSection {
     /// Plane: its normal (need not be unit).
     #[serde(default, deserialize_with = "exact::option")]
     pub normal: Option<[f64; 3]>,
-    /// Sphere or box: centre at t = 0, m.
+    /// Sphere, box or cylinder: centre at t = 0, m.
     #[serde(default, deserialize_with = "exact::option")]
     pub center: Option<[f64; 3]>,
-    /// Sphere: radius, m.
+    /// Sphere or cylinder: radius, m.
     pub radius: Option<f64>,
+    /// Cylinder: length along its axis, cap to cap, m.
+    pub height: Option<f64>,
+    /// Cylinder: its axis (need not be unit; rotated by `rotation`); upright, `[0, 1, 0]`, when not given.
+    #[serde(default, deserialize_with = "exact::option")]
+    pub axis: Option<[f64; 3]>,
     /// Box: half size, m.
     #[serde(default, deserialize_with = "exact::option")]
     pub half_extents: Option<[f64; 3]>,
-    /// Box (or plane): orientation at t = 0, degrees (default `[0, 0, 0]`).
+    /// Box, cylinder (or plane): orientation at t = 0, degrees (default `[0, 0, 0]`).
     #[serde(default, deserialize_with = "exact::array")]
     pub rotation: [f64; 3],
     /// Coulomb friction coefficient (default `0.5`).
