@@ -17,6 +17,7 @@
 //! scene        the file format: schema.rs (serde, keys with units and defaults), overrides.rs (--set),
 //!              vary.rs (compare --vary), locate.rs (lines of keys, readable messages), check.rs (one check
 //!              per section -> Scene)
+//! lab          the fabric lab's measurements of a state: Peirce's cantilever, Cusick's drape test
 //! stability    the step-limit estimate (Gershgorin bounds), per integrator
 //! integrator   one file per scheme; each sees forces through one function and owns its buffers
 //! ledger       where the energy went: dissipated, injected, the integrator's drift
@@ -63,6 +64,7 @@ pub mod corrections;
 pub mod crossing;
 pub mod forces;
 pub mod integrator;
+pub mod lab;
 pub mod ledger;
 pub mod material;
 pub mod measure;

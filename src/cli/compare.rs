@@ -176,6 +176,7 @@ pub fn compare(args: CompareArgs) -> Result<(), Failure> {
         title: if integrators_only { "integrators side by side" } else { "variants side by side" },
         reference: reference_sim.is_some(),
         cloths: sims.first().map(record::cloth_names).unwrap_or_default(),
+        lab: sims.first().and_then(|s| s.scene.measure).map(|m| m.quantities()[0]),
     };
     let stream = record::open_stream(
         &Sink::File(output.temp_path().to_path_buf()),

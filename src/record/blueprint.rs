@@ -65,6 +65,9 @@ pub struct SingleView {
     pub self_contacts: bool,
     /// The cloths' names when there are several (their spring lines are hidden too), else empty.
     pub cloths: Vec<String>,
+    /// A plot of the fabric lab's readings next to their expected values (`metrics/lab`; scenes with
+    /// `[measure]`).
+    pub lab: bool,
 }
 
 impl SingleView {
@@ -76,6 +79,7 @@ impl SingleView {
             solver: matches!(sim.scene.integrator, IntegratorKind::Implicit | IntegratorKind::Xpbd),
             self_contacts: sim.scene.self_collision.is_some(),
             cloths: super::cloth_names(sim),
+            lab: sim.scene.measure.is_some(),
         }
     }
 }
@@ -83,7 +87,7 @@ impl SingleView {
 /// Layout for one run: a plot of solver iterations when `solver`, the cloths' names in `cloths` (see
 /// [`SingleView`]); no self-contact plot.
 pub fn single(solver: bool, cloths: &[String]) -> Blueprint {
-    single_view(&SingleView { solver, self_contacts: false, cloths: cloths.to_vec() })
+    single_view(&SingleView { solver, self_contacts: false, cloths: cloths.to_vec(), lab: false })
 }
 
 /// Layout for one run that plots what `view` asks for.
@@ -132,6 +136,9 @@ pub fn single_from(view: &SingleView, start: Start) -> Blueprint {
         (Some(s), Some(c)) => right.push(Horizontal::new([s, c]).into()),
         (s, c) => right.extend(s.into_iter().chain(c)),
     }
+    if view.lab {
+        right.insert(0, TimeSeriesView::new("fabric lab").with_origin(format!("/{}", Group::Lab.path())).into());
+    }
     right.push(TextLogView::new("events").with_origin(format!("/{}", Entity::Events.path())).into());
     // The origin is `world`, where the view coordinates (Y up) are logged.
     let world = Spatial3DView::new("cloth")
@@ -164,11 +171,13 @@ pub struct CompareView {
     pub reference: bool,
     /// The cloths' names when there are several, else empty.
     pub cloths: Vec<String>,
+    /// The fabric lab's main reading, plotted for every variant (scenes with `[measure]`).
+    pub lab: Option<crate::lab::Quantity>,
 }
 
 impl Default for CompareView {
     fn default() -> Self {
-        CompareView { title: "variants side by side", reference: false, cloths: Vec::new() }
+        CompareView { title: "variants side by side", reference: false, cloths: Vec::new(), lab: None }
     }
 }
 
@@ -196,6 +205,9 @@ pub fn compare_from(runs: &[String], view: &CompareView, start: Start) -> Bluepr
     ];
     if view.reference {
         right.insert(0, metric("largest distance from the reference (m)", Entity::Error(ErrorTerm::Max), false));
+    }
+    if let Some(q) = view.lab {
+        right.insert(0, metric(&format!("fabric lab: {}", q.name().replace('_', " ")), Entity::Lab(q), false));
     }
     // The strain and the events share the last row, as tabs: fewer, taller plots read better.
     right.push(Tabs::new([metric("max strain", Entity::Strain, true), logs.into()]).into());

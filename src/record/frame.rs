@@ -317,7 +317,7 @@ impl FrameWriter {
             pinned: cloth.parts.iter().map(|p| p.nodes.clone().filter(|&i| cloth.is_pinned(i)).collect()).collect(),
             parts: cloth.parts.iter().map(|p| p.nodes.clone()).collect(),
             lines,
-            paths: Paths::new(prefix, &cloth.parts, sim.fixers.len(), sim.scene.colliders.len()),
+            paths: Paths::new(prefix, &cloth.parts, sim.fixers.len(), sim.scene.colliders.len(), sim.scene.measure),
         };
         let p = &scene.paths;
         let drawn = Drawn {
@@ -332,6 +332,8 @@ impl FrameWriter {
             strain: Rows::new(&p.strain, file),
             iterations: Rows::new(&p.iterations, file),
             self_contacts: Rows::new(&p.self_contacts, file),
+            lab: p.lab.iter().map(|(v, e)| (Rows::new(v, file), Rows::new(e, file))).collect(),
+            lab_label: Rows::new(&p.lab_label, file),
         };
         // A line is two points, a colour and a list offset: 32 bytes.
         let lines = scene.lines.iter().map(|(path, springs)| Rows::sized(path, file, 32 * springs.len())).collect();
@@ -351,7 +353,7 @@ impl FrameWriter {
         for mesh in &mut self.mesh {
             mesh.send(&self.rec)?;
         }
-        let Plotted { energy, ledger, strain, iterations, self_contacts } = &mut self.plotted;
+        let Plotted { energy, ledger, strain, iterations, self_contacts, lab, lab_label } = &mut self.plotted;
         let Drawn { pinned, wind, fixers, colliders } = &mut self.drawn;
         // In the order they were logged: what is drawn, the lines, then the plots.
         pinned
@@ -363,6 +365,8 @@ impl FrameWriter {
             .chain(energy)
             .chain(ledger)
             .chain([strain, iterations, self_contacts])
+            .chain(lab.iter_mut().flat_map(|(v, e)| [v, e]))
+            .chain([lab_label])
             .try_for_each(|r| r.send(&self.rec))
     }
 
@@ -482,7 +486,7 @@ fn log_drawn(
         )?;
     }
     for (col, rows) in sim.scene.colliders.iter().zip(collider_rows) {
-        if frame > 0 && !col.track.moves() {
+        if (frame > 0 || matches!(col.shape, Shape::Cylinder { .. })) && !col.track.moves() {
             continue;
         }
         let pose = col.track.pose_at(t);
@@ -555,6 +559,10 @@ struct Plotted {
     strain: Rows,
     iterations: Rows,
     self_contacts: Rows,
+    /// The fabric lab's readings and expected values, one pair per quantity of the scene's `[measure]`, and
+    /// its label.
+    lab: Vec<(Rows, Rows)>,
+    lab_label: Rows,
 }
 
 /// The energies, the largest structural strain and the solver's iterations, gathered into `rows`; returns
@@ -590,6 +598,24 @@ fn log_plotted(rec: &RecordingStream, rows: &mut Plotted, sim: &Simulation, par:
     if sim.scene.self_collision.is_some() {
         rows.self_contacts.push(rec, frame, t, &rerun::Scalars::single(sim.self_contacts as f64))?;
     }
+    if let Some(measure) = sim.scene.measure {
+        let readings = crate::lab::read(measure, sim);
+        for (reading, (value, expected)) in readings.iter().zip(&mut rows.lab) {
+            value.push(rec, frame, t, &rerun::Scalars::single(reading.value))?;
+            if let Some(e) = reading.expected {
+                expected.push(rec, frame, t, &rerun::Scalars::single(e))?;
+            }
+        }
+        // The label floats above the cloth's highest point, centred over it.
+        let (lo, hi) = super::bounds(sim);
+        let at = glam::DVec3::new(0.5 * (lo.x + hi.x), hi.y + 0.15 * super::extent(sim), 0.5 * (lo.z + hi.z));
+        let label = rerun::Points3D::new([at.as_vec3().to_array()])
+            .with_radii([0.0f32])
+            .with_labels([crate::lab::label(measure, &readings)])
+            .with_show_labels(true)
+            .with_colors([[255u8, 255, 255]]);
+        rows.lab_label.push(rec, frame, t, &label)?;
+    }
     Ok(strain)
 }
 
@@ -607,10 +633,19 @@ struct Paths {
     strain: String,
     iterations: String,
     self_contacts: String,
+    /// One (reading, expected) pair per quantity of the scene's `[measure]`.
+    lab: Vec<(String, String)>,
+    lab_label: String,
 }
 
 impl Paths {
-    fn new(prefix: &str, parts: &[crate::cloth::Part], fixers: usize, colliders: usize) -> Paths {
+    fn new(
+        prefix: &str,
+        parts: &[crate::cloth::Part],
+        fixers: usize,
+        colliders: usize,
+        measure: Option<crate::lab::Measure>,
+    ) -> Paths {
         let p = |e: Entity| e.under(prefix);
         Paths {
             cloth: parts.iter().map(|part| Entity::Cloth.of_part(prefix, &part.name)).collect(),
@@ -623,6 +658,13 @@ impl Paths {
             strain: p(Entity::Strain),
             iterations: p(Entity::Iterations),
             self_contacts: p(Entity::SelfContacts),
+            lab: measure
+                .map(|m| m.quantities())
+                .unwrap_or_default()
+                .iter()
+                .map(|&q| (p(Entity::Lab(q)), p(Entity::LabExpected(q))))
+                .collect(),
+            lab_label: p(Entity::LabLabel),
         }
     }
 }

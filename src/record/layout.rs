@@ -31,6 +31,12 @@
 //! Iterations                              <prefix>metrics/solver/iterations          Scalars (implicit, xpbd)
 //! SelfContacts                            <prefix>metrics/contacts/self              Scalars ([self_collision]):
 //!                                                                                    contact pairs in the frame's last step
+//! Lab(q)                                  <prefix>metrics/lab/<quantity>             Scalars ([measure]): the
+//!                                                                                    fabric lab's reading
+//! LabExpected(q)                          <prefix>metrics/lab/<quantity>_expected    Scalars: what the material
+//!                                                                                    predicts (when it does)
+//! LabLabel                                <prefix>world/lab                          Points3D label per frame:
+//!                                                                                    reading and expected value
 //! Events                                  <prefix>events                             TextLog
 //! ```
 //!
@@ -73,6 +79,12 @@ pub enum Entity {
     Iterations,
     /// Self-collision contacts per frame.
     SelfContacts,
+    /// A fabric-lab reading ([`crate::lab`]).
+    Lab(crate::lab::Quantity),
+    /// What the material predicts for it.
+    LabExpected(crate::lab::Quantity),
+    /// The lab's reading as a label in the 3D view.
+    LabLabel,
     /// The event log.
     Events,
 }
@@ -164,6 +176,8 @@ pub enum Group {
     Solver,
     /// `metrics/contacts`.
     Contacts,
+    /// `metrics/lab`.
+    Lab,
 }
 
 impl Group {
@@ -174,6 +188,7 @@ impl Group {
             Group::Strain => "metrics/strain",
             Group::Solver => "metrics/solver",
             Group::Contacts => "metrics/contacts",
+            Group::Lab => "metrics/lab",
         }
     }
 }
@@ -198,6 +213,9 @@ impl Entity {
             Entity::Strain => format!("{}/max", Group::Strain.path()),
             Entity::Iterations => format!("{}/iterations", Group::Solver.path()),
             Entity::SelfContacts => format!("{}/self", Group::Contacts.path()),
+            Entity::Lab(q) => format!("{}/{}", Group::Lab.path(), q.name()),
+            Entity::LabExpected(q) => format!("{}/{}_expected", Group::Lab.path(), q.name()),
+            Entity::LabLabel => "world/lab".into(),
             Entity::Events => "events".into(),
         }
     }
@@ -258,6 +276,8 @@ pub fn series_name(e: Entity) -> String {
         Entity::Strain => "max strain".to_owned(),
         Entity::Iterations => "iterations".to_owned(),
         Entity::SelfContacts => "self contacts".to_owned(),
+        Entity::Lab(q) => q.name().replace('_', " "),
+        Entity::LabExpected(q) => format!("{} expected", q.name().replace('_', " ")),
         other => other.path(),
     }
 }
@@ -275,6 +295,7 @@ pub fn series_colour(e: Entity) -> [u8; 3] {
         Entity::Strain => PALETTE[0],
         Entity::Iterations => PALETTE[6],
         Entity::SelfContacts => PALETTE[1],
+        Entity::Lab(_) => PALETTE[0],
         _ => [200, 200, 200],
     }
 }

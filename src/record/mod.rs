@@ -331,15 +331,26 @@ impl Recorder {
                         .with_colors(colour)
                         .with_fill_mode(rerun::FillMode::Solid),
                 )?,
-                // Rerun's cylinders stand along their local Z; the frame writer turns Z onto the axis.
-                Shape::Cylinder { radius, half_height, .. } => rec.log_static(
-                    path.as_str(),
-                    &rerun::Cylinders3D::update_fields()
+                // Rerun's cylinders stand along their local Z, turned onto the axis. A cylinder that stays put
+                // is posed here, once and for good (the viewer did not carry a pose logged at frame 0 to the
+                // last frame for cylinders); a moving one is posed by the frame writer.
+                Shape::Cylinder { axis, radius, half_height } => {
+                    let cylinder = rerun::Cylinders3D::update_fields()
                         .with_lengths([2.0 * half_height as f32])
                         .with_radii([radius as f32])
                         .with_colors(colour)
-                        .with_fill_mode(rerun::FillMode::Solid),
-                )?,
+                        .with_fill_mode(rerun::FillMode::Solid);
+                    let cylinder = if col.track.moves() {
+                        cylinder
+                    } else {
+                        let pose = col.track.pose_at(0.0);
+                        let q = (pose.rotation * glam::DQuat::from_rotation_arc(glam::DVec3::Z, axis)).as_quat();
+                        cylinder
+                            .with_centers([pose.center.as_vec3().to_array()])
+                            .with_quaternions([rerun::Quaternion::from_xyzw([q.x, q.y, q.z, q.w])])
+                    };
+                    rec.log_static(path.as_str(), &cylinder)?
+                }
             }
         }
         // Every series gets a fixed name and colour (the viewer's default colour is a hash of the path, which
@@ -350,7 +361,12 @@ impl Recorder {
         let errors = self.error.map(|_| ErrorTerm::ALL.map(Entity::Error)).into_iter().flatten();
         // The self-contact count is plotted only when the scene has self-collision (frame.rs logs it then).
         let contacts = sim.scene.self_collision.map(|_| Entity::SelfContacts);
-        for m in Entity::metrics().into_iter().chain(errors).chain(contacts) {
+        // The fabric lab's readings, and what the material predicts for each (drawn in grey).
+        let lab = sim.scene.measure.map(|m| m.quantities()).unwrap_or_default();
+        let lab = lab
+            .iter()
+            .flat_map(|&q| std::iter::once(Entity::Lab(q)).chain(q.has_expected().then_some(Entity::LabExpected(q))));
+        for m in Entity::metrics().into_iter().chain(errors).chain(contacts).chain(lab) {
             let (name, [r, g, b]) = match self.colour {
                 Some(c) if !run.is_empty() => (run.to_owned(), c),
                 _ => (layout::series_name(m), layout::series_colour(m)),

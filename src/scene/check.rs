@@ -4,7 +4,7 @@
 
 use super::schema::Substeps;
 use super::schema::{
-    ClothSection, ClothTables, ColliderSection, FixerSection, PoseKey, SceneFile, SelfCollisionSection,
+    ClothSection, ClothTables, ColliderSection, FixerSection, MeasureSection, PoseKey, SceneFile, SelfCollisionSection,
     SimulationSection, WindSection,
 };
 use super::schema::{DEFAULT_BENDING, DEFAULT_DAMPING, DEFAULT_NODE_MASS, DEFAULT_STIFFNESS};
@@ -159,6 +159,7 @@ pub fn check(raw: SceneFile, source: &str, file: &str, base: &Path, stem: &str) 
     let colliders = check_colliders(&c, &raw.colliders)?;
     let self_collision = raw.self_collision.as_ref().map(|sc| check_self_collision(&c, sc)).transpose()?;
     let name = check_name(&c, raw.name.as_deref(), stem)?;
+    let measure = raw.measure.as_ref().map(|m| check_measure(&c, m, &fixers, &colliders)).transpose()?;
     Ok(Scene {
         file: file.to_owned(),
         source: source.to_owned(),
@@ -180,7 +181,36 @@ pub fn check(raw: SceneFile, source: &str, file: &str, base: &Path, stem: &str) 
         has_wind,
         colliders,
         self_collision,
+        measure,
     })
+}
+
+/// `[measure]`: a known test, with what it needs: a fixer to clamp the cantilever, a cylinder to support the
+/// drape test.
+fn check_measure(
+    c: &Checker,
+    m: &MeasureSection,
+    fixers: &[FixerSpec],
+    colliders: &[Collider],
+) -> Result<crate::lab::Measure, SceneError> {
+    use crate::lab::Measure;
+    let measure = match m.kind.as_str() {
+        "cantilever" => Measure::Cantilever,
+        "drape" => Measure::Drape,
+        other => {
+            return c.fail("measure.kind", format!("unknown measurement \"{other}\": use \"cantilever\" or \"drape\""))
+        }
+    };
+    match measure {
+        Measure::Cantilever if fixers.is_empty() => {
+            c.fail("measure.kind", "the cantilever test needs a `[[fixers]]` box to clamp the strip")
+        }
+        Measure::Drape if !colliders.iter().any(|col| matches!(col.shape, Shape::Cylinder { .. })) => c.fail(
+            "measure.kind",
+            "the drape test needs a cylinder collider (`shape = \"cylinder\"`) to support the cloth",
+        ),
+        _ => Ok(measure),
+    }
 }
 
 /// `[simulation]`: the scheme, its settings, the clock and the divergence threshold.

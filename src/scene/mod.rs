@@ -152,6 +152,8 @@ pub struct Scene {
     pub colliders: Vec<Collider>,
     /// Self-collision, when the scene has `[self_collision]`.
     pub self_collision: Option<SelfCollisionSpec>,
+    /// The fabric-lab measurement, when the scene has `[measure]`.
+    pub measure: Option<crate::lab::Measure>,
 }
 
 /// A checked `[cloth]` table (or one entry of `[[cloth]]`).

@@ -135,6 +135,7 @@ fn accepted_by(name: &str) -> Option<Vec<&'static str>> {
         "WindKeySection" => accepted::<schema::WindKeySection>(),
         "ColliderSection" => accepted::<schema::ColliderSection>(),
         "SelfCollisionSection" => accepted::<schema::SelfCollisionSection>(),
+        "MeasureSection" => accepted::<schema::MeasureSection>(),
         _ => return None,
     })
 }

@@ -25,6 +25,20 @@ pub struct SceneFile {
     pub colliders: Vec<ColliderSection>,
     /// Contact of the cloth with itself. Default: none (the cloth passes through itself).
     pub self_collision: Option<SelfCollisionSection>,
+    /// A fabric-lab measurement recorded every frame. Default: none.
+    pub measure: Option<MeasureSection>,
+}
+
+/// `[measure]`: a textile laboratory's test, read off the cloth every frame and recorded next to the value
+/// the material predicts (`metrics/lab/<quantity>` and `<quantity>_expected`, and a label in the 3D view).
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MeasureSection {
+    /// `"cantilever"` (Peirce's test: the chord angle, degrees, from the clamp's edge, the pinned nodes, to the
+    /// strip's far end, and the bending length c = l f(angle) it implies, m, against (B / (rho g))^(1/3)) or
+    /// `"drape"` (Cusick's test: the drape coefficient of the cloth's shadow along the first cylinder
+    /// collider's axis, and its number of folds). Required.
+    pub kind: String,
 }
 
 /// `[simulation]`: how time advances.
