@@ -189,6 +189,11 @@ fn build_step(scene: Scene) {
                     return;
                 }
             }
+            MeshSource::Disc { rings, .. } => {
+                if 1 + 3 * (*rings as u64) * (*rings as u64 + 1) > MAX_NODES {
+                    return;
+                }
+            }
         }
     }
     let overrides = scene.overrides.clone();

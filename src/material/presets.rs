@@ -28,8 +28,15 @@
 //!                  and sum cos^4 = 9 / 8, so W per m^2 = k_e kappa^2 / 16 = B kappa^2 / 2 at B = k_e / 8   N m
 //! ```
 //!
-//! As a check, Peirce's bending length (B / (rho g))^(1/3) comes out 19 mm (the cotton twill), 15 mm (the
-//! stretch denim) and 16 mm (the polyester), where cantilever tests of such fabrics give 1.5 to 3 cm. The
+//! The hinge energy is ARCSim's own, term by term (physics.cpp: `shape = l^2 / (2 a)`, energy
+//! `k_e shape (theta - theta0)^2 / 4`; conf.cpp reads the file's `bending` rows unscaled), so B = k_e / 8 holds
+//! no chosen factor. Peirce's bending length (B / (rho g))^(1/3) comes out 19.1 mm (the cotton blend), 14.6 mm
+//! (the denim) and 16.1 mm (the polyester).
+//!
+//! **`denim` is a stretch denim**: the measured sample is "11oz black denim", 99 % cotton and 1 % spandex, soft
+//! one way (E1 410 N/m) and, at 14.6 mm, shorter in bending length than the cotton blend and silk, so it
+//! drapes more than either. A rigid jeans denim is stiffer than both; no cited cantilever measurement of one
+//! was at hand, so the preset stays the measured sample and says so (issue 32). The
 //! test below converts the published rows again. These fabrics are not measured for damping: their
 //! `damping_ratio` is chosen (a tenth of critical at 1 m, less for the lighter ones), as for all presets.
 //!

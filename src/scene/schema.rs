@@ -179,7 +179,8 @@ pub struct ClothSection {
     /// Mesh orientation, degrees about X, Y, Z applied Z, X, Y like Unity (default `[0, 0, 0]`).
     #[serde(default, deserialize_with = "exact::array")]
     pub rotation: [f64; 3],
-    /// A fabric preset (`"cotton"`, `"silk"`, `"denim"`, `"leather"`, `"wool"`, `"polyester"`, `"rubber"`)
+    /// A fabric preset (`"cotton"`, `"silk"`, `"denim"` (a stretch denim), `"leather"`, `"wool"`, `"polyester"`,
+    /// `"rubber"`; docs/physics.md lists their sources and bending lengths)
     /// filling the five material keys below; any of them given beside it overrides it (default: none).
     pub material: Option<String>,
     /// Areal density, kg/m^2: lumped masses, a third of each triangle's area to each of its nodes

@@ -13,6 +13,7 @@ mod diff;
 mod divergence;
 mod fuzz_corpus;
 mod identity;
+mod lab;
 mod material;
 mod obj;
 mod paths;
