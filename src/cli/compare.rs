@@ -182,6 +182,7 @@ pub fn compare(args: CompareArgs) -> Result<(), Failure> {
         reference: reference_sim.is_some(),
         cloths: sims.first().map(record::cloth_names).unwrap_or_default(),
         ranges: Vec::new(),
+        lab: sims.first().and_then(|s| s.scene.measure).map(|m| m.quantities()[0]),
     };
     let stream = record::open_stream(
         &Sink::File(output.temp_path().to_path_buf()),

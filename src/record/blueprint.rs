@@ -65,6 +65,9 @@ pub struct SingleView {
     pub self_contacts: bool,
     /// The cloths' names when there are several (their spring lines are hidden too), else empty.
     pub cloths: Vec<String>,
+    /// A plot of the fabric lab's readings next to their expected values (`metrics/lab`; scenes with
+    /// `[measure]`).
+    pub lab: bool,
 }
 
 impl SingleView {
@@ -76,6 +79,7 @@ impl SingleView {
             solver: matches!(sim.scene.integrator, IntegratorKind::Implicit | IntegratorKind::Xpbd),
             self_contacts: sim.scene.self_collision.is_some(),
             cloths: super::cloth_names(sim),
+            lab: sim.scene.measure.is_some(),
         }
     }
 }
@@ -83,7 +87,7 @@ impl SingleView {
 /// Layout for one run: a plot of solver iterations when `solver`, the cloths' names in `cloths` (see
 /// [`SingleView`]); no self-contact plot.
 pub fn single(solver: bool, cloths: &[String]) -> Blueprint {
-    single_view(&SingleView { solver, self_contacts: false, cloths: cloths.to_vec() })
+    single_view(&SingleView { solver, self_contacts: false, cloths: cloths.to_vec(), lab: false })
 }
 
 /// Layout for one run that plots what `view` asks for.
@@ -132,6 +136,9 @@ pub fn single_from(view: &SingleView, start: Start) -> Blueprint {
         (Some(s), Some(c)) => right.push(Horizontal::new([s, c]).into()),
         (s, c) => right.extend(s.into_iter().chain(c)),
     }
+    if view.lab {
+        right.insert(0, TimeSeriesView::new("fabric lab").with_origin(format!("/{}", Group::Lab.path())).into());
+    }
     right.push(TextLogView::new("events").with_origin(format!("/{}", Entity::Events.path())).into());
     // The origin is `world`, where the view coordinates (Y up) are logged.
     let world = Spatial3DView::new("cloth")
@@ -167,11 +174,19 @@ pub struct CompareView {
     /// The y-range of the plot of each entity given, low and high: the span of the variants that did not
     /// diverge (a diverged variant's last frames would set the axis, and the others be flat lines at 0).
     pub ranges: Vec<(Entity, [f64; 2])>,
+    /// The fabric lab's main reading, plotted for every variant (scenes with `[measure]`).
+    pub lab: Option<crate::lab::Quantity>,
 }
 
 impl Default for CompareView {
     fn default() -> Self {
-        CompareView { title: "variants side by side", reference: false, cloths: Vec::new(), ranges: Vec::new() }
+        CompareView {
+            title: "variants side by side",
+            reference: false,
+            cloths: Vec::new(),
+            ranges: Vec::new(),
+            lab: None,
+        }
     }
 }
 
@@ -236,6 +251,9 @@ pub fn compare_from(runs: &[String], view: &CompareView, start: Start) -> Layout
     let mut right = Vec::new();
     if view.reference {
         right.push(metric("largest distance from the reference (m)", Entity::Error(ErrorTerm::Max), false));
+    }
+    if let Some(q) = view.lab {
+        right.push(metric(&format!("fabric lab: {}", q.name().replace('_', " ")), Entity::Lab(q), false));
     }
     right.push(metric("total energy (J)", Entity::Energy(EnergyTerm::Total), true));
     right.push(metric(

@@ -93,6 +93,8 @@ impl std::error::Error for SceneError {}
 pub enum MeshSource {
     /// A generated grid: size (m), cells, spring layout.
     Grid { size: [f64; 2], cells: [usize; 2], stencil: SpringPattern },
+    /// A generated disc: radius (m), rings ([`crate::mesh::Mesh::disc`]).
+    Disc { radius: f64, rings: usize },
     /// An OBJ file (resolved path).
     Obj { path: PathBuf, weld: bool },
 }
@@ -151,6 +153,8 @@ pub struct Scene {
     pub colliders: Vec<Collider>,
     /// Self-collision, when the scene has `[self_collision]`.
     pub self_collision: Option<SelfCollisionSpec>,
+    /// The fabric-lab measurement, when the scene has `[measure]`.
+    pub measure: Option<crate::lab::Measure>,
 }
 
 /// A checked `[cloth]` table (or one entry of `[[cloth]]`).

@@ -82,12 +82,14 @@ fn accepted_by(name: &str) -> Option<Vec<&'static str>> {
         "ClothSection" => accepted::<schema::ClothSection>(),
         "MeshSection" => accepted::<schema::MeshSection>(),
         "GridSection" => accepted::<schema::GridSection>(),
+        "DiscSection" => accepted::<schema::DiscSection>(),
         "FixerSection" => accepted::<schema::FixerSection>(),
         "PoseKey" => accepted::<schema::PoseKey>(),
         "WindSection" => accepted::<schema::WindSection>(),
         "WindKeySection" => accepted::<schema::WindKeySection>(),
         "ColliderSection" => accepted::<schema::ColliderSection>(),
         "SelfCollisionSection" => accepted::<schema::SelfCollisionSection>(),
+        "MeasureSection" => accepted::<schema::MeasureSection>(),
         _ => return None,
     })
 }

@@ -25,6 +25,20 @@ pub struct SceneFile {
     pub colliders: Vec<ColliderSection>,
     /// Contact of the cloth with itself. Default: none (the cloth passes through itself).
     pub self_collision: Option<SelfCollisionSection>,
+    /// A fabric-lab measurement recorded every frame. Default: none.
+    pub measure: Option<MeasureSection>,
+}
+
+/// `[measure]`: a textile laboratory's test, read off the cloth every frame and recorded next to the value
+/// the material predicts (`metrics/lab/<quantity>` and `<quantity>_expected`, and a label in the 3D view).
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MeasureSection {
+    /// `"cantilever"` (Peirce's test: the chord angle, degrees, from the clamp's edge, the pinned nodes, to the
+    /// strip's far end, and the bending length c = l f(angle) it implies, m, against (B / (rho g))^(1/3)) or
+    /// `"drape"` (Cusick's test: the drape coefficient of the cloth's shadow along the first cylinder
+    /// collider's axis, and its number of folds). Required.
+    pub kind: String,
 }
 
 /// `[simulation]`: how time advances.
@@ -163,7 +177,8 @@ pub struct ClothSection {
     /// `world/cloth` (default: none).
     pub name: Option<String>,
     /// `{ grid = { size, cells, springs } }` (a flat grid in the local XZ plane, centred on `position` and
-    /// turned about its centre by `rotation`: with none, a horizontal sheet at the height of `position`) or
+    /// turned about its centre by `rotation`: with none, a horizontal sheet at the height of `position`),
+    /// `{ disc = { radius, rings } }` (a flat disc in the same plane, centred the same way) or
     /// `{ obj = "path.obj", weld = false }` (the file's coordinates, turned about their origin by `rotation`,
     /// then moved by `position`). Required.
     pub mesh: MeshSection,
@@ -173,7 +188,8 @@ pub struct ClothSection {
     /// Mesh orientation, degrees about X, Y, Z applied Z, X, Y like Unity (default `[0, 0, 0]`).
     #[serde(default, deserialize_with = "exact::array")]
     pub rotation: [f64; 3],
-    /// A fabric preset (`"cotton"`, `"silk"`, `"denim"`, `"leather"`, `"wool"`, `"polyester"`, `"rubber"`)
+    /// A fabric preset (`"cotton"`, `"silk"`, `"denim"` (a stretch denim), `"leather"`, `"wool"`, `"polyester"`,
+    /// `"rubber"`; docs/physics.md lists their sources and bending lengths)
     /// filling the five material keys below; any of them given beside it overrides it (default: none).
     pub material: Option<String>,
     /// Areal density, kg/m^2: lumped masses, a third of each triangle's area to each of its nodes
@@ -234,12 +250,14 @@ fn yes() -> bool {
     true
 }
 
-/// `cloth.mesh`: exactly one of `grid` and `obj`.
+/// `cloth.mesh`: exactly one of `grid`, `disc` and `obj`.
 #[derive(Clone, Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct MeshSection {
     /// A generated grid.
     pub grid: Option<GridSection>,
+    /// A generated disc.
+    pub disc: Option<DiscSection>,
     /// An OBJ file, relative to the scene file.
     pub obj: Option<String>,
     /// Merge OBJ vertices with identical positions into one node (default `false`).
@@ -262,6 +280,19 @@ pub struct GridSection {
     /// shear springs, axis neighbours two apart as bending springs) (default `"triangles"`).
     #[serde(default = "default_springs")]
     pub springs: String,
+}
+
+/// `cloth.mesh.disc`: a flat disc in the local XZ plane, centred on `position`, in concentric rings of
+/// near-equilateral triangles (ring k has 6 k nodes; 1 + 3 rings (rings + 1) nodes in all). Its springs are
+/// the triangles' edges, as on an OBJ mesh.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DiscSection {
+    /// Radius, m. Required.
+    pub radius: f64,
+    /// Rings of triangles from the centre to the rim, 1 to 2000; triangles' sides are about radius / rings
+    /// (at least 5 keep the outline's area within 1 % of pi radius^2). Required.
+    pub rings: i64,
 }
 
 fn default_springs() -> String {
@@ -340,8 +371,9 @@ pub struct WindKeySection {
 #[derive(Clone, Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ColliderSection {
-    /// `"plane"` (with `point` and `normal`), `"sphere"` (`center`, `radius`) or `"box"` (`center`,
-    /// `half_extents`). Required.
+    /// `"plane"` (with `point` and `normal`), `"sphere"` (`center`, `radius`), `"box"` (`center`,
+    /// `half_extents`) or `"cylinder"` (`center`, `radius`, `height`, optional `axis`: a capped cylinder, or
+    /// a flat disc support when short). Required.
     pub shape: String,
     /// Plane: a point on it, m.
     #[serde(default, deserialize_with = "exact::option")]
@@ -349,15 +381,20 @@ pub struct ColliderSection {
     /// Plane: its normal (need not be unit).
     #[serde(default, deserialize_with = "exact::option")]
     pub normal: Option<[f64; 3]>,
-    /// Sphere or box: centre at t = 0, m.
+    /// Sphere, box or cylinder: centre at t = 0, m.
     #[serde(default, deserialize_with = "exact::option")]
     pub center: Option<[f64; 3]>,
-    /// Sphere: radius, m.
+    /// Sphere or cylinder: radius, m.
     pub radius: Option<f64>,
+    /// Cylinder: length along its axis, cap to cap, m.
+    pub height: Option<f64>,
+    /// Cylinder: its axis (need not be unit; rotated by `rotation`); upright, `[0, 1, 0]`, when not given.
+    #[serde(default, deserialize_with = "exact::option")]
+    pub axis: Option<[f64; 3]>,
     /// Box: half size, m.
     #[serde(default, deserialize_with = "exact::option")]
     pub half_extents: Option<[f64; 3]>,
-    /// Box (or plane): orientation at t = 0, degrees (default `[0, 0, 0]`).
+    /// Box, cylinder (or plane): orientation at t = 0, degrees (default `[0, 0, 0]`).
     #[serde(default, deserialize_with = "exact::array")]
     pub rotation: [f64; 3],
     /// Coulomb friction coefficient (default `0.5`).
