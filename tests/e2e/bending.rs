@@ -99,7 +99,11 @@ fn ribbon(cell: f64, gamma: f64, run: Run) -> String {
 
 /// Runs a ribbon scene and returns its tip drop (the mean over the tip's nodes, m) at the last frame.
 fn tip_drop(name: &str, scene: &str) -> f64 {
-    let dir = scratch(&format!("bending_{name}"));
+    // Two tests may run the same ribbon at once (the finer one re-runs the 5 mm ribbons): each run has its
+    // own folder, or one's clean-up removes the other's recording.
+    static RUNS: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
+    let run = RUNS.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+    let dir = scratch(&format!("bending_{name}_{run}"));
     std::fs::write(dir.join("ribbon.toml"), scene).unwrap();
     let o = run_in(&dir, &["run", "ribbon.toml", "-q", "--save", "ribbon.rrd"]);
     assert!(o.status.success(), "{name}: {}", stderr(&o));
@@ -130,33 +134,6 @@ fn error(cell: f64, gamma: f64, run: Run) -> (f64, f64) {
     (drop, drop / exact - 1.0)
 }
 
-/// Explore by hand: `DRAPE_RIBBON="cell gamma integrator springs seconds rate substeps" cargo test --release
-/// --test e2e explore_ribbon -- --ignored --nocapture`.
-#[test]
-#[ignore]
-fn explore_ribbon() {
-    let spec = std::env::var("DRAPE_RIBBON").unwrap_or("0.0025 8 implicit triangles 4 25 4".into());
-    let w: Vec<&str> = spec.split_whitespace().collect();
-    let leak = |s: &str| -> &'static str { Box::leak(s.to_owned().into_boxed_str()) };
-    let run = Run {
-        integrator: leak(w[2]),
-        springs: leak(w[3]),
-        seconds: w[4].parse().unwrap(),
-        rate: w[5].parse().unwrap(),
-        substeps: w[6].parse().unwrap(),
-    };
-    let (cell, gamma): (f64, f64) = (w[0].parse().unwrap(), w[1].parse().unwrap());
-    let t = std::time::Instant::now();
-    let (drop, err) = error(cell, gamma, run);
-    println!(
-        "cell {cell} gamma {gamma} {spec}: drape {:.2} mm, elastica {:.2} mm, {:+.2} % ({:.1} s)",
-        1e3 * drop,
-        1e3 * elastica_drop(gamma) * L,
-        100.0 * err,
-        t.elapsed().as_secs_f64()
-    );
-}
-
 /// Peirce's cantilever at Gamma = 1, 8 and 32 on 5 mm cells, both grid patterns, with the implicit scheme
 /// and symplectic Euler: the tip drop within 2 % of the heavy elastica (measured +1.37, +0.98 and +0.87 %).
 /// What used to go wrong: the clamp's edge was fitted across the curvature's jump, and the ribbon sagged as
@@ -180,10 +157,11 @@ fn a_ribbon_sags_like_the_heavy_elastica() {
     println!("{}", report.join("\n"));
 }
 
-/// At 2.5 mm cells the tip drop is within 2 % at Gamma = 1, 8 and 32 and nearer the elastica than at 5 mm
-/// (measured +0.24, +0.19, +0.17 %; 5 mm: +1.37, +0.98, +0.87 %).
+/// At 2.5 mm cells the tip drop is within 2 % at Gamma = 1, 8 and 32 and nearer the elastica than at 5 mm,
+/// and at 1.25 mm (Gamma = 8) nearer still: the error shrinks under refinement (measured 5 / 2.5 / 1.25 mm:
+/// +1.37 / +0.24 / +0.05 % at Gamma 1, +0.98 / +0.19 / +0.04 % at Gamma 8, +0.87 / +0.17 / +0.04 % at
+/// Gamma 32). The Cholesky-preconditioned implicit solve runs each ribbon in seconds.
 #[test]
-#[ignore = "slow: 40 to 90 s a ribbon with today's implicit solve (its speed is issue 28's solver part)"]
 fn a_finer_ribbon_sags_nearer_the_heavy_elastica() {
     let mut report = Vec::new();
     for gamma in [1.0, 8.0, 32.0] {
@@ -191,6 +169,11 @@ fn a_finer_ribbon_sags_nearer_the_heavy_elastica() {
         let (_, fine) = error(0.0025, gamma, IMPLICIT);
         report.push(format!("Gamma {gamma}: 5 mm {:+.2} %, 2.5 mm {:+.2} %", 1e2 * coarse, 1e2 * fine));
         assert!(fine.abs() < 0.02 && fine.abs() < coarse.abs(), "{}", report.join("\n"));
+        if gamma == 8.0 {
+            let (_, finest) = error(0.00125, gamma, IMPLICIT);
+            report.push(format!("Gamma {gamma}: 1.25 mm {:+.2} %", 1e2 * finest));
+            assert!(finest.abs() < fine.abs(), "{}", report.join("\n"));
+        }
     }
     println!("{}", report.join("\n"));
 }
