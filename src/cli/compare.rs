@@ -584,8 +584,9 @@ fn print_table(rows: &[Row], with_error: bool) {
     let width = rows.iter().map(|r| r.variant.name.len()).max().unwrap_or(7).max(10);
     let error_head = if with_error { format!(" {:>12}", "max error m") } else { String::new() };
     let head = if rows.iter().all(|r| r.variant.name == r.outcome.integrator) { "integrator" } else { "variant" };
+    let status = rows.iter().map(|r| r.outcome.status().len()).max().unwrap_or(0).max(24);
     outln!(
-        "{:<width$} {:>8} {:<24} {:>16} {:>10} {:>8}{error_head}",
+        "{:<width$} {:>8} {:<status$} {:>16} {:>10} {:>8}{error_head}",
         head,
         "frames",
         "status",
@@ -602,7 +603,7 @@ fn print_table(rows: &[Row], with_error: bool) {
             (true, None) => format!(" {:>12}", "-"),
         };
         outln!(
-            "{:<width$} {:>8} {:<24} {:>16} {:>10.4} {:>8.2}{error}",
+            "{:<width$} {:>8} {:<status$} {:>16} {:>10.4} {:>8.2}{error}",
             r.variant.name,
             o.frames,
             o.status(),

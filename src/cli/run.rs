@@ -558,9 +558,11 @@ fn run_all(args: &RunArgs, dir: &Path) -> Result<(), Failure> {
             }
         }
     }
-    outln!("{:<28} {:<11} {:>7} {:<24} {:>8}", "scene", "integrator", "frames", "status", "wall s");
+    // Columns as wide as their longest cell ("passed through itself at frame F" is 35 characters).
+    let (w1, w4) = rows.iter().fold((28, 24), |(w1, w4), r| (r.0.len().max(w1), r.3.len().max(w4)));
+    outln!("{:<w1$} {:<11} {:>7} {:<w4$} {:>8}", "scene", "integrator", "frames", "status", "wall s");
     for (a, b, c, d, e) in &rows {
-        outln!("{a:<28} {b:<11} {c:>7} {d:<24} {e:>8}");
+        outln!("{a:<w1$} {b:<11} {c:>7} {d:<w4$} {e:>8}");
     }
     if stopped.is_none() && !args.no_thumbnails {
         super::thumbnail::render_all(&recordings, args.quiet);

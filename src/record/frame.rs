@@ -626,9 +626,10 @@ fn log_plotted(rec: &RecordingStream, rows: &mut Plotted, sim: &Simulation, par:
                 expected.push(rec, frame, t, &rerun::Scalars::single(e))?;
             }
         }
-        // The label floats above the cloth's highest point, centred over it.
+        // The label hangs below the cloth's lowest point, centred under it (above it, `compare` puts each
+        // variant's name).
         let (lo, hi) = super::bounds(sim);
-        let at = glam::DVec3::new(0.5 * (lo.x + hi.x), hi.y + 0.15 * super::extent(sim), 0.5 * (lo.z + hi.z));
+        let at = glam::DVec3::new(0.5 * (lo.x + hi.x), lo.y - 0.15 * super::extent(sim), 0.5 * (lo.z + hi.z));
         let label = rerun::Points3D::new([at.as_vec3().to_array()])
             .with_radii([0.0f32])
             .with_labels([crate::lab::label(measure, &readings)])
